@@ -1,0 +1,21 @@
+"""The exceptions bivar raises for bad input.
+
+Every message names the file, array, widget or field at fault, so that the CLI
+and the Blender UI can show it as it is, without a traceback.
+"""
+
+
+class BivarError(Exception):
+    """Base of every error that reports bad input rather than a bug."""
+
+
+class MeshError(BivarError):
+    """A mesh file or array that cannot be turned into a tetrahedral mesh."""
+
+
+class TransferFunctionError(BivarError):
+    """A `bivar-tf/1` transfer function that fails validation."""
+
+
+class CameraError(BivarError):
+    """A `bivar-camera/1` camera that fails validation."""
