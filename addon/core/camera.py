@@ -1,0 +1,315 @@
+"""Cameras in the ``bivar-camera/1`` format and their pixel rays (spec section 3).
+
+A camera is a pinhole (``fov_y``) or an orthographic view (``ortho_height``)
+with an image size. :meth:`Camera.rays` turns it into one ray per pixel using
+exactly the formulas of the spec, so that every renderer starts from the same
+rays; :mod:`bivar.core.raycast` also uses :meth:`Camera.basis` to project mesh
+vertices onto the same pixel grid.
+
+Examples
+--------
+>>> cam = load_camera({"format": "bivar-camera/1", "position": [3, 2, 4],
+...                    "target": [0, 0, 0], "up": [0, 0, 1], "fov_y": 35.0,
+...                    "width": 4, "height": 3})
+>>> origins, directions = cam.rays()
+>>> origins.shape, directions.shape
+((12, 3), (12, 3))
+"""
+from __future__ import annotations
+
+import json
+import math
+import numbers
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .errors import CameraError
+
+FORMAT = "bivar-camera/1"
+
+# The fields a bivar-camera/1 file may hold. Anything else is rejected, so a
+# misspelt "ortho_heigth" is reported instead of silently giving a perspective view.
+_FIELDS = ("format", "position", "target", "up", "fov_y", "ortho_height", "width", "height")
+
+# |forward x up| / |up| below this means `up` gives no usable "right" vector:
+# the basis would be dominated by rounding.
+_PARALLEL_TOL = 1e-9
+
+
+def _vector3(value, name: str) -> np.ndarray:
+    """Check that ``value`` is three finite numbers; return them as float64."""
+    if isinstance(value, (str, bytes)) or value is None:
+        raise CameraError(f"camera field '{name}' must be a list of 3 numbers, got {value!r}")
+    try:
+        items = list(value)
+    except TypeError:
+        raise CameraError(f"camera field '{name}' must be a list of 3 numbers, got {value!r}") from None
+    if len(items) != 3 or not all(
+            isinstance(v, numbers.Real) and not isinstance(v, bool) for v in items):
+        raise CameraError(f"camera field '{name}' must be a list of 3 numbers, got {value!r}")
+    vec = np.array([float(v) for v in items], dtype=np.float64)
+    if not np.all(np.isfinite(vec)):
+        raise CameraError(f"camera field '{name}' must be finite, got {vec.tolist()}")
+    return vec
+
+
+def _number(value, name: str) -> float:
+    """Check that ``value`` is one finite real number."""
+    if not isinstance(value, numbers.Real) or isinstance(value, bool):
+        raise CameraError(f"camera field '{name}' must be a number, got {value!r}")
+    out = float(value)
+    if not math.isfinite(out):
+        raise CameraError(f"camera field '{name}' must be finite, got {out}")
+    return out
+
+
+def _size(value, name: str) -> int:
+    """Check that ``value`` is a positive integer (an integral float is accepted)."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise CameraError(f"camera field '{name}' must be a positive integer, got {value!r}")
+    if isinstance(value, numbers.Integral):
+        out = int(value)
+    else:
+        fvalue = float(value)
+        if not (math.isfinite(fvalue) and fvalue.is_integer()):
+            raise CameraError(f"camera field '{name}' must be a positive integer, got {value!r}")
+        out = int(fvalue)
+    if out <= 0:
+        raise CameraError(f"camera field '{name}' must be a positive integer, got {value!r}")
+    return out
+
+
+def _normalize(v: np.ndarray) -> np.ndarray:
+    """``v / |v|`` along the last axis (the spec's normalize)."""
+    return v / np.sqrt(np.sum(v * v, axis=-1, keepdims=True))
+
+
+@dataclass
+class Camera:
+    """A validated ``bivar-camera/1`` camera.
+
+    Parameters
+    ----------
+    position, target, up : array_like of 3 floats
+        Eye point, look-at point and the approximate up direction (world units).
+    fov_y : float or None
+        Full vertical field of view in degrees, in the open interval (0, 180).
+    ortho_height : float or None
+        Height of the orthographic view in world units (> 0). When given, the
+        camera is orthographic even if ``fov_y`` is given too.
+    width, height : int
+        Image size in pixels (> 0).
+
+    Raises
+    ------
+    CameraError
+        When a field is missing, not finite or out of range; the message
+        names the field.
+    """
+
+    position: np.ndarray
+    target: np.ndarray
+    up: np.ndarray
+    fov_y: float | None = None
+    ortho_height: float | None = None
+    width: int = 512
+    height: int = 512
+
+    def __post_init__(self):
+        self.position = _vector3(self.position, "position")
+        self.target = _vector3(self.target, "target")
+        self.up = _vector3(self.up, "up")
+        if self.fov_y is None and self.ortho_height is None:
+            raise CameraError("camera needs 'fov_y' (perspective) or 'ortho_height' (orthographic)")
+        if self.fov_y is not None:
+            self.fov_y = _number(self.fov_y, "fov_y")
+            if not 0.0 < self.fov_y < 180.0:
+                raise CameraError(f"camera field 'fov_y' must be in (0, 180) degrees, got {self.fov_y}")
+        if self.ortho_height is not None:
+            self.ortho_height = _number(self.ortho_height, "ortho_height")
+            if not self.ortho_height > 0.0:
+                raise CameraError(
+                    f"camera field 'ortho_height' must be positive, got {self.ortho_height}")
+        self.width = _size(self.width, "width")
+        self.height = _size(self.height, "height")
+
+        view = self.target - self.position
+        if not np.any(view != 0.0):
+            raise CameraError("camera field 'target' equals 'position': there is no view direction")
+        forward = _normalize(view)
+        up_len = math.sqrt(float(np.dot(self.up, self.up)))
+        if up_len == 0.0:
+            raise CameraError("camera field 'up' is the zero vector")
+        side = np.cross(forward, self.up / up_len)
+        if math.sqrt(float(np.dot(side, side))) <= _PARALLEL_TOL:
+            raise CameraError("camera field 'up' is parallel to the view direction (target - position)")
+
+    def __eq__(self, other) -> bool:
+        # The generated __eq__ would compare numpy arrays, whose truth value is
+        # ambiguous; two cameras are equal when their files would be.
+        if not isinstance(other, Camera):
+            return NotImplemented
+        return self.to_dict() == other.to_dict()
+
+    # ------------------------------------------------------------------ geometry
+    @property
+    def is_ortho(self) -> bool:
+        """True for an orthographic camera (``ortho_height`` given)."""
+        return self.ortho_height is not None
+
+    @property
+    def aspect(self) -> float:
+        """``width / height``."""
+        return self.width / self.height
+
+    @property
+    def n_rays(self) -> int:
+        """Number of pixels, ``width * height``."""
+        return self.width * self.height
+
+    def basis(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The camera frame of the spec.
+
+        Returns
+        -------
+        forward, right, up_ : (3,) float64
+            ``forward = normalize(target - position)``,
+            ``right = normalize(forward x up)``, ``up_ = right x forward``.
+        """
+        forward = _normalize(self.target - self.position)
+        right = _normalize(np.cross(forward, self.up))
+        up_ = np.cross(right, forward)
+        return forward, right, up_
+
+    def tan_half_fov(self) -> float:
+        """``tan(fov_y / 2)`` of a perspective camera."""
+        if self.fov_y is None:
+            raise CameraError("camera has no 'fov_y'")
+        return math.tan(math.radians(self.fov_y) / 2.0)
+
+    def pixel_ndc(self) -> tuple[np.ndarray, np.ndarray]:
+        """NDC coordinates of the pixel centres, row-major with row 0 at the top.
+
+        Returns
+        -------
+        x, y : (height * width,) float64
+            ``x = 2 (i + 0.5) / width - 1`` and ``y = 1 - 2 (j + 0.5) / height``
+            for pixel ``(i, j)`` at flat index ``j * width + i``.
+        """
+        i = np.arange(self.width, dtype=np.float64)
+        j = np.arange(self.height, dtype=np.float64)
+        x = 2.0 * (i + 0.5) / self.width - 1.0
+        y = 1.0 - 2.0 * (j + 0.5) / self.height
+        return np.tile(x, self.height), np.repeat(y, self.width)
+
+    def rays(self) -> tuple[np.ndarray, np.ndarray]:
+        """One ray per pixel, exactly as spec section 3 defines them.
+
+        Returns
+        -------
+        origins : (height * width, 3) float64
+        directions : (height * width, 3) float64, unit vectors
+
+        Notes
+        -----
+        Flat index ``j * width + i`` is column ``i`` (from the left) of row ``j``
+        (from the top), the order of a C-contiguous ``(height, width)`` image.
+        """
+        forward, right, up_ = self.basis()
+        x, y = self.pixel_ndc()
+        n = self.n_rays
+        if self.is_ortho:
+            half_h = self.ortho_height / 2.0
+            half_w = self.ortho_height * self.aspect / 2.0
+            origins = (self.position[None, :] + (x * half_w)[:, None] * right[None, :]
+                       + (y * half_h)[:, None] * up_[None, :])
+            directions = np.broadcast_to(forward, (n, 3)).copy()
+        else:
+            t = self.tan_half_fov()
+            origins = np.broadcast_to(self.position, (n, 3)).copy()
+            directions = _normalize(forward[None, :] + (x * t * self.aspect)[:, None] * right[None, :]
+                                    + (y * t)[:, None] * up_[None, :])
+        return origins, directions
+
+    # ------------------------------------------------------------------ files
+    def to_dict(self) -> dict:
+        """The camera as a JSON-ready ``bivar-camera/1`` dictionary."""
+        out = {"format": FORMAT,
+               "position": self.position.tolist(),
+               "target": self.target.tolist(),
+               "up": self.up.tolist()}
+        if self.fov_y is not None:
+            out["fov_y"] = self.fov_y
+        if self.ortho_height is not None:
+            out["ortho_height"] = self.ortho_height
+        out["width"] = self.width
+        out["height"] = self.height
+        return out
+
+
+def camera_from_dict(data: dict, source: str = "camera") -> Camera:
+    """Validate a ``bivar-camera/1`` dictionary and build a :class:`Camera`.
+
+    Parameters
+    ----------
+    data : dict
+        The parsed JSON object.
+    source : str
+        What to call the input in error messages (a file name, say).
+
+    Raises
+    ------
+    CameraError
+        On a wrong ``format``, an unknown or missing field or an invalid value.
+    """
+    if not isinstance(data, dict):
+        raise CameraError(f"{source}: a camera must be a JSON object, got {type(data).__name__}")
+    if data.get("format") != FORMAT:
+        raise CameraError(f"{source}: field 'format' must be {FORMAT!r}, got {data.get('format')!r}")
+    unknown = sorted(set(data) - set(_FIELDS))
+    if unknown:
+        raise CameraError(f"{source}: unknown camera field {unknown[0]!r} (allowed: {', '.join(_FIELDS)})")
+    for name in ("position", "target", "up", "width", "height"):
+        if name not in data:
+            raise CameraError(f"{source}: camera field '{name}' is missing")
+    try:
+        return Camera(position=data["position"], target=data["target"], up=data["up"],
+                      fov_y=data.get("fov_y"), ortho_height=data.get("ortho_height"),
+                      width=data["width"], height=data["height"])
+    except CameraError as exc:
+        raise CameraError(f"{source}: {exc}") from None
+
+
+def load_camera(path_or_dict) -> Camera:
+    """Read a ``bivar-camera/1`` camera from a JSON file or a dictionary.
+
+    Parameters
+    ----------
+    path_or_dict : str, os.PathLike or dict
+
+    Returns
+    -------
+    Camera
+
+    Raises
+    ------
+    CameraError
+        When the file cannot be read or parsed, or the camera is invalid.
+    """
+    if isinstance(path_or_dict, dict):
+        return camera_from_dict(path_or_dict)
+    path = Path(path_or_dict)
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise CameraError(f"{path}: cannot read camera file ({exc.strerror})") from None
+    except json.JSONDecodeError as exc:
+        raise CameraError(f"{path}: not valid JSON (line {exc.lineno}: {exc.msg})") from None
+    return camera_from_dict(data, source=str(path))
+
+
+def save_camera(camera: Camera, path) -> None:
+    """Write ``camera`` to ``path`` as ``bivar-camera/1`` JSON."""
+    Path(path).write_text(json.dumps(camera.to_dict(), indent=2) + "\n", encoding="utf-8")
