@@ -10,7 +10,7 @@ from bivar.core.mesh import TetMesh
 from bivar.core.raycast import (RaySegments, TetInterpolator, point_fields, trace_camera,
                                 trace_segments)
 
-LOX = Path("/work/shared/datasets/lox_post/post_tets.vtu")
+LOX = Path(__file__).resolve().parents[1] / "samples" / "lox_post" / "post_tets.vtu"
 
 
 # ----------------------------------------------------------------- helpers
@@ -319,9 +319,8 @@ def test_offsets_and_empty_rays():
 # ----------------------------------------------------------------- camera path
 @pytest.fixture(scope="module")
 def lox():
-    pv = pytest.importorskip("pyvista")
-    if not LOX.exists():
-        pytest.skip("LOx post dataset not present")
+    import pyvista as pv
+
     grid = pv.read(str(LOX))
     return make_mesh(grid.points, grid.cells_dict[10], scalar=np.asarray(grid.point_data["Pressure"]))
 

@@ -1,7 +1,6 @@
 """Readers: the real sample meshes, PLOT3D layouts and every bad-input error."""
 from __future__ import annotations
 
-import importlib.util
 from pathlib import Path
 
 import numpy as np
@@ -12,7 +11,7 @@ from bivar.core.mesh import signed_volumes
 from bivar.core.tetrahedralize import tet_faces
 from bivar.io.readers import read_mesh, read_plot3d
 
-pv = pytest.importorskip("pyvista")
+import pyvista as pv
 
 SAMPLES = Path(__file__).resolve().parent.parent / "samples"
 BF_XYZ = SAMPLES / "bluntfin" / "bluntfinxyz.bin"
@@ -292,21 +291,12 @@ def _gmsh_text():
             "$NodeData\n1\n\"T\"\n1\n0.0\n3\n0\n1\n5\n1 0.0\n2 1.0\n3 2.0\n4 3.0\n5 4.0\n$EndNodeData\n")
 
 
-@pytest.mark.skipif(importlib.util.find_spec("meshio") is None, reason="meshio not installed")
 def test_gmsh_msh_through_meshio(tmp_path):
     path = tmp_path / "two.msh"
     path.write_text(_gmsh_text())
     m = read_mesh(path, scalar="T")
     assert m.n_tets == 2 and m.n_points == 5
     np.testing.assert_array_equal(m.scalar, np.arange(5.0))
-
-
-@pytest.mark.skipif(importlib.util.find_spec("meshio") is not None, reason="meshio installed")
-def test_gmsh_msh_without_meshio_says_what_to_install(tmp_path):
-    path = tmp_path / "two.msh"
-    path.write_text(_gmsh_text())
-    with pytest.raises(MeshError, match="meshio"):
-        read_mesh(path)
 
 
 # --------------------------------------------------------------------------
