@@ -541,7 +541,8 @@ def _row_spans(fi: np.ndarray, fj: np.ndarray, row: np.ndarray, margin: float):
             # Horizontal segments are skipped: their end points are vertices
             # at this y, which the vertex term above already counts.
             on = (low <= y) & (y <= high) & (ya != yb)
-            x = xa + (y - ya) * slope
+            with np.errstate(invalid="ignore"):  # inf slopes of horizontal edges, masked by `on`
+                x = xa + (y - ya) * slope
             np.minimum(x_lo, np.where(on, x, np.inf), out=x_lo)
             np.maximum(x_hi, np.where(on, x, -np.inf), out=x_hi)
     return x_lo, x_hi

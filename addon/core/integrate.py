@@ -1,0 +1,362 @@
+"""Exact optical depth and colour of ray segments (spec sections 2, 4 and 5).
+
+A segment has length ``D`` and linear ``s`` and ``g`` between its entry values
+``(s_f, g_f)`` and exit values ``(s_b, g_b)``. In the segment parameter
+``t = l / D`` in ``[0, 1]``::
+
+    tau = D/u int_0^1 sum_i a_i(t) dt
+    C   = D/u int_0^1 sum_i c_i w_i(t) exp(-tau(t)) dt
+
+with ``w_i = a_i`` ("weighted" emission) or ``[a_i > 0]`` ("paper" emission).
+
+``analytic`` splits each segment at every region crossing and band feature, so
+that on each piece every widget's profile is one closed form (``profiles.py``);
+``tau`` is then exact, and so is ``C`` wherever a closed form exists:
+
+- one widget on the piece with weighted emission: ``C = c (1 - exp(-tau))``;
+- only box and triangle-band widgets (linear extinction): the linear-ramp
+  weights ``F, B`` of ``ramp.py``;
+- otherwise (Gaussian or sine profiles with paper emission, or several widgets
+  of different colours overlapping): adaptive Gauss-Legendre quadrature of the
+  closed-form integrand, to ~1e-13 relative.
+
+The pieces of a segment are composited front to back. ``approx`` and ``1d``
+follow the spec's definitions; their own error against ``analytic`` is measured
+by the tests and the benchmarks, not assumed.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .ramp import ramp_weights
+from .transfer import TransferFunction, TransferFunctionError
+
+MODES = ("analytic", "approx", "1d")
+OPAQUE_DEPTH = 40.0
+_MAX_PIECES_PER_CHUNK = 2_000_000
+
+
+def integrate_segments(tf: TransferFunction, length, s_front, g_front, s_back, g_back, *,
+                       mode: str = "analytic", n_parts: int = 10):
+    """Optical depth and colour of each segment.
+
+    Parameters
+    ----------
+    tf : TransferFunction
+    length, s_front, g_front, s_back, g_back : (k,) float arrays
+        Segment length ``D`` (world units) and entry / exit values.
+    mode : {"analytic", "approx", "1d"}
+    n_parts : int
+        Number of equal parts per segment in ``approx`` mode.
+
+    Returns
+    -------
+    tau : (k,) float64
+    rgb : (k, 3) float64
+        Colour ``C`` before shading and silhouette.
+
+    Examples
+    --------
+    >>> tf = parse_transfer_function({"format": "bivar-tf/1", "widgets": [
+    ...     {"type": "box", "s": [0, 1], "g": [0, 1], "color": [1, 1, 1], "opacity": 2}]})
+    >>> tau, rgb = integrate_segments(tf, [0.5], [0.2], [0.1], [0.4], [0.3])
+    >>> float(tau[0]), float(rgb[0, 0])  # doctest: +ELLIPSIS
+    (1.0, 0.632...)
+    """
+    D, sf, gf, sb, gb = (np.atleast_1d(np.asarray(x, float)) for x in (length, s_front, g_front, s_back, g_back))
+    if mode == "analytic":
+        return _chunked(_analytic, tf, D, sf, gf, sb, gb, _estimate_pieces(tf, sf, sb))
+    if mode == "approx":
+        if int(n_parts) < 1:
+            raise ValueError(f"approx mode needs at least 1 part per segment, got {n_parts}")
+        return _chunked(lambda *a: _approx(*a, int(n_parts)), tf, D, sf, gf, sb, gb,
+                        np.full(len(D), int(n_parts) + 1.0))
+    if mode == "1d":
+        if tf.transfer1d is None:
+            raise TransferFunctionError("mode 1d needs a 'transfer1d' in the transfer function")
+        return _chunked(_transfer1d, tf, D, sf, gf, sb, gb, np.full(len(D), len(tf.transfer1d.s) + 1.0))
+    raise ValueError(f"unknown mode {mode!r}; expected one of {', '.join(MODES)}")
+
+
+def _chunked(kernel, tf, D, sf, gf, sb, gb, cost):
+    """Run ``kernel`` over runs of segments whose summed ``cost`` stays bounded."""
+    tau = np.zeros(len(D))
+    rgb = np.zeros((len(D), 3))
+    bounds = np.searchsorted(np.cumsum(cost), np.arange(1, int(cost.sum() // _MAX_PIECES_PER_CHUNK) + 1)
+                             * _MAX_PIECES_PER_CHUNK)
+    start = 0
+    for stop in list(np.unique(np.clip(bounds + 1, 1, len(D)))) + [len(D)]:
+        if stop > start:
+            part = slice(start, stop)
+            tau[part], rgb[part] = kernel(tf, D[part], sf[part], gf[part], sb[part], gb[part])
+            start = stop
+    return tau, rgb
+
+
+# ----------------------------------------------------------------------------
+# Compositing
+
+def composite_front_to_back(group, n_groups: int, color, transmit):
+    """Front-to-back compositing of ordered items within groups.
+
+    ``group`` must be sorted, and within a group the items in front-to-back
+    order. Returns the groups' colour ``sum_k T_k color_k`` and transmittance
+    ``prod_k transmit_k``, with ``T_k`` the product of the earlier ``transmit``.
+    Done one depth rank at a time, so no running sum crosses from one group
+    to the next (which would cost precision on long arrays).
+    """
+    group = np.asarray(group)
+    out = np.zeros((n_groups, color.shape[1]))
+    through = np.ones(n_groups)
+    if len(group) == 0:
+        return out, through
+    first = np.r_[True, group[1:] != group[:-1]]
+    start = np.maximum.accumulate(np.where(first, np.arange(len(group)), 0))
+    rank = np.arange(len(group)) - start
+    order = np.argsort(rank, kind="stable")
+    edges = np.searchsorted(rank[order], np.arange(rank.max() + 2))
+    for r in range(rank.max() + 1):
+        items = order[edges[r]:edges[r + 1]]
+        owners = group[items]
+        out[owners] += through[owners, None] * color[items]
+        through[owners] *= transmit[items]
+    return out, through
+
+
+# ----------------------------------------------------------------------------
+# Analytic mode
+
+def _region_interval(region, sf, ds, gf, dg):
+    """Parameter interval ``[lo, hi]`` (within [0, 1]) where the segment is in a box."""
+    s_lo, s_hi, g_lo, g_hi = region
+    lo, hi = np.zeros(len(sf)), np.ones(len(sf))
+    for v0, dv, r_lo, r_hi in ((sf, ds, s_lo, s_hi), (gf, dg, g_lo, g_hi)):
+        moving = dv != 0
+        safe = np.where(moving, dv, 1.0)
+        ta, tb = (r_lo - v0) / safe, (r_hi - v0) / safe
+        inside = (v0 >= r_lo) & (v0 <= r_hi)
+        lo = np.maximum(lo, np.where(moving, np.minimum(ta, tb), np.where(inside, -np.inf, np.inf)))
+        hi = np.minimum(hi, np.where(moving, np.maximum(ta, tb), np.where(inside, np.inf, -np.inf)))
+    return lo, hi
+
+
+def _band_peak_range(widget, sf, ds, lo, hi):
+    """First and last peak index whose features can fall in ``[lo, hi]``."""
+    s_a, s_b = sf + ds * lo, sf + ds * hi
+    k0 = np.floor((np.minimum(s_a, s_b) - widget.phase) / widget.period) - 1
+    k1 = np.ceil((np.maximum(s_a, s_b) - widget.phase) / widget.period) + 1
+    return k0, k1
+
+
+def _estimate_pieces(tf, sf, sb):
+    cost = np.full(len(sf), 2.0 + 2 * len(tf.widgets))
+    for widget in tf.widgets:
+        if widget.is_banded:
+            span = np.abs(sb - sf) / widget.period + 3
+            cost += len(widget.feature_offsets()) * span
+    return cost
+
+
+def _band_features(widget, sf, ds, lo, hi):
+    """Segment ids and parameters of a band widget's features inside ``(lo, hi)``."""
+    candidates = np.nonzero((hi > lo) & (ds != 0))[0]
+    if len(candidates) == 0:
+        return np.zeros(0, int), np.zeros(0)
+    k0, k1 = _band_peak_range(widget, sf[candidates], ds[candidates], lo[candidates], hi[candidates])
+    count = (k1 - k0 + 1).astype(np.int64)
+    owner = np.repeat(candidates, count)
+    first = np.repeat(np.cumsum(count) - count, count)
+    k = np.repeat(k0, count) + (np.arange(count.sum()) - first)
+    ids, ts = [], []
+    for offset in widget.feature_offsets():
+        t = (widget.phase + k * widget.period + offset - sf[owner]) / ds[owner]
+        keep = (t > lo[owner]) & (t < hi[owner])
+        ids.append(owner[keep])
+        ts.append(t[keep])
+    return np.concatenate(ids), np.concatenate(ts)
+
+
+def _analytic(tf, D, sf, gf, sb, gb):
+    n = len(D)
+    ds, dg = sb - sf, gb - gf
+    widgets = [w for w in tf.widgets if w.opacity > 0]
+    if not widgets or n == 0:
+        return np.zeros(n), np.zeros((n, 3))
+    intervals = [_region_interval(w.region(), sf, ds, gf, dg) for w in widgets]
+
+    # Breakpoints: the segment ends, every region crossing, every band feature.
+    ids, ts = [np.arange(n), np.arange(n)], [np.zeros(n), np.ones(n)]
+    for widget, (lo, hi) in zip(widgets, intervals):
+        valid = np.nonzero(hi > lo)[0]
+        ids += [valid, valid]
+        ts += [lo[valid], hi[valid]]
+        if widget.is_banded:
+            feature_ids, feature_ts = _band_features(widget, sf, ds, lo, hi)
+            ids.append(feature_ids)
+            ts.append(feature_ts)
+    ids, ts = np.concatenate(ids), np.concatenate(ts)
+    order = np.lexsort((ts, ids))
+    ids, ts = ids[order], ts[order]
+    is_piece = (ids[1:] == ids[:-1]) & (ts[1:] > ts[:-1])
+    seg, t0, t1 = ids[:-1][is_piece], ts[:-1][is_piece], ts[1:][is_piece]
+    tm = 0.5 * (t0 + t1)
+    dt = t1 - t0
+
+    # Each widget's profile on each piece, zeroed where the piece is outside its region.
+    density = D[seg] / tf.unit_distance
+    profiles, scales = [], []
+    for widget, (lo, hi) in zip(widgets, intervals):
+        active = (lo[seg] <= tm) & (tm <= hi[seg])
+        profiles.append(widget.along(sf[seg], ds[seg], gf[seg], dg[seg], tm))
+        scales.append(np.where(active & profiles[-1].positive, density, 0.0))
+    tau = sum(scale * profile.integral(t0, t1) for scale, profile in zip(scales, profiles))
+    tau = np.maximum(tau, 0.0)
+
+    n_lit = sum((scale > 0).astype(int) for scale in scales)
+    linear = np.logical_and.reduce([(scale == 0) | profile.is_linear for scale, profile in zip(scales, profiles)])
+    weights = np.zeros((len(seg), len(widgets)))
+    paper = tf.emission == "paper"
+
+    single = (n_lit == 1) & (not paper)
+    if single.any():
+        lit = np.stack([scale[single] > 0 for scale in scales], axis=1)
+        weights[single] = lit * -np.expm1(-tau[single])[:, None]
+
+    ramp = linear & (n_lit > 0) & ~single
+    if ramp.any():
+        r = np.nonzero(ramp)[0]
+        a_front = np.stack([scales[i][r] * profiles[i].value(t0[r], r) for i in range(len(widgets))], axis=1)
+        a_back = np.stack([scales[i][r] * profiles[i].value(t1[r], r) for i in range(len(widgets))], axis=1)
+        F, B = ramp_weights(a_front.sum(axis=1) * dt[r], a_back.sum(axis=1) * dt[r])
+        if paper:
+            lit = np.stack([scales[i][r] for i in range(len(widgets))], axis=1)
+            weights[r] = lit * (dt[r] * (F + B))[:, None]
+        else:
+            weights[r] = dt[r, None] * (a_front * F[:, None] + a_back * B[:, None])
+
+    rest = np.nonzero(~linear & (n_lit > 0) & ~single)[0]
+    if len(rest):
+        def integrand(piece, t):
+            shape = t.shape
+            piece_flat = np.broadcast_to(piece[:, None], shape).ravel()
+            t_flat = t.ravel()
+            through = np.exp(-depth_to(t_flat, piece_flat)).reshape(shape)
+            columns = []
+            for scale, profile in zip(scales, profiles):
+                if paper:
+                    columns.append(scale[piece][:, None] * through)
+                else:
+                    columns.append(scale[piece][:, None] * profile.value(t, piece[:, None]) * through)
+            return np.stack(columns, axis=-1)
+
+        def depth_to(t, piece):
+            return sum(scale[piece] * profile.integral(t0[piece], t, piece)
+                       for scale, profile in zip(scales, profiles))
+
+        # Past optical depth OPAQUE_DEPTH nothing more shows (exp(-40) ~ 4e-18),
+        # and quadrature nodes there would miss a thin lit layer at the start.
+        end = t1[rest].copy()
+        deep = tau[rest] > OPAQUE_DEPTH
+        end[deep] = _depth_crossing(depth_to, rest[deep], t0[rest][deep], t1[rest][deep])
+        bound = np.where(paper, density[rest] * (end - t0[rest]), 1.0)
+        weights[rest] = adaptive_integrate(integrand, rest, t0[rest], end, scale=bound)
+
+    colors = np.array([w.color for w in widgets])
+    piece_rgb = weights @ colors
+    rgb, _ = composite_front_to_back(seg, n, piece_rgb, np.exp(-tau))
+    return np.bincount(seg, weights=tau, minlength=n), rgb
+
+
+# ----------------------------------------------------------------------------
+# Adaptive quadrature
+
+def _depth_crossing(depth_to, piece, lo, hi):
+    """Parameter where the (increasing) optical depth from ``lo`` reaches OPAQUE_DEPTH."""
+    a, b = lo.copy(), hi.copy()
+    for _ in range(60):
+        mid = 0.5 * (a + b)
+        beyond = depth_to(mid, piece) >= OPAQUE_DEPTH
+        a, b = np.where(beyond, a, mid), np.where(beyond, mid, b)
+    return b
+
+_NODES_8, _WEIGHTS_8 = np.polynomial.legendre.leggauss(8)
+_NODES_16, _WEIGHTS_16 = np.polynomial.legendre.leggauss(16)
+
+
+def adaptive_integrate(integrand, owners, lo, hi, *, scale, rtol=1e-13, max_depth=60):
+    """Integrate a vector-valued function of ``t`` over ``[lo, hi]`` per owner.
+
+    ``integrand(owners, t)`` takes owner ids (k,) and points (k, q) and returns
+    (k, q, c). Intervals are halved until 8- and 16-point Gauss-Legendre agree
+    to ``rtol`` of the result or of ``scale`` (an upper bound of the integral,
+    shared out by interval length). Vectorized over all intervals at once.
+    """
+    owners = np.asarray(owners)
+    slot = np.arange(len(owners))
+    result = None
+    a, b = np.asarray(lo, float), np.asarray(hi, float)
+    total = b - a
+    for depth in range(max_depth):
+        mid, half = 0.5 * (a + b), 0.5 * (b - a)
+        both = np.concatenate([_NODES_8, _NODES_16])
+        values = integrand(owners[slot], mid[:, None] + half[:, None] * both)
+        coarse = half[:, None] * np.einsum("kqc,q->kc", values[:, :8], _WEIGHTS_8)
+        fine = half[:, None] * np.einsum("kqc,q->kc", values[:, 8:], _WEIGHTS_16)
+        if result is None:
+            result = np.zeros((len(owners), values.shape[2]))
+        error = np.abs(fine - coarse).max(axis=1)
+        allowed = rtol * np.maximum(np.abs(fine).max(axis=1), scale[slot] * (b - a) / total[slot])
+        done = (error <= allowed) | (depth == max_depth - 1)
+        np.add.at(result, slot[done], fine[done])
+        keep = ~done
+        slot, a, b, mid = slot[keep], a[keep], b[keep], mid[keep]
+        if len(slot) == 0:
+            break
+        slot, a, b = np.concatenate([slot, slot]), np.concatenate([a, mid]), np.concatenate([mid, b])
+    return result
+
+
+# ----------------------------------------------------------------------------
+# Approximated pre-integration (pre-classification)
+
+def _approx(tf, D, sf, gf, sb, gb, n_parts):
+    t = np.linspace(0.0, 1.0, n_parts + 1)
+    s = sf[:, None] + (sb - sf)[:, None] * t
+    g = gf[:, None] + (gb - gf)[:, None] * t
+    sigma = np.zeros(s.shape)
+    q = np.zeros(s.shape + (3,))
+    for widget in tf.widgets:
+        sigma += widget.opacity_at(s, g)
+        q += widget.emission_weight(s, g, tf.emission)[..., None] * np.asarray(widget.color)
+    part = (D / n_parts / tf.unit_distance)[:, None]
+    a, b = sigma[:, :-1] * part, sigma[:, 1:] * part
+    F, B = ramp_weights(a, b)
+    part_rgb = part[..., None] * (q[:, :-1] * F[..., None] + q[:, 1:] * B[..., None])
+    part_tau = 0.5 * (a + b)
+    before = np.exp(-(np.cumsum(part_tau, axis=1) - part_tau))
+    return part_tau.sum(axis=1), np.einsum("kp,kpc->kc", before, part_rgb)
+
+
+# ----------------------------------------------------------------------------
+# The 1D pre-integrated transfer function
+
+def _transfer1d(tf, D, sf, gf, sb, gb):
+    knots = tf.transfer1d.s
+    ds = sb - sf
+    with np.errstate(divide="ignore", invalid="ignore"):
+        crossings = (knots[None, :] - sf[:, None]) / ds[:, None]
+    crossings = np.where((crossings > 0) & (crossings < 1), crossings, 1.0)
+    bounds = np.sort(np.concatenate([np.zeros((len(D), 1)), crossings, np.ones((len(D), 1))], axis=1), axis=1)
+    t0, t1 = bounds[:, :-1], bounds[:, 1:]
+    front = tf.transfer1d.sample(sf[:, None] + ds[:, None] * t0)
+    back = tf.transfer1d.sample(sf[:, None] + ds[:, None] * t1)
+    thickness = ((t1 - t0) * D[:, None]) / tf.unit_distance
+    a, b = front[..., 3] * thickness, back[..., 3] * thickness
+    F, B = ramp_weights(a, b)
+    part_tau = 0.5 * (a + b)
+    # C = int rgb(x) tau'(x) exp(-tau) dx, integrated by parts (rgb linear in x).
+    mean_through = (F + B)[..., None]
+    part_rgb = (front[..., :3] * (1.0 - mean_through)
+                + back[..., :3] * (mean_through - np.exp(-part_tau)[..., None]))
+    before = np.exp(-(np.cumsum(part_tau, axis=1) - part_tau))
+    return part_tau.sum(axis=1), np.einsum("kp,kpc->kc", before, part_rgb)

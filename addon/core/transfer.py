@@ -1,0 +1,510 @@
+"""Bivariate transfer functions: the `bivar-tf/1` format, its widgets and culling.
+
+A transfer function is a list of widgets over the (scalar s, gradient magnitude g)
+plane, each with an opacity profile ``a(s, g)``, a constant linear-RGB colour and
+an axis-aligned support box, plus the optional 1D transfer function used by the
+``1d`` mode, shading and silhouette settings (spec section 2).
+
+Besides evaluating ``a(s, g)`` at points, every widget can describe its profile
+*along a segment piece*: on a piece of a segment where ``s`` and ``g`` are linear
+in the segment parameter ``t`` and no region or band boundary is crossed, the
+profile is one closed-form function of ``t`` (a constant, a line, a Gaussian of a
+quadratic, a raised cosine). ``integrate.py`` builds on those profiles.
+"""
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .errors import TransferFunctionError
+from .profiles import ConstantProfile, CosineProfile, GaussianProfile, LinearProfile
+
+FORMAT = "bivar-tf/1"
+EMISSION_MODELS = ("weighted", "paper")
+
+
+# ----------------------------------------------------------------------------
+# Validation helpers: every message names the widget and the field.
+
+def _finite(where: str, name: str, value) -> float:
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        raise TransferFunctionError(f"{where}: {name} must be a number, got {value!r}") from None
+    if isinstance(value, bool) or not math.isfinite(number):
+        raise TransferFunctionError(f"{where}: {name} must be a finite number, got {value!r}")
+    return number
+
+
+def _positive(where: str, name: str, value) -> float:
+    number = _finite(where, name, value)
+    if number <= 0:
+        raise TransferFunctionError(f"{where}: {name} must be > 0, got {value!r}")
+    return number
+
+
+def _non_negative(where: str, name: str, value) -> float:
+    number = _finite(where, name, value)
+    if number < 0:
+        raise TransferFunctionError(f"{where}: {name} must be >= 0, got {value!r}")
+    return number
+
+
+def _vector(where: str, name: str, value, length: int) -> tuple:
+    if not isinstance(value, (list, tuple)) or len(value) != length:
+        raise TransferFunctionError(f"{where}: {name} must be a list of {length} numbers, got {value!r}")
+    return tuple(_finite(where, f"{name}[{k}]", v) for k, v in enumerate(value))
+
+
+def _range(where: str, name: str, value) -> tuple:
+    lo, hi = _vector(where, name, value, 2)
+    if lo > hi:
+        raise TransferFunctionError(f"{where}: {name} has lo > hi ({lo} > {hi})")
+    return lo, hi
+
+
+def _color(where: str, value) -> tuple:
+    rgb = _vector(where, "color", value, 3)
+    if min(rgb) < 0:
+        raise TransferFunctionError(f"{where}: color components must be >= 0, got {list(value)}")
+    return rgb
+
+
+def _check_keys(where: str, data: dict, allowed: set) -> None:
+    unknown = sorted(set(data) - allowed)
+    if unknown:
+        raise TransferFunctionError(
+            f"{where}: unknown field(s) {', '.join(unknown)}; allowed: {', '.join(sorted(allowed))}")
+
+
+# ----------------------------------------------------------------------------
+# Widgets
+
+@dataclass(frozen=True)
+class Widget:
+    """Common part of every widget: colour, peak opacity, support box."""
+
+    color: tuple
+    opacity: float
+
+    kind = "widget"
+    is_banded = False
+
+    def region(self) -> tuple:
+        """Support box ``(s_lo, s_hi, g_lo, g_hi)``, ends inclusive."""
+        raise NotImplementedError
+
+    def in_region(self, s, g) -> np.ndarray:
+        s_lo, s_hi, g_lo, g_hi = self.region()
+        return (s >= s_lo) & (s <= s_hi) & (g >= g_lo) & (g <= g_hi)
+
+    def opacity_at(self, s, g) -> np.ndarray:
+        """Opacity profile ``a(s, g)`` (0 outside the support box)."""
+        s, g = np.broadcast_arrays(np.asarray(s, float), np.asarray(g, float))
+        return np.where(self.in_region(s, g), self._profile_value(s, g), 0.0)
+
+    def emission_weight(self, s, g, emission: str) -> np.ndarray:
+        """Per-unit-distance emission weight: ``a`` ("weighted") or ``[a > 0]`` ("paper")."""
+        a = self.opacity_at(s, g)
+        return a if emission == "weighted" else (a > 0).astype(float)
+
+    def along(self, s0, ds, g0, dg, t_mid):
+        """Profile of ``a`` along pieces where ``s = s0 + ds t``, ``g = g0 + dg t``.
+
+        ``t_mid`` is a parameter inside each piece; it picks the band a banded
+        widget is in. The region test is the caller's.
+        """
+        raise NotImplementedError
+
+    def _profile_value(self, s, g):
+        raise NotImplementedError
+
+    def to_dict(self) -> dict:
+        raise NotImplementedError
+
+    def footprint(self, index: int, s_lo: float = -np.inf, s_hi: float = np.inf) -> dict:
+        """What a histogram draws for this widget (peaks limited to ``[s_lo, s_hi]``)."""
+        out = {"label": f"{index}: {self.kind}", "color": self.color, "box": self.region(), "kind": self.kind}
+        if isinstance(self, GaussianWidget):
+            out.update(center=self.center, sigma=self.sigma)
+        if self.is_banded:
+            lo, hi = max(self.s[0], s_lo), min(self.s[1], s_hi)
+            first = math.ceil((lo - self.phase) / self.period)
+            count = max(0, math.floor((hi - self.phase) / self.period) - first + 1)
+            out["peaks"] = [self.phase + (first + k) * self.period for k in range(min(count, 500))]
+        return out
+
+
+@dataclass(frozen=True)
+class BoxWidget(Widget):
+    """Uniform opacity over an (s, g) box (the paper's "uniform" widget)."""
+
+    s: tuple = (0.0, 1.0)
+    g: tuple = (0.0, 1.0)
+    kind = "box"
+
+    def region(self):
+        return (*self.s, *self.g)
+
+    def _profile_value(self, s, g):
+        return np.full_like(s, self.opacity)
+
+    def along(self, s0, ds, g0, dg, t_mid):
+        return ConstantProfile(np.full_like(np.asarray(s0, float), self.opacity))
+
+    def to_dict(self):
+        return {"type": self.kind, "s": list(self.s), "g": list(self.g),
+                "color": list(self.color), "opacity": self.opacity}
+
+
+@dataclass(frozen=True)
+class GaussianWidget(Widget):
+    """Axis-aligned 2D Gaussian, cut off at ``support`` standard deviations."""
+
+    center: tuple = (0.5, 0.5)
+    sigma: tuple = (0.1, 0.1)
+    support: float = 3.0
+    kind = "gaussian"
+
+    def region(self):
+        (s0, g0), (ss, sg), k = self.center, self.sigma, self.support
+        return (s0 - k * ss, s0 + k * ss, g0 - k * sg, g0 + k * sg)
+
+    def _profile_value(self, s, g):
+        (s0, g0), (ss, sg) = self.center, self.sigma
+        return self.opacity * np.exp(-0.5 * ((s - s0) / ss) ** 2 - 0.5 * ((g - g0) / sg) ** 2)
+
+    def along(self, s0, ds, g0, dg, t_mid):
+        (cs, cg), (ss, sg) = self.center, self.sigma
+        return GaussianProfile(self.opacity, np.asarray(ds, float) / ss, (np.asarray(s0, float) - cs) / ss,
+                               np.asarray(dg, float) / sg, (np.asarray(g0, float) - cg) / sg)
+
+    def to_dict(self):
+        return {"type": self.kind, "center": list(self.center), "sigma": list(self.sigma),
+                "support": self.support, "color": list(self.color), "opacity": self.opacity}
+
+
+@dataclass(frozen=True)
+class BandWidget(Widget):
+    """Periodic bands in ``s`` over an (s, g) box; peaks at ``phase + k period``."""
+
+    s: tuple = (0.0, 1.0)
+    g: tuple = (0.0, 1.0)
+    period: float = 0.1
+    phase: float = 0.0
+    half_width: float | None = None
+    is_banded = True
+
+    @property
+    def h(self) -> float:
+        return self.period / 2 if self.half_width is None else self.half_width
+
+    def region(self):
+        return (*self.s, *self.g)
+
+    def distance_to_peak(self, s):
+        """``d(s)``: distance from ``s`` to the nearest peak."""
+        offset = np.asarray(s, float) - self.phase
+        return np.abs(offset - self.period * np.round(offset / self.period))
+
+    def nearest_peak(self, s):
+        offset = np.asarray(s, float) - self.phase
+        return self.phase + self.period * np.round(offset / self.period)
+
+    def feature_offsets(self) -> tuple:
+        """Offsets from each peak, in ``s``, where the profile has a kink or an edge.
+
+        Between two consecutive features the profile is one smooth closed form.
+        Bands narrower than half a period end at ``peak +- h``; wider ones overlap,
+        and the nearest peak switches half-way between peaks.
+        """
+        h, half = self.h, self.period / 2
+        if h < half:
+            return (0.0, -h, h)
+        return (0.0, half)
+
+    def to_dict(self):
+        out = {"type": self.kind, "s": list(self.s), "g": list(self.g), "period": self.period,
+               "phase": self.phase, "color": list(self.color), "opacity": self.opacity}
+        if self.half_width is not None:
+            out["half_width"] = self.half_width
+        return out
+
+
+@dataclass(frozen=True)
+class TriangleBandsWidget(BandWidget):
+    """Triangle-wave bands: ``opacity * max(0, 1 - d(s)/h)``."""
+
+    kind = "triangle_bands"
+
+    def _profile_value(self, s, g):
+        return self.opacity * np.maximum(0.0, 1.0 - self.distance_to_peak(s) / self.h)
+
+    def along(self, s0, ds, g0, dg, t_mid):
+        s0, ds = np.asarray(s0, float), np.asarray(ds, float)
+        s_mid = s0 + ds * t_mid
+        peak = self.nearest_peak(s_mid)
+        inside = self.distance_to_peak(s_mid) < self.h
+        # Within the piece the sign of (s - peak) is fixed: a(t) is one line.
+        side = np.where(s_mid >= peak, 1.0, -1.0)
+        scale = np.where(inside, self.opacity, 0.0)
+        return LinearProfile(scale * (1.0 - side * (s0 - peak) / self.h), -scale * side * ds / self.h, inside)
+
+
+@dataclass(frozen=True)
+class SineBandsWidget(BandWidget):
+    """Raised-cosine bands: ``opacity * cos^2(pi d(s) / (2h))`` where ``d(s) < h``."""
+
+    kind = "sine_bands"
+
+    def _profile_value(self, s, g):
+        d = self.distance_to_peak(s)
+        return np.where(d < self.h, self.opacity * np.cos(np.pi * d / (2 * self.h)) ** 2, 0.0)
+
+    def along(self, s0, ds, g0, dg, t_mid):
+        s0, ds = np.asarray(s0, float), np.asarray(ds, float)
+        s_mid = s0 + ds * t_mid
+        peak = self.nearest_peak(s_mid)
+        inside = self.distance_to_peak(s_mid) < self.h
+        # cos^2(x/2) = (1 + cos x)/2 with x = pi (s - peak)/h, linear in t.
+        scale = np.where(inside, self.opacity, 0.0)
+        return CosineProfile(scale, np.pi * ds / self.h, np.pi * (s0 - peak) / self.h, inside)
+
+
+WIDGET_TYPES = {cls.kind: cls for cls in (BoxWidget, GaussianWidget, TriangleBandsWidget, SineBandsWidget)}
+
+
+def _parse_widget(index: int, data) -> Widget:
+    if not isinstance(data, dict):
+        raise TransferFunctionError(f"widgets[{index}]: must be an object, got {data!r}")
+    kind = data.get("type")
+    if kind not in WIDGET_TYPES:
+        raise TransferFunctionError(
+            f"widgets[{index}]: unknown type {kind!r}; expected one of {', '.join(WIDGET_TYPES)}")
+    where = f"widgets[{index}] ({kind})"
+    common = {"type", "color", "opacity"}
+    for required in ("color", "opacity"):
+        if required not in data:
+            raise TransferFunctionError(f"{where}: missing field {required!r}")
+    color = _color(where, data["color"])
+    opacity = _non_negative(where, "opacity", data["opacity"])
+    if kind == "box":
+        _check_keys(where, data, common | {"s", "g"})
+        return BoxWidget(color, opacity, s=_range(where, "s", data.get("s")), g=_range(where, "g", data.get("g")))
+    if kind == "gaussian":
+        _check_keys(where, data, common | {"center", "sigma", "support"})
+        sigma = _vector(where, "sigma", data.get("sigma"), 2)
+        for k, value in enumerate(sigma):
+            if value <= 0:
+                raise TransferFunctionError(f"{where}: sigma[{k}] must be > 0, got {value}")
+        return GaussianWidget(color, opacity, center=_vector(where, "center", data.get("center"), 2),
+                              sigma=sigma, support=_positive(where, "support", data.get("support", 3.0)))
+    _check_keys(where, data, common | {"s", "g", "period", "phase", "half_width"})
+    if "period" not in data:
+        raise TransferFunctionError(f"{where}: missing field 'period'")
+    half_width = data.get("half_width")
+    return WIDGET_TYPES[kind](
+        color, opacity, s=_range(where, "s", data.get("s")), g=_range(where, "g", data.get("g")),
+        period=_positive(where, "period", data["period"]), phase=_finite(where, "phase", data.get("phase", 0.0)),
+        half_width=None if half_width is None else _positive(where, "half_width", half_width))
+
+
+# ----------------------------------------------------------------------------
+# The 1D transfer function of the `1d` mode
+
+@dataclass(frozen=True)
+class Transfer1D:
+    """Piecewise-linear RGBA over ``s`` (alpha is an extinction per unit distance)."""
+
+    s: np.ndarray
+    rgba: np.ndarray
+
+    def sample(self, s) -> np.ndarray:
+        """RGBA at ``s`` (clamped to the end knots), shape ``s.shape + (4,)``."""
+        s = np.asarray(s, float)
+        return np.stack([np.interp(s, self.s, self.rgba[:, c]) for c in range(4)], axis=-1)
+
+    def support_intervals(self) -> list:
+        """``s`` intervals where the opacity can be > 0 (the ends extend to infinity)."""
+        a = self.rgba[:, 3]
+        intervals = []
+        if a[0] > 0:
+            intervals.append((-np.inf, self.s[0]))
+        for k in range(len(a) - 1):
+            if a[k] > 0 or a[k + 1] > 0:
+                intervals.append((self.s[k], self.s[k + 1]))
+        if a[-1] > 0:
+            intervals.append((self.s[-1], np.inf))
+        return intervals
+
+    def to_dict(self):
+        return {"s": self.s.tolist(), "rgba": self.rgba.tolist()}
+
+
+def _parse_transfer1d(data) -> Transfer1D:
+    where = "transfer1d"
+    if not isinstance(data, dict):
+        raise TransferFunctionError(f"{where}: must be an object with 's' and 'rgba'")
+    _check_keys(where, data, {"s", "rgba"})
+    knots, rgba = data.get("s"), data.get("rgba")
+    if not isinstance(knots, list) or len(knots) < 1:
+        raise TransferFunctionError(f"{where}: s must be a non-empty list of knots")
+    if not isinstance(rgba, list) or len(rgba) != len(knots):
+        raise TransferFunctionError(f"{where}: rgba must hold one [r, g, b, a] per knot ({len(knots)})")
+    s = np.array([_finite(where, f"s[{k}]", v) for k, v in enumerate(knots)])
+    values = np.array([_vector(where, f"rgba[{k}]", v, 4) for k, v in enumerate(rgba)])
+    if np.any(np.diff(s) <= 0):
+        raise TransferFunctionError(f"{where}: s knots must be strictly increasing, got {knots}")
+    if np.any(values < 0):
+        raise TransferFunctionError(f"{where}: rgba values must be >= 0")
+    return Transfer1D(s, values)
+
+
+# ----------------------------------------------------------------------------
+# Shading and the transfer function itself
+
+@dataclass(frozen=True)
+class Shading:
+    """Headlight shading factor ``ambient + diffuse |n.v| + specular |n.v|^shininess``."""
+
+    ambient: float = 1.0
+    diffuse: float = 0.0
+    specular: float = 0.0
+    shininess: float = 32.0
+
+    @property
+    def is_identity(self) -> bool:
+        return self.ambient == 1.0 and self.diffuse == 0.0 and self.specular == 0.0
+
+
+@dataclass(frozen=True)
+class TransferFunction:
+    """A validated `bivar-tf/1` transfer function."""
+
+    widgets: tuple = ()
+    unit_distance: float = 1.0
+    emission: str = "weighted"
+    transfer1d: Transfer1D | None = None
+    shading: Shading = field(default_factory=Shading)
+    silhouette_power: float = 0.0
+
+    def opacity_at(self, s, g) -> np.ndarray:
+        """Summed widget opacity ``sum_i a_i(s, g)``."""
+        return sum((w.opacity_at(s, g) for w in self.widgets), np.zeros(np.broadcast(s, g).shape))
+
+    def to_dict(self) -> dict:
+        out = {"format": FORMAT, "unit_distance": self.unit_distance, "emission": self.emission,
+               "widgets": [w.to_dict() for w in self.widgets],
+               "shading": {"ambient": self.shading.ambient, "diffuse": self.shading.diffuse,
+                           "specular": self.shading.specular, "shininess": self.shading.shininess},
+               "silhouette": {"power": self.silhouette_power}}
+        if self.transfer1d is not None:
+            out["transfer1d"] = self.transfer1d.to_dict()
+        return out
+
+
+def parse_transfer_function(data: dict) -> TransferFunction:
+    """Validate a `bivar-tf/1` document (already parsed JSON) and build it."""
+    if not isinstance(data, dict):
+        raise TransferFunctionError("transfer function: the document must be a JSON object")
+    if data.get("format") != FORMAT:
+        raise TransferFunctionError(f"transfer function: format must be {FORMAT!r}, got {data.get('format')!r}")
+    _check_keys("transfer function", data,
+                {"format", "unit_distance", "emission", "widgets", "transfer1d", "shading", "silhouette"})
+    emission = data.get("emission", "weighted")
+    if emission not in EMISSION_MODELS:
+        raise TransferFunctionError(
+            f"transfer function: emission must be one of {', '.join(EMISSION_MODELS)}, got {emission!r}")
+    widgets = data.get("widgets", [])
+    if not isinstance(widgets, list):
+        raise TransferFunctionError("transfer function: widgets must be a list")
+    shading = data.get("shading", {})
+    if not isinstance(shading, dict):
+        raise TransferFunctionError("shading: must be an object")
+    _check_keys("shading", shading, {"ambient", "diffuse", "specular", "shininess"})
+    silhouette = data.get("silhouette", {})
+    if not isinstance(silhouette, dict):
+        raise TransferFunctionError("silhouette: must be an object")
+    _check_keys("silhouette", silhouette, {"power"})
+    return TransferFunction(
+        widgets=tuple(_parse_widget(k, w) for k, w in enumerate(widgets)),
+        unit_distance=_positive("transfer function", "unit_distance", data.get("unit_distance", 1.0)),
+        emission=emission,
+        transfer1d=None if data.get("transfer1d") is None else _parse_transfer1d(data["transfer1d"]),
+        shading=Shading(**{k: _non_negative("shading", k, shading.get(k, getattr(Shading, k)))
+                           for k in ("ambient", "diffuse", "specular", "shininess")}),
+        silhouette_power=_non_negative("silhouette", "power", silhouette.get("power", 0.0)))
+
+
+def load_transfer_function(source) -> TransferFunction:
+    """Load a transfer function from a path, a JSON string or a dict."""
+    if isinstance(source, TransferFunction):
+        return source
+    if isinstance(source, dict):
+        return parse_transfer_function(source)
+    path = Path(source)
+    try:
+        text = path.read_text()
+    except OSError as error:
+        raise TransferFunctionError(f"{path}: cannot read transfer function ({error.strerror})") from None
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError as error:
+        raise TransferFunctionError(f"{path}: not valid JSON ({error})") from None
+    try:
+        return parse_transfer_function(data)
+    except TransferFunctionError as error:
+        raise TransferFunctionError(f"{path}: {error}") from None
+
+
+def save_transfer_function(tf: TransferFunction, path) -> None:
+    Path(path).write_text(json.dumps(tf.to_dict(), indent=2) + "\n")
+
+
+# ----------------------------------------------------------------------------
+# Culling
+
+def cell_value_boxes(mesh) -> tuple:
+    """Per-tet ``(s_min, s_max, g_min, g_max)`` over its four vertices."""
+    s, g = mesh.scalar[mesh.tets], mesh.gmag[mesh.tets]
+    return s.min(axis=1), s.max(axis=1), g.min(axis=1), g.max(axis=1)
+
+
+def visible_cells(mesh, tf: TransferFunction, mode: str = "analytic") -> np.ndarray:
+    """Conservative culling: a bool mask of the tets that may be visible.
+
+    A tet is kept when the (s, g) bounding box of its four vertices overlaps a
+    widget's support box (for mode ``1d``: when its s range overlaps an interval
+    where the 1D opacity can be > 0). Inside a tet, s and g are convex
+    combinations of the vertex values, so every value a ray can meet lies in
+    that box: no visible cell is dropped. Degenerate tets are never kept.
+    """
+    s_min, s_max, g_min, g_max = cell_value_boxes(mesh)
+    keep = np.zeros(mesh.n_tets, bool)
+    if mode == "1d":
+        if tf.transfer1d is None:
+            raise TransferFunctionError("mode 1d needs a 'transfer1d' in the transfer function")
+        for lo, hi in tf.transfer1d.support_intervals():
+            keep |= (s_max >= lo) & (s_min <= hi)
+    else:
+        for widget in tf.widgets:
+            if widget.opacity == 0:
+                continue
+            r_s_lo, r_s_hi, r_g_lo, r_g_hi = widget.region()
+            keep |= (s_max >= r_s_lo) & (s_min <= r_s_hi) & (g_max >= r_g_lo) & (g_min <= r_g_hi)
+    return keep & ~mesh.degenerate
+
+
+def paper_visible_cells(mesh, tf: TransferFunction) -> np.ndarray:
+    """The paper's culling rule (Section 3.1), kept for comparison only.
+
+    A tet is kept when one of its vertices has non-zero opacity. It drops tets
+    whose values pass through a widget that no vertex falls in (a narrow band
+    or Gaussian between the vertex values).
+    """
+    vertex_visible = tf.opacity_at(mesh.scalar, mesh.gmag) > 0
+    return vertex_visible[mesh.tets].any(axis=1) & ~mesh.degenerate

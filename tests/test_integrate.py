@@ -1,0 +1,173 @@
+"""Exact segment integration against a high-precision mpmath reference."""
+import numpy as np
+import pytest
+
+import mp_reference as ref
+from bivar.core.integrate import composite_front_to_back, integrate_segments
+from bivar.core.transfer import parse_transfer_function
+
+
+def make_tf(widgets, emission="weighted", unit_distance=1.0, transfer1d=None):
+    data = {"format": "bivar-tf/1", "emission": emission, "unit_distance": unit_distance, "widgets": widgets}
+    if transfer1d:
+        data["transfer1d"] = transfer1d
+    return data
+
+
+BOX = {"type": "box", "s": [0.2, 0.7], "g": [0.0, 5.0], "color": [1, 0.5, 0.1], "opacity": 2.0}
+GAUSS = {"type": "gaussian", "center": [0.5, 1.0], "sigma": [0.08, 0.5], "color": [0.2, 0.6, 1], "opacity": 8.0}
+TRIANGLE = {"type": "triangle_bands", "s": [0.0, 1.0], "g": [0.0, 9.0], "period": 0.1, "phase": 0.05,
+            "half_width": 0.02, "color": [1, 1, 1], "opacity": 20.0}
+SINE = {"type": "sine_bands", "s": [0.0, 1.0], "g": [0.0, 9.0], "period": 0.1, "color": [0.9, 0.2, 0.2],
+        "opacity": 5.0}
+WIDE_TRIANGLE = dict(TRIANGLE, half_width=0.08)
+WIDE_SINE = dict(SINE, half_width=0.07)
+
+# (widgets, D, s_f, g_f, s_b, g_b): the hard cases of each form.
+CASES = {
+    "box through": ([BOX], 1.3, 0.1, 1.0, 0.9, 2.0),
+    "box opaque": ([BOX], 5e3, 0.3, 1.0, 0.4, 2.0),
+    "gaussian crossing": ([GAUSS], 0.7, 0.1, 0.2, 0.9, 2.5),
+    "gaussian constant values": ([GAUSS], 0.4, 0.52, 1.1, 0.52, 1.1),
+    "gaussian nearly constant": ([GAUSS], 0.4, 0.52, 1.1, 0.52 + 1e-11, 1.1 - 1e-11),
+    "gaussian far tail": ([dict(GAUSS, support=40.0)], 2.0, 0.5 + 30 * 0.08, 1.0, 0.5 + 38 * 0.08, 1.2),
+    "gaussian tau 1e4": ([dict(GAUSS, opacity=4e4)], 1.0, 0.45, 0.9, 0.6, 1.2),
+    "gaussian along g only": ([GAUSS], 1.0, 0.5, -1.0, 0.5, 3.0),
+    "triangle many peaks": ([TRIANGLE], 0.9, 0.03, 1.0, 0.97, 1.0),
+    "triangle overlapping bands": ([WIDE_TRIANGLE], 0.9, 0.01, 1.0, 0.77, 1.0),
+    "sine many peaks": ([SINE], 1.1, 0.0, 0.5, 0.93, 3.0),
+    "sine overlapping bands": ([WIDE_SINE], 1.1, 0.02, 0.5, 0.61, 3.0),
+    "sine constant at peak": ([SINE], 0.3, 0.5, 0.5, 0.5, 0.5),
+    "triangle leaving region in g": ([TRIANGLE], 1.0, 0.1, 8.0, 0.6, 10.0),
+    "overlap box+gaussian": ([BOX, GAUSS], 0.8, 0.15, 0.5, 0.8, 1.8),
+    "overlap all four": ([BOX, GAUSS, TRIANGLE, SINE], 0.6, 0.05, 0.3, 0.95, 2.2),
+    "reversed direction": ([BOX, GAUSS, TRIANGLE, SINE], 0.6, 0.95, 2.2, 0.05, 0.3),
+    "outside every region": ([BOX, GAUSS], 1.0, 2.0, 20.0, 3.0, 21.0),
+}
+
+
+@pytest.mark.parametrize("emission", ["weighted", "paper"])
+@pytest.mark.parametrize("name", sorted(CASES))
+def test_analytic_matches_high_precision_reference(name, emission):
+    widgets, D, sf, gf, sb, gb = CASES[name]
+    data = make_tf(widgets, emission)
+    tau, rgb = integrate_segments(parse_transfer_function(data), [D], [sf], [gf], [sb], [gb])
+    tau_ref, rgb_ref = ref.segment(data, D, sf, gf, sb, gb)
+    assert tau[0] == pytest.approx(float(tau_ref), rel=1e-11, abs=1e-13)
+    np.testing.assert_allclose(rgb[0], np.array(rgb_ref, dtype=float), rtol=1e-10, atol=1e-13)
+
+
+def test_zero_and_tiny_lengths():
+    data = make_tf([BOX, GAUSS, TRIANGLE, SINE], "paper")
+    tf = parse_transfer_function(data)
+    tau, rgb = integrate_segments(tf, [0.0, 1e-14], [0.3, 0.3], [1.0, 1.0], [0.6, 0.6], [1.5, 1.5])
+    assert tau[0] == 0 and np.all(rgb[0] == 0)
+    tau_ref, rgb_ref = ref.segment(data, 1e-14, 0.3, 1.0, 0.6, 1.5)
+    assert tau[1] == pytest.approx(float(tau_ref), rel=1e-10)
+    np.testing.assert_allclose(rgb[1], np.array(rgb_ref, dtype=float), rtol=1e-10)
+
+
+@pytest.mark.parametrize("scale", [1e-20, 1e20])
+def test_huge_and_tiny_data_ranges_scale_exactly(scale):
+    """Scaling the data and the widgets' s axis together changes nothing."""
+    def scaled(w):
+        w = dict(w)
+        for key in ("s", "center", "sigma"):
+            if key in w:
+                w[key] = [w[key][0] * scale, w[key][1]]
+        for key in ("period", "phase", "half_width"):
+            if key in w:
+                w[key] = w[key] * scale
+        return w
+
+    widgets = [BOX, GAUSS, TRIANGLE, SINE]
+    base = parse_transfer_function(make_tf(widgets))
+    big = parse_transfer_function(make_tf([scaled(w) for w in widgets]))
+    D, sf, gf, sb, gb = 0.6, 0.05, 0.3, 0.95, 2.2
+    tau0, rgb0 = integrate_segments(base, [D], [sf], [gf], [sb], [gb])
+    tau1, rgb1 = integrate_segments(big, [D], [sf * scale], [gf], [sb * scale], [gb])
+    np.testing.assert_allclose(tau1, tau0, rtol=1e-9)
+    np.testing.assert_allclose(rgb1, rgb0, rtol=1e-9)
+
+
+def test_narrow_gaussian_of_one_millionth_of_the_range():
+    narrow = dict(GAUSS, sigma=[1e-6, 0.5], opacity=3e5)
+    data = make_tf([narrow], "paper")
+    tau, rgb = integrate_segments(parse_transfer_function(data), [1.0], [0.0], [1.0], [1.0], [1.0])
+    tau_ref, rgb_ref = ref.segment(data, 1.0, 0.0, 1.0, 1.0, 1.0)
+    assert tau[0] == pytest.approx(float(tau_ref), rel=1e-10)
+    np.testing.assert_allclose(rgb[0], np.array(rgb_ref, dtype=float), rtol=1e-9)
+
+
+def test_dense_bands_thousands_of_peaks_per_segment():
+    """A period far below the segment's value range: exact piece by piece."""
+    dense = dict(SINE, period=1e-3, opacity=0.5)
+    tf = parse_transfer_function(make_tf([dense], "paper"))
+    tau, rgb = integrate_segments(tf, [2.0], [0.0], [1.0], [1.0], [1.0])
+    # Whole periods: the mean of cos^2 over a period is 1/2, so tau = D * op / 2.
+    assert tau[0] == pytest.approx(2.0 * 0.5 / 2, rel=1e-10)
+    # Many thin bands behave like a homogeneous medium of the same mean
+    # extinction, with paper emission equal to the colour wherever a > 0.
+    expected = np.array(dense["color"]) * (1 - np.exp(-tau[0])) / (0.5 / 2)
+    np.testing.assert_allclose(rgb[0], expected, rtol=2e-3)
+
+
+def test_vectorized_batch_equals_one_by_one():
+    rng = np.random.default_rng(3)
+    tf = parse_transfer_function(make_tf([BOX, GAUSS, TRIANGLE, SINE], "paper"))
+    n = 200
+    D = rng.uniform(0, 2, n)
+    sf, sb = rng.uniform(-0.1, 1.1, n), rng.uniform(-0.1, 1.1, n)
+    gf, gb = rng.uniform(0, 3, n), rng.uniform(0, 3, n)
+    tau, rgb = integrate_segments(tf, D, sf, gf, sb, gb)
+    for k in range(0, n, 37):
+        t1, c1 = integrate_segments(tf, D[k:k + 1], sf[k:k + 1], gf[k:k + 1], sb[k:k + 1], gb[k:k + 1])
+        assert t1[0] == pytest.approx(tau[k], rel=1e-12, abs=1e-15)
+        np.testing.assert_allclose(c1[0], rgb[k], rtol=1e-11, atol=1e-14)
+
+
+@pytest.mark.parametrize("emission", ["weighted", "paper"])
+@pytest.mark.parametrize("n_parts", [1, 4, 10])
+def test_approx_mode_is_the_spec_definition(emission, n_parts):
+    data = make_tf([BOX, GAUSS, SINE], emission)
+    D, sf, gf, sb, gb = 0.9, 0.1, 0.4, 0.8, 2.0
+    tau, rgb = integrate_segments(parse_transfer_function(data), [D], [sf], [gf], [sb], [gb],
+                                  mode="approx", n_parts=n_parts)
+    tau_ref, rgb_ref = ref.approx_segment(data, D, sf, gf, sb, gb, n_parts)
+    assert tau[0] == pytest.approx(float(tau_ref), rel=1e-11)
+    np.testing.assert_allclose(rgb[0], np.array(rgb_ref, dtype=float), rtol=1e-10, atol=1e-14)
+
+
+def test_approx_converges_to_analytic():
+    tf = parse_transfer_function(make_tf([GAUSS, SINE]))
+    args = ([0.9], [0.1], [0.4], [0.8], [2.0])
+    _, exact = integrate_segments(tf, *args)
+    errors = [np.abs(integrate_segments(tf, *args, mode="approx", n_parts=n)[1] - exact).max()
+              for n in (2, 8, 32, 128)]
+    assert all(b < a for a, b in zip(errors, errors[1:]))
+    assert errors[-1] < 1e-3
+
+
+TF1D = {"s": [0.0, 0.3, 0.5, 1.0], "rgba": [[0, 0, 0, 0], [1, 0.4, 0, 4], [0.2, 0.2, 1, 1], [1, 1, 1, 0]]}
+
+
+@pytest.mark.parametrize("segment", [(0.8, 0.1, 0.9), (0.8, 0.9, 0.1), (3.0, 0.35, 0.35),
+                                     (0.5, -1.0, 2.0), (1e3, 0.2, 0.45), (1e-9, 0.2, 0.6)])
+def test_transfer1d_mode_matches_reference(segment):
+    D, sf, sb = segment
+    data = make_tf([], transfer1d=TF1D, unit_distance=0.7)
+    tau, rgb = integrate_segments(parse_transfer_function(data), [D], [sf], [0.0], [sb], [0.0], mode="1d")
+    tau_ref, rgb_ref = ref.transfer1d_segment(data, D, sf, sb)
+    assert tau[0] == pytest.approx(float(tau_ref), rel=1e-11, abs=1e-15)
+    np.testing.assert_allclose(rgb[0], np.array(rgb_ref, dtype=float), rtol=1e-9, atol=1e-15)
+
+
+def test_composite_front_to_back_by_hand():
+    group = np.array([0, 0, 0, 2])
+    color = np.array([[1.0, 0, 0], [0, 1.0, 0], [0, 0, 1.0], [0.5, 0.5, 0.5]])
+    transmit = np.array([0.5, 0.25, 0.0, 0.1])
+    rgb, through = composite_front_to_back(group, 3, color, transmit)
+    np.testing.assert_allclose(rgb[0], [1.0, 0.5, 0.125])
+    np.testing.assert_allclose(rgb[1], 0)
+    np.testing.assert_allclose(rgb[2], 0.5)
+    np.testing.assert_allclose(through, [0.0, 1.0, 0.1])

@@ -1,0 +1,158 @@
+"""Transfer-function format, validation, widgets and culling."""
+import json
+
+import numpy as np
+import pytest
+
+from bivar.core.errors import TransferFunctionError
+from bivar.core.integrate import integrate_segments
+from bivar.core.mesh import build_mesh
+from bivar.core.transfer import (load_transfer_function, paper_visible_cells, parse_transfer_function,
+                                 save_transfer_function, visible_cells)
+
+SPEC_EXAMPLE = {
+    "format": "bivar-tf/1",
+    "unit_distance": 1.0,
+    "emission": "weighted",
+    "widgets": [
+        {"type": "box", "s": [0.2, 0.4], "g": [0.0, 5.0], "color": [1, 0.5, 0.1], "opacity": 2.0},
+        {"type": "gaussian", "center": [0.6, 1.0], "sigma": [0.05, 0.3], "support": 3.0,
+         "color": [0.2, 0.6, 1], "opacity": 8.0},
+        {"type": "triangle_bands", "s": [0.0, 1.0], "g": [0.5, 9.0], "period": 0.1, "phase": 0.05,
+         "half_width": 0.02, "color": [1, 1, 1], "opacity": 20.0},
+        {"type": "sine_bands", "s": [0.0, 1.0], "g": [0.0, 9.0], "period": 0.1, "phase": 0.0,
+         "half_width": 0.05, "color": [0.9, 0.2, 0.2], "opacity": 5.0},
+    ],
+    "transfer1d": {"s": [0.0, 0.5, 1.0], "rgba": [[0, 0, 0, 0], [1, 0.4, 0, 4], [1, 1, 1, 0]]},
+    "shading": {"ambient": 1.0, "diffuse": 0.0, "specular": 0.0, "shininess": 32.0},
+    "silhouette": {"power": 0.0},
+}
+
+
+def test_spec_example_round_trips(tmp_path):
+    tf = parse_transfer_function(SPEC_EXAMPLE)
+    path = tmp_path / "tf.json"
+    save_transfer_function(tf, path)
+    again = load_transfer_function(path)
+    assert again.to_dict() == tf.to_dict()
+    assert [w.kind for w in again.widgets] == ["box", "gaussian", "triangle_bands", "sine_bands"]
+
+
+def test_defaults():
+    tf = parse_transfer_function({"format": "bivar-tf/1", "widgets": [
+        {"type": "gaussian", "center": [0, 0], "sigma": [1, 1], "color": [1, 1, 1], "opacity": 1},
+        {"type": "sine_bands", "s": [0, 1], "g": [0, 1], "period": 0.2, "color": [1, 1, 1], "opacity": 1}]})
+    assert tf.unit_distance == 1.0 and tf.emission == "weighted" and tf.silhouette_power == 0.0
+    assert tf.widgets[0].support == 3.0 and tf.widgets[0].region() == (-3, 3, -3, 3)
+    assert tf.widgets[1].phase == 0.0 and tf.widgets[1].h == 0.1  # half a period: the raised cosine
+    s = np.linspace(0, 1, 101)
+    raised_cosine = 0.5 * (1 + np.cos(2 * np.pi * s / 0.2))
+    np.testing.assert_allclose(tf.widgets[1].opacity_at(s, 0.5), raised_cosine, atol=1e-12)
+    assert tf.shading.ambient == 1 and tf.shading.diffuse == 0 and tf.shading.shininess == 32
+
+
+def test_widget_profiles_follow_the_table():
+    tf = parse_transfer_function(SPEC_EXAMPLE)
+    box, gauss, tri, sine = tf.widgets
+    assert box.opacity_at(0.2, 5.0) == 2.0 and box.opacity_at(0.41, 1.0) == 0.0  # ends inclusive
+    assert gauss.opacity_at(0.6 + 0.05, 1.0) == pytest.approx(8 * np.exp(-0.5))
+    assert gauss.opacity_at(0.6 + 0.151, 1.0) == 0.0  # outside 3 sigma
+    assert tri.opacity_at(0.05, 1.0) == 20.0 and tri.opacity_at(0.06, 1.0) == pytest.approx(10.0)
+    assert tri.opacity_at(0.08, 1.0) == 0.0 and tri.opacity_at(0.05, 0.4) == 0.0
+    assert sine.opacity_at(0.125, 1.0) == pytest.approx(5 * np.cos(np.pi * 0.025 / 0.1) ** 2)
+
+
+BAD = [
+    ({"widgets": [{"type": "cone", "color": [1, 1, 1], "opacity": 1}]}, r"widgets\[0\]: unknown type 'cone'"),
+    ({"widgets": [{"type": "box", "s": [0, 1], "g": [0, 1], "color": [1, 1, 1], "opacity": -1}]},
+     r"widgets\[0\] \(box\): opacity must be >= 0"),
+    ({"widgets": [{"type": "gaussian", "center": [0, 0], "sigma": [0.1, -2], "color": [1, 1, 1], "opacity": 1}]},
+     r"widgets\[0\] \(gaussian\): sigma\[1\] must be > 0"),
+    ({"widgets": [{"type": "sine_bands", "s": [0, 1], "g": [0, 1], "period": 0, "color": [1, 1, 1],
+                   "opacity": 1}]}, r"sine_bands\): period must be > 0"),
+    ({"widgets": [{"type": "box", "s": [0.5, 0.1], "g": [0, 1], "color": [1, 1, 1], "opacity": 1}]},
+     r"widgets\[0\] \(box\): s has lo > hi"),
+    ({"widgets": [{"type": "box", "s": [0, float("nan")], "g": [0, 1], "color": [1, 1, 1], "opacity": 1}]},
+     r"s\[1\] must be a finite number"),
+    ({"widgets": [{"type": "box", "s": [0, 1], "g": [0, 1], "color": [1, 1], "opacity": 1}]},
+     r"color must be a list of 3"),
+    ({"widgets": [{"type": "box", "s": [0, 1], "g": [0, 1], "color": [1, 1, 1], "opacity": 1, "opactiy": 2}]},
+     r"unknown field\(s\) opactiy"),
+    ({"widgets": [{"type": "triangle_bands", "s": [0, 1], "g": [0, 1], "color": [1, 1, 1], "opacity": 1}]},
+     r"missing field 'period'"),
+    ({"emission": "glow"}, r"emission must be one of weighted, paper"),
+    ({"unit_distance": 0}, r"unit_distance must be > 0"),
+    ({"transfer1d": {"s": [0, 0.5, 0.5], "rgba": [[0, 0, 0, 0]] * 3}}, r"strictly increasing"),
+    ({"transfer1d": {"s": [0, 1], "rgba": [[0, 0, 0, 0]]}}, r"one \[r, g, b, a\] per knot"),
+    ({"shading": {"diffuse": -1}}, r"shading: diffuse must be >= 0"),
+    ({"silhouette": {"power": float("inf")}}, r"silhouette: power must be a finite number"),
+]
+
+
+@pytest.mark.parametrize("patch, message", BAD, ids=[m for _, m in BAD])
+def test_bad_input_names_the_widget_and_field(patch, message):
+    data = {"format": "bivar-tf/1", **patch}
+    with pytest.raises(TransferFunctionError, match=message):
+        parse_transfer_function(data)
+
+
+def test_bad_files(tmp_path):
+    with pytest.raises(TransferFunctionError, match="cannot read"):
+        load_transfer_function(tmp_path / "missing.json")
+    broken = tmp_path / "broken.json"
+    broken.write_text("{not json")
+    with pytest.raises(TransferFunctionError, match="not valid JSON"):
+        load_transfer_function(broken)
+    wrong = tmp_path / "wrong.json"
+    wrong.write_text(json.dumps({"format": "bivar-tf/2"}))
+    with pytest.raises(TransferFunctionError, match=r"wrong.json: .*format must be 'bivar-tf/1'"):
+        load_transfer_function(wrong)
+
+
+def _one_tet(values, gmag=None):
+    points = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]], float)
+    mesh = build_mesh(points, np.array([[0, 1, 2, 3]]), np.asarray(values, float), scalar_name="s",
+                      gmag=None if gmag is None else np.asarray(gmag, float))
+    return mesh
+
+
+def test_paper_culling_drops_a_visible_cell_ours_keeps_it():
+    """A narrow Gaussian between the vertex values: no vertex sees it, rays do."""
+    mesh = _one_tet([0.0, 1.0, 0.2, 0.3], gmag=[1.0, 1.0, 1.0, 1.0])
+    tf = parse_transfer_function({"format": "bivar-tf/1", "widgets": [
+        {"type": "gaussian", "center": [0.6, 1.0], "sigma": [0.01, 1.0], "color": [1, 1, 1], "opacity": 50}]})
+    assert not paper_visible_cells(mesh, tf)[0]
+    assert visible_cells(mesh, tf)[0]
+    # And the cell does show: a segment from vertex 0 (s = 0) to vertex 1 (s = 1)
+    # inside it crosses s = 0.6.
+    tau, _ = integrate_segments(tf, [1.0], [0.0], [1.0], [1.0], [1.0])
+    assert tau[0] > 0.5
+
+
+def test_culling_by_gradient_range_and_1d_support():
+    mesh = _one_tet([0.0, 0.1, 0.2, 0.3], gmag=[5.0, 6.0, 7.0, 8.0])
+    tf = parse_transfer_function({"format": "bivar-tf/1", "widgets": [
+        {"type": "box", "s": [0.0, 1.0], "g": [0.0, 4.9], "color": [1, 1, 1], "opacity": 1}],
+        "transfer1d": {"s": [0.5, 1.0], "rgba": [[1, 1, 1, 0], [1, 1, 1, 1]]}})
+    assert not visible_cells(mesh, tf)[0]
+    assert not visible_cells(mesh, tf, mode="1d")[0]  # opacity 0 at and below s = 0.5
+    tf1 = parse_transfer_function({"format": "bivar-tf/1",
+                                   "transfer1d": {"s": [0.5, 1.0], "rgba": [[1, 1, 1, 2], [1, 1, 1, 1]]}})
+    assert visible_cells(mesh, tf1, mode="1d")[0]  # clamped: opacity 2 below s = 0.5
+    zero = parse_transfer_function({"format": "bivar-tf/1", "widgets": [
+        {"type": "box", "s": [0.0, 1.0], "g": [0.0, 10], "color": [1, 1, 1], "opacity": 0}]})
+    assert not visible_cells(mesh, zero)[0]
+
+
+def test_degenerate_cells_are_never_visible():
+    points = np.array([[0, 0, 0], [1, 0, 0], [2, 0, 0], [0, 1, 0]], float)  # flat
+    mesh = build_mesh(points, np.array([[0, 1, 2, 3]]), np.array([0.5, 0.5, 0.5, 0.5]), scalar_name="s")
+    tf = parse_transfer_function(SPEC_EXAMPLE)
+    assert mesh.degenerate[0] and not visible_cells(mesh, tf)[0]
+
+
+def test_footprints_list_band_peaks_inside_the_box():
+    tf = parse_transfer_function(SPEC_EXAMPLE)
+    footprint = tf.widgets[2].footprint(2, 0.0, 0.5)
+    np.testing.assert_allclose(footprint["peaks"], [0.05, 0.15, 0.25, 0.35, 0.45])
+    assert tf.widgets[1].footprint(1)["sigma"] == (0.05, 0.3)
