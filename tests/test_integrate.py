@@ -72,7 +72,9 @@ def test_huge_and_tiny_data_ranges_scale_exactly(scale):
     """Scaling the data and the widgets' s axis together changes nothing."""
     def scaled(w):
         w = dict(w)
-        for key in ("s", "center", "sigma"):
+        if "s" in w:
+            w["s"] = [w["s"][0] * scale, w["s"][1] * scale]
+        for key in ("center", "sigma"):  # their s components
             if key in w:
                 w[key] = [w[key][0] * scale, w[key][1]]
         for key in ("period", "phase", "half_width"):

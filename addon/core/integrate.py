@@ -283,30 +283,36 @@ _NODES_8, _WEIGHTS_8 = np.polynomial.legendre.leggauss(8)
 _NODES_16, _WEIGHTS_16 = np.polynomial.legendre.leggauss(16)
 
 
-def adaptive_integrate(integrand, owners, lo, hi, *, scale, rtol=1e-13, max_depth=60):
+def adaptive_integrate(integrand, owners, lo, hi, *, scale, rtol=1e-13, max_depth=48,
+                       max_intervals=1 << 20):
     """Integrate a vector-valued function of ``t`` over ``[lo, hi]`` per owner.
 
     ``integrand(owners, t)`` takes owner ids (k,) and points (k, q) and returns
     (k, q, c). Intervals are halved until 8- and 16-point Gauss-Legendre agree
     to ``rtol`` of the result or of ``scale`` (an upper bound of the integral,
-    shared out by interval length). Vectorized over all intervals at once.
+    shared out by interval length), or down to the floating-point noise of
+    ``t`` itself: a feature of width w near ``t`` is resolved to about
+    ``eps |t| / w`` only, and asking for more would halve forever. Vectorized
+    over all intervals at once; ``max_intervals`` bounds the work list.
     """
     owners = np.asarray(owners)
     slot = np.arange(len(owners))
     result = None
     a, b = np.asarray(lo, float), np.asarray(hi, float)
     total = b - a
+    nodes = np.concatenate([_NODES_8, _NODES_16])
     for depth in range(max_depth):
         mid, half = 0.5 * (a + b), 0.5 * (b - a)
-        both = np.concatenate([_NODES_8, _NODES_16])
-        values = integrand(owners[slot], mid[:, None] + half[:, None] * both)
+        values = integrand(owners[slot], mid[:, None] + half[:, None] * nodes)
         coarse = half[:, None] * np.einsum("kqc,q->kc", values[:, :8], _WEIGHTS_8)
         fine = half[:, None] * np.einsum("kqc,q->kc", values[:, 8:], _WEIGHTS_16)
         if result is None:
             result = np.zeros((len(owners), values.shape[2]))
         error = np.abs(fine - coarse).max(axis=1)
-        allowed = rtol * np.maximum(np.abs(fine).max(axis=1), scale[slot] * (b - a) / total[slot])
-        done = (error <= allowed) | (depth == max_depth - 1)
+        size = np.abs(fine).max(axis=1)
+        noise = 64 * np.finfo(float).eps * np.maximum(np.abs(a), np.abs(b)) / np.maximum(b - a, 1e-300)
+        allowed = np.maximum(rtol, noise) * np.maximum(size, scale[slot] * (b - a) / total[slot])
+        done = (error <= allowed) | (depth == max_depth - 1) | (2 * len(slot) > max_intervals)
         np.add.at(result, slot[done], fine[done])
         keep = ~done
         slot, a, b, mid = slot[keep], a[keep], b[keep], mid[keep]
