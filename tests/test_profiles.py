@@ -22,8 +22,22 @@ GAUSSIAN_CASES = [
 
 
 def mp_gaussian(us, vs, ug, vg, t0, t1):
-    return mp.quad(lambda t: mp.exp(-((us * t + vs) ** 2 + (ug * t + vg) ** 2) / 2),
-                   mp.linspace(t0, t1, 40))
+    """The integral in 40 digits: by quadrature where the exponent is nearly
+    constant, else from mpmath's erfc of the completed square (mpmath's
+    quadrature is not reliable in the far tails)."""
+    with mp.workdps(40):
+        speed2 = us ** 2 + ug ** 2
+        if speed2 * (t1 - t0) ** 2 < 1e-6:
+            return mp.quad(lambda t: mp.exp(-((us * t + vs) ** 2 + (ug * t + vg) ** 2) / 2), [t0, t1])
+        A = mp.sqrt(speed2 / 2)
+        B = (us * vs + ug * vg) / (2 * A)
+        c = (vs ** 2 + vg ** 2) / 2 - B ** 2
+        x0, x1 = A * t0 + B, A * t1 + B
+        if x0 + x1 >= 0:
+            difference = mp.erfc(x0) - mp.erfc(x1)
+        else:
+            difference = mp.erfc(-x1) - mp.erfc(-x0)
+        return mp.exp(-c) * mp.sqrt(mp.pi) / (2 * A) * difference
 
 
 @pytest.mark.parametrize("case", GAUSSIAN_CASES, ids=[str(c) for c in GAUSSIAN_CASES])
