@@ -5,10 +5,7 @@ Run from the repository root::
     .venv/bin/python benchmarks/bench_trace.py [--sizes 128 512] [--views overview inside] [--repeat 1]
 
 "peak RSS" is the process's high-water mark so far (it never goes down), so
-run one view and size alone to read the memory of that case. The mesh is read
-with pyvista (this script is not part of the numpy-only core).
-Degenerate cells are flagged as spec section 1 defines them,
-``|V| <= 1e-12 L^3`` with ``L`` the bounding-box diagonal. The camera looks at
+run one view and size alone to read the memory of that case. The camera looks at
 the centre of the bounding box from a distance at which the bounding sphere
 fits the vertical field of view, so the whole mesh is in the picture.
 """
@@ -20,27 +17,13 @@ import time
 from pathlib import Path
 
 import numpy as np
-import pyvista as pv
 
 from bivar.core.camera import Camera
 from bivar.core.mesh import TetMesh
 from bivar.core.raycast import trace_camera
+from bivar.io.readers import read_mesh
 
-DATA = Path(__file__).resolve().parents[1].parent / "shared" / "datasets" / "bluntfin" / "bluntfin_tets.vtu"
-
-
-def load_bluntfin(path: Path) -> TetMesh:
-    grid = pv.read(str(path))
-    points = np.asarray(grid.points, dtype=np.float64)
-    tets = np.asarray(grid.cells_dict[10], dtype=np.int64)
-    p = points[tets]
-    volume = np.einsum("ij,ij->i", np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), p[:, 3] - p[:, 0]) / 6.0
-    diag = float(np.linalg.norm(points.max(axis=0) - points.min(axis=0)))
-    n = len(points)
-    # Gradients do not matter for tracing; zeros keep the benchmark about tracing.
-    return TetMesh(points=points, tets=tets, scalar=np.asarray(grid.point_data["Density"], dtype=np.float64),
-                   scalar_name="Density", gradient=np.zeros((n, 3)), gmag=np.zeros(n),
-                   degenerate=np.abs(volume) <= 1e-12 * diag ** 3)
+DATA = Path(__file__).resolve().parents[1] / "samples" / "bluntfin" / "bluntfin_tets.vtu"
 
 
 def overview_camera(mesh: TetMesh, size: int, fov_y: float = 30.0) -> Camera:
@@ -72,7 +55,7 @@ def main() -> None:
     parser.add_argument("--repeat", type=int, default=1)
     args = parser.parse_args()
 
-    mesh = load_bluntfin(args.mesh)
+    mesh = read_mesh(args.mesh)
     print(f"mesh: {args.mesh.name}, {mesh.n_tets} tets, {int(mesh.degenerate.sum())} degenerate; "
           f"peak RSS after loading {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MB")
     print(f"{'view':>9} {'image':>9} {'wall s':>8} {'cpu s':>8} {'segments':>11} {'rays hit':>9} {'seg/hit ray':>11} {'peak RSS MB':>11}")
