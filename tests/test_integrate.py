@@ -173,3 +173,18 @@ def test_composite_front_to_back_by_hand():
     np.testing.assert_allclose(rgb[1], 0)
     np.testing.assert_allclose(rgb[2], 0.5)
     np.testing.assert_allclose(through, [0.0, 1.0, 0.1])
+
+
+def test_chunking_changes_nothing(monkeypatch):
+    import bivar.core.integrate as integrate
+
+    tf = parse_transfer_function(make_tf([GAUSS, dict(SINE, period=0.03)], "paper"))
+    rng = np.random.default_rng(0)
+    args = [rng.uniform(0, 2, 300)] + [rng.uniform(0, 1, 300) for _ in range(4)]
+    whole = integrate_segments(tf, *args)
+    monkeypatch.setattr(integrate, "_MAX_PIECES_PER_CHUNK", 40)
+    pieces = integrate_segments(tf, *args)
+    np.testing.assert_allclose(pieces[0], whole[0], rtol=1e-14)  # summation order: an ulp
+    np.testing.assert_allclose(pieces[1], whole[1], rtol=1e-14, atol=1e-300)
+    empty = integrate_segments(tf, [], [], [], [], [])
+    assert empty[0].shape == (0,) and empty[1].shape == (0, 3)

@@ -82,14 +82,13 @@ def _chunked(kernel, tf, D, sf, gf, sb, gb, cost):
     """Run ``kernel`` over runs of segments whose summed ``cost`` stays bounded."""
     tau = np.zeros(len(D))
     rgb = np.zeros((len(D), 3))
-    bounds = np.searchsorted(np.cumsum(cost), np.arange(1, int(cost.sum() // _MAX_PIECES_PER_CHUNK) + 1)
-                             * _MAX_PIECES_PER_CHUNK)
-    start = 0
-    for stop in list(np.unique(np.clip(bounds + 1, 1, len(D)))) + [len(D)]:
-        if stop > start:
-            part = slice(start, stop)
-            tau[part], rgb[part] = kernel(tf, D[part], sf[part], gf[part], sb[part], gb[part])
-            start = stop
+    running = np.cumsum(cost)
+    cuts = np.searchsorted(running, np.arange(1, int(running[-1] // _MAX_PIECES_PER_CHUNK) + 1)
+                           * _MAX_PIECES_PER_CHUNK) if len(D) else []
+    bounds = np.unique(np.concatenate([[0], cuts, [len(D)]]).astype(int))
+    for start, stop in zip(bounds[:-1], bounds[1:]):
+        part = slice(start, stop)
+        tau[part], rgb[part] = kernel(tf, D[part], sf[part], gf[part], sb[part], gb[part])
     return tau, rgb
 
 
