@@ -3,7 +3,7 @@
     bivar info MESH
     bivar histogram MESH [--tf TF.json] --out hist.png
     bivar render MESH --tf TF.json --camera CAM.json --out OUT.npy|OUT.png
-                 [--backend cpu] [--mode analytic|approx|1d] [--segments N]
+                 [--backend gl|cpu] [--mode analytic|approx|1d] [--segments N]
 
 MESH is any file pyvista reads, or PLOT3D given as ``--xyz F --q F``. Bad input
 ends with one line naming the problem and exit status 2, never a traceback.
@@ -21,7 +21,7 @@ import numpy as np
 
 from .core.errors import BivarError
 
-BACKENDS = ("cpu",)
+BACKENDS = ("gl", "cpu")
 
 
 def _mesh_arguments(parser: argparse.ArgumentParser) -> None:
@@ -126,16 +126,27 @@ def cmd_render(args) -> int:
             assert len(background) == 3
         except (ValueError, AssertionError):
             raise BivarError(f"--background {args.background!r}: give three numbers, e.g. 1,1,1") from None
+    if args.backend == "gl":
+        # Fail early (before the import) when there is no EGL / GL 3.3.
+        from .gl.context import shared_context
+        shared_context()
     mesh, load_seconds = _timed_load(args)
-    stats = RenderStats()
     clock = time.perf_counter()
-    image = render_cpu(mesh, tf, camera, mode=args.mode, n_parts=args.segments, stats=stats)
+    if args.backend == "gl":
+        from .gl import GLStats, render_gl
+        stats = GLStats()
+        image = render_gl(mesh, tf, camera, mode=args.mode, n_parts=args.segments, stats=stats)
+        extra = f"order {stats.order}"
+    else:
+        stats = RenderStats()
+        image = render_cpu(mesh, tf, camera, mode=args.mode, n_parts=args.segments, stats=stats)
+        extra = f"{stats.segments:,} segments"
     seconds = time.perf_counter() - clock
     save_image(out, image, background)
     steps = ", ".join(f"{k} {v:.2f} s" for k, v in stats.seconds.items())
     print(f"{out}: {camera.width}x{camera.height}, mode {args.mode}, backend {args.backend}; "
           f"{stats.cells_drawn:,} of {stats.cells_total:,} cells drawn ({stats.cells_culled:,} culled), "
-          f"{stats.segments:,} segments; render {seconds:.2f} s ({steps}); import {load_seconds:.2f} s")
+          f"{extra}; render {seconds:.2f} s ({steps}); import {load_seconds:.2f} s")
     if args.reference:
         reference = np.load(args.reference)
         error = image_error(image, reference)
@@ -165,8 +176,9 @@ def build_parser() -> argparse.ArgumentParser:
     render.add_argument("--tf", required=True, help="bivar-tf/1 JSON file")
     render.add_argument("--camera", required=True, help="bivar-camera/1 JSON file")
     render.add_argument("--out", required=True, help="output image: .npy (float32 RGBA) or .png (8-bit sRGB)")
-    render.add_argument("--backend", choices=BACKENDS, default="cpu",
-                        help="cpu: the exact reference renderer")
+    render.add_argument("--backend", choices=BACKENDS, default="gl",
+                        help="gl: the GPU projected-tetrahedra pass (OpenGL 3.3 on EGL, headless; default); "
+                             "cpu: the exact reference renderer")
     render.add_argument("--mode", choices=("analytic", "approx", "1d"), default="analytic")
     render.add_argument("--segments", type=int, default=10, help="parts per segment in approx mode")
     render.add_argument("--width", type=int, help="override the camera's width")

@@ -4,6 +4,8 @@ Independent of bivar's closed forms: opacity profiles are evaluated from their
 definitions, breakpoints are found by brute force, and both integrals are done
 by mpmath quadrature (the inner optical depth nested in the outer colour).
 """
+import bisect
+
 import mpmath as mp
 
 mp.mp.dps = 20
@@ -84,14 +86,19 @@ def segment(tf: dict, D, sf, gf, sb, gb):
     for a, b in zip(points[:-1], points[1:]):
         depth_at.append(depth_at[-1] + mp.quad(sigma, [a, b]))
 
-    cache = {}
+    known = {}  # piece -> sorted [(t, depth)] already computed
 
     def depth(t, piece):
-        # The three colour channels are integrated on the same nodes: reuse.
-        key = (piece, t)
-        if key not in cache:
-            cache[key] = depth_at[piece] + mp.quad(sigma, [points[piece], t])
-        return cache[key]
+        # Start from the nearest parameter below t whose depth is known: the
+        # colour channels share nodes, and later nodes fall between earlier ones.
+        table = known.setdefault(piece, [(points[piece], depth_at[piece])])
+        k = bisect.bisect_right(table, (t, mp.inf)) - 1
+        t_known, d_known = table[k]
+        if t_known == t:
+            return d_known
+        value = d_known + mp.quad(sigma, [t_known, t], method="gauss-legendre")
+        table.insert(k + 1, (t, value))
+        return value
 
     rgb = [mp.mpf(0)] * 3
     for piece, (a, b) in enumerate(zip(points[:-1], points[1:])):
@@ -103,7 +110,10 @@ def segment(tf: dict, D, sf, gf, sb, gb):
                 q = sum((1 if (paper and a_i > 0) else (0 if paper else a_i)) * w["color"][c]
                         for a_i, w in zip(weights, widgets))
                 return q * D / u * mp.exp(-depth(t, piece)) if q else mp.mpf(0)
-            rgb[c] += mp.quad(integrand, [a, b])
+            # Gauss-Legendre is fast on these smooth pieces; a piece that turns
+            # opaque needs tanh-sinh for its steep exp(-tau).
+            steep = depth_at[piece + 1] - depth_at[piece] > 4
+            rgb[c] += mp.quad(integrand, [a, b], method="tanh-sinh" if steep else "gauss-legendre")
     return depth_at[-1], rgb
 
 
