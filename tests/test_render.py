@@ -15,12 +15,13 @@ from bivar.io.readers import read_mesh
 SAMPLES = Path(__file__).resolve().parents[1] / "samples"
 
 
-def grid_mesh(n=4, field=lambda p: p[:, 0], gmag=None):
+def grid_mesh(n=4, field=lambda p: p[:, 0], gmag=None, z_axis=None):
     """The unit cube as an n^3 Freudenthal grid with a point field."""
     axis = np.linspace(0.0, 1.0, n + 1)
-    k, j, i = np.meshgrid(axis, axis, axis, indexing="ij")
+    z_axis = axis if z_axis is None else np.asarray(z_axis, float)
+    k, j, i = np.meshgrid(z_axis, axis, axis, indexing="ij")
     points = np.stack([i.ravel(), j.ravel(), k.ravel()], axis=1)  # i fastest
-    tets = freudenthal_structured((n + 1, n + 1, n + 1), points)
+    tets = freudenthal_structured((n + 1, n + 1, len(z_axis)), points)
     return build_mesh(points, tets, field(points), scalar_name="f", gmag=gmag)
 
 
@@ -61,6 +62,15 @@ def expected_uniform(camera, widget=UNIFORM):
 ], ids=["perspective", "ortho-face-planes", "ortho-edges", "ortho-diagonal"])
 def test_uniform_medium_has_no_cracks_and_no_doubling(camera):
     image = render_cpu(grid_mesh(4), tf([UNIFORM]), camera)
+    np.testing.assert_allclose(image, expected_uniform(camera), atol=2e-7)
+
+
+def test_slivers_seen_edge_on():
+    """A layer of cells 1e-6 thick at z = 0, with rays grazing along it."""
+    mesh = grid_mesh(3, z_axis=[0.0, 1e-6, 0.5, 1.0])
+    assert not mesh.degenerate.any()
+    camera = Camera([-1.5, 0.5, 2e-7], [1.0, 0.5, 0.0], [0, 0, 1], fov_y=20.0, width=16, height=32)
+    image = render_cpu(mesh, tf([UNIFORM]), camera)
     np.testing.assert_allclose(image, expected_uniform(camera), atol=2e-7)
 
 
