@@ -106,6 +106,18 @@ def cmd_histogram(args) -> int:
     return 0
 
 
+def _progress_printer():
+    """Progress on stderr, one line per stage, rewritten in place on a terminal."""
+    tty = sys.stderr.isatty()
+
+    def show(stage: str, fraction: float) -> None:
+        if tty:
+            print(f"\r{stage:>10} {100 * fraction:5.1f}%", end="\n" if fraction >= 1 else "", file=sys.stderr)
+        elif fraction == 0:
+            print(f"{stage}...", file=sys.stderr)
+    return show
+
+
 def cmd_render(args) -> int:
     from .core.camera import load_camera
     from .core.image import save_image
@@ -139,7 +151,8 @@ def cmd_render(args) -> int:
         extra = f"order {stats.order}"
     else:
         stats = RenderStats()
-        image = render_cpu(mesh, tf, camera, mode=args.mode, n_parts=args.segments, stats=stats)
+        image = render_cpu(mesh, tf, camera, mode=args.mode, n_parts=args.segments, stats=stats,
+                           progress=_progress_printer())
         extra = f"{stats.segments:,} segments"
     seconds = time.perf_counter() - clock
     save_image(out, image, background)

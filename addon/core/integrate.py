@@ -37,7 +37,7 @@ _MAX_PIECES_PER_CHUNK = 2_000_000
 
 
 def integrate_segments(tf: TransferFunction, length, s_front, g_front, s_back, g_back, *,
-                       mode: str = "analytic", n_parts: int = 10):
+                       mode: str = "analytic", n_parts: int = 10, progress=None):
     """Optical depth and colour of each segment.
 
     Parameters
@@ -48,6 +48,8 @@ def integrate_segments(tf: TransferFunction, length, s_front, g_front, s_back, g
     mode : {"analytic", "approx", "1d"}
     n_parts : int
         Number of equal parts per segment in ``approx`` mode.
+    progress : callable, optional
+        Called with the fraction of segments done after each chunk.
 
     Returns
     -------
@@ -65,20 +67,21 @@ def integrate_segments(tf: TransferFunction, length, s_front, g_front, s_back, g
     """
     D, sf, gf, sb, gb = (np.atleast_1d(np.asarray(x, float)) for x in (length, s_front, g_front, s_back, g_back))
     if mode == "analytic":
-        return _chunked(_analytic, tf, D, sf, gf, sb, gb, _estimate_pieces(tf, sf, sb))
+        return _chunked(_analytic, tf, D, sf, gf, sb, gb, _estimate_pieces(tf, sf, sb), progress)
     if mode == "approx":
         if int(n_parts) < 1:
             raise ValueError(f"approx mode needs at least 1 part per segment, got {n_parts}")
         return _chunked(lambda *a: _approx(*a, int(n_parts)), tf, D, sf, gf, sb, gb,
-                        np.full(len(D), int(n_parts) + 1.0))
+                        np.full(len(D), int(n_parts) + 1.0), progress)
     if mode == "1d":
         if tf.transfer1d is None:
             raise TransferFunctionError("mode 1d needs a 'transfer1d' in the transfer function")
-        return _chunked(_transfer1d, tf, D, sf, gf, sb, gb, np.full(len(D), len(tf.transfer1d.s) + 1.0))
+        return _chunked(_transfer1d, tf, D, sf, gf, sb, gb, np.full(len(D), len(tf.transfer1d.s) + 1.0),
+                        progress)
     raise ValueError(f"unknown mode {mode!r}; expected one of {', '.join(MODES)}")
 
 
-def _chunked(kernel, tf, D, sf, gf, sb, gb, cost):
+def _chunked(kernel, tf, D, sf, gf, sb, gb, cost, progress=None):
     """Run ``kernel`` over runs of segments whose summed ``cost`` stays bounded."""
     tau = np.zeros(len(D))
     rgb = np.zeros((len(D), 3))
@@ -89,6 +92,8 @@ def _chunked(kernel, tf, D, sf, gf, sb, gb, cost):
     for start, stop in zip(bounds[:-1], bounds[1:]):
         part = slice(start, stop)
         tau[part], rgb[part] = kernel(tf, D[part], sf[part], gf[part], sb[part], gb[part])
+        if progress is not None:
+            progress(stop / len(D))
     return tau, rgb
 
 

@@ -63,7 +63,7 @@ def shade_segments(tf: TransferFunction, rgb, tau, gradient, directions):
 
 
 def render_cpu(mesh: TetMesh, tf: TransferFunction, camera: Camera, *, mode: str = "analytic",
-               n_parts: int = 10, stats: RenderStats | None = None) -> np.ndarray:
+               n_parts: int = 10, stats: RenderStats | None = None, progress=None) -> np.ndarray:
     """Render the spec's image with exact ray tracing and integration.
 
     Parameters
@@ -76,6 +76,9 @@ def render_cpu(mesh: TetMesh, tf: TransferFunction, camera: Camera, *, mode: str
         Parts per segment in ``approx`` mode.
     stats : RenderStats, optional
         Filled in with counts and timings when given.
+    progress : callable, optional
+        ``progress(stage, fraction)`` as the render goes (stages: "trace",
+        "integrate", "composite").
 
     Returns
     -------
@@ -93,7 +96,9 @@ def render_cpu(mesh: TetMesh, tf: TransferFunction, camera: Camera, *, mode: str
     stats.cells_total, stats.cells_drawn = mesh.n_tets, int(keep.sum())
     stats.seconds["cull"] = time.perf_counter() - clock
 
+    report = progress or (lambda stage, fraction: None)
     clock = time.perf_counter()
+    report("trace", 0.0)
     segments = trace_camera(visible, camera)
     origins, directions = camera.rays()
     stats.segments = len(segments)
@@ -105,10 +110,13 @@ def render_cpu(mesh: TetMesh, tf: TransferFunction, camera: Camera, *, mode: str
     s_f, g_f, _ = interpolate(segments.tet, o + segments.l_in[:, None] * d)
     s_b, g_b, _ = interpolate(segments.tet, o + segments.l_out[:, None] * d)
     _, _, grad_mid = interpolate(segments.tet, o + (0.5 * (segments.l_in + segments.l_out))[:, None] * d)
-    tau, rgb = integrate_segments(tf, segments.length, s_f, g_f, s_b, g_b, mode=mode, n_parts=n_parts)
+    report("integrate", 0.0)
+    tau, rgb = integrate_segments(tf, segments.length, s_f, g_f, s_b, g_b, mode=mode, n_parts=n_parts,
+                                  progress=lambda fraction: report("integrate", fraction))
     stats.seconds["integrate"] = time.perf_counter() - clock
 
     clock = time.perf_counter()
+    report("composite", 0.0)
     rgb, alpha = shade_segments(tf, rgb, tau, grad_mid, d)
     color, through = composite_front_to_back(segments.ray, camera.n_rays, rgb, 1.0 - alpha)
     image = np.concatenate([color, (1.0 - through)[:, None]], axis=1)
