@@ -1,0 +1,126 @@
+"""What happens when a transfer function, an object or the frame changes.
+
+Property `update=` callbacks and ``NodeTree.update`` call `tree_changed` /
+`object_changed`; they drop the cached `TransferFunction`, redraw the
+histogram images that show the tree, and tell `listeners` (the drawing code
+subscribes there to rebuild only what a change invalidates). Keyframed node
+properties change without `update=` callbacks during playback, so
+``frame_change_post`` does the same for every animated tree.
+
+Caches are plain dicts keyed by data-block session ids; file loads and undo
+steps clear them (the data-blocks behind them are new).
+"""
+import bpy
+from bpy.app.handlers import persistent
+
+#: Callables ``f(kind, id_data)`` with kind "tree" or "object", called after a change.
+listeners = []
+_tf_cache = {}  # tree session_uid -> TransferFunction or the error it raised
+_active = False  # between register() and unregister(): Blender calls tree updates while unregistering
+
+
+def transfer_function(tree):
+    """The tree's validated `TransferFunction` (cached until the tree changes).
+
+    Raises
+    ------
+    TransferFunctionError
+    """
+    from .nodes.convert import tree_to_tf
+    key = tree.session_uid
+    if key not in _tf_cache:
+        try:
+            _tf_cache[key] = tree_to_tf(tree)
+        except Exception as exc:  # kept, so a broken tree is not re-evaluated on every redraw
+            _tf_cache[key] = exc
+    value = _tf_cache[key]
+    if isinstance(value, Exception):
+        raise value
+    return value
+
+
+def _notify(kind, id_data):
+    for listener in list(listeners):
+        listener(kind, id_data)
+
+
+def users_of(tree):
+    return [obj for obj in bpy.data.objects
+            if obj.type == "MESH" and getattr(obj, "bivar", None) is not None
+            and obj.bivar.is_volume and obj.bivar.tree == tree]
+
+
+def tree_changed(tree):
+    if tree is None or not _active:
+        return
+    _tf_cache.pop(tree.session_uid, None)
+    for obj in users_of(tree):
+        _redraw_histogram(obj)
+    _notify("tree", tree)
+
+
+def _redraw_histogram(obj):
+    from . import histogram
+    try:
+        histogram.update(obj)
+    except (RuntimeError, AttributeError):
+        # Blender also calls tree updates where ID data may not be written (file reading,
+        # drawing); the image is redrawn at the next edit or with Refresh Histogram.
+        pass
+
+
+def object_changed(obj):
+    if not _active:
+        return
+    _redraw_histogram(obj)
+    _notify("object", obj)
+
+
+def _animated(tree):
+    anim = tree.animation_data
+    return anim is not None and (anim.action is not None or len(anim.drivers) > 0)
+
+
+@persistent
+def on_frame_change(scene, depsgraph=None):
+    for tree in bpy.data.node_groups:
+        if tree.bl_idname == "BivarTransferTree" and _animated(tree):
+            tree_changed(tree)
+
+
+@persistent
+def on_load(*_args):
+    from . import storage
+    storage.clear_cache()
+    _tf_cache.clear()
+
+
+@persistent
+def on_undo(*_args):
+    from . import storage
+    storage.clear_cache()
+    _tf_cache.clear()
+
+
+HANDLERS = ((bpy.app.handlers.frame_change_post, on_frame_change),
+            (bpy.app.handlers.load_post, on_load),
+            (bpy.app.handlers.undo_post, on_undo),
+            (bpy.app.handlers.redo_post, on_undo))
+
+
+def register():
+    global _active
+    _active = True
+    for handler_list, func in HANDLERS:
+        if func not in handler_list:
+            handler_list.append(func)
+
+
+def unregister():
+    global _active
+    _active = False
+    for handler_list, func in HANDLERS:
+        while func in handler_list:
+            handler_list.remove(func)
+    listeners.clear()
+    _tf_cache.clear()

@@ -1,0 +1,188 @@
+"""File > Import > Tetrahedral Mesh: read a mesh with numpy, make one volume object.
+
+The file is read and checked completely (`bivar.io.native.read_native`)
+before anything is added to the scene; a failure is reported in Blender's
+UI and leaves the file as it was. The new object's mesh is the boundary
+surface (the proxy users select and transform); the tetrahedral data is
+stored inside it (`storage`), so a saved .blend needs no source file.
+"""
+import os
+import time
+
+import bpy
+from bpy.props import BoolProperty, StringProperty
+from bpy_extras.io_utils import ImportHelper
+
+_scan_cache = {}  # (path, mtime, size) -> list of (name, description) or error text
+_SCAN_LIMIT = 64 * 2 ** 20  # larger files are not scanned while the file browser redraws
+
+
+def _arrays_for(path: str):
+    try:
+        st = os.stat(path)
+    except OSError:
+        return None
+    if not os.path.isfile(path) or st.st_size > _SCAN_LIMIT:
+        return None
+    key = (path, st.st_mtime_ns, st.st_size)
+    if key not in _scan_cache:
+        from ..io.native import scan_arrays
+        try:
+            _scan_cache[key] = scan_arrays(path)
+        except Exception as exc:
+            _scan_cache[key] = str(exc)
+        if len(_scan_cache) > 16:
+            _scan_cache.pop(next(iter(_scan_cache)))
+    return _scan_cache[key]
+
+
+def default_tree(name, mesh):
+    """A starter transfer function: a box over the upper half of s, a 1D ramp, shading."""
+    from ..core.transfer import FORMAT
+    from .nodes.convert import dict_to_tree, f32
+    s_lo, s_hi = float(mesh.scalar.min()), float(mesh.scalar.max())
+    g_hi = float(mesh.gmag.max()) or 1.0
+    mid = s_lo + 0.5 * (s_hi - s_lo)
+    doc = {"format": FORMAT, "unit_distance": f32(max(mesh.bbox_diagonal, 1e-30) / 10.0),
+           "emission": "weighted",
+           "widgets": [{"type": "box", "s": [f32(mid), f32(s_hi)], "g": [0.0, f32(g_hi)],
+                        "color": [1.0, 0.55, 0.15], "opacity": 1.0}],
+           "transfer1d": {"s": [f32(s_lo), f32(s_hi)] if s_hi > s_lo else [f32(s_lo)],
+                          "rgba": [[0.0, 0.0, 0.0, 0.0], [1.0, 0.55, 0.15, 1.0]] if s_hi > s_lo
+                          else [[1.0, 0.55, 0.15, 1.0]]},
+           "shading": {"ambient": 0.6, "diffuse": 0.4, "specular": 0.0, "shininess": 32.0}}
+    tree = bpy.data.node_groups.new(name, "BivarTransferTree")
+    tree.use_fake_user = True  # a tree no object uses any more is kept in the file
+    try:
+        dict_to_tree(doc, tree)
+    except Exception:
+        bpy.data.node_groups.remove(tree)
+        raise
+    return tree
+
+
+def create_volume_object(context, mesh, name: str, *, source: str = "", tree=None, new_tree=True):
+    """Add an object for `mesh` (a TetMesh) to the active collection; all or nothing."""
+    from . import storage
+    created = []
+    try:
+        me = bpy.data.meshes.new(name)
+        created.append((bpy.data.meshes, me))
+        storage.fill_proxy(me, mesh)
+        storage.store(me, mesh, source=source)
+        obj = bpy.data.objects.new(name, me)
+        created.append((bpy.data.objects, obj))
+        obj.bivar.is_volume = True
+        obj.display_type = "WIRE"
+        if tree is None and new_tree:
+            tree = default_tree(f"{name} TF", mesh)
+            created.append((bpy.data.node_groups, tree))
+        (context.collection or context.scene.collection).objects.link(obj)
+        obj.bivar.tree = tree
+    except Exception:
+        for collection, block in reversed(created):
+            try:
+                collection.remove(block)
+            except ReferenceError:
+                pass
+        raise
+    for other in context.view_layer.objects:
+        other.select_set(False)
+    obj.select_set(True)
+    context.view_layer.objects.active = obj
+    return obj
+
+
+class BIVAR_OT_import_tets(bpy.types.Operator, ImportHelper):
+    """Import a tetrahedral (unstructured) mesh as a bivar volume object"""
+
+    bl_idname = "import_mesh.bivar_tets"
+    bl_label = "Import Tetrahedral Mesh"
+    bl_options = {"REGISTER", "UNDO"}
+
+    filename_ext = ".vtu"
+    filter_glob: StringProperty(default="*.vtu;*.vtk;*.bin;*.xyz;*.x;*.g;*.grd;*.p3d", options={"HIDDEN"})
+    scalar: StringProperty(name="Scalar", default="",
+                           description="Array to use as s (\"Name\", \"Name:k\" or \"Name:magnitude\"); "
+                                       "empty: the file's active scalars (PLOT3D: Density)")
+    gmag: StringProperty(name="Gradient Magnitude", default="",
+                         description="Array to use as g; empty: the magnitude of the per-vertex gradient")
+    q_filepath: StringProperty(name="PLOT3D Solution", default="", subtype="FILE_PATH",
+                               description="PLOT3D q file for a grid file; empty: guessed from the "
+                                           "grid's name (bluntfinxyz.bin -> bluntfinq.bin)")
+    drop_nonfinite: BoolProperty(name="Drop Non-finite", default=False,
+                                 description="Drop cells touching NaN / inf values instead of failing")
+    new_tree: BoolProperty(name="New Transfer Function", default=True,
+                           description="Give the object a starter transfer-function node tree")
+
+    def draw(self, context):
+        layout = self.layout
+        layout.prop(self, "scalar")
+        layout.prop(self, "gmag")
+        layout.prop(self, "q_filepath")
+        layout.prop(self, "drop_nonfinite")
+        layout.prop(self, "new_tree")
+        arrays = _arrays_for(self.filepath)
+        box = layout.box()
+        if isinstance(arrays, str):
+            box.label(text="Cannot read this file:", icon="ERROR")
+            box.label(text=arrays[-120:])
+        elif arrays:
+            box.label(text="Arrays in this file:")
+            col = box.column(align=True)
+            for name, description in arrays[:40]:
+                col.label(text=f"{name}  ({description})")
+
+    def check(self, context):
+        return True
+
+    def execute(self, context):
+        from ..core.errors import BivarError
+        from ..io.native import read_native
+        wm = context.window_manager
+        start = time.perf_counter()
+        wm.progress_begin(0, 100)
+        try:
+            try:
+                mesh = read_native(self.filepath, scalar=self.scalar or None, gmag=self.gmag or None,
+                                   q=self.q_filepath or None, drop_nonfinite=self.drop_nonfinite,
+                                   progress=lambda f: wm.progress_update(int(80 * f)))
+            except BivarError as exc:
+                self.report({"ERROR"}, str(exc))
+                return {"CANCELLED"}
+            except (OSError, MemoryError) as exc:
+                self.report({"ERROR"}, f"{self.filepath}: {exc}")
+                return {"CANCELLED"}
+            wm.progress_update(85)
+            name = os.path.splitext(os.path.basename(self.filepath))[0] or "bivar volume"
+            try:
+                obj = create_volume_object(context, mesh, name, source=self.filepath,
+                                           new_tree=self.new_tree)
+            except Exception as exc:
+                self.report({"ERROR"}, f"could not create the volume object: {exc}")
+                return {"CANCELLED"}
+            wm.progress_update(95)
+            from . import histogram
+            histogram.update(obj)
+        finally:
+            wm.progress_end()
+        self.report({"INFO"}, f"{obj.name}: {mesh.n_points} points, {mesh.n_tets} tetrahedra "
+                              f"({mesh.n_degenerate} degenerate), s = {mesh.scalar_name!r}, "
+                              f"{time.perf_counter() - start:.2f} s")
+        return {"FINISHED"}
+
+
+def menu_import(self, context):
+    self.layout.operator(BIVAR_OT_import_tets.bl_idname, text="Tetrahedral Mesh (bivar)")
+
+
+classes = (BIVAR_OT_import_tets,)
+
+
+def register():
+    bpy.types.TOPBAR_MT_file_import.append(menu_import)
+
+
+def unregister():
+    bpy.types.TOPBAR_MT_file_import.remove(menu_import)
+    _scan_cache.clear()

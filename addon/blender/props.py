@@ -1,0 +1,73 @@
+"""Properties the add-on adds to Blender's data: per object, per mesh.
+
+- ``Object.bivar`` (`BivarObjectSettings`): the transfer-function tree the
+  object uses (several objects may share one) and the render mode.
+- ``Mesh.bivar_tets`` (`BivarTetData`): the tetrahedral data saved in the
+  .blend (see `storage`). The arrays are ID properties inside this group,
+  so they are saved and reloaded with the file, and, being under a
+  registered property, stay out of the Custom Properties panel.
+"""
+import bpy
+from bpy.props import (BoolProperty, EnumProperty, FloatProperty, IntProperty, PointerProperty,
+                       StringProperty)
+
+TREE_IDNAME = "BivarTransferTree"
+
+MODES = (("analytic", "Analytic", "Exact pre-integration of every widget (post-classification)"),
+         ("approx", "Approximate", "N linear parts per segment (pre-classification, the paper's approximation)"),
+         ("1d", "1D", "The 1D transfer function node, standard pre-integration"))
+
+
+def _is_bivar_tree(_self, tree):
+    return tree.bl_idname == TREE_IDNAME
+
+
+def _settings_changed(self, context):
+    from . import handlers
+    handlers.object_changed(self.id_data)
+
+
+class BivarObjectSettings(bpy.types.PropertyGroup):
+    """How one volume object is drawn."""
+
+    is_volume: BoolProperty(name="Is bivar volume", default=False,
+                            description="The object's mesh carries tetrahedral data imported by bivar")
+    tree: PointerProperty(name="Transfer Function", type=bpy.types.NodeTree, poll=_is_bivar_tree,
+                          update=_settings_changed,
+                          description="bivar Transfer Function node tree (objects may share one)")
+    mode: EnumProperty(name="Mode", items=MODES, default="analytic", update=_settings_changed)
+    segments: IntProperty(name="Segments", default=10, min=1, soft_max=64, max=1024,
+                          update=_settings_changed,
+                          description="Linear parts per ray segment in Approximate mode")
+    histogram_g_max: FloatProperty(name="Histogram g max", default=0.0, min=0.0,
+                                   update=_settings_changed,
+                                   description="Upper end of the histogram's g axis (0: the data's maximum)")
+    histogram: PointerProperty(type=bpy.types.Image, name="Histogram",
+                               description="The (s, g) histogram image with the widget footprints")
+
+
+class BivarTetData(bpy.types.PropertyGroup):
+    """Bookkeeping of the stored tetrahedral data (the arrays are ID properties of this group)."""
+
+    version: IntProperty(name="Layout version", default=0, description="Stored layout (1 so far)")
+    revision: IntProperty(name="Revision", default=0, description="Incremented at every store")
+    n_points: IntProperty(name="Points")
+    n_tets: IntProperty(name="Tetrahedra")
+    n_degenerate: IntProperty(name="Degenerate")
+    scalar_name: StringProperty(name="Scalar")
+    gmag_name: StringProperty(name="Gradient magnitude")
+    source: StringProperty(name="Source file", subtype="FILE_PATH")
+    notes: StringProperty(name="Import notes")
+
+
+classes = (BivarObjectSettings, BivarTetData)
+
+
+def register():
+    bpy.types.Object.bivar = PointerProperty(type=BivarObjectSettings)
+    bpy.types.Mesh.bivar_tets = PointerProperty(type=BivarTetData)
+
+
+def unregister():
+    del bpy.types.Mesh.bivar_tets
+    del bpy.types.Object.bivar
