@@ -1,0 +1,289 @@
+// Optical depth and colour of one ray segment (spec sections 2, 4, 5), the
+// float32 port of bivar/core/integrate.py:
+//   integrate_segment(D, sf, gf, sb, gb, out tau, out rgb)
+// Variants (exactly one mode):
+//   MODE_ANALYTIC  pieces split at every region crossing and band feature;
+//                  per piece: one lit widget (weighted emission) -> c (1 - e^-tau);
+//                  only box/triangle profiles -> F/B ramp weights (table);
+//                  otherwise composite Gauss-Legendre on the closed-form tau(t).
+//   MODE_APPROX    u_n_parts equal parts, sigma and q linear in each (F/B table).
+//   MODE_1D        the 1D transfer function, pieces split at its knots.
+// EMISSION_PAPER selects q = c [a > 0] (default: q = c a).
+// Expects: uniform float u_unit; MODE_APPROX: uniform int u_n_parts;
+// MODE_1D: N_KNOTS, uniform float u_knot_s[N_KNOTS], uniform vec4 u_knot_rgba[N_KNOTS].
+// Analytic / approx: bool widget_on(int i), false for widgets whose support
+// box misses the current cell's (s, g) box (the per-cell culling mask), so
+// that a fragment only evaluates the widgets its cell can see.
+#if (defined(MODE_APPROX) || defined(MODE_1D)) && !defined(NEEDS_FB_TABLE)
+#error "approx and 1d modes need the F/B table: define NEEDS_FB_TABLE, FB_N, FB_K"
+#endif
+#include "special.glsl"
+#include "ramp.glsl"
+
+#ifndef MAX_PIECES
+#define MAX_PIECES 64      // analytic pieces per segment; the rest is one last piece
+#endif
+#ifndef MAX_PARTS
+#define MAX_PARTS 64       // approx parts per segment (u_n_parts is clamped to it)
+#endif
+#define TAU_CUT 18.0       // quadrature stops where the piece is this opaque (e^-18 = 1.5e-8)
+#define QUAD_MAX 8         // composite Gauss-Legendre: at most this many sub-intervals,
+#ifndef QUAD_RATE          // about QUAD_RATE per unit of optical depth or of profile shape
+#define QUAD_RATE 1.0
+#endif
+#ifndef QUAD_HALF          // 2 QUAD_HALF nodes per sub-interval (2 or 4)
+#define QUAD_HALF 2
+#endif
+#if QUAD_HALF == 4
+const float QUAD_X[4] = float[4](0.1834346424956498, 0.5255324099163290, 0.7966664774136267, 0.9602898564975363);
+const float QUAD_W[4] = float[4](0.3626837833783620, 0.3137066458778873, 0.2223810344533745, 0.1012285362903763);
+#else
+const float QUAD_X[2] = float[2](0.3399810435848563, 0.8611363115940526);
+const float QUAD_W[2] = float[2](0.6521451548625461, 0.3478548451374538);
+#endif
+
+#if defined(MODE_ANALYTIC) || defined(MODE_APPROX)
+#include "widgets.glsl"
+#endif
+
+#ifdef MODE_ANALYTIC
+// Optical depth (per unit density) from t0 to t of all lit widgets.
+float depth_to(Prof P[N_WIDGETS], Gauss G[N_WIDGETS], float scale[N_WIDGETS], float t0, float t)
+{
+    float acc = 0.0;
+    for (int i = 0; i < N_WIDGETS; ++i) {
+        if (scale[i] > 0.0) acc += scale[i] * prof_integral(i, P[i], G[i], t0, t);
+    }
+    return acc;
+}
+
+void integrate_segment(float D, float sf, float gf, float sb, float gb, out float tau_total, out vec3 rgb)
+{
+    float ds = sb - sf, dg = gb - gf;
+    float density = D / u_unit;
+    vec2 lohi[N_WIDGETS];
+    Gauss G[N_WIDGETS];
+    for (int i = 0; i < N_WIDGETS; ++i) {
+        lohi[i] = vec2(BV_INF, -BV_INF);
+        if (widget_on(i)) {
+            lohi[i] = region_interval(i, sf, ds, gf, dg);
+            if (WTYPE[i] == W_GAUSSIAN) G[i] = gauss_setup(i, sf, ds, gf, dg);
+        }
+    }
+    rgb = vec3(0.0);
+    tau_total = 0.0;
+    float T = 1.0;
+    float t = 0.0;
+    for (int it = 0; it < MAX_PIECES; ++it) {
+        // Next breakpoint: region crossings and band features after t.
+        float tn = 1.0;
+        for (int i = 0; i < N_WIDGETS; ++i) {
+            if (lohi[i].y > lohi[i].x) {
+                if (lohi[i].x > t) tn = min(tn, lohi[i].x);
+                if (lohi[i].y > t) tn = min(tn, lohi[i].y);
+                if (WTYPE[i] == W_TRIANGLE || WTYPE[i] == W_SINE) tn = min(tn, band_next(i, sf, ds, t, lohi[i]));
+            }
+        }
+        if (it == MAX_PIECES - 1) tn = 1.0;   // past the cap: the rest is one piece
+        float t0 = t, t1 = tn, tm = 0.5 * (t0 + t1), dt = t1 - t0;
+        t = tn;
+
+        Prof P[N_WIDGETS];
+        float scale[N_WIDGETS];
+        float tau = 0.0;
+        int n_lit = 0;
+        bool linear = true;
+        for (int i = 0; i < N_WIDGETS; ++i) {
+            bool lit = lohi[i].x <= tm && tm <= lohi[i].y;
+            if (lit) {
+                P[i] = piece_profile(i, sf, ds, tm);
+                lit = P[i].positive;
+            }
+            scale[i] = lit ? density : 0.0;
+            if (lit) {
+                tau += density * prof_integral(i, P[i], G[i], t0, t1);
+                n_lit += 1;
+                linear = linear && widget_is_linear(i);
+            }
+        }
+        tau = max(tau, 0.0);
+        vec3 C = vec3(0.0);
+        if (n_lit == 0 || dt <= 0.0) {
+            // nothing on this piece
+#ifndef EMISSION_PAPER
+        } else if (n_lit == 1) {
+            for (int i = 0; i < N_WIDGETS; ++i) {
+                if (scale[i] > 0.0) C = u_wcolor[i].rgb * one_minus_exp(tau);
+            }
+#endif
+        } else if (linear) {
+            float af = 0.0, ab = 0.0;
+            vec3 cf = vec3(0.0), cb = vec3(0.0), cl = vec3(0.0);
+            for (int i = 0; i < N_WIDGETS; ++i) {
+                if (scale[i] > 0.0) {
+                    float vf = scale[i] * prof_value(i, P[i], G[i], t0);
+                    float vb = scale[i] * prof_value(i, P[i], G[i], t1);
+                    af += vf; ab += vb;
+                    cf += vf * u_wcolor[i].rgb; cb += vb * u_wcolor[i].rgb;
+                    cl += scale[i] * u_wcolor[i].rgb;
+                }
+            }
+#ifdef NEEDS_FB_TABLE
+            vec2 FB = ramp_weights(af * dt, ab * dt);
+#ifdef EMISSION_PAPER
+            C = cl * (dt * (FB.x + FB.y));
+#else
+            C = dt * (cf * FB.x + cb * FB.y);
+#endif
+#endif
+        } else {
+            // Composite 8-point Gauss-Legendre on the exact tau(t); past optical
+            // depth TAU_CUT nothing more shows, so the interval ends there.
+            float end = t1, tau_end = tau;
+            if (tau > TAU_CUT) {
+                float a = t0, b = t1;
+                for (int k = 0; k < 24; ++k) {
+                    float m = 0.5 * (a + b);
+                    if (depth_to(P, G, scale, t0, m) >= TAU_CUT) b = m; else a = m;
+                }
+                end = b; tau_end = TAU_CUT;
+            }
+            float shape = 0.0;
+            for (int i = 0; i < N_WIDGETS; ++i) {
+                if (scale[i] > 0.0) {
+                    if (WTYPE[i] == W_GAUSSIAN) shape = max(shape, G[i].A * (end - t0));
+                    if (WTYPE[i] == W_SINE) shape = max(shape, abs(P[i].z) * (end - t0) / BV_PI);
+                }
+            }
+            int K = clamp(int(ceil(QUAD_RATE * max(tau_end, shape))), 1, QUAD_MAX);
+            float h = 0.5 * (end - t0) / float(K);
+            for (int k = 0; k < QUAD_MAX; ++k) {
+                if (k >= K) break;
+                float m = t0 + (2.0 * float(k) + 1.0) * h;
+                for (int n = 0; n < 2 * QUAD_HALF; ++n) {
+                    int j = n < QUAD_HALF ? n : n - QUAD_HALF;
+                    float tq = m + h * (n < QUAD_HALF ? -QUAD_X[j] : QUAD_X[j]);
+                    float through = (h * QUAD_W[j]) * exp(-depth_to(P, G, scale, t0, tq));
+                    for (int i = 0; i < N_WIDGETS; ++i) {
+                        if (scale[i] > 0.0) {
+#ifdef EMISSION_PAPER
+                            C += (scale[i] * through) * u_wcolor[i].rgb;
+#else
+                            C += (scale[i] * prof_value(i, P[i], G[i], tq) * through) * u_wcolor[i].rgb;
+#endif
+                        }
+                    }
+                }
+            }
+        }
+        rgb += T * C;
+        T *= exp(-tau);
+        tau_total += tau;
+        if (t >= 1.0) break;
+    }
+}
+#endif // MODE_ANALYTIC
+
+#ifdef MODE_APPROX
+void sample_tf(float s, float g, out float sigma, out vec3 q)
+{
+    sigma = 0.0;
+    q = vec3(0.0);
+    for (int i = 0; i < N_WIDGETS; ++i) {
+        if (!widget_on(i)) continue;
+        float a = widget_opacity(i, s, g);
+        sigma += a;
+#ifdef EMISSION_PAPER
+        q += (a > 0.0 ? 1.0 : 0.0) * u_wcolor[i].rgb;
+#else
+        q += a * u_wcolor[i].rgb;
+#endif
+    }
+}
+
+void integrate_segment(float D, float sf, float gf, float sb, float gb, out float tau_total, out vec3 rgb)
+{
+    int n = clamp(u_n_parts, 1, MAX_PARTS);
+    float part = D / float(n) / u_unit;
+    float sig0, sig1;
+    vec3 q0, q1;
+    sample_tf(sf, gf, sig0, q0);
+    rgb = vec3(0.0);
+    tau_total = 0.0;
+    float T = 1.0;
+    for (int k = 1; k <= MAX_PARTS; ++k) {
+        if (k > n) break;
+        float t = float(k) / float(n);
+        sample_tf(sf + (sb - sf) * t, gf + (gb - gf) * t, sig1, q1);
+        float a = sig0 * part, b = sig1 * part;
+        if (a > 0.0 || b > 0.0) {
+            vec2 FB = ramp_weights(a, b);
+            float ptau = 0.5 * (a + b);
+            rgb += T * part * (q0 * FB.x + q1 * FB.y);
+            T *= exp(-ptau);
+            tau_total += ptau;
+        }
+        sig0 = sig1; q0 = q1;
+    }
+}
+#endif // MODE_APPROX
+
+#ifdef MODE_1D
+vec4 sample_1d(float s)
+{
+    if (s <= u_knot_s[0]) return u_knot_rgba[0];
+    vec4 out_v = u_knot_rgba[N_KNOTS - 1];
+    for (int k = N_KNOTS - 2; k >= 0; --k) {
+        if (s < u_knot_s[k + 1]) {
+            float f = (s - u_knot_s[k]) / (u_knot_s[k + 1] - u_knot_s[k]);
+            out_v = mix(u_knot_rgba[k], u_knot_rgba[k + 1], clamp(f, 0.0, 1.0));
+        }
+    }
+    return out_v;
+}
+
+void piece_1d(float D, vec4 front, vec4 back, float t0, float t1, inout float T, inout float tau_total, inout vec3 rgb)
+{
+    float thick = (t1 - t0) * D / u_unit;
+    float a = front.a * thick, b = back.a * thick;
+    if (!(a > 0.0 || b > 0.0)) return;
+    vec2 FB = ramp_weights(a, b);
+    float ptau = 0.5 * (a + b);
+    float mean = FB.x + FB.y;
+    // C = int rgb(x) tau'(x) exp(-tau(x)) dx, by parts (rgb linear on the piece).
+    rgb += T * (front.rgb * (1.0 - mean) + back.rgb * (mean - exp(-ptau)));
+    T *= exp(-ptau);
+    tau_total += ptau;
+}
+
+// Pieces between the knots the segment crosses, in the direction of ds; at a
+// crossing the value is the knot's. One piece per loop iteration, so the
+// piece's table fetch and exponentials appear once in the program: on a SIMD
+// rasterizer (llvmpipe) every inlined copy costs all lanes whenever one needs it.
+void integrate_segment(float D, float sf, float gf, float sb, float gb, out float tau_total, out vec3 rgb)
+{
+    float ds = sb - sf;
+    float inv = ds != 0.0 ? 1.0 / ds : 0.0;
+    rgb = vec3(0.0);
+    tau_total = 0.0;
+    float T = 1.0;
+    float t = 0.0;
+    vec4 front = sample_1d(sf);
+    for (int it = 0; it <= N_KNOTS; ++it) {
+        float tn = 1.0;
+        vec4 back = vec4(0.0);
+        for (int j = 0; j < N_KNOTS; ++j) {
+            float tc = (u_knot_s[j] - sf) * inv;
+            if (tc > t && tc < tn) {
+                tn = tc;
+                back = u_knot_rgba[j];
+            }
+        }
+        if (tn >= 1.0) back = sample_1d(sb);
+        piece_1d(D, front, back, t, tn, T, tau_total, rgb);
+        front = back;
+        t = tn;
+        if (t >= 1.0) break;
+    }
+}
+#endif // MODE_1D

@@ -1,0 +1,2 @@
+#include "iface_moderngl.frag.glsl"
+#include "pt_fragment.glsl"

@@ -1,0 +1,2 @@
+#include "iface_moderngl.vert.glsl"
+#include "pt_vertex.glsl"

@@ -1,0 +1,313 @@
+"""The GL pass against the exact CPU reference, image by image.
+
+Tolerances (RMSE / max abs over RGBA) are set from measurements on llvmpipe
+(Mesa 22.3, float32 everywhere) at about 3-5x what was measured; the measured
+values are in the comments. The GL pass computes the same segments and the
+same closed forms as the CPU reference in float32, so its error is float32
+rounding (1e-7 relative) amplified by the steepest profile: a triangle or
+sine band of opacity 20 over 0.02 in s turns a 1e-7 error in s into ~1e-5 in
+colour; plus the F/B table (5e-6 relative, shaders/ramp.glsl) and, in the
+analytic mode's general case, 4-point composite Gauss-Legendre quadrature.
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from bivar.core.camera import Camera, load_camera
+from bivar.core.errors import BivarError
+from bivar.core.mesh import build_mesh
+from bivar.core.render import image_error, render_cpu
+from bivar.core.tetrahedralize import freudenthal_structured
+from bivar.core.transfer import load_transfer_function, parse_transfer_function
+
+SAMPLES = Path(__file__).resolve().parents[1] / "samples"
+
+
+@pytest.fixture(scope="module")
+def gl():
+    from bivar.gl.context import GLUnavailableError, shared_context
+
+    try:
+        shared_context()
+    except GLUnavailableError as error:
+        pytest.skip(f"no EGL / OpenGL 3.3 here: {error}")
+    import bivar.gl
+
+    return bivar.gl
+
+
+def grid_mesh(n=4):
+    """Unit cube, n^3 Freudenthal grid, a curved field (s, g and grad all vary)."""
+    axis = np.linspace(0.0, 1.0, n + 1)
+    k, j, i = np.meshgrid(axis, axis, axis, indexing="ij")
+    p = np.stack([i.ravel(), j.ravel(), k.ravel()], axis=1)
+    s = p[:, 0] + 0.5 * p[:, 1] * p[:, 2] + 0.3 * np.sin(3 * p[:, 2])
+    return build_mesh(p, freudenthal_structured((n + 1,) * 3, p), s, scalar_name="f")
+
+
+@pytest.fixture(scope="module")
+def grid(gl):
+    mesh = grid_mesh()
+    return mesh, gl.GLRenderer(mesh)
+
+
+def tf(widgets, **extra):
+    return parse_transfer_function({"format": "bivar-tf/1", "widgets": widgets, **extra})
+
+
+WIDGETS = {
+    "box": {"type": "box", "s": [0.2, 0.9], "g": [0.0, 5.0], "color": [1, 0.5, 0.1], "opacity": 2.0},
+    "gaussian": {"type": "gaussian", "center": [0.6, 1.3], "sigma": [0.1, 0.3], "color": [0.2, 0.6, 1], "opacity": 8.0},
+    "triangle_bands": {"type": "triangle_bands", "s": [0.0, 1.5], "g": [0.0, 9.0], "period": 0.1, "phase": 0.05,
+                       "half_width": 0.02, "color": [1, 1, 1], "opacity": 20.0},
+    "sine_bands": {"type": "sine_bands", "s": [0.0, 1.5], "g": [0.0, 9.0], "period": 0.1, "phase": 0.0,
+                   "half_width": 0.05, "color": [0.9, 0.2, 0.2], "opacity": 5.0},
+}
+T1D = {"s": [0.0, 0.5, 1.0], "rgba": [[0, 0, 0, 0], [1, 0.4, 0, 4], [1, 1, 1, 0]]}
+PERSP = Camera([2.5, -1.7, 1.9], [0.5, 0.5, 0.5], [0, 0, 1], fov_y=40.0, width=48, height=40)
+INSIDE = Camera([0.45, 0.4, 0.42], [1.0, 0.9, 0.6], [0, 0, 1], fov_y=70.0, width=40, height=40)
+# Rays in the grid's diagonal face planes and along its edges (exact tie rules).
+ORTHO_AXIS = Camera([0.5, 0.5, 3.0], [0.5, 0.5, 0.0], [0, 1, 0], ortho_height=1.0, width=16, height=16)
+ORTHO_DIAG = Camera([3.0, 3.0, 3.0], [0.0, 0.0, 0.0], [0, 0, 1], ortho_height=1.6, width=32, height=32)
+
+# Measured maxima on llvmpipe: box/gaussian 2e-6..4e-6 (RMSE 2e-7..4e-7);
+# bands 2.5e-5 (RMSE 1.6e-6).
+TOL = {"box": (1e-6, 1.5e-5), "gaussian": (1.5e-6, 1.5e-5),
+       "triangle_bands": (6e-6, 1e-4), "sine_bands": (3e-6, 1e-4)}
+
+
+def check(img, ref, rmse, max_abs):
+    err = image_error(img, ref)
+    assert img.shape == ref.shape and img.dtype == np.float32
+    assert err["rmse"] <= rmse and err["max_abs"] <= max_abs, err
+    return err
+
+
+@pytest.mark.parametrize("kind", list(WIDGETS))
+@pytest.mark.parametrize("emission", ["weighted", "paper"])
+@pytest.mark.parametrize("mode", ["analytic", "approx"])
+def test_each_widget_type(grid, kind, emission, mode):
+    mesh, renderer = grid
+    t = tf([WIDGETS[kind]], emission=emission)
+    ref = render_cpu(mesh, t, PERSP, mode=mode, n_parts=4)
+    assert ref[..., 3].max() > 0.5  # the case shows something
+    check(renderer.render(t, PERSP, mode=mode, n_parts=4), ref, *TOL[kind])
+
+
+@pytest.mark.parametrize("emission", ["weighted", "paper"])
+@pytest.mark.parametrize("mode", ["analytic", "approx", "1d"])
+def test_all_widgets_overlapping(grid, emission, mode):
+    """Overlaps of different colours: F/B for box+triangle, quadrature for Gaussian/sine."""
+    mesh, renderer = grid
+    t = tf(list(WIDGETS.values()), emission=emission, transfer1d=T1D)
+    ref = render_cpu(mesh, t, PERSP, mode=mode, n_parts=4)
+    # measured: analytic 2.5e-5 / RMSE 1.1e-6; approx 1.8e-5; 1d 2.1e-6 / 2.2e-7
+    check(renderer.render(t, PERSP, mode=mode, n_parts=4), ref, 5e-6, 1e-4)
+
+
+def test_overlap_quadrature_hard_cases(grid):
+    """Thin opaque Gaussian and opaque sine bands over a box: the general-case quadrature."""
+    mesh, renderer = grid
+    cases = [
+        [{"type": "gaussian", "center": [0.6, 1.3], "sigma": [0.02, 0.3], "color": [0.2, 0.6, 1], "opacity": 300.0},
+         {"type": "box", "s": [0.0, 1.5], "g": [0.0, 9.0], "color": [0.9, 0.2, 0.2], "opacity": 1.0}],
+        [{"type": "sine_bands", "s": [0.0, 1.5], "g": [0.0, 9.0], "period": 0.3, "color": [0.2, 0.6, 1], "opacity": 60.0},
+         {"type": "box", "s": [0.0, 1.5], "g": [0.0, 9.0], "color": [0.9, 0.2, 0.2], "opacity": 1.0}],
+    ]
+    for widgets in cases:
+        for emission in ("weighted", "paper"):
+            t = tf(widgets, emission=emission)
+            # measured: max 7.1e-5, RMSE 1.7e-6
+            check(renderer.render(t, PERSP), render_cpu(mesh, t, PERSP), 6e-6, 2.5e-4)
+
+
+@pytest.mark.parametrize("n_parts", [1, 2, 10, 20])
+def test_approx_parts(grid, n_parts):
+    mesh, renderer = grid
+    t = tf(list(WIDGETS.values()))
+    # measured: N=1 6.7e-5 / 2.2e-6, N=20 1.5e-5 / 1.1e-6
+    check(renderer.render(t, PERSP, mode="approx", n_parts=n_parts),
+          render_cpu(mesh, t, PERSP, mode="approx", n_parts=n_parts), 8e-6, 2.5e-4)
+
+
+@pytest.mark.parametrize("extra", [
+    {"shading": {"ambient": 0.3, "diffuse": 0.5, "specular": 0.4, "shininess": 8.0}},
+    {"silhouette": {"power": 1.5}},
+    {"shading": {"ambient": 0.3, "diffuse": 0.7}, "silhouette": {"power": 2.0}},
+], ids=["shading", "silhouette", "both"])
+@pytest.mark.parametrize("mode", ["analytic", "approx", "1d"])
+def test_shading_and_silhouette(grid, extra, mode):
+    mesh, renderer = grid
+    t = tf(list(WIDGETS.values()), transfer1d=T1D, **extra)
+    # measured: 2.5e-5 / 9e-7
+    check(renderer.render(t, PERSP, mode=mode, n_parts=3), render_cpu(mesh, t, PERSP, mode=mode, n_parts=3),
+          5e-6, 1e-4)
+
+
+@pytest.mark.parametrize("camera", [INSIDE, ORTHO_AXIS, ORTHO_DIAG], ids=["inside", "ortho-axis", "ortho-diagonal"])
+@pytest.mark.parametrize("mode", ["analytic", "1d"])
+def test_cameras(grid, camera, mode):
+    """Camera inside the mesh (back faces only: the cell around the eye still shows) and
+    orthographic views whose rays lie in face planes and run along edges."""
+    mesh, renderer = grid
+    t = tf(list(WIDGETS.values()), transfer1d=T1D)
+    ref = render_cpu(mesh, t, camera, mode=mode)
+    # measured: inside 9e-7, ortho-axis 2.9e-6, ortho-diagonal 5.7e-6
+    check(renderer.render(t, camera, mode=mode), ref, 3e-6, 3e-5)
+
+
+def test_uniform_medium_exact(grid):
+    """A box over everything: alpha = 1 - exp(-opacity * chord), also for rays along faces."""
+    mesh, renderer = grid
+    t = tf([{"type": "box", "s": [-10, 10], "g": [-10, 10], "color": [1.0, 0.5, 0.25], "opacity": 0.7}])
+    for camera in (PERSP, ORTHO_AXIS, INSIDE):
+        check(renderer.render(t, camera), render_cpu(mesh, t, camera), 1e-6, 3e-6)  # measured 6.6e-7
+
+
+# ---------------------------------------------------------------------------
+# Real samples
+
+@pytest.fixture(scope="module")
+def lox(gl):
+    from bivar.io.readers import read_mesh
+
+    mesh = read_mesh(SAMPLES / "lox_post" / "post_tets.vtu")
+    camera = dataclasses.replace(load_camera(SAMPLES / "lox_camera.json"), width=64, height=64)
+    return mesh, load_transfer_function(SAMPLES / "lox_tf.json"), camera
+
+
+@pytest.mark.parametrize("mode", ["analytic", "approx", "1d"])
+def test_lox_post(gl, lox, mode):
+    mesh, t, camera = lox
+    ref = render_cpu(mesh, t, camera, mode=mode, n_parts=4)
+    stats = gl.GLStats()
+    img = gl.render_gl(mesh, t, camera, mode=mode, n_parts=4, stats=stats)
+    assert stats.cells_drawn <= stats.cells_total and stats.order_exact_graph
+    # measured (192^2): RMSE 4.9e-7, max 2.1e-5
+    check(img, ref, 2e-6, 1e-4)
+
+
+def test_lox_post_order_error(gl, lox):
+    """The LOx post is not convex: centroid order is visibly wrong, MPVO with
+    farthest-ready-first is not; the level-by-level variant is in between."""
+    mesh, t, camera = lox
+    ref = render_cpu(mesh, t, camera)
+    errors = {order: image_error(gl.GLRenderer(mesh, order=order).render(t, camera), ref)
+              for order in ("mpvo", "levels", "centroid")}
+    # measured at 192^2: mpvo 4.9e-7 / 2.1e-5; levels 2.4e-4 / 1.5e-2; centroid 1.1e-4 / 7.0e-3
+    assert errors["mpvo"]["max_abs"] < 1e-4
+    assert errors["centroid"]["max_abs"] > 10 * errors["mpvo"]["max_abs"]
+    assert errors["centroid"]["rmse"] > 10 * errors["mpvo"]["rmse"]
+
+
+@pytest.fixture(scope="module")
+def bluntfin(gl):
+    from bivar.io.readers import read_mesh
+
+    mesh = read_mesh(SAMPLES / "bluntfin" / "bluntfin_tets.vtu")
+    camera = dataclasses.replace(load_camera(SAMPLES / "bluntfin_camera.json"), width=40, height=30)
+    return mesh, load_transfer_function(SAMPLES / "bluntfin_tf.json"), camera, gl.GLRenderer(mesh)
+
+
+@pytest.mark.parametrize("mode", ["analytic", "1d"])
+def test_bluntfin(bluntfin, mode):
+    mesh, t, camera, renderer = bluntfin
+    ref = render_cpu(mesh, t, camera, mode=mode)
+    renderer.order_method = "mpvo"
+    # measured: analytic 1.4e-6 / 1.1e-5, 1d 4.4e-7 / 8e-6
+    check(renderer.render(t, camera, mode=mode), ref, 5e-6, 5e-5)
+    # Centroid order (VTK's) costs ~150x in RMSE here: measured 2.1e-4 / 5.9e-3 (analytic).
+    renderer.order_method = "centroid"
+    err = image_error(renderer.render(t, camera, mode=mode), ref)
+    renderer.order_method = "mpvo"
+    assert err["rmse"] > 1e-5
+
+
+@pytest.mark.parametrize("mode", ["analytic", "approx", "1d"])
+def test_cell_texture_variant_matches(gl, grid, mode):
+    """The Blender-style vertex interface (cell data in a float texture) draws the same image."""
+    mesh, renderer = grid
+    t = tf(list(WIDGETS.values()), transfer1d=T1D)
+    texture = gl.GLRenderer(mesh, cells="texture")
+    a = renderer.render(t, PERSP, mode=mode, n_parts=3)
+    b = texture.render(t, PERSP, mode=mode, n_parts=3)
+    texture.release()
+    assert np.abs(a - b).max() <= 1e-6
+
+
+def test_cell_texture_limit_message(gl, monkeypatch):
+    import bivar.gl.renderer as R
+
+    monkeypatch.setattr(R, "CELLS_PER_ROW", 1 << 20)
+    with pytest.raises(R.GLRenderError, match="GL_MAX_TEXTURE_SIZE.*cells"):
+        R.GLRenderer(grid_mesh(1), cells="texture")
+
+
+# ---------------------------------------------------------------------------
+# Reuse, stats, bad input
+
+def test_resort_only_on_view_change(gl, grid):
+    mesh, renderer = grid
+    t = tf([WIDGETS["box"]])
+    first, again, moved = gl.GLStats(), gl.GLStats(), gl.GLStats()
+    a = renderer.render(t, PERSP, stats=first)
+    b = renderer.render(t, PERSP, stats=again)
+    renderer.render(t, dataclasses.replace(PERSP, position=np.array([2.4, -1.7, 1.9])), stats=moved)
+    assert first.resorted and not again.resorted and moved.resorted
+    assert np.array_equal(a, b)
+    assert set(first.seconds) == {"cull", "sort", "upload", "draw", "readback"}
+    assert first.cells_drawn + first.cells_culled == mesh.n_tets
+
+
+def test_empty_transfer_function_gives_transparent_image(grid):
+    mesh, renderer = grid
+    img = renderer.render(tf([]), PERSP)
+    assert img.shape == (40, 48, 4) and not img.any()
+
+
+def test_bad_input(gl, grid):
+    mesh, renderer = grid
+    with pytest.raises(BivarError, match="transfer1d"):
+        renderer.render(tf([WIDGETS["box"]]), PERSP, mode="1d")
+    with pytest.raises(BivarError, match="1 to 64 parts"):
+        renderer.render(tf([WIDGETS["box"]]), PERSP, mode="approx", n_parts=0)
+    with pytest.raises(ValueError, match="unknown mode"):
+        renderer.render(tf([WIDGETS["box"]]), PERSP, mode="fast")
+    big = dataclasses.replace(PERSP, width=100000, height=4)
+    with pytest.raises(BivarError, match="exceeds"):
+        renderer.render(tf([WIDGETS["box"]]), big)
+
+
+def test_mesh_too_large_message(gl, monkeypatch):
+    import bivar.gl.renderer as R
+
+    monkeypatch.setattr(R, "_FLOATS_PER_CELL", 2 ** 30)
+    with pytest.raises(R.GLRenderError, match="mesh too large.*MiB.*--backend cpu"):
+        R.GLRenderer(grid_mesh(1))
+
+
+def test_no_egl_is_a_clear_error(monkeypatch):
+    import bivar.gl.context as C
+
+    monkeypatch.setattr(C, "_libegl", lambda: None)
+    with pytest.raises(C.GLUnavailableError, match="libEGL not found.*apt-get install"):
+        C.create_context()
+
+
+def test_cli_gl_backend(gl, tmp_path):
+    cam = dict(load_camera(SAMPLES / "lox_camera.json").to_dict(), width=32, height=32)
+    (tmp_path / "cam.json").write_text(json.dumps(cam))
+    args = [sys.executable, "-m", "bivar.cli", "render", str(SAMPLES / "lox_post" / "post_tets.vtu"),
+            "--tf", str(SAMPLES / "lox_tf.json"), "--camera", str(tmp_path / "cam.json")]
+    subprocess.run(args + ["--backend", "cpu", "--out", str(tmp_path / "cpu.npy")], check=True, capture_output=True)
+    run = subprocess.run(args + ["--out", str(tmp_path / "gl.npy"), "--reference", str(tmp_path / "cpu.npy")],
+                         check=True, capture_output=True, text=True)
+    assert "backend gl" in run.stdout and "order mpvo" in run.stdout
+    check(np.load(tmp_path / "gl.npy"), np.load(tmp_path / "cpu.npy"), 2e-6, 1e-4)
