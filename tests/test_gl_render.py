@@ -32,12 +32,10 @@ SAMPLES = Path(__file__).resolve().parents[1] / "samples"
 
 @pytest.fixture(scope="module")
 def gl():
-    from bivar.gl.context import GLUnavailableError, shared_context
+    from bivar.gl.context import shared_context
 
-    try:
-        shared_context()
-    except GLUnavailableError as error:
-        pytest.skip(f"no EGL / OpenGL 3.3 here: {error}")
+    # No skip: .ci/run installs Mesa's EGL, so a missing context is a failure.
+    shared_context()
     import bivar.gl
 
     return bivar.gl

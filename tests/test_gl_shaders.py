@@ -1,8 +1,7 @@
 """GLSL sources: assembly as strings (no GL), the F/B table, compilation on headless EGL.
 
 Three layers, as in tests/test_gl_render.py's header: strings first (run
-everywhere), then compilation (needs EGL; skipped with the reason when there
-is none), then images (test_gl_render.py).
+everywhere), then compilation (needs EGL, which .ci/run installs), then images (test_gl_render.py).
 """
 from __future__ import annotations
 
@@ -129,12 +128,10 @@ def test_fb_table_accuracy():
 
 @pytest.fixture(scope="module")
 def ctx():
-    from bivar.gl.context import GLUnavailableError, shared_context
+    from bivar.gl.context import shared_context
 
-    try:
-        return shared_context()
-    except GLUnavailableError as error:
-        pytest.skip(f"no EGL / OpenGL 3.3 here: {error}")
+    # No skip: .ci/run installs Mesa's EGL, so a missing context is a failure.
+    return shared_context()
 
 
 def _tf(widgets, **extra):
