@@ -3,7 +3,7 @@
 Each Blender session runs in its own bpy process (the scripts in
 ``tests/blender/``), with ``BLENDER_USER_RESOURCES`` in a temporary folder and
 the repository's ``bivar`` package blocked, so only the built zip is tested.
-Drawing (the viewport pass and the render engine) is not part of these tests.
+Drawing (the render engine, the viewport's drawing function) is tested in test_blender_render.py.
 """
 from __future__ import annotations
 
@@ -129,11 +129,13 @@ def test_reload_without_source_files(sessions):
 def test_enable_disable_twice_leaves_nothing(lifecycle):
     empty = lifecycle["before"]
     assert empty["types"] == [] and empty["props"] == [] and empty["ops"] == []
+    assert empty["engines"] == [] and not empty["draw_handler"] and empty["listeners"] == 0
     for state in ("enabled_1", "enabled_2"):
         on = lifecycle[state]
         assert "BivarTransferTree" in on["types"] and "IMPORT_MESH_OT_bivar_tets" in on["types"]
         assert on["props"] == ["Mesh.bivar_tets", "Object.bivar"]
         assert on["menus"]["TOPBAR_MT_file_import"] and on["handlers"]["load_post"]
+        assert on["engines"] == ["BIVAR"] and on["draw_handler"] and on["listeners"] >= 1
     for state in ("disabled_1", "disabled_2", "disabled_3"):
         assert lifecycle[state] == empty, state
     assert lifecycle["enable_s"] < 1.0

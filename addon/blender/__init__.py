@@ -1,4 +1,4 @@
-"""The Blender add-on: importer, transfer-function node tree, panels.
+"""The Blender add-on: importer, transfer-function node tree, panels, render engine, viewport drawing.
 
 Every class is registered from the one `classes` tuple; menus, handlers and
 previews are added and removed beside it, so `unregister` leaves nothing
@@ -8,7 +8,7 @@ glue: meshes are read by `bivar.io.native`, transfer functions validated by
 """
 import bpy
 
-from . import handlers, histogram, nodes, ops_import, ops_tf, panels, props
+from . import engine, handlers, histogram, nodes, ops_import, ops_tf, panels, props, viewport
 
 classes = (
     *props.classes,
@@ -16,6 +16,7 @@ classes = (
     *ops_import.classes,
     *ops_tf.classes,
     *panels.classes,
+    *engine.classes,
 )
 
 
@@ -27,9 +28,13 @@ def register():
     nodes.register()
     histogram.register()
     handlers.register()
+    engine.register()
+    viewport.register()
 
 
 def unregister():
+    viewport.unregister()
+    engine.unregister()
     handlers.unregister()
     histogram.unregister()
     nodes.unregister()

@@ -7,7 +7,7 @@ import os
 import sys
 
 sys.path.insert(0, os.path.dirname(__file__))
-from common import bpy, disable, enable, install, report, sub  # noqa: E402
+from common import MODULE, bpy, disable, enable, install, report, sub  # noqa: E402
 
 
 CLASS_NAMES = ("BivarTransferTree", "BivarWidgetSocket", "BivarTransfer1DSocket", "BivarBoxNode",
@@ -36,7 +36,14 @@ def registered():
                    for p in ("bivar", "bivar_tets") if hasattr(getattr(bpy.types, t), p))
     ops = sorted(n for n in dir(bpy.ops.bivar)) + \
         sorted(n for n in dir(bpy.ops.import_mesh) if "bivar" in n)
-    return {"types": types, "menus": menus, "handlers": handlers, "props": props, "ops": ops}
+    # The render engine, the viewport's draw handler and the drawing code's change listener.
+    engines = sorted(n for n in ("BIVAR",) if bpy.types.RenderEngine.bl_rna_get_subclass_py(n) is not None)
+    viewport = sys.modules.get(MODULE + ".blender.viewport")
+    draw = bool(viewport is not None and viewport.is_registered())
+    hmod = sys.modules.get(MODULE + ".blender.handlers")
+    listeners = len(hmod.listeners) if hmod is not None else 0
+    return {"types": types, "menus": menus, "handlers": handlers, "props": props, "ops": ops,
+            "engines": engines, "draw_handler": draw, "listeners": listeners}
 
 
 zip_path, samples, out = sys.argv[-3:]

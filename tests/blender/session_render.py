@@ -1,0 +1,179 @@
+"""Render session 1: install the zip, import the LOX sample, render through the engine, save.
+
+Every engine image is compared (by the test) with `render_cpu` for the same
+camera (`engine.spec_camera`) and the object's world mesh. argv: zip,
+samples folder (a copy the test deletes afterwards), out folder.
+"""
+import json
+import math
+import os
+import sys
+import time
+
+import numpy as np
+
+sys.path.insert(0, os.path.dirname(__file__))
+from common import bpy, install, report, sub  # noqa: E402
+
+import gpu  # noqa: E402
+import mathutils  # noqa: E402
+
+zip_path, samples, out = sys.argv[-3:]
+W, H = 48, 40
+result = {"install_s": install(zip_path)}
+engine = sub("blender.engine")
+storage = sub("blender.storage")
+render_mod = sub("core.render")
+convert = sub("blender.nodes.convert")
+viewport = sub("blender.viewport")
+gpu_pass = sub("blender.gpu_pass")
+
+for obj in list(bpy.data.objects):
+    bpy.data.objects.remove(obj)
+scene = bpy.context.scene
+assert bpy.ops.import_mesh.bivar_tets(filepath=os.path.join(samples, "lox_post/post_tets.vtu")) == {"FINISHED"}
+obj = bpy.context.active_object
+assert bpy.ops.bivar.tf_import(filepath=os.path.join(samples, "lox_tf.json"), new_tree=True) == {"FINISHED"}
+obj.location = (0.5, -0.3, 0.2)
+obj.rotation_euler = (0.3, -0.2, 0.7)
+obj.scale = (1.3, 0.9, 1.1)
+
+cam_data = bpy.data.cameras.new("cam")
+cam = bpy.data.objects.new("cam", cam_data)
+scene.collection.objects.link(cam)
+scene.camera = cam
+bpy.context.view_layer.update()
+M = obj.matrix_world.copy()
+eye, target = M @ mathutils.Vector((5.5, -6.5, 5.0)), M @ mathutils.Vector((0.0, 0.0, 0.5))
+cam.location = eye
+cam.rotation_euler = (target - eye).to_track_quat("-Z", "Y").to_euler()
+cam_data.lens = 40.0
+cam_data.sensor_fit = "AUTO"
+scene.render.engine = engine.ENGINE_ID
+scene.render.resolution_x, scene.render.resolution_y, scene.render.resolution_percentage = W, H, 100
+scene.render.film_transparent = True
+scene.view_settings.view_transform = "Standard"
+img_settings = scene.render.image_settings
+img_settings.file_format = "OPEN_EXR"
+img_settings.color_depth = "32"
+img_settings.color_mode = "RGBA"
+img_settings.exr_codec = "ZIP"
+bpy.context.view_layer.update()
+
+
+def read_exr(path):
+    img = bpy.data.images.load(path, check_existing=False)
+    img.alpha_mode = "PREMUL"
+    px = np.empty(len(img.pixels), np.float32)
+    img.pixels.foreach_get(px)
+    w, h = img.size
+    bpy.data.images.remove(img)
+    return px.reshape(h, w, 4)[::-1].copy()
+
+
+def render(name):
+    path = os.path.join(out, name + ".exr")
+    scene.render.filepath = path
+    clock = time.perf_counter()
+    assert bpy.ops.render.render(write_still=True) == {"FINISHED"}
+    seconds = time.perf_counter() - clock
+    image = read_exr(path)
+    np.save(os.path.join(out, name + ".npy"), image)
+    return seconds
+
+
+def save_reference(name, frame=None):
+    """World mesh, transfer function (as evaluated now) and camera for the test's CPU reference."""
+    dg = bpy.context.evaluated_depsgraph_get()
+    view = engine.camera_view(cam.evaluated_get(dg), dg, W, H)
+    camera = engine.spec_camera(view)
+    world = engine.world_mesh(storage.load_object(obj), obj.matrix_world)
+    tf = convert.tree_to_dict(obj.bivar.tree)
+    return {"camera": camera.to_dict(), "tf": tf, "mode": obj.bivar.mode, "segments": obj.bivar.segments}
+
+
+np.savez(os.path.join(out, "world_mesh.npz"), **{k: getattr(engine.world_mesh(storage.load_object(obj),
+                                                                             obj.matrix_world), k)
+                                                 for k in ("points", "tets", "scalar", "gmag", "gradient",
+                                                           "degenerate")})
+cases = {}
+tree = obj.bivar.tree
+out_node = convert.output_node(tree)
+for name, mode, silhouette in (("analytic", "analytic", 0.0), ("approx", "approx", 0.0), ("1d", "1d", 0.0),
+                               ("silhouette", "analytic", 2.0)):
+    obj.bivar.mode = mode
+    obj.bivar.segments = 6
+    out_node.silhouette_power = silhouette
+    seconds = render(name)
+    cases[name] = dict(save_reference(name), seconds=seconds)
+out_node.silhouette_power = 0.0
+obj.bivar.mode = "analytic"
+
+# Animated widget opacity, rendered as an animation (frames 1-2): each frame its own value.
+gauss = next(n for n in tree.nodes if n.bl_idname == "BivarGaussianNode")
+gauss.opacity = 0.5
+gauss.keyframe_insert("opacity", frame=1)
+gauss.opacity = 4.0
+gauss.keyframe_insert("opacity", frame=2)
+scene.frame_start, scene.frame_end = 1, 2
+scene.render.filepath = os.path.join(out, "anim_####")
+assert bpy.ops.render.render(animation=True) == {"FINISHED"}
+for frame in (1, 2):
+    scene.frame_set(frame)
+    image = read_exr(os.path.join(out, f"anim_{frame:04d}.exr"))
+    np.save(os.path.join(out, f"anim{frame}.npy"), image)
+    cases[f"anim{frame}"] = dict(save_reference(f"anim{frame}"), seconds=0.0)
+tree.animation_data_clear()
+gauss.opacity = 1.5
+scene.frame_set(1)
+
+# Film not transparent: over the World colour, alpha 1.
+world = scene.world or bpy.data.worlds.new("World")
+scene.world = world
+world.color = (0.25, 0.5, 0.75)
+scene.render.film_transparent = False
+render("opaque")
+scene.render.film_transparent = True
+result["world_color"] = list(world.color)
+
+# The viewport's drawing function on an offscreen with the camera's matrices.
+dg = bpy.context.evaluated_depsgraph_get()
+V = cam.matrix_world.normalized().inverted()
+P = cam.evaluated_get(dg).calc_matrix_camera(dg, x=W, y=H)
+vp = {}
+offscreen = gpu.types.GPUOffScreen(W, H, format="RGBA32F")
+for name, depth, clear_depth in (("no_depth", False, 1.0), ("depth_far", True, 1.0), ("depth_near", True, 0.0)):
+    with offscreen.bind():
+        fb = gpu.state.active_framebuffer_get()
+        fb.clear(color=(0.0, 0.0, 0.0, 0.0), depth=clear_depth)
+        gpu.state.depth_test_set("NONE")
+        stats = viewport.draw_view(dg, V, P, W, H, depth=depth)
+        np.save(os.path.join(out, f"viewport_{name}.npy"), gpu_pass.read_pixels(fb, W, H))
+    vp[name] = stats[obj.name_full]
+
+
+def draw_again():
+    with offscreen.bind():
+        fb = gpu.state.active_framebuffer_get()
+        fb.clear(color=(0.0, 0.0, 0.0, 0.0), depth=1.0)
+        return viewport.draw_view(bpy.context.evaluated_depsgraph_get(), V, P, W, H, depth=False)[obj.name_full]
+
+
+vp["same_view"] = draw_again()
+gauss.color = (0.9, 0.1, 0.1)
+vp["colour_edit"] = draw_again()
+gauss.sigma = (gauss.sigma[0] * 0.5, gauss.sigma[1])
+vp["range_edit"] = draw_again()
+V = mathutils.Matrix.Rotation(0.1, 4, "Y") @ V
+vp["view_change"] = draw_again()
+offscreen.free()
+result["viewport"] = vp
+result["viewport_registered"] = viewport.is_registered()
+gauss.color, gauss.sigma = (0.2, 0.55, 1.0), (0.12, 4.0)
+
+# Final state, saved: the reload session renders it again without the source file.
+render("before_save")
+result["cases"] = cases
+bpy.ops.wm.save_as_mainfile(filepath=os.path.join(out, "render.blend"))
+result["stats_panel"] = sub("blender.panels").STATS.get(obj.name_full)
+report(result, os.path.join(out, "session_render.json"))

@@ -1,0 +1,115 @@
+"""The render engine and the viewport's drawing function, headless (bpy module mode, Mesa llvmpipe).
+
+Session scripts in ``tests/blender/`` render the LOX sample (8,750 tets) through
+the installed extension's engine at 48x40 (a non-square image, Blender's
+sensor fit), with the object moved, rotated and non-uniformly scaled, and save
+each Combined pass as a float EXR; here each is compared with the exact CPU
+reference `render_cpu` for the engine's camera mapped to the spec's camera
+(`engine.spec_camera`) and the object's mesh in world coordinates.
+
+Tolerances are from what was measured (llvmpipe, bpy 5.0.1), with headroom
+of about 10x: RMSE / max over RGBA 3.7e-7 / 8.5e-6 (analytic), 4.7e-7 / 1.0e-5
+(approx, 6 parts), 4.2e-6 / 1.6e-4 (1d: F/B-table interpolation), 1.6e-7 / 2.8e-6
+(silhouette power 2), 3.4e-7 / 1.2e-5 (animation frames).
+"""
+from __future__ import annotations
+
+import json
+import shutil
+
+import numpy as np
+import pytest
+
+from bivar.core.camera import camera_from_dict
+from bivar.core.mesh import TetMesh
+from bivar.core.render import image_error, render_cpu
+from bivar.core.transfer import parse_transfer_function
+
+from test_blender_addon import ROOT, built, run_session  # noqa: F401  (fixture)
+
+TOLERANCE = {"analytic": (5e-6, 1e-4), "approx": (5e-6, 1e-4), "1d": (5e-5, 2e-3),
+             "silhouette": (5e-6, 1e-4), "anim1": (5e-6, 1e-4), "anim2": (5e-6, 1e-4)}
+
+
+@pytest.fixture(scope="module")
+def rendered(built, tmp_path_factory):  # noqa: F811
+    base = tmp_path_factory.mktemp("render")
+    samples, out, user = base / "samples", base / "out", base / "user"
+    shutil.copytree(ROOT / "samples" / "lox_post", samples / "lox_post")
+    shutil.copy(ROOT / "samples" / "lox_tf.json", samples / "lox_tf.json")
+    out.mkdir()
+    user.mkdir()
+    run_session("session_render.py", built, samples, out, user=user)
+    shutil.rmtree(samples)
+    run_session("session_render_reload.py", out, user=user)
+    return out, json.loads((out / "session_render.json").read_text()), \
+        json.loads((out / "session_render_reload.json").read_text())
+
+
+def world_mesh(out):
+    d = np.load(out / "world_mesh.npz")
+    return TetMesh(points=d["points"], tets=d["tets"], scalar=d["scalar"], scalar_name="s",
+                   gradient=d["gradient"], gmag=d["gmag"], degenerate=d["degenerate"])
+
+
+@pytest.mark.parametrize("case", sorted(TOLERANCE))
+def test_engine_matches_cpu_reference(rendered, case):
+    out, first, _ = rendered
+    info = first["cases"][case]
+    image = np.load(out / f"{case}.npy")
+    reference = render_cpu(world_mesh(out), parse_transfer_function(info["tf"]), camera_from_dict(info["camera"]),
+                           mode=info["mode"], n_parts=info["segments"])
+    assert image.shape == (40, 48, 4)
+    assert reference[..., 3].max() > 0.7  # something substantial is on screen
+    error = image_error(image, reference)
+    rmse, max_abs = TOLERANCE[case]
+    print(f"\n{case}: rmse {error['rmse']:.2e}, max {error['max_abs']:.2e} ({info['seconds']:.2f} s render)")
+    assert error["rmse"] < rmse and error["max_abs"] < max_abs, error
+
+
+def test_animation_frames_follow_keyframes(rendered):
+    out, first, _ = rendered
+    assert [first["cases"][f"anim{f}"]["tf"]["widgets"][0]["opacity"] for f in (1, 2)] == [0.5, 4.0]
+    assert not np.array_equal(np.load(out / "anim1.npy"), np.load(out / "anim2.npy"))
+
+
+def test_film_not_transparent_composites_over_world(rendered):
+    out, first, _ = rendered
+    image, opaque = np.load(out / "analytic.npy"), np.load(out / "opaque.npy")
+    expected = image.copy()
+    expected[..., :3] += (1.0 - image[..., 3:]) * np.array(first["world_color"], np.float32)
+    expected[..., 3] = 1.0
+    assert image_error(opaque, expected)["max_abs"] < 1e-6
+
+
+def test_viewport_draw_function(rendered):
+    """The viewport's `draw_view` on an offscreen, with the camera's matrices: the engine's image.
+
+    The handler itself (a window's POST_VIEW) cannot run headless; only its
+    registration is checked (here and in test_blender_addon's lifecycle).
+    """
+    out, first, _ = rendered
+    engine_image = np.load(out / "analytic.npy")
+    assert np.array_equal(np.load(out / "viewport_no_depth.npy"), engine_image)
+    assert np.array_equal(np.load(out / "viewport_depth_far.npy"), engine_image)  # depth buffer at 1: all pass
+    assert not np.load(out / "viewport_depth_near.npy").any()                      # depth 0: all hidden
+    vp = first["viewport"]
+    assert not vp["same_view"]["resorted"] and not vp["same_view"]["reuploaded"]
+    assert not vp["colour_edit"]["resorted"] and not vp["colour_edit"]["reuploaded"]  # uniforms only
+    assert not vp["range_edit"]["resorted"] and vp["range_edit"]["reuploaded"]        # re-cull, no re-sort
+    assert vp["range_edit"]["cells_drawn"] < vp["colour_edit"]["cells_drawn"]
+    assert vp["view_change"]["resorted"]
+    assert first["viewport_registered"]
+    assert first["stats_panel"]["cells_drawn"] + first["stats_panel"]["cells_culled"] == 8750
+
+
+def test_reload_without_source_renders_the_same_pixels(rendered):
+    out, _, second = rendered
+    assert not second["source_exists"]
+    before, after = np.load(out / "before_save.npy"), np.load(out / "after_reload.npy")
+    assert before[..., 3].max() > 0.5 and np.array_equal(before, after)
+
+
+def test_clear_error_without_gpu_context(rendered):
+    _, _, second = rendered
+    assert "bivar cannot draw" in second["no_gpu_error"] and "GPU context" in second["no_gpu_error"]
