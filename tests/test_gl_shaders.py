@@ -104,9 +104,9 @@ def test_math_files_declare_no_interface():
 # The F/B table (numpy emulation of the shader's lookup)
 
 def test_fb_table_accuracy():
-    from bivar.gl.fbtable import fb_lookup, fb_table
+    from bivar.core.tables import RAMP, load_table, ramp_lookup
 
-    table = fb_table()
+    table = load_table(RAMP)
     assert table.dtype == np.float32 and np.all(np.isfinite(table)) and np.abs(table).max() < 2.0
     rng = np.random.default_rng(1)
     a = 10 ** rng.uniform(-6, 3, 100_000)
@@ -114,7 +114,7 @@ def test_fb_table_accuracy():
     a[:500] = 0.0
     b[500:1000] = 0.0
     F, B = ramp_weights(a, b)
-    f, g = fb_lookup(a, b)
+    f, g = ramp_lookup(table, a, b)
     small = (a <= 100) & (b <= 100)
     # Measured: 5.2e-6 relative for a, b <= 100; 2.4e-5 up to 1000.
     assert np.max(np.abs(f / F - 1)[small]) < 1e-5

@@ -57,7 +57,9 @@ def test_tables_json_describes_the_files(shipped):
         assert entry["params"] == GEN.SPECS[name].params
         assert {k: v for k, v in entry.items() if k not in ("max_error", "error_bound")} == \
             json.loads(json.dumps(desc[name]))
-        assert tab.nbytes <= 4.2e6 and np.all(np.isfinite(tab))
+        # Small tables; the F/B ramp, which the GPU passes read most, gets
+        # 1024^2 texels (8 MB) for a relative error of a few 1e-6.
+        assert tab.nbytes <= (8.4e6 if name == "ramp" else 4.2e6) and np.all(np.isfinite(tab))
 
 
 # --- texture emulation --------------------------------------------------------

@@ -52,7 +52,7 @@ from ..core.errors import BivarError
 from ..core.integrate import MODES
 from ..core.transfer import TransferFunctionError, visible_cells
 from ..core.visibility import cell_adjacency, cell_centroids, visibility_order
-from ..gl import fbtable
+from ..core import tables
 from ..gl.renderer import CELL_TEXELS, CELLS_PER_ROW, cell_records, program_defines, widget_masks
 from ..shaderlib import ShaderError, assemble
 
@@ -461,7 +461,7 @@ def fb_texture():
     """The F/B ramp table (shared by every pass; made on first use)."""
     tex = _FB.get("tex")
     if tex is None:
-        table = fbtable.fb_table()
+        table = tables.load_table(tables.RAMP)
         n = table.shape[0]
         tex = _FB["tex"] = gpu.types.GPUTexture((n, n), format="RG32F", data=_float_buffer(table))
     return tex

@@ -167,11 +167,27 @@ class TableSpec:
 
 
 SPECIAL = TableSpec("special", "special.npy", (4096, 4), {"K": 4.0})
-RAMP = TableSpec("ramp", "ramp.npy", (512, 512, 2), {"k": 4.0})
+RAMP = TableSpec("ramp", "ramp.npy", (1024, 1024, 2), {"k": 2.0})
 GAUSS = TableSpec("gauss", "gauss.npy", (1024, 256, 2),
                   {"t_max": 4.0, "l_min": -22.0, "l_max": 18.0})
 SINE = TableSpec("sine", "sine.npy", (512, 1024, 1),
                  {"l_min": -20.0, "l_max": 12.0, "c": 3.0})
+
+
+def load_table(spec: TableSpec) -> np.ndarray:
+    """A shipped table from ``lut/`` (cached): what the GPU passes upload."""
+    if spec.name not in _LOADED:
+        from ..resources import resource_dir
+
+        table = np.load(resource_dir("lut") / spec.file)
+        if table.shape != spec.shape or table.dtype != np.float32:
+            raise ValueError(f"lut/{spec.file}: expected float32 {spec.shape}, found {table.dtype} {table.shape};"
+                             " rebuild it with python lut/generate.py")
+        _LOADED[spec.name] = table
+    return _LOADED[spec.name]
+
+
+_LOADED: dict = {}
 
 
 # ---------------------------------------------------------------------------
@@ -376,47 +392,48 @@ def ramp_inverse(p, k=RAMP.params["k"]):
         return k * (1.0 / ((1.0 - p) * (1.0 - p)) - 1.0)
 
 
-def _ramp_channels(a, b):
-    f, g = ramp_weights(a, b)
-    with np.errstate(invalid="ignore"):
-        cf = (1.0 + a) * f
-        cb = (1.0 + b) * g
-    # limits where a or b is infinite: (1+a)F -> 1 as a -> inf (F ~ 1/a) and
-    # 0 as b -> inf; likewise for B.  The corner keeps the front-dominated
-    # limit (a^2 >> b), which is what its neighbours approach along a = b.
-    ia, ib = np.isinf(a), np.isinf(b)
-    cf = np.where(ia, 1.0, np.where(ib, 0.0, cf))
-    cb = np.where(ia, 0.0, np.where(ib, 1.0, cb))
-    return cf, cb
+# The last texel of each axis stands for an optical thickness of 1e12, which
+# is infinite to the table's precision (ramp_weights stays finite there).
+_RAMP_FAR = 1e12
+
+
+def _ramp_scales(a, b):
+    """Scales that keep ``F`` and ``B`` O(1) over the whole quadrant.
+
+    ``F ~ 1/a`` or ``sqrt(pi/2b)`` and ``B ~ 1/a^2`` or ``1/b`` far out, so the
+    table stores ``F (a + sqrt(1+b))`` and ``B (1 + b + a^2)`` and bilinear
+    interpolation errs relative to the value rather than absolutely.
+    """
+    return a + np.sqrt(1.0 + b), 1.0 + b + a * a
 
 
 def build_ramp(spec=RAMP):
-    """The ``ramp`` table; ``[j, i] = ((1+a_i) F, (1+b_j) B)`` at ``a_i, b_j``."""
+    """The ``ramp`` table: ``[j, i] = (F, B) * _ramp_scales`` at ``a_i`` (x) and ``b_j`` (y)."""
     h, w, _ = spec.shape
     k = spec.params["k"]
     a = ramp_inverse(np.linspace(0.0, 1.0, w), k)
     b = ramp_inverse(np.linspace(0.0, 1.0, h), k)
-    a[-1] = np.inf
-    b[-1] = np.inf
+    a[-1] = b[-1] = _RAMP_FAR
     A, B = np.meshgrid(a, b, indexing="xy")
-    cf, cb = _ramp_channels(A, B)
-    return np.stack([cf, cb], axis=-1).astype(np.float32)
+    f, g = ramp_weights(A, B)
+    scale_f, scale_b = _ramp_scales(A, B)
+    return np.stack([f * scale_f, g * scale_b], axis=-1).astype(np.float32)
 
 
 def ramp_lookup(tex, a, b, weight_bits=None, spec=RAMP):
     """``(F, B)`` of :func:`bivar.core.ramp.ramp_weights` from the ``ramp`` texture.
 
-    The shader's colour for a part is ``D (q_f F + q_b B)``; with opacity
-    weighted emission it is ``rgb_f aF + rgb_b bB`` and the stored
-    ``(1+a) F``, ``(1+b) B`` give ``aF``, ``bB`` to the same absolute error.
+    The shader's colour for a part is ``D (q_f F + q_b B)``; the stored values
+    are scaled by :func:`_ramp_scales`, so both come back to a relative error.
     """
     h, w, _ = tex.shape
     k = spec.params["k"]
     a = np.asarray(a, dtype=np.float64)
     b = np.asarray(b, dtype=np.float64)
     c = sample_2d(tex, texcoord(ramp_coord(a, k), w), texcoord(ramp_coord(b, k), h), weight_bits)
+    scale_f, scale_b = _ramp_scales(a, b)
     with np.errstate(invalid="ignore"):
-        return c[..., 0] / (1.0 + a), c[..., 1] / (1.0 + b)
+        return c[..., 0] / scale_f, c[..., 1] / scale_b
 
 
 # ---------------------------------------------------------------------------

@@ -21,11 +21,11 @@ import numpy as np
 
 from ..core.camera import Camera
 from ..core.errors import BivarError
+from ..core import tables
 from ..core.integrate import MODES
 from ..core.transfer import TransferFunction, TransferFunctionError, cell_value_boxes, visible_cells
 from ..core.visibility import ORDERS, cell_adjacency, cell_centroids, visibility_order
 from ..shaderlib import ShaderError, assemble
-from . import fbtable
 from .context import Active, shared_context
 
 _FACE_VERTS = np.array([[1, 2, 3], [0, 2, 3], [0, 1, 3], [0, 1, 2]], dtype=np.int64)
@@ -160,7 +160,7 @@ def program_defines(tf: TransferFunction, mode: str, camera: Camera) -> dict:
     else:
         defines["N_KNOTS"] = len(tf.transfer1d.s)
     if needs_table:
-        defines.update(NEEDS_FB_TABLE=True, FB_N=fbtable.FB_N, FB_K=float(fbtable.FB_K))
+        defines.update(NEEDS_FB_TABLE=True, FB_N=tables.RAMP.shape[0], FB_K=float(tables.RAMP.params["k"]))
     if not tf.shading.is_identity:
         defines["SHADING"] = True
     if tf.silhouette_power > 0:
@@ -301,7 +301,7 @@ class GLRenderer:
 
     def _table(self):
         if self._fb_tex is None:
-            table = fbtable.fb_table()
+            table = tables.load_table(tables.RAMP)
             with self._active:
                 n = table.shape[0]
                 max_size = int(self.ctx.info.get("GL_MAX_TEXTURE_SIZE", 16384))
