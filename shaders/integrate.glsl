@@ -9,6 +9,11 @@
 //   MODE_APPROX    u_n_parts equal parts, sigma and q linear in each (F/B table).
 //   MODE_1D        the 1D transfer function, pieces split at its knots.
 // EMISSION_PAPER selects q = c [a > 0] (default: q = c a).
+// PIECE_RAMP / PIECE_QUADRATURE compile the branches for pieces that several
+// widgets share or that paper emission needs; the backend defines them only
+// when the transfer function can produce such pieces. On a SIMD rasterizer
+// (llvmpipe) a branch that no fragment takes still costs its masked
+// execution, so leaving it out is what makes simple transfer functions fast.
 // Expects: uniform float u_unit; MODE_APPROX: uniform int u_n_parts;
 // MODE_1D: N_KNOTS, uniform float u_knot_s[N_KNOTS], uniform vec4 u_knot_rgba[N_KNOTS].
 // Analytic / approx: bool widget_on(int i), false for widgets whose support
@@ -116,6 +121,7 @@ void integrate_segment(float D, float sf, float gf, float sb, float gb, out floa
                 if (scale[i] > 0.0) C = u_wcolor[i].rgb * one_minus_exp(tau);
             }
 #endif
+#ifdef PIECE_RAMP
         } else if (linear) {
             float af = 0.0, ab = 0.0;
             vec3 cf = vec3(0.0), cb = vec3(0.0), cl = vec3(0.0);
@@ -136,6 +142,8 @@ void integrate_segment(float D, float sf, float gf, float sb, float gb, out floa
             C = dt * (cf * FB.x + cb * FB.y);
 #endif
 #endif
+#endif
+#ifdef PIECE_QUADRATURE
         } else {
             // Composite 8-point Gauss-Legendre on the exact tau(t); past optical
             // depth TAU_CUT nothing more shows, so the interval ends there.
@@ -175,6 +183,7 @@ void integrate_segment(float D, float sf, float gf, float sb, float gb, out floa
                     }
                 }
             }
+#endif
         }
         rgb += T * C;
         T *= exp(-tau);

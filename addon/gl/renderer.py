@@ -142,6 +142,30 @@ def widget_masks(boxes, tf: TransferFunction) -> np.ndarray:
 # ---------------------------------------------------------------------------
 # Programs
 
+def piece_branches(tf: TransferFunction) -> tuple:
+    """Which analytic piece branches a transfer function can reach: (ramp, quadrature).
+
+    With weighted emission a piece that one widget lights is closed-form
+    whatever the widget; only pieces that several widgets share (their
+    support boxes overlap) need the F/B ramp (all linear) or quadrature (some
+    Gaussian or sine). Paper emission needs them for single widgets too.
+    """
+    lit = [w for w in tf.widgets if w.opacity > 0]
+    nonlinear = {"gaussian", "sine_bands"}
+    if tf.emission == "paper":
+        return any(w.kind not in nonlinear for w in lit), any(w.kind in nonlinear for w in lit)
+    ramp = quadrature = False
+    for k, first in enumerate(lit):
+        for second in lit[k + 1:]:
+            a, b = first.region(), second.region()
+            if a[0] <= b[1] and b[0] <= a[1] and a[2] <= b[3] and b[2] <= a[3]:
+                if first.kind in nonlinear or second.kind in nonlinear:
+                    quadrature = True
+                else:
+                    ramp = True
+    return ramp, quadrature
+
+
 def program_defines(tf: TransferFunction, mode: str, camera: Camera) -> dict:
     """The ``#define``\\ s of the fragment program for a transfer function, mode and camera."""
     defines = {"MODE_" + {"analytic": "ANALYTIC", "approx": "APPROX", "1d": "1D"}[mode]: True}
@@ -154,9 +178,13 @@ def program_defines(tf: TransferFunction, mode: str, camera: Camera) -> dict:
         defines["WIDGET_TYPES"] = [_WIDGET_CODE[w.kind] for w in widgets]
         if tf.emission == "paper":
             defines["EMISSION_PAPER"] = True
-        linear = sum(w.kind in ("box", "triangle_bands") for w in widgets)
-        if mode == "analytic" and ((tf.emission == "paper" and linear >= 1) or linear >= 2):
-            needs_table = True
+        if mode == "analytic":
+            ramp, quadrature = piece_branches(tf)
+            if ramp:
+                defines["PIECE_RAMP"] = True
+                needs_table = True
+            if quadrature:
+                defines["PIECE_QUADRATURE"] = True
     else:
         defines["N_KNOTS"] = len(tf.transfer1d.s)
     if needs_table:
