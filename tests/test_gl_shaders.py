@@ -185,3 +185,22 @@ def test_context_restores_no_current_context(ctx):
     with ctx:
         pass
     assert not lib.eglGetCurrentContext()
+
+
+def test_piece_branches_follow_the_widget_overlaps():
+    from bivar.core.transfer import parse_transfer_function
+    from bivar.gl.renderer import piece_branches
+
+    def tf(widgets, emission="weighted"):
+        return parse_transfer_function({"format": "bivar-tf/1", "emission": emission, "widgets": widgets})
+
+    box = {"type": "box", "s": [0, 1], "g": [0, 1], "color": [1, 1, 1], "opacity": 1}
+    far_box = dict(box, s=[2, 3])
+    bands = {"type": "triangle_bands", "s": [0.5, 2], "g": [0, 1], "period": 0.1, "color": [1, 1, 1], "opacity": 1}
+    gauss = {"type": "gaussian", "center": [0.5, 0.5], "sigma": [0.1, 0.1], "color": [1, 1, 1], "opacity": 1}
+    assert piece_branches(tf([box, far_box])) == (False, False)      # disjoint: one widget per piece
+    assert piece_branches(tf([box, bands])) == (True, False)         # two linear widgets share pieces
+    assert piece_branches(tf([box, gauss])) == (False, True)         # a Gaussian among them
+    assert piece_branches(tf([box, dict(gauss, opacity=0)])) == (False, False)
+    assert piece_branches(tf([box], "paper")) == (True, False)       # paper emission: F/B even alone
+    assert piece_branches(tf([gauss], "paper")) == (False, True)
