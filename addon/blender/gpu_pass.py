@@ -53,7 +53,8 @@ from ..core.integrate import MODES
 from ..core.transfer import TransferFunctionError, visible_cells
 from ..core.visibility import cell_adjacency, cell_centroids, visibility_order
 from ..core import tables
-from ..gl.renderer import CELL_TEXELS, CELLS_PER_ROW, cell_records, program_defines, widget_masks
+from ..gl.renderer import (CELL_TEXELS, CELLS_PER_ROW, cell_records, program_defines, widget_masks,
+                           widget_uniforms)
 from ..shaderlib import ShaderError, assemble
 
 #: Uniform name in the shared GLSL -> expression in the uniform buffer ``bv``.
@@ -362,16 +363,7 @@ class GPUPass:
             head[8] = (*row[:3], row[3] + row[:3] @ self.origin)
         parts = [head]
         if "N_WIDGETS" in defines:
-            colors, regions, params = [], [], []
-            for w in tf.widgets:
-                colors.append((*w.color, w.opacity))
-                regions.append(w.region())
-                if w.kind == "gaussian":
-                    params.append((*w.center, *w.sigma))
-                elif w.is_banded:
-                    params.append((w.period, w.phase, w.h, 0.0))
-                else:
-                    params.append((0.0, 0.0, 1.0, 1.0))
+            colors, regions, params = widget_uniforms(tf)
             parts += [np.array(colors, float), np.array(regions, float), np.array(params, float)]
         if "N_KNOTS" in defines:
             knots = np.zeros((len(tf.transfer1d.s), 4))

@@ -142,6 +142,21 @@ def widget_masks(boxes, tf: TransferFunction) -> np.ndarray:
 # ---------------------------------------------------------------------------
 # Programs
 
+def widget_uniforms(tf: TransferFunction) -> tuple:
+    """The widget arrays of widgets.glsl: ``u_wcolor``, ``u_wregion``, ``u_wparam`` rows."""
+    colors, regions, params = [], [], []
+    for w in tf.widgets:
+        colors.append((*w.color, w.opacity))
+        regions.append(w.region())
+        if w.kind == "gaussian":
+            params.append((*w.center, *w.sigma))
+        elif w.is_banded:
+            params.append((w.period, w.phase, w.h, 0.0))
+        else:
+            params.append((0.0, 0.0, 1.0, 1.0))
+    return colors, regions, params
+
+
 def piece_branches(tf: TransferFunction) -> tuple:
     """Which analytic piece branches a transfer function can reach: (ramp, quadrature).
 
@@ -549,16 +564,7 @@ class GLRenderer:
         if mode == "approx":
             put("u_n_parts", int(n_parts))
         if mode in ("analytic", "approx"):
-            colors, regions, params = [], [], []
-            for w in tf.widgets:
-                colors.append((*w.color, w.opacity))
-                regions.append(w.region())
-                if w.kind == "gaussian":
-                    params.append((*w.center, *w.sigma))
-                elif w.is_banded:
-                    params.append((w.period, w.phase, w.h, 0.0))
-                else:
-                    params.append((0.0, 0.0, 1.0, 1.0))
+            colors, regions, params = widget_uniforms(tf)
             put_array("u_wcolor", colors)
             put_array("u_wregion", regions)
             put_array("u_wparam", params)

@@ -33,12 +33,11 @@ from pathlib import Path
 
 import numpy as np
 
-from ..core import tetrahedralize as tz
 from ..core.errors import MeshError
 from ..core.mesh import TetMesh, build_mesh, compact_points
 # numpy-only helpers of the pyvista reader (it imports pyvista inside its functions only).
-from .readers import (LINEAR_3D, QUADRATIC_3D, VTK_HEXAHEDRON, VTK_PYRAMID, VTK_TETRA, VTK_VOXEL,
-                      VTK_WEDGE, _INTERNAL_ARRAYS, _cells_of_type, _describe, _select, read_plot3d)
+from .readers import (LINEAR_3D, QUADRATIC_3D, _INTERNAL_ARRAYS, _cells_of_type, _describe, _select,
+                      read_plot3d, split_cell_blocks)
 
 __all__ = ["read_native", "read_vtu", "read_legacy_vtk", "read_plot3d", "scan_arrays",
            "RawGrid", "grid_to_mesh", "PLOT3D_SUFFIXES", "guess_plot3d_solution"]
@@ -688,22 +687,7 @@ def grid_to_mesh(grid: RawGrid, *, scalar: str | None = None, gmag: str | None =
             bad = ids[np.flatnonzero(((cells < 0) | (cells >= n)).any(axis=1))[0]]
             raise MeshError(f"{where}cell {bad} refers to point indices outside 0..{n - 1} "
                             f"(the file has {n} points)")
-    tet_parts, split_notes = [], []
-    for cells, ids, t in blocks:
-        if t == VTK_TETRA:
-            tet_parts.append(cells)
-            continue
-        splitter = {VTK_HEXAHEDRON: lambda c: tz.split_hexahedra(c, points, hex_tets),
-                    VTK_VOXEL: lambda c: tz.split_voxels(c, points, hex_tets),
-                    VTK_WEDGE: lambda c: tz.split_wedges(c, points),
-                    VTK_PYRAMID: lambda c: tz.split_pyramids(c, points)}[t]
-        tets_t, _parent = splitter(cells)
-        tet_parts.append(tets_t)
-        split_notes.append(f"{len(cells)} {LINEAR_3D[t][1]} -> {len(tets_t)} tets")
-    if split_notes:
-        notes.append("split into conforming tetrahedra (minimum-index face diagonals): "
-                     + "; ".join(split_notes))
-    tets = np.concatenate(tet_parts)
+    tets = split_cell_blocks(blocks, points, hex_tets, notes)
     progress(0.85)
 
     point_arrays, cell_arrays = grid.point_arrays, grid.cell_arrays

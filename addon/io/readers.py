@@ -210,6 +210,31 @@ def _cells_of_type(types, offsets, conn, type_id: int, n_nodes: int, take: int, 
     return conn[start[:, None] + np.arange(take)], ids
 
 
+def split_cell_blocks(blocks, points, hex_tets: int, notes: list) -> np.ndarray:
+    """Tetrahedra of ``(cells, ids, vtk_type)`` blocks of linear 3D cells.
+
+    Non-tets are split by `bivar.core.tetrahedralize` (conforming:
+    minimum-index face diagonals); what was split is added to ``notes``.
+    Shared by this reader and the numpy-only one (`bivar.io.native`).
+    """
+    tet_parts, split_notes = [], []
+    for cells, _ids, t in blocks:
+        if t == VTK_TETRA:
+            tet_parts.append(cells)
+            continue
+        splitter = {VTK_HEXAHEDRON: lambda c: tz.split_hexahedra(c, points, hex_tets),
+                    VTK_VOXEL: lambda c: tz.split_voxels(c, points, hex_tets),
+                    VTK_WEDGE: lambda c: tz.split_wedges(c, points),
+                    VTK_PYRAMID: lambda c: tz.split_pyramids(c, points)}[t]
+        tets_t, _parent = splitter(cells)
+        tet_parts.append(tets_t)
+        split_notes.append(f"{len(cells)} {LINEAR_3D[t][1]} -> {len(tets_t)} tets")
+    if split_notes:
+        notes.append("split into conforming tetrahedra (minimum-index face diagonals): "
+                     + "; ".join(split_notes))
+    return np.concatenate(tet_parts)
+
+
 def read_mesh(path, *, scalar: str | None = None, gmag: str | None = None,
               drop_nonfinite: bool = False, hex_tets: int = 6) -> TetMesh:
     """Read a mesh file into a `TetMesh`.
@@ -319,24 +344,7 @@ def read_mesh(path, *, scalar: str | None = None, gmag: str | None = None,
             raise MeshError(f"{where}cell {bad} refers to point indices outside 0..{n - 1} "
                             f"(the file has {n} points)")
 
-    # Split into tetrahedra.
-    tet_parts = []
-    split_notes = []
-    for cells, ids, t in blocks:
-        if t == VTK_TETRA:
-            tet_parts.append(cells)
-            continue
-        splitter = {VTK_HEXAHEDRON: lambda c: tz.split_hexahedra(c, points, hex_tets),
-                    VTK_VOXEL: lambda c: tz.split_voxels(c, points, hex_tets),
-                    VTK_WEDGE: lambda c: tz.split_wedges(c, points),
-                    VTK_PYRAMID: lambda c: tz.split_pyramids(c, points)}[t]
-        tets_t, _parent = splitter(cells)
-        tet_parts.append(tets_t)
-        split_notes.append(f"{len(cells)} {LINEAR_3D[t][1]} -> {len(tets_t)} tets")
-    if split_notes:
-        notes.append("split into conforming tetrahedra (minimum-index face diagonals): "
-                     + "; ".join(split_notes))
-    tets = np.concatenate(tet_parts)
+    tets = split_cell_blocks(blocks, points, hex_tets, notes)
 
     # The arrays on offer: point arrays as they are, cell arrays averaged.
     point_arrays = {k: grid.point_data[k] for k in grid.point_data.keys()}
