@@ -23,7 +23,6 @@ import tempfile
 import time
 from pathlib import Path
 
-import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 SAMPLES = {"bluntfin": ("samples/bluntfin/bluntfin_tets.vtu", "samples/bluntfin_tf.json", "samples/bluntfin_camera.json"),

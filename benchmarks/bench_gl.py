@@ -186,7 +186,6 @@ def main(argv=None) -> int:
     if args.vtk_worker:
         return vtk_worker(args)
 
-    from bivar.core.camera import load_camera
     from bivar.core.render import image_error
     from bivar.core.transfer import load_transfer_function
     from bivar.gl import GLRenderer, GLStats

@@ -1,7 +1,6 @@
 """The numpy-only readers used inside Blender, against the pyvista reader, and their errors."""
 from __future__ import annotations
 
-import os
 import subprocess
 import sys
 from pathlib import Path
@@ -93,7 +92,7 @@ def test_every_written_layout(tmp_path):
 def test_multiple_pieces(tmp_path):
     # Two pieces, written by hand: the second numbers its points from 0 again.
     pts = "0 0 0 1 0 0 0 1 0 0 0 1"
-    piece = (f'<Piece NumberOfPoints="4" NumberOfCells="1"><PointData Scalars="s">'
+    piece = ('<Piece NumberOfPoints="4" NumberOfCells="1"><PointData Scalars="s">'
              f'<DataArray type="Float64" Name="s" format="ascii">{{s}}</DataArray></PointData>'
              f'<Points><DataArray type="Float32" NumberOfComponents="3" format="ascii">{{p}}</DataArray></Points>'
              '<Cells><DataArray type="Int32" Name="connectivity" format="ascii">0 1 2 3</DataArray>'

@@ -4,8 +4,6 @@ Every engine image is compared (by the test) with `render_cpu` for the same
 camera (`engine.spec_camera`) and the object's world mesh. argv: zip,
 samples folder (a copy the test deletes afterwards), out folder.
 """
-import json
-import math
 import os
 import sys
 import time
@@ -87,7 +85,6 @@ def save_reference(name, frame=None):
     dg = bpy.context.evaluated_depsgraph_get()
     view = engine.camera_view(cam.evaluated_get(dg), dg, W, H)
     camera = engine.spec_camera(view)
-    world = engine.world_mesh(storage.load_object(obj), obj.matrix_world)
     tf = convert.tree_to_dict(obj.bivar.tree)
     return {"camera": camera.to_dict(), "tf": tf, "mode": obj.bivar.mode, "segments": obj.bivar.segments}
 
