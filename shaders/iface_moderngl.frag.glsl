@@ -22,6 +22,11 @@ uniform vec4 u_knot_rgba[N_KNOTS];
 #ifdef NEEDS_FB_TABLE
 uniform sampler2D fb_table;
 #endif
+#ifdef SCENE_DEPTH_CLIP
+uniform sampler2D scene_depth;   // the host scene's window depth (Blender's viewport)
+uniform vec4 u_clip_z;
+uniform vec4 u_clip_w;
+#endif
 
 #ifdef WIDGET_MASK
 flat in int v_mask;

@@ -10,7 +10,8 @@
 // (.z, .w: perspective tan(fov/2) aspect, tan(fov/2); ortho half width, half
 // height), flat inputs v_p0..v_p3 (planes relative to the eye), v_s, v_g,
 // v_nx, v_ny, v_nz (fields anchored at P0) and v_anchor (P0 - eye), output
-// frag_color; and what integrate.glsl / shading.glsl need.
+// frag_color; and what integrate.glsl / shading.glsl need. SCENE_DEPTH_CLIP
+// (Blender's viewport) also needs sampler2D scene_depth, vec4 u_clip_z, u_clip_w.
 #include "special.glsl"
 
 #ifdef WIDGET_MASK
@@ -69,6 +70,19 @@ void main()
     clip_plane(v_p1, off, dir, l_in, l_out);
     clip_plane(v_p2, off, dir, l_in, l_out);
     clip_plane(v_p3, off, dir, l_in, l_out);
+#ifdef SCENE_DEPTH_CLIP
+    // An opaque surface of the host scene ends the ray where it is: the scene's
+    // window depth at this pixel, turned back into the ray parameter. Clip z
+    // and w are linear in l (u_clip_z, u_clip_w: rows of the host's projection
+    // x view, for eye-relative points), so (z0 + z1 l) / (w0 + w1 l) = depth.
+    float scene = 2.0 * texelFetch(scene_depth, ivec2(gl_FragCoord.xy), 0).r - 1.0;
+    if (scene < 1.0) {
+        float z0 = dot(u_clip_z.xyz, off) + u_clip_z.w, z1 = dot(u_clip_z.xyz, dir);
+        float w0 = dot(u_clip_w.xyz, off) + u_clip_w.w, w1 = dot(u_clip_w.xyz, dir);
+        float slope = z1 - scene * w1;
+        if (slope != 0.0) l_out = min(l_out, (scene * w0 - z0) / slope);
+    }
+#endif
     if (!(l_out > l_in) || isinf(l_out)) discard;
 
     vec3 x_in = off + l_in * dir, x_out = off + l_out * dir, x_mid = off + (0.5 * (l_in + l_out)) * dir;

@@ -9,7 +9,7 @@
 // out vec4 lin[5]) for the current instance (positions; inward face planes
 // n.x + w >= 0; linear fields s, g, grad_x, grad_y, grad_z as (gradient, value
 // at P0)); uniforms u_eye, u_forward, u_right, u_up (camera basis),
-// u_proj (x, y scale to clip space), u_near, u_viewport (with SCENE_DEPTH also vec4 u_depth_row); flat outputs v_p0..v_p3, v_s,
+// u_proj (x, y scale to clip space), u_near, u_viewport; flat outputs v_p0..v_p3, v_s,
 // v_g, v_nx, v_ny, v_nz, v_anchor; with WIDGET_MASK also int load_mask() (bit i: widget
 // i's support box meets the cell's (s, g) box) and the flat int output v_mask.
 
@@ -122,11 +122,5 @@ void main()
         for (int k = 0; k < 4; ++k) S[k] = C[k].xy / C[k].w * half_size;
         pos.xy += outline_offset(S, me) / half_size * pos.w;
     }
-#ifdef SCENE_DEPTH
-    // Depth as the host scene's projection gives it (u_depth_row: the clip-z row
-    // of its projection x view, for positions relative to the mesh centre), so a
-    // depth test against the scene's depth buffer works; w is the same depth.
-    pos.z = dot(u_depth_row, vec4(P[me], 1.0));
-#endif
     gl_Position = pos;
 }

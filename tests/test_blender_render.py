@@ -67,6 +67,47 @@ def test_engine_matches_cpu_reference(rendered, case):
     assert error["rmse"] < rmse and error["max_abs"] < max_abs, error
 
 
+def test_viewport_rays_end_at_the_scene_surface(rendered):
+    """An opaque surface inside the volume (a plane of constant view depth in
+    the depth buffer) cuts every ray where it crosses it, not at cell
+    granularity: the CPU reference is the exact renderer's segments clipped
+    at the plane."""
+    from bivar.core.integrate import composite_front_to_back, integrate_segments
+    from bivar.core.raycast import TetInterpolator, trace_camera
+    from bivar.core.render import shade_segments
+    from bivar.core.transfer import visible_cells
+
+    out, first, _ = rendered
+    info, plane = first["cases"]["analytic"], first["depth_plane"]
+    mesh, tf = world_mesh(out), parse_transfer_function(info["tf"])
+    camera = camera_from_dict(info["camera"])
+    keep = visible_cells(mesh, tf)
+    mesh = TetMesh(points=mesh.points, tets=mesh.tets[keep], scalar=mesh.scalar, scalar_name="s",
+                   gradient=mesh.gradient, gmag=mesh.gmag, degenerate=mesh.degenerate[keep])
+    segments = trace_camera(mesh, camera)
+    origins, directions = camera.rays()
+    d = directions[segments.ray]
+    end = plane["view_depth"] / (d @ np.array(plane["forward"]))       # the plane along each ray
+    l_out = np.minimum(segments.l_out, end)
+    live = l_out > segments.l_in
+    ray, tet, l_in, l_out, d = segments.ray[live], segments.tet[live], segments.l_in[live], l_out[live], d[live]
+    o = origins[ray]
+    fields = TetInterpolator(mesh)
+    s_f, g_f, _ = fields(tet, o + l_in[:, None] * d)
+    s_b, g_b, _ = fields(tet, o + l_out[:, None] * d)
+    _, _, grad = fields(tet, o + (0.5 * (l_in + l_out))[:, None] * d)
+    tau, rgb = integrate_segments(tf, l_out - l_in, s_f, g_f, s_b, g_b)
+    rgb, alpha = shade_segments(tf, rgb, tau, grad, d)
+    color, through = composite_front_to_back(ray, camera.n_rays, rgb, 1.0 - alpha)
+    expected = np.concatenate([color, (1.0 - through)[:, None]], axis=1).reshape(camera.height, camera.width, 4)
+
+    image, full = np.load(out / "viewport_depth_plane.npy"), np.load(out / "analytic.npy")
+    assert 0.05 < expected[..., 3].mean() < full[..., 3].mean() - 0.05  # the plane cuts off a real part
+    error = image_error(image, expected)
+    print(f"\ndepth plane: rmse {error['rmse']:.2e}, max {error['max_abs']:.2e}")
+    assert error["rmse"] < 5e-6 and error["max_abs"] < 2e-4, error
+
+
 def test_animation_frames_follow_keyframes(rendered):
     out, first, _ = rendered
     assert [first["cases"][f"anim{f}"]["tf"]["widgets"][0]["opacity"] for f in (1, 2)] == [0.5, 4.0]

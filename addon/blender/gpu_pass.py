@@ -62,15 +62,15 @@ UNIFORMS = {
     "u_eye": "bv.eye.xyz", "u_forward": "bv.forward.xyz", "u_right": "bv.right.xyz", "u_up": "bv.up.xyz",
     "u_proj": "bv.proj", "u_viewport": "bv.viewport.xy", "u_shading": "bv.shading",
     "u_near": "bv.misc.x", "u_unit": "bv.misc.y", "u_silhouette": "bv.misc.z",
-    "u_n_parts": "int(bv.misc.w)", "u_depth_row": "bv.depth_row",
+    "u_n_parts": "int(bv.misc.w)", "u_clip_z": "bv.clip_z", "u_clip_w": "bv.clip_w",
     "u_wcolor": "bv.wcolor", "u_wregion": "bv.wregion", "u_wparam": "bv.wparam",
     "u_knot_s": "bv.knot_s", "u_knot_rgba": "bv.knot_rgba",
 }
-SAMPLERS = {"cell_table": 0, "fb_table": 1}
+SAMPLERS = {"cell_table": 0, "fb_table": 1, "scene_depth": 2}
 VARYINGS = {"v_p0": "VEC4", "v_p1": "VEC4", "v_p2": "VEC4", "v_p3": "VEC4", "v_s": "VEC4", "v_g": "VEC4",
             "v_nx": "VEC4", "v_ny": "VEC4", "v_nz": "VEC4", "v_anchor": "VEC3", "v_mask": "INT"}
 OUTPUTS = {"frag_color"}
-_HEAD = ("eye", "forward", "right", "up", "proj", "viewport", "shading", "misc", "depth_row")
+_HEAD = ("eye", "forward", "right", "up", "proj", "viewport", "shading", "misc", "clip_z", "clip_w")
 
 _DECLARATION = re.compile(
     r"^\s*(?P<q>uniform|flat\s+out|flat\s+in|out|in)\s+(?P<type>\w+)\s+(?P<name>\w+)\s*(\[[^\]]*\])?\s*;\s*(//.*)?$")
@@ -95,9 +95,11 @@ class View:
 
     ``proj`` is (x, y) scale to clip space: ``1 / (tan(fov/2) aspect), 1 / tan(fov/2)``
     for a perspective view, ``1 / half width, 1 / half height`` for an orthographic one.
-    ``depth_row`` (optional, world coordinates) is the clip-z row of the host's
-    projection x view matrix; with it the pass writes the host's depth and
-    can be depth-tested against the host's depth buffer.
+    ``clip_rows`` (optional, world coordinates) are the z and w rows of the
+    host's projection x view matrix and ``scene_depth`` the host's window
+    depth, (height, width), row 0 at the bottom: with both, each ray ends at
+    the scene's surface, so objects in front hide the volume and objects
+    inside it cut the rays short, exactly.
     """
 
     position: np.ndarray
@@ -108,7 +110,8 @@ class View:
     is_ortho: bool
     width: int
     height: int
-    depth_row: np.ndarray | None = None
+    clip_rows: np.ndarray | None = None
+    scene_depth: np.ndarray | None = None
 
     def basis(self):
         return self.forward, self.right, self.up
@@ -151,7 +154,7 @@ class View:
             if near < 0:
                 eye = eye + near * forward
         return cls(eye, forward, right, up, (float(P[0, 0]), float(P[1, 1])), bool(ortho), int(width), int(height),
-                   (P @ V)[2].copy() if depth else None)
+                   (P @ V)[2:4].copy() if depth else None)
 
     def key(self) -> tuple:
         return (tuple(np.round(self.position, 12)), tuple(np.round(self.forward, 12)), self.is_ortho)
@@ -190,11 +193,11 @@ def _typedef(defines: dict) -> str:
 
 def shader_sources(defines: dict) -> tuple:
     """(vertex source, fragment source, typedef) for Blender: interface lines blanked."""
-    vdefs = {k: defines[k] for k in ("ORTHO", "WIDGET_MASK", "SCENE_DEPTH") if k in defines}
+    vdefs = {k: defines[k] for k in ("ORTHO", "WIDGET_MASK") if k in defines}
     vdefs["CELLS_PER_ROW"] = CELLS_PER_ROW
     known = set(UNIFORMS) | set(SAMPLERS) | set(VARYINGS) | OUTPUTS
     vert = assemble("texture_pt.vert", defines=vdefs)
-    frag = assemble("moderngl_pt.frag", defines={k: v for k, v in defines.items() if k != "SCENE_DEPTH"})
+    frag = assemble("moderngl_pt.frag", defines=defines)
     vtext, _ = _strip_declarations(vert.text, known)
     ftext, _ = _strip_declarations(frag.text, known)
     return vert, vtext, frag, ftext, _typedef(defines)
@@ -210,6 +213,8 @@ def create_shader(defines: dict):
     info.sampler(SAMPLERS["cell_table"], "FLOAT_2D", "cell_table")
     if "NEEDS_FB_TABLE" in defines:
         info.sampler(SAMPLERS["fb_table"], "FLOAT_2D", "fb_table")
+    if "SCENE_DEPTH_CLIP" in defines:
+        info.sampler(SAMPLERS["scene_depth"], "FLOAT_2D", "scene_depth")
     iface = gpu.types.GPUStageInterfaceInfo("bivar_pt_iface")
     for name, kind in VARYINGS.items():
         if name == "v_mask" and "WIDGET_MASK" not in defines:
@@ -358,9 +363,11 @@ class GPUPass:
         sh = tf.shading
         head[6] = (sh.ambient, sh.diffuse, sh.specular, sh.shininess)
         head[7] = (1e-6 * self.diag, tf.unit_distance, tf.silhouette_power, n_parts)
-        if view.depth_row is not None:
-            row = np.asarray(view.depth_row, float)
-            head[8] = (*row[:3], row[3] + row[:3] @ self.origin)
+        if view.clip_rows is not None:
+            # For points relative to the eye, as the fragment stage has them.
+            rows = np.asarray(view.clip_rows, float)
+            head[8:10, :3] = rows[:, :3]
+            head[8:10, 3] = rows[:, 3] + rows[:, :3] @ view.position
         parts = [head]
         if "N_WIDGETS" in defines:
             colors, regions, params = widget_uniforms(tf)
@@ -386,24 +393,31 @@ class GPUPass:
         if defines.get("EMPTY"):
             stats.cells_total, stats.cells_drawn = self.mesh.n_tets, 0
             return stats
-        if view.depth_row is not None:
-            defines["SCENE_DEPTH"] = True
+        clip = view.clip_rows is not None and view.scene_depth is not None
+        if clip:
+            defines["SCENE_DEPTH_CLIP"] = True
         shader = self.shader(defines)
         self._prepare(tf, view, mode, stats)
         if not self._n_instances:
             return stats
         clock = time.perf_counter()
+        if clip:
+            # Made before the uniform buffer and the shader are bound: creating a
+            # texture after binding the shader left nothing drawn.
+            depth_texture = self._depth_texture(view.scene_depth)
         ubo = gpu.types.GPUUniformBuf(_float_buffer(self._params(tf, view, mode, int(n_parts), defines)))
         shader.bind()
         shader.uniform_block("bv", ubo)
         shader.uniform_sampler("cell_table", self._cell_tex)
         if "NEEDS_FB_TABLE" in defines:
             shader.uniform_sampler("fb_table", fb_texture())
+        if clip:
+            shader.uniform_sampler("scene_depth", depth_texture)
         gpu.state.blend_set("ALPHA_PREMULT")
         gpu.state.face_culling_set("FRONT")
         gpu.state.front_facing_set(False)
         gpu.state.depth_mask_set(False)
-        gpu.state.depth_test_set("LESS_EQUAL" if view.depth_row is not None else "NONE")
+        gpu.state.depth_test_set("NONE")   # the scene's depth, if any, clips in the fragment stage
         try:
             self.batch().draw_instanced(shader, instance_start=0, instance_count=self._n_instances)
         finally:
@@ -412,6 +426,11 @@ class GPUPass:
             gpu.state.depth_test_set("NONE")
         stats.seconds["draw"] = time.perf_counter() - clock
         return stats
+
+    @staticmethod
+    def _depth_texture(depth: np.ndarray):
+        depth = np.ascontiguousarray(depth, np.float32)
+        return gpu.types.GPUTexture((depth.shape[1], depth.shape[0]), format="R32F", data=_float_buffer(depth))
 
     def render(self, tf, view: View, *, mode: str = "analytic", n_parts: int = 10,
                stats: PassStats | None = None) -> np.ndarray:

@@ -2,12 +2,11 @@
 
 Every visible volume object is drawn after the scene's opaque geometry,
 straight into the viewport's framebuffer with premultiplied blending, so the
-volume is composited over the scene. Each cell is depth-tested against the
-scene's depth (the pass writes the viewport's own depth with
-``SCENE_DEPTH``): opaque objects in front of the volume hide it, and an object
-inside the volume removes the cells whose exit face lies behind it: the rays
-are cut short at cell granularity (not at the exact surface: the scene's
-depth cannot be sampled in a shader here without a CPU round trip per redraw).
+volume is composited over the scene. The scene's depth buffer is read once per
+redraw (a CPU round trip: no API samples the viewport's depth in a shader) and
+uploaded as a texture; each ray then ends at the scene's surface, so opaque
+objects in front of the volume hide it and objects inside it cut the rays
+short where they are, not at cell granularity.
 
 What is rebuilt on a change is decided by the pass's caches
 (`gpu_pass.GPUPass`): a view change re-sorts; a widget range re-culls; a colour
@@ -31,11 +30,18 @@ def draw_view(depsgraph, view_matrix, window_matrix, width: int, height: int, *,
     """Draw every volume of `depsgraph` into the bound framebuffer; return {object name: stats}.
 
     `view_matrix` and `window_matrix` as in ``RegionView3D`` (world to view,
-    view to clip); `depth` tests against the bound depth buffer.
+    view to clip); with `depth` the rays end at the bound depth buffer's surface.
     """
+    import gpu
+    import numpy as np
+
     from . import engine, handlers, panels, storage
     from .gpu_pass import PassStats, View
     view = View.from_matrices(view_matrix, window_matrix, width, height, depth=depth)
+    if depth:
+        buffer = gpu.types.Buffer("FLOAT", width * height)
+        gpu.state.active_framebuffer_get().read_depth(0, 0, width, height, data=buffer)
+        view.scene_depth = np.asarray(buffer).reshape(height, width).copy()
     items = []
     for original, obj_eval, matrix in engine.volume_instances(depsgraph):
         mesh = storage.load_object(original)

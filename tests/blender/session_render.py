@@ -148,6 +148,20 @@ for name, depth, clear_depth in (("no_depth", False, 1.0), ("depth_far", True, 1
         np.save(os.path.join(out, f"viewport_{name}.npy"), gpu_pass.read_pixels(fb, W, H))
     vp[name] = stats[obj.name_full]
 
+# A surface across the volume: the depth buffer cleared to the window depth of
+# the view-space plane at the mesh's centre. Rays must end on it exactly.
+forward = -np.array(cam.matrix_world.normalized().to_3x3().col[2])
+centre = np.array(obj.matrix_world @ mathutils.Vector(storage.load_object(obj).points.mean(axis=0)))
+plane = float((centre - np.array(cam.matrix_world.translation)) @ forward)
+Pn = np.array(P)
+window_depth = 0.5 * ((-Pn[2, 2] * plane + Pn[2, 3]) / plane + 1.0)
+with offscreen.bind():
+    fb = gpu.state.active_framebuffer_get()
+    fb.clear(color=(0.0, 0.0, 0.0, 0.0), depth=window_depth)
+    viewport.draw_view(dg, V, P, W, H, depth=True)
+    np.save(os.path.join(out, "viewport_depth_plane.npy"), gpu_pass.read_pixels(fb, W, H))
+result["depth_plane"] = {"view_depth": plane, "forward": forward.tolist()}
+
 
 def draw_again():
     with offscreen.bind():
