@@ -682,12 +682,7 @@ def grid_to_mesh(grid: RawGrid, *, scalar: str | None = None, gmag: str | None =
     if dropped:
         notes.append(f"dropped {sum(dropped.values())} cells that are not linear 3D cells "
                      f"({_type_list(dropped)})")
-    for cells, ids, _ in blocks:
-        if cells.size and (cells.min() < 0 or cells.max() >= n):
-            bad = ids[np.flatnonzero(((cells < 0) | (cells >= n)).any(axis=1))[0]]
-            raise MeshError(f"{where}cell {bad} refers to point indices outside 0..{n - 1} "
-                            f"(the file has {n} points)")
-    tets = split_cell_blocks(blocks, points, hex_tets, notes)
+    tets = split_cell_blocks(blocks, points, hex_tets, notes, where)
     progress(0.85)
 
     point_arrays, cell_arrays = grid.point_arrays, grid.cell_arrays

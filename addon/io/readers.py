@@ -210,13 +210,20 @@ def _cells_of_type(types, offsets, conn, type_id: int, n_nodes: int, take: int, 
     return conn[start[:, None] + np.arange(take)], ids
 
 
-def split_cell_blocks(blocks, points, hex_tets: int, notes: list) -> np.ndarray:
+def split_cell_blocks(blocks, points, hex_tets: int, notes: list, where: str = "") -> np.ndarray:
     """Tetrahedra of ``(cells, ids, vtk_type)`` blocks of linear 3D cells.
 
-    Non-tets are split by `bivar.core.tetrahedralize` (conforming:
+    A cell that refers to a point index outside ``points`` is a MeshError
+    naming the cell. Non-tets are split by `bivar.core.tetrahedralize` (conforming:
     minimum-index face diagonals); what was split is added to ``notes``.
     Shared by this reader and the numpy-only one (`bivar.io.native`).
     """
+    n = len(points)
+    for cells, ids, _ in blocks:
+        if cells.size and (cells.min() < 0 or cells.max() >= n):
+            bad = ids[np.flatnonzero(((cells < 0) | (cells >= n)).any(axis=1))[0]]
+            raise MeshError(f"{where}cell {bad} refers to point indices outside 0..{n - 1} "
+                            f"(the file has {n} points)")
     tet_parts, split_notes = [], []
     for cells, _ids, t in blocks:
         if t == VTK_TETRA:
@@ -338,13 +345,8 @@ def read_mesh(path, *, scalar: str | None = None, gmag: str | None = None,
     if dropped:
         notes.append(f"dropped {sum(dropped.values())} cells that are not linear 3D cells "
                      f"({_type_list(dropped)})")
-    for cells, ids, _ in blocks:
-        if cells.size and (cells.min() < 0 or cells.max() >= n):
-            bad = ids[np.flatnonzero(((cells < 0) | (cells >= n)).any(axis=1))[0]]
-            raise MeshError(f"{where}cell {bad} refers to point indices outside 0..{n - 1} "
-                            f"(the file has {n} points)")
 
-    tets = split_cell_blocks(blocks, points, hex_tets, notes)
+    tets = split_cell_blocks(blocks, points, hex_tets, notes, where)
 
     # The arrays on offer: point arrays as they are, cell arrays averaged.
     point_arrays = {k: grid.point_data[k] for k in grid.point_data.keys()}
