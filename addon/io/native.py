@@ -36,8 +36,8 @@ import numpy as np
 from ..core.errors import MeshError
 from ..core.mesh import TetMesh, build_mesh, compact_points
 # numpy-only helpers of the pyvista reader (it imports pyvista inside its functions only).
-from .readers import (LINEAR_3D, QUADRATIC_3D, _INTERNAL_ARRAYS, _cells_of_type, _describe, _select,
-                      read_plot3d, split_cell_blocks)
+from .readers import (_INTERNAL_ARRAYS, _describe, _select, gather_cell_blocks, read_plot3d,
+                      split_cell_blocks)
 
 __all__ = ["read_native", "read_vtu", "read_legacy_vtk", "read_plot3d", "scan_arrays",
            "RawGrid", "grid_to_mesh", "PLOT3D_SUFFIXES", "guess_plot3d_solution"]
@@ -659,21 +659,7 @@ def grid_to_mesh(grid: RawGrid, *, scalar: str | None = None, gmag: str | None =
     notes = list(grid.notes)
     if n == 0 or len(types) == 0:
         raise MeshError(f"{where}empty mesh: {n} points and {len(types)} cells")
-    present, counts = np.unique(types, return_counts=True)
-    dropped = {}
-    blocks = []
-    for t, count in zip(present.tolist(), counts.tolist()):
-        if t in LINEAR_3D:
-            nv = LINEAR_3D[t][0]
-            cells, ids = _cells_of_type(types, offsets, conn, t, nv, nv, where)
-            blocks.append((cells, ids, t))
-        elif t in QUADRATIC_3D:
-            nn, lin, qname = QUADRATIC_3D[t]
-            cells, ids = _cells_of_type(types, offsets, conn, t, nn, LINEAR_3D[lin][0], where)
-            blocks.append((cells, ids, lin))
-            notes.append(f"{count} {qname} cells reduced to their corner nodes (linear interpolation)")
-        else:
-            dropped[t] = count
+    blocks, dropped = gather_cell_blocks(types, offsets, conn, where, notes)
     if not blocks:
         if not any(t in _OTHER_3D for t in dropped):
             raise MeshError(f"{where}2D-only mesh: no 3D cells to render (found {_type_list(dropped)})")

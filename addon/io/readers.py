@@ -210,6 +210,31 @@ def _cells_of_type(types, offsets, conn, type_id: int, n_nodes: int, take: int, 
     return conn[start[:, None] + np.arange(take)], ids
 
 
+def gather_cell_blocks(types, offsets, conn, where: str, notes: list) -> tuple:
+    """The linear 3D cells of a VTK-style cell array, by type.
+
+    Returns ``blocks`` of ``(connectivity (k, nv), cell ids (k,), linear type)``
+    (quadratic cells reduced to their corners, with a note) and ``dropped``
+    ({vtk type: count} of the cells that are not 3D cells bivar reads).
+    Shared by this reader and the numpy-only one (`bivar.io.native`).
+    """
+    present, counts = np.unique(types, return_counts=True)
+    dropped, blocks = {}, []
+    for t, count in zip(present.tolist(), counts.tolist()):
+        if t in LINEAR_3D:
+            nv = LINEAR_3D[t][0]
+            cells, ids = _cells_of_type(types, offsets, conn, t, nv, nv, where)
+            blocks.append((cells, ids, t))
+        elif t in QUADRATIC_3D:
+            nn, lin, qname = QUADRATIC_3D[t]
+            cells, ids = _cells_of_type(types, offsets, conn, t, nn, LINEAR_3D[lin][0], where)
+            blocks.append((cells, ids, lin))
+            notes.append(f"{count} {qname} cells reduced to their corner nodes (linear interpolation)")
+        else:
+            dropped[t] = count
+    return blocks, dropped
+
+
 def split_cell_blocks(blocks, points, hex_tets: int, notes: list, where: str = "") -> np.ndarray:
     """Tetrahedra of ``(cells, ids, vtk_type)`` blocks of linear 3D cells.
 
@@ -317,22 +342,7 @@ def read_mesh(path, *, scalar: str | None = None, gmag: str | None = None,
                          dtype=np.int64)
     conn = np.asarray(grid.cell_connectivity, dtype=np.int64)
 
-    # Which cells are kept, by type; what is dropped is reported by name.
-    present, counts = np.unique(types, return_counts=True)
-    dropped = {}
-    blocks = []  # (connectivity (k, nv), cell ids (k,), linear type)
-    for t, count in zip(present.tolist(), counts.tolist()):
-        if t in LINEAR_3D:
-            nv, _name = LINEAR_3D[t]
-            cells, ids = _cells_of_type(types, offsets, conn, t, nv, nv, where)
-            blocks.append((cells, ids, t))
-        elif t in QUADRATIC_3D:
-            nn, lin, qname = QUADRATIC_3D[t]
-            cells, ids = _cells_of_type(types, offsets, conn, t, nn, LINEAR_3D[lin][0], where)
-            blocks.append((cells, ids, lin))
-            notes.append(f"{count} {qname} cells reduced to their corner nodes (linear interpolation)")
-        else:
-            dropped[t] = count
+    blocks, dropped = gather_cell_blocks(types, offsets, conn, where, notes)
     def _type_list(d):
         return ", ".join(f"{c} {pv.CellType(t).name if t in pv.CellType._value2member_map_ else t}"
                          for t, c in d.items())
