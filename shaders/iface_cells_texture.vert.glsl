@@ -15,16 +15,7 @@ uniform sampler2D cell_table;
 
 #define CELL_TEXELS 13
 
-flat out vec4 v_p0;
-flat out vec4 v_p1;
-flat out vec4 v_p2;
-flat out vec4 v_p3;
-flat out vec4 v_s;
-flat out vec4 v_g;
-flat out vec4 v_nx;
-flat out vec4 v_ny;
-flat out vec4 v_nz;
-flat out vec3 v_anchor;
+#include "iface_pt_outputs.vert.glsl"
 #ifdef WIDGET_MASK
 flat out int v_mask;
 #endif

@@ -27,16 +27,7 @@ flat out int v_mask;
 int load_mask() { return c_mask; }
 #endif
 
-flat out vec4 v_p0;
-flat out vec4 v_p1;
-flat out vec4 v_p2;
-flat out vec4 v_p3;
-flat out vec4 v_s;
-flat out vec4 v_g;
-flat out vec4 v_nx;
-flat out vec4 v_ny;
-flat out vec4 v_nz;
-flat out vec3 v_anchor;
+#include "iface_pt_outputs.vert.glsl"
 
 void load_cell(out vec3 P[4], out vec4 planes[4], out vec4 lin[5])
 {
