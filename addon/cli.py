@@ -4,6 +4,7 @@
     bivar histogram MESH [--tf TF.json] --out hist.png
     bivar render MESH --tf TF.json --camera CAM.json --out OUT.npy|OUT.png
                  [--backend gl|cpu] [--mode analytic|approx|1d] [--segments N]
+                 [--frames N --orbit DEGREES] [--stats-json stats.json]
 
 MESH is any file pyvista reads, or PLOT3D given as ``--xyz F --q F``. Bad input
 ends with one line naming the problem and exit status 2, never a traceback.
@@ -13,6 +14,8 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import math
+import re
 import sys
 import time
 from pathlib import Path
@@ -118,18 +121,82 @@ def _progress_printer():
     return show
 
 
+_FRAME_RUN = re.compile(r"#+")
+_STAT_KEYS = ("cull", "sort", "upload", "draw", "readback")
+
+
+def frame_path(pattern: Path, frame: int) -> Path:
+    """``pattern`` with the last run of ``#`` in its file name replaced by ``frame``.
+
+    The run's length is the zero-padded width (``frame_####.png``, 7 gives
+    ``frame_0007.png``); a wider number is written in full, as printf and
+    Blender do. Without a ``#`` the name is returned as it is.
+    """
+    runs = list(_FRAME_RUN.finditer(pattern.name))
+    if not runs:
+        return pattern
+    run = runs[-1]
+    name = pattern.name
+    return pattern.with_name(f"{name[:run.start()]}{frame:0{len(run.group())}d}{name[run.end():]}")
+
+
+def _frame_count(text: str) -> int:
+    try:
+        frames = int(text)
+    except ValueError:
+        raise BivarError(f"--frames {text!r}: give a whole number of frames, 1 or more") from None
+    if frames < 1:
+        raise BivarError(f"--frames {frames}: give a whole number of frames, 1 or more")
+    return frames
+
+
+def _orbit_degrees(text: str) -> float:
+    try:
+        degrees = float(text)
+    except ValueError:
+        raise BivarError(f"--orbit {text!r}: give the turn in degrees, a finite number such as 360") from None
+    if not math.isfinite(degrees):
+        raise BivarError(f"--orbit {text!r}: give the turn in degrees, a finite number such as 360")
+    return degrees
+
+
+def _frame_split_ms(backend: str, seconds: dict) -> dict:
+    """A frame's time split in ms under the GL pass's stage names (see ``bivar render --help``).
+
+    The CPU renderer has no sort, upload or readback stage: those are 0, and
+    ``draw`` is its trace + integrate + composite (also given apart).
+    """
+    if backend == "gl":
+        return {f"{k}_ms": 1e3 * seconds.get(k, 0.0) for k in _STAT_KEYS}
+    cpu = {k: 1e3 * seconds.get(k, 0.0) for k in ("trace", "integrate", "composite")}
+    split = {"cull_ms": 1e3 * seconds.get("cull", 0.0), "sort_ms": 0.0, "upload_ms": 0.0,
+             "draw_ms": sum(cpu.values()), "readback_ms": 0.0}
+    split.update({f"{k}_ms": v for k, v in cpu.items()})
+    return split
+
+
 def cmd_render(args) -> int:
-    from .core.camera import load_camera
+    from .core.camera import load_camera, orbit_camera
     from .core.image import save_image
     from .core.render import RenderStats, image_error, render_cpu
     from .core.transfer import load_transfer_function
 
+    n_frames = _frame_count(args.frames)
+    degrees = _orbit_degrees(args.orbit)
+    out = Path(args.out)
+    if n_frames > 1 and not _FRAME_RUN.search(out.name):
+        raise BivarError(f"--out {out}: with --frames {n_frames} put a run of # in the file name for the "
+                         "frame number, e.g. frame_####.png")
+    if n_frames > 1 and args.reference:
+        raise BivarError("--reference compares one image: use it without --frames, or with --frames 1")
+    stats_json = Path(args.stats_json) if args.stats_json else None
+    if stats_json is not None and not stats_json.parent.is_dir():
+        raise BivarError(f"--stats-json {stats_json}: folder {stats_json.parent} does not exist")
     tf = load_transfer_function(args.tf)
     camera = load_camera(args.camera)
     if args.width or args.height:
         camera = dataclasses.replace(camera, width=args.width or camera.width, height=args.height or camera.height)
-    out = Path(args.out)
-    if out.suffix.lower() not in (".npy", ".png"):
+    if frame_path(out, 1).suffix.lower() not in (".npy", ".png"):
         raise BivarError(f"--out {out}: use a .npy (float32 RGBA) or .png file name")
     background = None
     if args.background:
@@ -143,23 +210,58 @@ def cmd_render(args) -> int:
         from .gl.context import shared_context
         shared_context()
     mesh, load_seconds = _timed_load(args)
-    clock = time.perf_counter()
+
+    renderer, setup_seconds = None, 0.0
     if args.backend == "gl":
-        from .gl import GLStats, render_gl
-        stats = GLStats()
-        image = render_gl(mesh, tf, camera, mode=args.mode, n_parts=args.segments, stats=stats)
-        extra = f"order {stats.order}"
-    else:
-        stats = RenderStats()
-        image = render_cpu(mesh, tf, camera, mode=args.mode, n_parts=args.segments, stats=stats,
-                           progress=_progress_printer())
-        extra = f"{stats.segments:,} segments"
-    seconds = time.perf_counter() - clock
-    save_image(out, image, background)
-    steps = ", ".join(f"{k} {v:.2f} s" for k, v in stats.seconds.items())
-    print(f"{out}: {camera.width}x{camera.height}, mode {args.mode}, backend {args.backend}; "
-          f"{stats.cells_drawn:,} of {stats.cells_total:,} cells drawn ({stats.cells_culled:,} culled), "
-          f"{extra}; render {seconds:.2f} s ({steps}); import {load_seconds:.2f} s")
+        from .gl import GLRenderer, GLStats
+        clock = time.perf_counter()
+        renderer = GLRenderer(mesh)  # one renderer for every frame: the mesh is uploaded once
+        setup_seconds = time.perf_counter() - clock
+    records, total_seconds, image = [], 0.0, None
+    try:
+        for k in range(n_frames):
+            # Frame k + 1 at k * DEGREES / N: a 360 orbit loops without repeating frame 1.
+            frame, angle = k + 1, k * degrees / n_frames
+            view = orbit_camera(camera, angle)  # angle 0: the camera itself, bit for bit
+            path = frame_path(out, frame)
+            clock = time.perf_counter()
+            if renderer is not None:
+                stats = GLStats()
+                image = renderer.render(tf, view, mode=args.mode, n_parts=args.segments, stats=stats)
+                extra = f"order {stats.order}"
+            else:
+                stats = RenderStats()
+                image = render_cpu(mesh, tf, view, mode=args.mode, n_parts=args.segments, stats=stats,
+                                   progress=_progress_printer())
+                extra = f"{stats.segments:,} segments"
+            seconds = time.perf_counter() - clock
+            total_seconds += seconds
+            save_image(path, image, background)
+            records.append({"frame": frame, "file": str(path), "degrees": angle, "total_ms": 1e3 * seconds,
+                            **_frame_split_ms(args.backend, stats.seconds)})
+            steps = ", ".join(f"{name} {v:.2f} s" for name, v in stats.seconds.items())
+            if n_frames == 1:
+                setup = f"; GL setup {setup_seconds:.2f} s" if renderer is not None else ""
+                print(f"{path}: {camera.width}x{camera.height}, mode {args.mode}, backend {args.backend}; "
+                      f"{stats.cells_drawn:,} of {stats.cells_total:,} cells drawn ({stats.cells_culled:,} culled), "
+                      f"{extra}; render {seconds:.2f} s ({steps}){setup}; import {load_seconds:.2f} s")
+            else:
+                print(f"frame {frame}/{n_frames} {path}: {angle:.6g} deg, {stats.cells_drawn:,} cells drawn, "
+                      f"render {seconds:.2f} s ({steps})", flush=True)
+    finally:
+        if renderer is not None:
+            renderer.release()
+    if n_frames > 1:
+        setup = f", GL setup {setup_seconds:.2f} s" if renderer is not None else ""
+        print(f"{n_frames} frames, {degrees:.6g} deg in all: {camera.width}x{camera.height}, mode {args.mode}, "
+              f"backend {args.backend}; render {total_seconds:.2f} s ({1e3 * total_seconds / n_frames:.1f} ms "
+              f"a frame){setup}; import {load_seconds:.2f} s")
+    if stats_json is not None:
+        report = {"backend": args.backend, "mode": args.mode, "width": camera.width, "height": camera.height,
+                  "orbit_degrees": degrees, "import_ms": 1e3 * load_seconds, "setup_ms": 1e3 * setup_seconds,
+                  "frames": records}
+        stats_json.write_text(json.dumps(report, indent=1, allow_nan=False) + "\n", encoding="utf-8")
+        print(f"wrote {stats_json}")
     if args.reference:
         reference = np.load(args.reference)
         error = image_error(image, reference)
@@ -197,7 +299,19 @@ def build_parser() -> argparse.ArgumentParser:
     render.add_argument("--width", type=int, help="override the camera's width")
     render.add_argument("--height", type=int, help="override the camera's height")
     render.add_argument("--background", help="PNG only: composite over this linear RGB colour, e.g. 1,1,1")
-    render.add_argument("--reference", help="a reference .npy to report the RMSE and max error against")
+    render.add_argument("--reference", help="a reference .npy to report the RMSE and max error against "
+                                            "(one frame only)")
+    render.add_argument("--frames", default="1", metavar="N",
+                        help="render N frames of a turntable (default 1); --out then needs a run of # "
+                             "for the frame number, counted from 1: frame_####.png")
+    render.add_argument("--orbit", default="0", metavar="DEGREES",
+                        help="turn the camera about its target, around its up vector, by DEGREES over all "
+                             "frames: frame number k+1 (k = 0..N-1) is the view at k*DEGREES/N, so 360 loops "
+                             "without repeating the first view (default 0)")
+    render.add_argument("--stats-json", metavar="FILE",
+                        help="write each frame's time split to FILE as JSON: total_ms and the GL stages "
+                             "cull/sort/upload/draw/readback_ms (cpu: sort, upload, readback are 0 and draw "
+                             "is trace + integrate + composite)")
     render.set_defaults(run=cmd_render)
     return parser
 

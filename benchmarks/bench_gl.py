@@ -19,7 +19,6 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
-import math
 import os
 import statistics
 import sys
@@ -37,18 +36,6 @@ SAMPLES = {
     "lox": (ROOT / "samples/lox_post/post_tets.vtu", ROOT / "samples/lox_tf.json", ROOT / "samples/lox_camera.json"),
 }
 MODES = [("1d", 1), ("analytic", 1), ("approx", 1), ("approx", 2), ("approx", 4), ("approx", 10), ("approx", 20)]
-
-
-def orbit(camera, degrees: float):
-    """The camera turned by ``degrees`` about its target, around its up vector."""
-    from bivar.core.camera import Camera
-
-    up = camera.up / np.linalg.norm(camera.up)
-    r = camera.position - camera.target
-    a = math.radians(degrees)
-    rotated = (r * math.cos(a) + np.cross(up, r) * math.sin(a) + up * np.dot(up, r) * (1 - math.cos(a)))
-    return Camera(camera.target + rotated, camera.target, camera.up, fov_y=camera.fov_y,
-                  ortho_height=camera.ortho_height, width=camera.width, height=camera.height)
 
 
 def reference(cache: Path, key: str, mesh, tf, camera, mode: str):
@@ -146,10 +133,10 @@ class VTKPeer:
 
 
 def views_of(name, size, n_views):
-    from bivar.core.camera import load_camera
+    from bivar.core.camera import load_camera, orbit_camera
 
     base = dataclasses.replace(load_camera(SAMPLES[name][2]), width=size, height=size)
-    return [orbit(base, 120.0 * k / max(n_views, 1)) for k in range(n_views)]
+    return [orbit_camera(base, 120.0 * k / max(n_views, 1)) for k in range(n_views)]
 
 
 def vtk_worker(args) -> int:

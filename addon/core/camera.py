@@ -313,3 +313,53 @@ def load_camera(path_or_dict) -> Camera:
 def save_camera(camera: Camera, path) -> None:
     """Write ``camera`` to ``path`` as ``bivar-camera/1`` JSON."""
     Path(path).write_text(json.dumps(camera.to_dict(), indent=2) + "\n", encoding="utf-8")
+
+
+def orbit_camera(camera: Camera, degrees: float) -> Camera:
+    """The camera turned by ``degrees`` about its target, around its up vector.
+
+    The eye moves on the circle through it about the axis ``target + t * up``
+    (Rodrigues' rotation; positive angles turn counter-clockwise seen from the
+    tip of ``up``); the target, the up vector, the projection and the image size
+    stay as they are, so the distance to the target and the angle between the
+    view direction and ``up`` are kept. Whole turns are taken off first
+    (``fmod(degrees, 360)``) and a zero angle keeps the eye bit for bit, so 0 and
+    360 give back exactly the start.
+
+    Parameters
+    ----------
+    camera : Camera
+    degrees : float
+        Finite angle in degrees.
+
+    Returns
+    -------
+    Camera
+        A new camera; ``camera`` is not changed.
+
+    Raises
+    ------
+    CameraError
+        When ``degrees`` is not a finite number.
+
+    Examples
+    --------
+    >>> cam = load_camera({"format": "bivar-camera/1", "position": [2, 0, 1],
+    ...                    "target": [0, 0, 0], "up": [0, 0, 1], "fov_y": 35.0,
+    ...                    "width": 4, "height": 3})
+    >>> np.round(orbit_camera(cam, 90.0).position, 12).tolist()
+    [0.0, 2.0, 1.0]
+    """
+    if isinstance(degrees, bool) or not isinstance(degrees, numbers.Real) or not math.isfinite(float(degrees)):
+        raise CameraError(f"orbit angle must be a finite number of degrees, got {degrees!r}")
+    a = math.radians(math.fmod(float(degrees), 360.0))
+    if a == 0.0:
+        # target + (position - target) may differ from position in the last bit.
+        position = camera.position.copy()
+    else:
+        up = camera.up / np.linalg.norm(camera.up)
+        r = camera.position - camera.target
+        rotated = (r * math.cos(a) + np.cross(up, r) * math.sin(a) + up * np.dot(up, r) * (1 - math.cos(a)))
+        position = camera.target + rotated
+    return Camera(position, camera.target, camera.up, fov_y=camera.fov_y,
+                  ortho_height=camera.ortho_height, width=camera.width, height=camera.height)
