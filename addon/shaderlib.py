@@ -14,10 +14,10 @@ program source with :func:`assemble`:
   line of the file: :meth:`ShaderSource.explain` turns them into
   ``name.glsl:LINE``.
 - Variants (widget types, emission model, mode, shading) are ``#define``\\ s;
-  the files never declare uniforms or inputs themselves except in the
-  backend-specific interface files (``iface_*.glsl``), so the math files are
-  usable as they are by a backend that declares its interface elsewhere
-  (Blender's ``GPUShaderCreateInfo``).
+  the files never declare uniforms, samplers or varyings: the interface is
+  declared once in `bivar.plan.interface`, from which the moderngl backend
+  generates ``declarations`` text and the Blender backend a
+  ``GPUShaderCreateInfo``.
 
 Examples
 --------
@@ -114,7 +114,7 @@ def format_define(name: str, value) -> str:
     return f"#define {name} {value}"
 
 
-def assemble(name: str, *, defines: dict | None = None, preamble: str = "",
+def assemble(name: str, *, defines: dict | None = None, preamble: str = "", declarations: str = "",
              folder: Path | None = None) -> ShaderSource:
     """Assemble ``name`` with its includes resolved, after ``preamble`` and ``defines``.
 
@@ -127,6 +127,8 @@ def assemble(name: str, *, defines: dict | None = None, preamble: str = "",
         ``False`` leaves it out, lists become comma-separated values.
     preamble : str
         The backend's first lines, normally ``#version ...``.
+    declarations : str
+        The backend's interface declarations, after the defines.
     folder : Path, optional
         Shader folder (default :func:`shader_dir`).
 
@@ -144,6 +146,8 @@ def assemble(name: str, *, defines: dict | None = None, preamble: str = "",
         line = format_define(key, value)
         if line:
             out.append(line)
+    if declarations:
+        out.extend(declarations.rstrip("\n").splitlines())
     included: set = set()
 
     def emit(fname: str, stack: tuple):

@@ -6,12 +6,18 @@
 // integral, shading with the normal at the segment's middle, and a
 // premultiplied (colour, alpha) for back-to-front blending (ONE, ONE_MINUS_SRC_ALPHA).
 //
-// Expects: u_viewport (width, height), u_forward, u_right, u_up, u_proj
-// (.z, .w: perspective tan(fov/2) aspect, tan(fov/2); ortho half width, half
-// height), flat inputs v_p0..v_p3 (planes relative to the eye), v_s, v_g,
-// v_nx, v_ny, v_nz (fields anchored at P0) and v_anchor (P0 - eye), output
-// frag_color; and what integrate.glsl / shading.glsl need. SCENE_DEPTH_CLIP
-// (Blender's viewport) also needs sampler2D scene_depth, vec4 u_clip_z, u_clip_w.
+// The ray is built in world space (the spec's ray: unit direction, so the ray
+// parameter is world distance) and taken into the cell frame by u_to_local;
+// the fields' gradients come back by its transpose for shading.
+//
+// Expects: u_viewport (full image width, height), u_origin (pixel offset of
+// the region drawn), u_forward, u_right, u_up, u_proj (.z, .w: perspective
+// tan(fov/2) aspect, tan(fov/2); ortho half width, half height), u_to_local,
+// flat inputs v_p0..v_p3 (planes relative to the eye), v_s, v_g, v_nx, v_ny,
+// v_nz (fields anchored at P0) and v_anchor (P0 - eye), output frag_color; and
+// what integrate.glsl / shading.glsl need. SCENE_DEPTH_CLIP (Blender's
+// viewport) also needs sampler2D scene_depth (u_depth_scale texels per
+// pixel), vec4 u_clip_z, u_clip_w.
 #include "special.glsl"
 
 #ifdef WIDGET_MASK
@@ -57,14 +63,16 @@ void main()
     frag_color = vec4(1.0, 0.0, 0.0, 0.0);   // additive: red = fragments per pixel
     return;
 #endif
-    vec2 ndc = 2.0 * gl_FragCoord.xy / u_viewport - 1.0;
+    vec2 pixel = gl_FragCoord.xy + u_origin;
+    vec2 ndc = 2.0 * pixel / u_viewport - 1.0;
 #ifdef ORTHO
-    vec3 dir = u_forward;
-    vec3 off = ndc.x * u_proj.z * u_right + ndc.y * u_proj.w * u_up;
+    vec3 dir_w = u_forward;
+    vec3 off_w = ndc.x * u_proj.z * u_right + ndc.y * u_proj.w * u_up;
 #else
-    vec3 dir = normalize(u_forward + ndc.x * u_proj.z * u_right + ndc.y * u_proj.w * u_up);
-    vec3 off = vec3(0.0);
+    vec3 dir_w = normalize(u_forward + ndc.x * u_proj.z * u_right + ndc.y * u_proj.w * u_up);
+    vec3 off_w = vec3(0.0);
 #endif
+    vec3 dir = u_to_local * dir_w, off = u_to_local * off_w;
     float l_in = 0.0, l_out = BV_INF;
     clip_plane(v_p0, off, dir, l_in, l_out);
     clip_plane(v_p1, off, dir, l_in, l_out);
@@ -75,10 +83,10 @@ void main()
     // window depth at this pixel, turned back into the ray parameter. Clip z
     // and w are linear in l (u_clip_z, u_clip_w: rows of the host's projection
     // x view, for eye-relative points), so (z0 + z1 l) / (w0 + w1 l) = depth.
-    float scene = 2.0 * texelFetch(scene_depth, ivec2(gl_FragCoord.xy), 0).r - 1.0;
+    float scene = 2.0 * texelFetch(scene_depth, ivec2(pixel * u_depth_scale), 0).r - 1.0;
     if (scene < 1.0) {
-        float z0 = dot(u_clip_z.xyz, off) + u_clip_z.w, z1 = dot(u_clip_z.xyz, dir);
-        float w0 = dot(u_clip_w.xyz, off) + u_clip_w.w, w1 = dot(u_clip_w.xyz, dir);
+        float z0 = dot(u_clip_z.xyz, off_w) + u_clip_z.w, z1 = dot(u_clip_z.xyz, dir_w);
+        float w0 = dot(u_clip_w.xyz, off_w) + u_clip_w.w, w1 = dot(u_clip_w.xyz, dir_w);
         float slope = z1 - scene * w1;
         if (slope != 0.0) l_out = min(l_out, (scene * w0 - z0) / slope);
     }
@@ -101,7 +109,8 @@ void main()
     return;
 #endif
     float alpha = one_minus_exp(tau);
-    vec3 grad_mid = vec3(field_at(v_nx, x_mid), field_at(v_ny, x_mid), field_at(v_nz, x_mid));
-    shade_segment(grad_mid, dir, rgb, alpha);
+    // The per-vertex gradient is a covector: world = A^-T local.
+    vec3 grad_mid = transpose(u_to_local) * vec3(field_at(v_nx, x_mid), field_at(v_ny, x_mid), field_at(v_nz, x_mid));
+    shade_segment(grad_mid, dir_w, rgb, alpha);
     frag_color = vec4(rgb, alpha);
 }

@@ -2,16 +2,20 @@
 // per cell, 12 vertices = its 4 faces, outward-wound, so front-face culling
 // leaves the back faces: every pixel whose ray leaves the cell gets exactly
 // one fragment, even with the camera inside the cell.
-// Positions are relative to the mesh centre; everything the fragment stage
-// needs is turned relative to the eye here, once per cell (flat varyings).
+// Cells are in the mesh's own frame (relative to its centre: the "cell
+// frame"); the object's transform is the uniform u_to_world, so moving a
+// volume rebuilds nothing. Everything the fragment stage needs is turned
+// relative to the eye here, once per cell (flat varyings), in the cell frame.
 //
-// Expects from the interface: load_cell(out vec3 P[4], out vec4 planes[4],
-// out vec4 lin[5]) for the current instance (positions; inward face planes
-// n.x + w >= 0; linear fields s, g, grad_x, grad_y, grad_z as (gradient, value
-// at P0)); uniforms u_eye, u_forward, u_right, u_up (camera basis),
-// u_proj (x, y scale to clip space), u_near, u_viewport; flat outputs v_p0..v_p3, v_s,
-// v_g, v_nx, v_ny, v_nz, v_anchor; with WIDGET_MASK also int load_mask() (bit i: widget
-// i's support box meets the cell's (s, g) box) and the flat int output v_mask.
+// Expects: load_cell(out vec3 P[4], out vec4 planes[4], out vec4 lin[5]) for
+// the current instance (positions; inward face planes n.x + w >= 0; linear
+// fields s, g, grad_x, grad_y, grad_z as (gradient, value at P0)); uniforms
+// u_eye (cell frame), u_to_world, u_forward, u_right, u_up (world camera
+// basis), u_proj (x, y scale to clip space), u_near, u_viewport (the full
+// image) and u_tile (clip-space scale and offset of the region drawn); flat
+// outputs v_p0..v_p3, v_s, v_g, v_nx, v_ny, v_nz, v_anchor; with WIDGET_MASK
+// also int load_mask() (bit i: widget i's support box meets the cell's (s, g)
+// box) and the flat int output v_mask.
 
 // Face f is opposite local vertex f; the corner order makes each face's
 // winding counter-clockwise seen from outside (cells are stored with
@@ -29,7 +33,7 @@ vec4 at_eye(vec4 f)
 
 vec4 clip_position(vec3 p)
 {
-    vec3 v = p - u_eye;
+    vec3 v = u_to_world * (p - u_eye);
     float depth = dot(v, u_forward);
 #ifdef ORTHO
     return vec4(dot(v, u_right) * u_proj.x, dot(v, u_up) * u_proj.y, 0.0, 1.0);
@@ -122,5 +126,6 @@ void main()
         for (int k = 0; k < 4; ++k) S[k] = C[k].xy / C[k].w * half_size;
         pos.xy += outline_offset(S, me) / half_size * pos.w;
     }
+    pos.xy = pos.xy * u_tile.xy + pos.w * u_tile.zw;   // the full image's clip space -> the region's
     gl_Position = pos;
 }

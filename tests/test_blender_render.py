@@ -5,7 +5,7 @@ the installed extension's engine at 48x40 (a non-square image, Blender's
 sensor fit), with the object moved, rotated and non-uniformly scaled, and save
 each Combined pass as a float EXR; here each is compared with the exact CPU
 reference `render_cpu` for the engine's camera mapped to the spec's camera
-(`engine.spec_camera`) and the object's mesh in world coordinates.
+(`View.to_camera`) and the object's mesh in world coordinates.
 
 Tolerances are from what was measured (llvmpipe, bpy 5.0.1), with headroom
 of about 10x: RMSE / max over RGBA 3.7e-7 / 8.5e-6 (analytic), 4.7e-7 / 1.0e-5

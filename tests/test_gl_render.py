@@ -228,39 +228,83 @@ def test_bluntfin(bluntfin, mode):
     assert err["rmse"] > 1e-5
 
 
+def _placement():
+    """An object transform with rotation, non-uniform scale, shear and translation."""
+    angle = 0.7
+    R = np.array([[np.cos(angle), -np.sin(angle), 0], [np.sin(angle), np.cos(angle), 0], [0, 0, 1]])
+    A = R @ np.array([[1.3, 0.2, 0.0], [0.0, 0.8, 0.1], [0.0, 0.0, 1.1]])
+    M = np.eye(4)
+    M[:3, :3], M[:3, 3] = A, [0.3, -0.2, 0.15]
+    return M
+
+
 @pytest.mark.parametrize("mode", ["analytic", "approx", "1d"])
-def test_cell_texture_variant_matches(gl, grid, mode):
-    """The Blender-style vertex interface (cell data in a float texture) draws the same image."""
+def test_transform_is_a_uniform(gl, grid, mode):
+    """A placed mesh draws what the CPU reference draws for the mesh moved into world space,
+    and moving it re-sorts (the eye moved in the mesh's frame) but re-prepares nothing."""
     mesh, renderer = grid
-    t = tf(list(WIDGETS.values()), transfer1d=T1D)
-    texture = gl.GLRenderer(mesh, cells="texture")
-    a = renderer.render(t, PERSP, mode=mode, n_parts=3)
-    b = texture.render(t, PERSP, mode=mode, n_parts=3)
-    texture.release()
-    assert np.abs(a - b).max() <= 1e-6
+    M = _placement()
+    A, t = M[:3, :3], M[:3, 3]
+    world = dataclasses.replace(mesh, points=mesh.points @ A.T + t, gradient=mesh.gradient @ np.linalg.inv(A))
+    t_ = tf(list(WIDGETS.values()), transfer1d=T1D, shading={"ambient": 0.4, "diffuse": 0.6})
+    cells = renderer.planner.cells
+    ref = render_cpu(world, t_, PERSP, mode=mode, n_parts=3)
+    assert ref[..., 3].max() > 0.3
+    stats = gl.GLStats()
+    check(renderer.render(t_, PERSP, mode=mode, n_parts=3, model=M, stats=stats), ref, 3e-6, 1e-4)
+    assert renderer.planner.cells is cells
+
+
+def test_regions_tile_the_image(gl, grid):
+    """Drawing an image as tiles (render tiles, progressive refinement) gives the whole image's pixels."""
+    from bivar.plan import View
+
+    mesh, renderer = grid
+    t_ = tf(list(WIDGETS.values()))
+    view = View.from_camera(PERSP)
+    whole = renderer.render(t_, view)
+    tiled = np.zeros_like(whole)
+    for x0, w in ((0, 20), (20, 28)):
+        for y0, h in ((0, 13), (13, 27)):
+            tile = renderer.render(t_, view.tile(x0, y0, w, h))
+            rows = slice(PERSP.height - y0 - h, PERSP.height - y0)   # regions count rows from the bottom
+            tiled[rows, x0:x0 + w] = tile
+    assert whole[..., 3].max() > 0.5
+    assert np.abs(tiled - whole).max() <= 1e-6
 
 
 def test_cell_texture_limit_message(gl, monkeypatch):
     import bivar.gl.renderer as R
+    from bivar.plan import interface
 
-    monkeypatch.setattr(R, "CELLS_PER_ROW", 1 << 20)
+    monkeypatch.setattr(interface, "CELLS_PER_ROW", 1 << 20)
     with pytest.raises(R.GLRenderError, match="GL_MAX_TEXTURE_SIZE.*cells"):
-        R.GLRenderer(grid_mesh(1), cells="texture")
+        R.GLRenderer(grid_mesh(1))
 
 
 # ---------------------------------------------------------------------------
 # Reuse, stats, bad input
 
 def test_resort_only_on_view_change(gl, grid):
-    mesh, renderer = grid
+    """The planner's cache policy: a view change re-sorts, a widget range re-packs, a colour rebuilds nothing."""
+    mesh, _ = grid
+    renderer = gl.GLRenderer(mesh)
     t = tf([WIDGETS["box"]])
     first, again, moved = gl.GLStats(), gl.GLStats(), gl.GLStats()
     a = renderer.render(t, PERSP, stats=first)
     b = renderer.render(t, PERSP, stats=again)
     renderer.render(t, dataclasses.replace(PERSP, position=np.array([2.4, -1.7, 1.9])), stats=moved)
     assert first.resorted and not again.resorted and moved.resorted
+    renderer.render(t, PERSP)
+    narrower, recoloured = gl.GLStats(), gl.GLStats()
+    renderer.render(tf([dict(WIDGETS["box"], s=[0.3, 0.8])]), PERSP, stats=narrower)
+    assert not narrower.resorted and narrower.reuploaded
+    renderer.render(tf([dict(WIDGETS["box"], s=[0.3, 0.8], color=[0, 1, 0])]), PERSP, stats=recoloured)
+    assert not recoloured.resorted and not recoloured.reuploaded
+    renderer.release()
     assert np.array_equal(a, b)
-    assert set(first.seconds) == {"cull", "sort", "upload", "draw", "readback"}
+    assert set(first.seconds) == {"cull", "sort", "pack", "upload", "draw", "readback"}
+    assert first.reuploaded and not again.reuploaded
     assert first.cells_drawn + first.cells_culled == mesh.n_tets
 
 
@@ -274,21 +318,13 @@ def test_bad_input(gl, grid):
     mesh, renderer = grid
     with pytest.raises(BivarError, match="transfer1d"):
         renderer.render(tf([WIDGETS["box"]]), PERSP, mode="1d")
-    with pytest.raises(BivarError, match="1 to 64 parts"):
+    with pytest.raises(BivarError, match="1 to 1024 parts"):
         renderer.render(tf([WIDGETS["box"]]), PERSP, mode="approx", n_parts=0)
     with pytest.raises(ValueError, match="unknown mode"):
         renderer.render(tf([WIDGETS["box"]]), PERSP, mode="fast")
     big = dataclasses.replace(PERSP, width=100000, height=4)
     with pytest.raises(BivarError, match="exceeds"):
         renderer.render(tf([WIDGETS["box"]]), big)
-
-
-def test_mesh_too_large_message(gl, monkeypatch):
-    import bivar.gl.renderer as R
-
-    monkeypatch.setattr(R, "_FLOATS_PER_CELL", 2 ** 30)
-    with pytest.raises(R.GLRenderError, match="mesh too large.*MiB.*--backend cpu"):
-        R.GLRenderer(grid_mesh(1))
 
 
 def test_no_egl_is_a_clear_error(monkeypatch):

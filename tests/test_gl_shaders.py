@@ -18,14 +18,14 @@ from bivar.shaderlib import ShaderError, assemble, format_define, shader_dir
 # Assembly (pure strings)
 
 def test_includes_resolved_once_with_line_directives():
-    src = assemble("moderngl_pt.frag", preamble="#version 330 core",
+    src = assemble("pt.frag", preamble="#version 330 core",
                    defines={"MODE_ANALYTIC": True, "N_WIDGETS": 2, "WIDGET_TYPES": [0, 1]})
     text = src.text
     assert text.startswith("#version 330 core\n#define MODE_ANALYTIC\n#define N_WIDGETS 2\n#define WIDGET_TYPES 0, 1\n")
     assert "#include" not in "\n".join(l for l in text.splitlines() if not l.lstrip().startswith("//"))
     # special.glsl is included from three files but appears once.
     assert text.count("float erfcx_pos(float x)") == 1
-    for name in ("iface_moderngl.frag.glsl", "pt_fragment.glsl", "integrate.glsl", "widgets.glsl",
+    for name in ("pt.frag", "pt_fragment.glsl", "integrate.glsl", "widgets.glsl",
                  "special.glsl", "ramp.glsl", "shading.glsl"):
         assert name in src.files
     # Every file switch is marked, with the file's number.
@@ -35,7 +35,7 @@ def test_includes_resolved_once_with_line_directives():
 
 
 def test_line_directives_point_at_the_right_lines():
-    src = assemble("moderngl_pt.frag", defines={"MODE_1D": True, "N_KNOTS": 2, "NEEDS_FB_TABLE": True})
+    src = assemble("pt.frag", defines={"MODE_1D": True, "N_KNOTS": 2, "NEEDS_FB_TABLE": True})
     lines = src.text.splitlines()
     current = None
     for k, line in enumerate(lines):
@@ -83,18 +83,16 @@ def test_define_formatting():
 
 
 def test_explain_maps_file_numbers():
-    src = assemble("moderngl_pt.frag", defines={"MODE_1D": True, "N_KNOTS": 2})
+    src = assemble("pt.frag", defines={"MODE_1D": True, "N_KNOTS": 2})
     k = src.files.index("integrate.glsl")
     assert src.explain(f"{k}:12(3): error: oops") == "integrate.glsl:12:3: error: oops"
     assert src.explain(f"0:{k * 100000 + 12}(3): error: oops") == "integrate.glsl:12:3: error: oops"
     assert src.explain(f"{k}(12) : error") == "integrate.glsl:12 : error"
 
 
-def test_math_files_declare_no_interface():
-    """Only iface_*.glsl declare uniforms/inputs, so Blender's create-info can supply them."""
-    for path in shader_dir().glob("*.glsl"):
-        if path.name.startswith("iface_"):
-            continue
+def test_shader_files_declare_no_interface():
+    """No shader file declares uniforms, samplers or varyings: bivar.plan.interface declares them once."""
+    for path in [*shader_dir().glob("*.glsl"), *shader_dir().glob("pt.*")]:
         code = "\n".join(l.split("//")[0] for l in path.read_text().splitlines())
         assert not re.search(r"^\s*(uniform|in|out|flat)\s", code, re.M), path.name
         assert "#version" not in code, path.name
@@ -154,12 +152,13 @@ WIDGETS = [
 @pytest.mark.parametrize("ortho", [False, True])
 def test_every_variant_compiles(ctx, mode, emission, ortho):
     from bivar.core.camera import Camera
-    from bivar.gl.renderer import _compile, build_sources, program_defines
+    from bivar.gl.renderer import _compile, build_sources
+    from bivar.plan import View, program_defines
 
     camera = Camera([0, 0, 5], [0, 0, 0], [0, 1, 0], width=8, height=8,
                     **({"ortho_height": 2.0} if ortho else {"fov_y": 30.0}))
     tf = _tf(WIDGETS, emission=emission, shading={"ambient": 0.5, "diffuse": 0.5}, silhouette={"power": 1.0})
-    defines = program_defines(tf, mode, camera)
+    defines = program_defines(tf, mode, View.from_camera(camera))
     vert, frag = build_sources(defines)
     with ctx:
         assert ctx.error == "GL_NO_ERROR"
@@ -171,7 +170,8 @@ def test_every_variant_compiles(ctx, mode, emission, ortho):
 def test_compile_error_names_the_file(ctx):
     from bivar.gl.renderer import _compile, build_sources
 
-    vert, frag = build_sources({"MODE_1D": True, "N_KNOTS": 2, "NEEDS_FB_TABLE": True, "FB_N": 16, "FB_K": 2.0})
+    vert, frag = build_sources({"MODE_1D": True, "N_KNOTS": 2, "NEEDS_FB_TABLE": True, "FB_N": 16, "FB_K": 2.0,
+                                "CELLS_PER_ROW": 1024, "CELL_TEXELS": 13})
     frag.text = frag.text.replace("float field_at(vec4 f, vec3 x)\n{", "float field_at(vec4 f, vec3 x)\n{ undefined_name;")
     with ctx, pytest.raises(ShaderError, match=r"pt_fragment\.glsl:\d+"):
         _compile(ctx, vert, frag)
@@ -189,7 +189,7 @@ def test_context_restores_no_current_context(ctx):
 
 def test_piece_branches_follow_the_widget_overlaps():
     from bivar.core.transfer import parse_transfer_function
-    from bivar.gl.renderer import piece_branches
+    from bivar.plan.planner import piece_branches
 
     def tf(widgets, emission="weighted"):
         return parse_transfer_function({"format": "bivar-tf/1", "emission": emission, "widgets": widgets})

@@ -83,5 +83,6 @@ def test_cycle_falls_back_to_centroid_order():
 def test_core_and_shader_assembly_import_without_gl():
     code = ("import sys; sys.modules['moderngl'] = None; sys.modules['bpy'] = None\n"
             "import bivar.core.visibility, bivar.shaderlib, bivar.core.tables\n"
-            "bivar.shaderlib.assemble('moderngl_pt.frag', defines={'MODE_1D': True, 'N_KNOTS': 2, 'NEEDS_FB_TABLE': True})\n")
+            "bivar.shaderlib.assemble('pt.frag', defines={'MODE_1D': True, 'N_KNOTS': 2, 'NEEDS_FB_TABLE': True})\n"
+            "import bivar.plan; bivar.plan.FramePlanner\n")
     subprocess.run([sys.executable, "-c", code], check=True)

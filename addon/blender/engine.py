@@ -13,22 +13,22 @@ World colour with alpha 1. Other scene objects are not drawn.
 The camera becomes the spec's camera (`camera_view`): eye and basis from
 the camera's world matrix, the clip scales from Blender's own projection
 (``calc_matrix_camera``: sensor fit, lens, ortho scale, pixel aspect), so a
-Blender render and ``bivar render`` with `spec_camera` give the same image.
+Blender render and ``bivar render`` with ``View.to_camera()`` give the same image.
+Each volume is drawn in full-width tiles with progress after each and Esc
+(``test_break``) between them; its world matrix is a uniform of the pass.
 """
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import replace
 
 import bpy
 import numpy as np
 
-from ..core.camera import Camera
 from ..core.errors import BivarError
 
 ENGINE_ID = "BIVAR"
-_PASSES: dict = {}   # (mesh data key, matrix key, order) -> GPUPass
+_PASSES: dict = {}   # (object name, order) -> (mesh, GPUPass)
 _MAX_PASSES = 6
 
 
@@ -56,23 +56,20 @@ def _matrix(m) -> np.ndarray:
     return np.array([list(row) for row in m], dtype=np.float64)
 
 
-def get_pass(obj, mesh, matrix, order: str = "mpvo"):
-    """The cached `GPUPass` of a volume object's mesh under a world matrix.
+def get_pass(obj, mesh, order: str = "mpvo"):
+    """The cached `GPUPass` of a volume object's mesh (in its own frame: the transform is a uniform).
 
-    One pass per object: a new transform or new mesh data replaces it (the
-    per-cell data are in world coordinates).
+    One pass per object; new mesh data replaces it, a new transform does not.
     """
     from . import gpu_pass
-    M = _matrix(matrix)
-    key = (obj.name_full, M.tobytes(), order)
+    key = (obj.name_full, order)
     entry = _PASSES.get(key)
     if entry is not None and entry[0] is mesh:
         return entry[1]
-    for k in [k for k in _PASSES if k[0] == key[0]]:
-        del _PASSES[k]
+    _PASSES.pop(key, None)
     while len(_PASSES) >= _MAX_PASSES:
         _PASSES.pop(next(iter(_PASSES)))
-    drawer = gpu_pass.GPUPass(world_mesh(mesh, M), order=order)
+    drawer = gpu_pass.GPUPass(mesh, order=order)
     _PASSES[key] = (mesh, drawer)
     return drawer
 
@@ -82,8 +79,8 @@ def clear_passes():
 
 
 def camera_view(cam_obj, depsgraph, width: int, height: int):
-    """The `gpu_pass.View` of a Blender camera object for a width x height image."""
-    from .gpu_pass import View
+    """The `bivar.plan.View` of a Blender camera object for a width x height image."""
+    from ..plan import View
     if cam_obj.data.type == "PANO":
         raise BivarError("bivar renders perspective and orthographic cameras, not panoramic ones")
     render = depsgraph.scene.render
@@ -91,19 +88,6 @@ def camera_view(cam_obj, depsgraph, width: int, height: int):
                                    scale_x=render.pixel_aspect_x, scale_y=render.pixel_aspect_y)
     V = cam_obj.matrix_world.normalized().inverted()
     return View.from_matrices(_matrix(V), _matrix(P), width, height)
-
-
-def spec_camera(view) -> Camera:
-    """The `bivar-camera/1` camera of a view (square pixels: x and y scales must agree)."""
-    sx, sy = view.proj
-    aspect = view.width / view.height
-    if abs(sx * aspect - sy) > 1e-9 * abs(sy):
-        raise BivarError("the spec's camera has square pixels: set the pixel aspect to 1")
-    common = dict(position=view.position, target=view.position + view.forward, up=view.up,
-                  width=view.width, height=view.height)
-    if view.is_ortho:
-        return Camera(ortho_height=2.0 / sy, **common)
-    return Camera(fov_y=math.degrees(2.0 * math.atan(1.0 / sy)), **common)
 
 
 def resolution(scene) -> tuple:
@@ -134,35 +118,63 @@ def evaluated_tf(obj_eval, original):
     return tree_to_tf(tree)
 
 
+#: Pixels per render tile: large enough that the vertex stage (which every tile
+#: repeats for all cells) stays a small part of a tile, small enough that
+#: progress and Esc come about every second on llvmpipe for the Blunt Fin.
+TILE_PIXELS = 512 * 512
+
+
+def tiles(width: int, height: int, pixels: int = TILE_PIXELS) -> list:
+    """Full-width bands (x0, y0, w, h), bottom first, of at most about `pixels` each."""
+    rows = max(1, min(height, pixels // max(width, 1)))
+    return [(0, y0, width, min(rows, height - y0)) for y0 in range(0, height, rows)]
+
+
+class RenderCancelled(Exception):
+    """Esc during a render (`RenderEngine.test_break`)."""
+
+
 def render_depsgraph(depsgraph, width: int, height: int, *, engine=None, order: str = "mpvo") -> np.ndarray:
-    """The bivar image of the scene camera's view: (height, width, 4) float32, row 0 at the top."""
+    """The bivar image of the scene camera's view: (height, width, 4) float32, row 0 at the top.
+
+    Each volume is drawn in tiles (`tiles`); with an `engine`, progress is
+    reported after each tile and `engine.test_break()` (Esc) between tiles
+    raises `RenderCancelled`.
+    """
     from . import gpu_pass, panels, storage
     scene = depsgraph.scene
     cam = scene.camera
     if cam is None:
         raise BivarError("the scene has no camera")
     view = camera_view(cam.evaluated_get(depsgraph), depsgraph, width, height)
+    items = [(original, obj_eval, matrix, storage.load_object(original))
+             for original, obj_eval, matrix in volume_instances(depsgraph)]
+    items = [item for item in items if item[3] is not None]
+    bands = tiles(width, height)
     layers = []
-    items = volume_instances(depsgraph)
-    for k, (original, obj_eval, matrix) in enumerate(items):
-        if engine is not None:
-            if engine.test_break():
-                break
-            engine.update_stats("bivar", f"volume {original.name} ({k + 1}/{len(items)})")
-        mesh = storage.load_object(original)
-        if mesh is None:
-            continue
+    for k, (original, obj_eval, matrix, mesh) in enumerate(items):
         tf = evaluated_tf(obj_eval, original)
-        drawer = get_pass(original, mesh, matrix, order)
-        stats = gpu_pass.PassStats()
+        drawer = get_pass(original, mesh, order)
+        M = _matrix(matrix)
+        image = np.zeros((height, width, 4), np.float32)
         clock = time.perf_counter()
-        image = drawer.render(tf, view, mode=original.bivar.mode, n_parts=original.bivar.segments, stats=stats)
+        stats = gpu_pass.FrameStats()
+        for b, (x0, y0, w, h) in enumerate(bands):
+            if engine is not None:
+                if engine.test_break():
+                    raise RenderCancelled()
+                engine.update_stats("bivar", f"volume {original.name} ({k + 1}/{len(items)}), "
+                                             f"tile {b + 1}/{len(bands)}")
+            stats = gpu_pass.FrameStats()
+            tile = drawer.render(tf, view.tile(x0, y0, w, h), mode=original.bivar.mode,
+                                 n_parts=original.bivar.segments, model=M, stats=stats)
+            image[height - y0 - h:height - y0, x0:x0 + w] = tile
+            if engine is not None:
+                engine.update_progress((k + (b + 1) / len(bands)) / len(items))
         panels.STATS[original.name_full] = {"cells_drawn": stats.cells_drawn, "cells_culled": stats.cells_culled,
                                             "frame_ms": 1e3 * (time.perf_counter() - clock), "where": "render"}
-        centre = np.asarray(matrix, float) @ np.append(mesh.points.mean(axis=0), 1.0)
+        centre = M @ np.append(mesh.points.mean(axis=0), 1.0)
         layers.append((float(np.dot(centre[:3] - view.position, view.forward)), image))
-        if engine is not None:
-            engine.update_progress((k + 1) / len(items))
     out = np.zeros((height, width, 4), np.float32)
     for _, image in sorted(layers, key=lambda item: -item[0]):   # farthest first, "over"
         out = image + (1.0 - image[..., 3:4]) * out
@@ -193,6 +205,9 @@ class BivarRenderEngine(bpy.types.RenderEngine):
         clock = time.perf_counter()
         try:
             image = render_depsgraph(depsgraph, width, height, engine=self)
+        except RenderCancelled:
+            self.update_stats("bivar", "cancelled")
+            return
         except GPUUnavailableError as error:
             self._fail(str(error))
             return

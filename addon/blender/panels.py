@@ -75,6 +75,8 @@ class OBJECT_PT_bivar_stats(bpy.types.Panel):
             col.label(text=f"cells drawn {live.get('cells_drawn', 0):,}, "
                            f"culled {live.get('cells_culled', 0):,}")
             col.label(text=f"last frame {live.get('frame_ms', 0.0):.1f} ms")
+            if live.get("refining"):
+                col.label(text=f"refining: {live['refining']} tiles to go", icon="SORTTIME")
         else:
             col.label(text="not drawn yet")
 

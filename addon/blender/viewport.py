@@ -8,13 +8,19 @@ uploaded as a texture; each ray then ends at the scene's surface, so opaque
 objects in front of the volume hide it and objects inside it cut the rays
 short where they are, not at cell granularity.
 
-What is rebuilt on a change is decided by the pass's caches
-(`gpu_pass.GPUPass`): a view change re-sorts; a widget range re-culls; a colour
-or opacity only refills the uniform buffer. Edits reach the viewport through
-`handlers.listeners`, which tag the 3D views for a redraw.
+The handler never blocks Blender for long (`ProgressiveView`): a redraw
+where nothing changed shows the last image again; a change shows a
+low-resolution preview at once, and the following redraws (asked for by a
+timer) replace it with full-resolution tiles of the exact image, a time
+budget's worth per redraw. What a change rebuilds is the frame planner's
+policy (`bivar.plan.planner`): a view change re-sorts, a widget range
+re-culls, a colour or an object transform only refills the uniform block.
+Edits reach the viewport through `handlers.listeners`, which tag the 3D views
+for a redraw.
 
-Headless tests cannot run the handler itself (there is no window); they
-call `draw_view` on an offscreen with given matrices.
+Headless tests and `benchmarks/bench_viewport.py` cannot run the handler
+itself (there is no window); they call `ProgressiveView.redraw` and
+`draw_view` on an offscreen with given matrices.
 """
 from __future__ import annotations
 
@@ -26,22 +32,9 @@ _handle = None
 _errors_shown: set = set()
 
 
-def draw_view(depsgraph, view_matrix, window_matrix, width: int, height: int, *, depth: bool = True) -> dict:
-    """Draw every volume of `depsgraph` into the bound framebuffer; return {object name: stats}.
-
-    `view_matrix` and `window_matrix` as in ``RegionView3D`` (world to view,
-    view to clip); with `depth` the rays end at the bound depth buffer's surface.
-    """
-    import gpu
-    import numpy as np
-
-    from . import engine, handlers, panels, storage
-    from .gpu_pass import PassStats, View
-    view = View.from_matrices(view_matrix, window_matrix, width, height, depth=depth)
-    if depth:
-        buffer = gpu.types.Buffer("FLOAT", width * height)
-        gpu.state.active_framebuffer_get().read_depth(0, 0, width, height, data=buffer)
-        view.scene_depth = np.asarray(buffer).reshape(height, width).copy()
+def _volumes(depsgraph, view):
+    """[(distance, object, mesh, tree, world matrix)] of the visible volumes, farthest first."""
+    from . import engine, storage
     items = []
     for original, obj_eval, matrix in engine.volume_instances(depsgraph):
         mesh = storage.load_object(original)
@@ -51,20 +44,50 @@ def draw_view(depsgraph, view_matrix, window_matrix, width: int, height: int, *,
         M = engine._matrix(matrix)
         centre = M @ [*mesh.points.mean(axis=0), 1.0]
         items.append((float((centre[:3] - view.position) @ view.forward), original, mesh, tree, M))
+    return sorted(items, key=lambda item: -item[0])
+
+
+def _report(original, error):
+    from . import panels
+    key = (original.name_full, str(error))
+    if key not in _errors_shown:
+        _errors_shown.add(key)
+        print(f"bivar: cannot draw {original.name!r}: {error}")
+    panels.STATS[original.name_full] = {"error": str(error)}
+
+
+def _scene_view(view_matrix, window_matrix, width, height, depth):
+    import gpu
+    import numpy as np
+
+    from ..plan import View
+    view = View.from_matrices(view_matrix, window_matrix, width, height, depth=depth)
+    if depth:
+        buffer = gpu.types.Buffer("FLOAT", width * height)
+        gpu.state.active_framebuffer_get().read_depth(0, 0, width, height, data=buffer)
+        view.scene_depth = np.asarray(buffer).reshape(height, width).copy()
+    return view
+
+
+def draw_view(depsgraph, view_matrix, window_matrix, width: int, height: int, *, depth: bool = True) -> dict:
+    """Draw every volume of `depsgraph` into the bound framebuffer at full resolution; {object name: stats}.
+
+    `view_matrix` and `window_matrix` as in ``RegionView3D`` (world to view,
+    view to clip); with `depth` the rays end at the bound depth buffer's surface.
+    """
+    from . import engine, handlers, panels
+    from ..plan import FrameStats
+    view = _scene_view(view_matrix, window_matrix, width, height, depth)
     out = {}
-    for _, original, mesh, tree, M in sorted(items, key=lambda item: -item[0]):   # farthest first
+    for _, original, mesh, tree, M in _volumes(depsgraph, view):
         clock = time.perf_counter()
-        stats = PassStats()
+        stats = FrameStats()
         try:
             tf = handlers.transfer_function(tree)
-            drawer = engine.get_pass(original, mesh, M)
-            drawer.draw(tf, view, mode=original.bivar.mode, n_parts=original.bivar.segments, stats=stats)
+            drawer = engine.get_pass(original, mesh)
+            drawer.draw(tf, view, mode=original.bivar.mode, n_parts=original.bivar.segments, model=M, stats=stats)
         except Exception as error:  # a broken tree must not break the viewport's drawing
-            key = (original.name_full, str(error))
-            if key not in _errors_shown:
-                _errors_shown.add(key)
-                print(f"bivar: cannot draw {original.name!r}: {error}")
-            panels.STATS[original.name_full] = {"error": str(error)}
+            _report(original, error)
             continue
         entry = {"cells_drawn": stats.cells_drawn, "cells_culled": stats.cells_culled,
                  "frame_ms": 1e3 * (time.perf_counter() - clock), "resorted": stats.resorted,
@@ -74,19 +97,169 @@ def draw_view(depsgraph, view_matrix, window_matrix, width: int, height: int, *,
     return out
 
 
+class ProgressiveView:
+    """One 3D view's volume image: reused while nothing changes, previewed then refined after a change.
+
+    `redraw` is what the draw handler calls on every redraw of the view:
+
+    - nothing changed (view, region size, scene depth, objects' transforms,
+      transfer functions, modes): the last image is drawn again, no pass runs;
+    - something changed: the volumes are drawn at 1/`preview_factor` of the
+      resolution (at most `PREVIEW_PIXELS` pixels) and shown enlarged;
+    - the redraws after it refine: full-resolution tiles of the exact image
+      replace the preview, as many as fit in `budget` seconds per redraw
+      (at least one), until the image is complete.
+
+    ``state`` after a redraw is "cached", "preview", "refining" or "complete";
+    while it is "preview" or "refining" the handler asks for another redraw.
+    """
+
+    PREVIEW_PIXELS = 160 * 90
+    TILE_PIXELS = 64 * 1024
+
+    def __init__(self, budget: float = 0.1):
+        self.budget = budget
+        self.key = None
+        self.state = "empty"
+        self.todo = []
+        self.image = None       # numpy (h, w, 4), what is shown
+        self.texture = None     # the same on the GPU
+        self._keep = None       # transfer functions in the key (ids stay unique while held)
+
+    def _key(self, view, volumes, tfs):
+        import zlib
+        depth = zlib.crc32(view.scene_depth.tobytes()) if view.scene_depth is not None else None
+        objects = tuple((o.name_full, M.tobytes(), id(tf), o.bivar.mode, o.bivar.segments)
+                        for (_, o, _, _, M), tf in zip(volumes, tfs))
+        return (view.key(), view.proj, view.width, view.height, depth, objects)
+
+    def _render(self, view, volumes, tfs):
+        """Composite of every volume for `view` (its region), back to front."""
+        import numpy as np
+
+        from . import engine
+        _, _, w, h = view.rect
+        out = np.zeros((h, w, 4), np.float32)
+        for (_, original, mesh, _, M), tf in zip(volumes, tfs):
+            if tf is None:
+                continue
+            try:
+                image = engine.get_pass(original, mesh).render(tf, view, mode=original.bivar.mode,
+                                                               n_parts=original.bivar.segments, model=M)
+            except Exception as error:
+                _report(original, error)
+                continue
+            out = image + (1.0 - image[..., 3:4]) * out
+        return out
+
+    def redraw(self, depsgraph, view_matrix, window_matrix, width: int, height: int, *, depth: bool = True) -> dict:
+        """Update and draw the view's image into the bound framebuffer; returns {"state", "ms", "tiles_left"}."""
+        import numpy as np
+
+        from . import engine, handlers, panels
+        clock = time.perf_counter()
+        view = _scene_view(view_matrix, window_matrix, width, height, depth)
+        volumes = _volumes(depsgraph, view)
+        tfs = []
+        for _, original, _, tree, _ in volumes:
+            try:
+                tfs.append(handlers.transfer_function(tree))
+            except Exception as error:
+                _report(original, error)
+                tfs.append(None)
+        key = self._key(view, volumes, tfs)
+        changed = True
+        if key != self.key:
+            factor = max(1, int(np.ceil(np.sqrt(width * height / self.PREVIEW_PIXELS))))
+            preview = self._render(view.scaled(factor), volumes, tfs)
+            big = np.repeat(np.repeat(preview[::-1], factor, axis=0), factor, axis=1)[:height, :width]
+            self.image = np.ascontiguousarray(big[::-1])
+            self.todo = engine.tiles(width, height, self.TILE_PIXELS)   # popped from the end: top first
+            self.key, self._keep, self.state = key, tfs, "preview" if factor > 1 else "refining"
+            if factor == 1:
+                self.image, self.todo, self.state = self._render(view, volumes, tfs), [], "complete"
+        elif self.todo:
+            start = time.perf_counter()
+            while self.todo and (time.perf_counter() - start < self.budget or start == clock):
+                x0, y0, w, h = self.todo.pop()
+                self.image[height - y0 - h:height - y0, x0:x0 + w] = self._render(view.tile(x0, y0, w, h), volumes, tfs)
+                if time.perf_counter() - start >= self.budget:
+                    break
+            self.state = "refining" if self.todo else "complete"
+        else:
+            self.state, changed = "cached", False
+        self._show(changed)
+        for _, original, _, _, _ in volumes:
+            entry = panels.STATS.setdefault(original.name_full, {})
+            entry.update(where="viewport", refining=len(self.todo))
+        return {"state": self.state, "ms": 1e3 * (time.perf_counter() - clock), "tiles_left": len(self.todo)}
+
+    def _show(self, changed: bool):
+        import gpu
+        from gpu_extras.batch import batch_for_shader
+
+        from .gpu_pass import _float_buffer
+        if self.image is None:
+            return
+        h, w = self.image.shape[:2]
+        if changed or self.texture is None:
+            # Rows from the bottom, as the framebuffer has them.
+            self.texture = gpu.types.GPUTexture((w, h), format="RGBA32F", data=_float_buffer(self.image[::-1]))
+        shader = _blit_shader()
+        batch = batch_for_shader(shader, "TRI_FAN", {"pos": ((-1, -1), (1, -1), (1, 1), (-1, 1))})
+        shader.bind()
+        shader.uniform_sampler("image", self.texture)
+        gpu.state.blend_set("ALPHA_PREMULT")
+        gpu.state.depth_test_set("NONE")
+        batch.draw(shader)
+        gpu.state.blend_set("NONE")
+
+
+_BLIT = {}
+
+
+def _blit_shader():
+    """A full-screen textured quad (the view's image, premultiplied)."""
+    import gpu
+    shader = _BLIT.get("shader")
+    if shader is None:
+        info = gpu.types.GPUShaderCreateInfo()
+        info.vertex_in(0, "VEC2", "pos")
+        iface = gpu.types.GPUStageInterfaceInfo("bivar_blit_iface")
+        iface.smooth("VEC2", "uv")
+        info.vertex_out(iface)
+        info.sampler(0, "FLOAT_2D", "image")
+        info.fragment_out(0, "VEC4", "color")
+        info.vertex_source("void main() { uv = 0.5 * pos + 0.5; gl_Position = vec4(pos, 0.0, 1.0); }")
+        info.fragment_source("void main() { color = texelFetch(image, ivec2(gl_FragCoord.xy), 0); }")
+        shader = _BLIT["shader"] = gpu.shader.create_from_info(info)
+    return shader
+
+
+_views: dict = {}   # RegionView3D pointer -> ProgressiveView
+
+
 def _draw_callback():
     context = bpy.context
     space, region, rv3d = context.space_data, context.region, context.region_data
     if space is None or rv3d is None or space.shading.type == "WIREFRAME":
         return
+    drawer = _views.setdefault(rv3d.as_pointer(), ProgressiveView())
     try:
-        draw_view(context.evaluated_depsgraph_get(), rv3d.view_matrix, rv3d.window_matrix,
-                  region.width, region.height, depth=True)
+        result = drawer.redraw(context.evaluated_depsgraph_get(), rv3d.view_matrix, rv3d.window_matrix,
+                               region.width, region.height, depth=True)
+        if result["state"] in ("preview", "refining"):
+            bpy.app.timers.register(_redraw_views, first_interval=0.0)
     except Exception as error:
         key = ("view", str(error))
         if key not in _errors_shown:
             _errors_shown.add(key)
             print(f"bivar: viewport drawing failed: {error}")
+
+
+def _redraw_views():
+    _on_change("refine", None)
+    return None
 
 
 def _on_change(kind, id_data):
@@ -114,6 +287,8 @@ def unregister():
     if _handle is not None:
         bpy.types.SpaceView3D.draw_handler_remove(_handle, "WINDOW")
         _handle = None
+    _views.clear()
+    _BLIT.clear()
     while _on_change in handlers.listeners:
         handlers.listeners.remove(_on_change)
     _errors_shown.clear()

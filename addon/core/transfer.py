@@ -483,20 +483,35 @@ def visible_cells(mesh, tf: TransferFunction, mode: str = "analytic") -> np.ndar
     combinations of the vertex values, so every value a ray can meet lies in
     that box: no visible cell is dropped. Degenerate tets are never kept.
     """
-    s_min, s_max, g_min, g_max = cell_value_boxes(mesh)
-    keep = np.zeros(mesh.n_tets, bool)
+    return boxes_visible(cell_value_boxes(mesh), tf, mode) & ~mesh.degenerate
+
+
+def boxes_visible(boxes, tf: TransferFunction, mode: str = "analytic") -> np.ndarray:
+    """:func:`visible_cells` for precomputed :func:`cell_value_boxes` (degenerate cells not excluded)."""
+    s_min, s_max, g_min, g_max = boxes
+    keep = np.zeros(len(s_min), bool)
     if mode == "1d":
         if tf.transfer1d is None:
             raise TransferFunctionError("mode 1d needs a 'transfer1d' in the transfer function")
         for lo, hi in tf.transfer1d.support_intervals():
             keep |= (s_max >= lo) & (s_min <= hi)
-    else:
-        for widget in tf.widgets:
-            if widget.opacity == 0:
-                continue
-            r_s_lo, r_s_hi, r_g_lo, r_g_hi = widget.region()
-            keep |= (s_max >= r_s_lo) & (s_min <= r_s_hi) & (g_max >= r_g_lo) & (g_min <= r_g_hi)
-    return keep & ~mesh.degenerate
+        return keep
+    for mask in widget_hits(boxes, tf):
+        keep |= mask
+    return keep
+
+
+def widget_hits(boxes, tf: TransferFunction) -> list:
+    """Per widget, the bool mask of cells whose (s, g) box meets its support box (all False at opacity 0)."""
+    s_min, s_max, g_min, g_max = boxes
+    hits = []
+    for widget in tf.widgets:
+        if widget.opacity == 0:
+            hits.append(np.zeros(len(s_min), bool))
+            continue
+        r_s_lo, r_s_hi, r_g_lo, r_g_hi = widget.region()
+        hits.append((s_max >= r_s_lo) & (s_min <= r_s_hi) & (g_max >= r_g_lo) & (g_min <= r_g_hi))
+    return hits
 
 
 def paper_visible_cells(mesh, tf: TransferFunction) -> np.ndarray:

@@ -1,7 +1,7 @@
 """Render session 1: install the zip, import the LOX sample, render through the engine, save.
 
 Every engine image is compared (by the test) with `render_cpu` for the same
-camera (`engine.spec_camera`) and the object's world mesh. argv: zip,
+camera (`View.to_camera`) and the object's world mesh. argv: zip,
 samples folder (a copy the test deletes afterwards), out folder.
 """
 import os
@@ -84,7 +84,7 @@ def save_reference(name, frame=None):
     """World mesh, transfer function (as evaluated now) and camera for the test's CPU reference."""
     dg = bpy.context.evaluated_depsgraph_get()
     view = engine.camera_view(cam.evaluated_get(dg), dg, W, H)
-    camera = engine.spec_camera(view)
+    camera = view.to_camera()
     tf = convert.tree_to_dict(obj.bivar.tree)
     return {"camera": camera.to_dict(), "tf": tf, "mode": obj.bivar.mode, "segments": obj.bivar.segments}
 

@@ -1,0 +1,404 @@
+"""The frame planner: mesh + transfer function + view -> what a GPU backend uploads and draws.
+
+One planner per mesh, shared by the moderngl backend (`bivar.gl`) and
+Blender's ``gpu`` module (`bivar.blender.gpu_pass`); the backends only
+compile, upload and draw what a `FramePlan` says. One cache policy:
+
+===================================  ==========================================
+change                               rebuilt
+===================================  ==========================================
+mesh data                            everything (a new planner)
+object transform                     nothing but the uniform block
+view (eye, direction, projection)    the order and the cell texture
+widget ranges, 1D support, mode      the culling mask and the cell texture
+widget types, count, emission, ...   the program (backends cache variants)
+colours, opacities, shading, unit,   the uniform block only
+size, region, scene depth
+===================================  ==========================================
+
+The order is computed over all drawable cells once per view and filtered by
+the culling mask, so a widget edit does not re-sort.
+"""
+from __future__ import annotations
+
+import hashlib
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..core import tables
+from ..core.errors import BivarError
+from ..core.integrate import MODES
+from ..core.transfer import TransferFunction, TransferFunctionError, boxes_visible, widget_hits
+from ..core.visibility import ORDERS, OrderInfo, visibility_order
+from . import interface
+from .cells import CellTable, prepare_cells
+from .view import View
+
+WIDGET_CODE = {"box": 0, "gaussian": 1, "triangle_bands": 2, "sine_bands": 3}
+MAX_MASK_WIDGETS = 24            # the mask travels as a float texel: exact below 2^24
+MAX_PIECES_LIMIT = 1 << 16       # analytic pieces per segment one fragment may integrate
+MIN_PIECES = 64
+
+
+class PlanError(BivarError):
+    """A frame the GPU pass cannot draw exactly (the message says why and what to do)."""
+
+
+@dataclass
+class FrameStats:
+    """What a frame did and where its time went (seconds, by stage)."""
+
+    cells_total: int = 0
+    cells_drawn: int = 0
+    order: str = ""
+    order_exact_graph: bool = False
+    cells_in_cycles: int = 0
+    resorted: bool = False
+    reuploaded: bool = False
+    max_pieces: int = 0
+    seconds: dict = field(default_factory=dict)
+
+    @property
+    def cells_culled(self) -> int:
+        return self.cells_total - self.cells_drawn
+
+    @property
+    def frame(self) -> float:
+        return sum(self.seconds.values())
+
+    def as_ms(self) -> dict:
+        """``{"total_ms", "cull_ms", "sort_ms", "upload_ms", "draw_ms", "readback_ms"}``."""
+        out = {f"{k}_ms": 1e3 * self.seconds.get(k, 0.0) for k in ("cull", "sort", "upload", "draw", "readback")}
+        out["upload_ms"] += 1e3 * self.seconds.get("pack", 0.0)
+        out["total_ms"] = 1e3 * self.frame
+        return out
+
+
+@dataclass
+class FramePlan:
+    """Everything a backend needs for one frame.
+
+    Attributes
+    ----------
+    defines : dict
+        The program variant (``#define``\\ s); ``{}`` when nothing is drawn.
+    n_instances : int
+        Cells to draw, one instance each, in back-to-front order.
+    cell_texture : (rows, CELLS_PER_ROW * CELL_TEXELS * 4) float32 or None
+        The cells in draw order, or None when the last one uploaded is still right.
+    uniforms : (rows, 4) float32
+        The uniform block (`interface.pack_uniforms`).
+    rect : (x0, y0, w, h)
+        The part of the image drawn (its framebuffer size is w x h).
+    stats : FrameStats
+    """
+
+    defines: dict
+    n_instances: int
+    cell_texture: np.ndarray | None
+    uniforms: np.ndarray
+    rect: tuple
+    stats: FrameStats
+
+    @property
+    def empty(self) -> bool:
+        return not self.defines or self.n_instances == 0
+
+    @property
+    def needs_fb_table(self) -> bool:
+        return "NEEDS_FB_TABLE" in self.defines
+
+
+# ---------------------------------------------------------------------------
+# Program variants
+
+def piece_branches(tf: TransferFunction) -> tuple:
+    """Which analytic piece branches a transfer function can reach: (ramp, quadrature).
+
+    With weighted emission a piece that one widget lights is closed-form
+    whatever the widget; only pieces that several widgets share (their
+    support boxes overlap) need the F/B ramp (all linear) or quadrature (some
+    Gaussian or sine). Paper emission needs them for single widgets too.
+    """
+    lit = [w for w in tf.widgets if w.opacity > 0]
+    nonlinear = {"gaussian", "sine_bands"}
+    if tf.emission == "paper":
+        return any(w.kind not in nonlinear for w in lit), any(w.kind in nonlinear for w in lit)
+    ramp = quadrature = False
+    for k, first in enumerate(lit):
+        for second in lit[k + 1:]:
+            a, b = first.region(), second.region()
+            if a[0] <= b[1] and b[0] <= a[1] and a[2] <= b[3] and b[2] <= a[3]:
+                if first.kind in nonlinear or second.kind in nonlinear:
+                    quadrature = True
+                else:
+                    ramp = True
+    return ramp, quadrature
+
+
+def _power_of_two(n: int, floor: int) -> int:
+    return max(floor, 1 << max(0, int(n) - 1).bit_length())
+
+
+def program_defines(tf: TransferFunction, mode: str, view, *, max_pieces: int = MIN_PIECES,
+                    n_parts: int = 10) -> dict:
+    """The ``#define``\\ s of the pass for a transfer function, mode and view ({} if nothing can show)."""
+    defines = {"MODE_" + {"analytic": "ANALYTIC", "approx": "APPROX", "1d": "1D"}[mode]: True,
+               "CELLS_PER_ROW": interface.CELLS_PER_ROW, "CELL_TEXELS": interface.CELL_TEXELS}
+    needs_table = mode in ("approx", "1d")
+    if mode in ("analytic", "approx"):
+        if not tf.widgets:
+            return {}
+        defines["N_WIDGETS"] = len(tf.widgets)
+        defines["WIDGET_TYPES"] = [WIDGET_CODE[w.kind] for w in tf.widgets]
+        if tf.emission == "paper":
+            defines["EMISSION_PAPER"] = True
+        if mode == "analytic":
+            defines["MAX_PIECES"] = max_pieces
+            ramp, quadrature = piece_branches(tf)
+            if ramp:
+                defines["PIECE_RAMP"] = True
+                needs_table = True
+            if quadrature:
+                defines["PIECE_QUADRATURE"] = True
+        else:
+            defines["MAX_PARTS"] = _power_of_two(n_parts, 64)
+        if len(tf.widgets) <= MAX_MASK_WIDGETS:
+            defines["WIDGET_MASK"] = True
+    else:
+        defines["N_KNOTS"] = len(tf.transfer1d.s)
+    if needs_table:
+        defines.update(NEEDS_FB_TABLE=True, FB_N=tables.RAMP.shape[0], FB_K=float(tables.RAMP.params["k"]))
+    if not tf.shading.is_identity:
+        defines["SHADING"] = True
+    if tf.silhouette_power > 0:
+        defines["SILHOUETTE"] = True
+    if view.is_ortho:
+        defines["ORTHO"] = True
+    if getattr(view, "has_depth", False):
+        defines["SCENE_DEPTH_CLIP"] = True
+    return defines
+
+
+def max_pieces(tf: TransferFunction, boxes, keep) -> int:
+    """An upper bound on the analytic pieces of any segment through the kept cells.
+
+    A segment's pieces end at its region crossings (2 per widget) and, for
+    bands, at each peak, band edge or half-way point it passes: at most 3 per
+    period of the s range it covers inside the widget's s range, plus the two
+    partial periods at its ends. The bound is over the largest s range of a
+    kept cell that the widget can see.
+    """
+    s_min, s_max = boxes[0], boxes[1]
+    total = 1
+    for widget, hit in zip(tf.widgets, widget_hits(boxes, tf)):
+        total += 2
+        if widget.is_banded:
+            sel = hit & keep
+            if sel.any():
+                lo, hi = widget.region()[:2]
+                span = float(np.max(np.minimum(s_max[sel], hi) - np.maximum(s_min[sel], lo)))
+                total += 3 * (int(np.ceil(max(span, 0.0) / widget.period)) + 2)
+    return total
+
+
+# ---------------------------------------------------------------------------
+
+@dataclass
+class _OrderView:
+    """A view as the visibility order sees it: in the mesh's own frame."""
+
+    position: np.ndarray
+    forward: np.ndarray
+    is_ortho: bool
+
+    def basis(self):
+        return self.forward, None, None
+
+
+def _affine(model) -> tuple:
+    M = np.eye(4) if model is None else np.asarray(model, np.float64).reshape(4, 4)
+    A, t = M[:3, :3], M[:3, 3]
+    det = np.linalg.det(A)
+    if not np.isfinite(det) or abs(det) < 1e-300:
+        raise PlanError("the object's transform is singular (a zero scale): nothing to draw")
+    return A, t, np.linalg.inv(A)
+
+
+class FramePlanner:
+    """A mesh prepared once, planned for any transfer function, mode, view and transform.
+
+    Parameters
+    ----------
+    mesh : TetMesh
+        In its own frame; ``model`` (a 4x4 object-to-world matrix) places it.
+    order : {"mpvo", "levels", "centroid"}
+        The visibility order (`bivar.core.visibility`).
+    """
+
+    def __init__(self, mesh, order: str = "mpvo", cells: CellTable | None = None):
+        self.order_method = "mpvo"
+        self.set_order(order)
+        self.mesh = mesh
+        self.cells = cells if cells is not None else prepare_cells(mesh)
+        self._order_key = None
+        self._order = np.zeros(0, np.int64)
+        self._order_info = OrderInfo(order, False)
+        self._cull_key = None
+        self._keep = None
+        self._pieces = MIN_PIECES
+        self._texture_key = None     # what the backend holds now
+        self._n_instances = 0
+
+    @property
+    def setup_seconds(self) -> float:
+        return self.cells.seconds
+
+    def set_order(self, method: str):
+        """Switch the visibility order method (the next plan re-sorts)."""
+        if method not in ORDERS:
+            raise ValueError(f"unknown visibility order {method!r}; expected one of {', '.join(ORDERS)}")
+        if method != self.order_method:
+            self.order_method = method
+            self._order_key = None
+
+    def invalidate(self):
+        """Forget what the backend holds (it lost its cell texture)."""
+        self._texture_key = None
+
+    # ------------------------------------------------------------------ steps
+    def _cull(self, tf, mode, stats):
+        clock = time.perf_counter()
+        if mode == "1d":
+            key = ("1d", tuple(map(tuple, tf.transfer1d.support_intervals())))
+        else:
+            key = (mode, tuple((w.region(), w.opacity > 0, getattr(w, "period", None)) for w in tf.widgets))
+        if key != self._cull_key:
+            self._keep = boxes_visible(self.cells.boxes, tf, mode) & self.cells.drawable
+            self._pieces = (_power_of_two(max_pieces(tf, self.cells.boxes, self._keep), MIN_PIECES)
+                            if mode == "analytic" else MIN_PIECES)
+            self._cull_key = key
+        stats.seconds["cull"] = time.perf_counter() - clock
+        return key
+
+    def _sort(self, view, to_local, t, stats):
+        clock = time.perf_counter()
+        eye = to_local @ (np.asarray(view.position, float) - t)
+        forward = to_local @ np.asarray(view.forward, float)
+        forward /= np.linalg.norm(forward)
+        local = _OrderView(eye, forward, view.is_ortho)
+        key = (tuple(np.round(eye, 12)), tuple(np.round(forward, 12)) if view.is_ortho else (), view.is_ortho,
+               self.order_method)
+        stats.resorted = key != self._order_key
+        if stats.resorted:
+            self._order, self._order_info = visibility_order(
+                self.mesh, local, self.order_method, cells=np.nonzero(self.cells.drawable)[0],
+                adjacency=self.cells.adjacency if self.order_method != "centroid" else None,
+                centroids=self.cells.centroids)
+            self._order_key = key
+        stats.seconds["sort"] = time.perf_counter() - clock
+        return key
+
+    def _masks(self, tf, order):
+        mask = np.zeros(len(order), np.int64)
+        for i, hit in enumerate(widget_hits(tuple(b[order] for b in self.cells.boxes), tf)):
+            mask |= hit.astype(np.int64) << i
+        return mask
+
+    def _texture(self, key, tf, mode, defines, stats):
+        clock = time.perf_counter()
+        stats.reuploaded = key != self._texture_key
+        table = None
+        if stats.reuploaded:
+            order = self._order[self._keep[self._order]]
+            n = len(order)
+            rows = max(1, -(-n // interface.CELLS_PER_ROW))
+            table = np.zeros((rows * interface.CELLS_PER_ROW, interface.CELL_TEXELS * 4), np.float32)
+            table[:n, :interface.FLOATS_PER_CELL] = self.cells.records[order]
+            if "WIDGET_MASK" in defines:
+                table[:n, interface.FLOATS_PER_CELL] = self._masks(tf, order)
+            table = table.reshape(rows, -1)
+            self._n_instances = n
+            self._texture_key = key
+        stats.seconds["pack"] = time.perf_counter() - clock
+        return table
+
+    def _uniforms(self, tf, view: View, mode, n_parts, defines, A, t, to_local) -> np.ndarray:
+        forward, right, up = view.basis()
+        eye_cell = to_local @ (np.asarray(view.position, float) - t) - self.cells.origin
+        sx, sy = view.proj
+        x0, y0, w, h = view.rect
+        sh = tf.shading
+        values = {
+            "eye": eye_cell, "forward": forward, "right": right, "up": up,
+            "proj": (sx, sy, 1.0 / sx, 1.0 / sy),
+            "viewport": (view.width, view.height, view.depth_scale, 0.0),
+            # clip x of the full image -> of the region: x' = x W/w + (W - 2 x0)/w - 1 (times clip w)
+            "tile": (view.width / w, view.height / h, (view.width - 2.0 * x0) / w - 1.0,
+                     (view.height - 2.0 * y0) / h - 1.0),
+            "origin": (x0, y0, 0.0, 0.0),
+            # Packed by columns: the shader's mat3(c0, c1, c2) is then the matrix itself.
+            "to_local": np.pad(to_local.T, ((0, 0), (0, 1))), "to_world": np.pad(A.T, ((0, 0), (0, 1))),
+            "shading": (sh.ambient, sh.diffuse, sh.specular, sh.shininess),
+            "misc": (1e-6 * self.cells.diagonal * float(np.linalg.norm(A, 2)), tf.unit_distance,
+                     tf.silhouette_power, n_parts),
+        }
+        if "SCENE_DEPTH_CLIP" in defines:
+            rows = np.asarray(view.clip_rows, float)
+            # For world points relative to the eye, as the fragment stage has them.
+            values["clip_z"] = (*rows[0, :3], rows[0, 3] + rows[0, :3] @ view.position)
+            values["clip_w"] = (*rows[1, :3], rows[1, 3] + rows[1, :3] @ view.position)
+        if "N_WIDGETS" in defines:
+            values["wcolor"] = [(*w.color, w.opacity) for w in tf.widgets]
+            values["wregion"] = [w.region() for w in tf.widgets]
+            values["wparam"] = [(*w.center, *w.sigma) if w.kind == "gaussian" else
+                                (w.period, w.phase, w.h, 0.0) if w.is_banded else (0.0, 0.0, 1.0, 1.0)
+                                for w in tf.widgets]
+        if "N_KNOTS" in defines:
+            values["knot_s"] = np.asarray(tf.transfer1d.s, float)
+            values["knot_rgba"] = np.asarray(tf.transfer1d.rgba, float)
+        return interface.pack_uniforms(values, defines)
+
+    # ------------------------------------------------------------------ the plan
+    def plan(self, tf: TransferFunction, view: View, *, mode: str = "analytic", n_parts: int = 10,
+             model=None, stats: FrameStats | None = None) -> FramePlan:
+        """Plan one frame of `tf` seen by `view`, the mesh placed by `model` (4x4, default identity).
+
+        Raises
+        ------
+        TransferFunctionError
+            Mode 1d without a 1D transfer function.
+        PlanError
+            Input the pass cannot draw exactly (too many approx parts, a
+            singular transform, more pieces per segment than a fragment may take).
+        """
+        if mode not in MODES:
+            raise ValueError(f"unknown mode {mode!r}; expected one of {', '.join(MODES)}")
+        if mode == "1d" and tf.transfer1d is None:
+            raise TransferFunctionError("mode 1d needs a 'transfer1d' in the transfer function")
+        if mode == "approx" and not 1 <= int(n_parts) <= 1024:
+            raise PlanError(f"approx mode takes 1 to 1024 parts per segment, got {n_parts}")
+        stats = stats if stats is not None else FrameStats()
+        stats.cells_total = self.mesh.n_tets
+        A, t, to_local = _affine(model)
+        cull_key = self._cull(tf, mode, stats)
+        stats.max_pieces = self._pieces
+        if self._pieces > MAX_PIECES_LIMIT:
+            raise PlanError(f"the bands are too dense for the GPU pass: a segment may have up to {self._pieces:,} "
+                            f"pieces, over the {MAX_PIECES_LIMIT:,} one fragment integrates; widen the band "
+                            "period or use --backend cpu")
+        defines = program_defines(tf, mode, view, max_pieces=self._pieces, n_parts=int(n_parts))
+        stats.cells_drawn = int(self._keep.sum()) if defines else 0
+        if not defines or not stats.cells_drawn:
+            return FramePlan({}, 0, None, np.zeros((0, 4), np.float32), view.rect, stats)
+        order_key = self._sort(view, to_local, t, stats)
+        info = self._order_info
+        stats.order, stats.order_exact_graph, stats.cells_in_cycles = info.method, info.exact_graph, info.cells_in_cycles
+        mask_key = cull_key if "WIDGET_MASK" in defines else None
+        texture = self._texture((order_key, cull_key, mask_key,
+                                 hashlib.sha1(repr(tuple(w.region() for w in tf.widgets)).encode()).hexdigest()
+                                 if mask_key else None), tf, mode, defines, stats)
+        uniforms = self._uniforms(tf, view, mode, int(n_parts), defines, A, t, to_local)
+        return FramePlan(defines, self._n_instances, texture, uniforms, view.rect, stats)

@@ -1,2 +1,0 @@
-#include "iface_moderngl.frag.glsl"
-#include "pt_fragment.glsl"

@@ -1,2 +1,0 @@
-#include "iface_moderngl.vert.glsl"
-#include "pt_vertex.glsl"

@@ -1,2 +1,0 @@
-#include "iface_cells_texture.vert.glsl"
-#include "pt_vertex.glsl"
