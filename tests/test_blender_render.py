@@ -144,6 +144,20 @@ def test_viewport_draw_function(rendered):
     assert first["stats_panel"]["cells_drawn"] + first["stats_panel"]["cells_culled"] == 8750
 
 
+def test_progressive_viewport(rendered):
+    """The draw handler's ProgressiveView: a preview at once, exact tiles until complete, then the cached image."""
+    out, first, _ = rendered
+    states = [s["state"] for s in first["progressive"]]
+    assert states[0] == "preview" and states[-3] == "complete" and states[-2] == "cached" and states[-1] == "preview"
+    assert set(states[1:-3]) == {"refining"} and len(states) - 3 == 40 // 8   # one 48x8 tile per redraw
+    assert [s["tiles_left"] for s in first["progressive"][:-2]] == list(range(5, -1, -1))
+    exact, final = np.load(out / "progressive_exact.npy"), np.load(out / "progressive_final.npy")
+    assert exact[..., 3].max() > 0.3
+    assert image_error(final, exact)["max_abs"] <= 1e-6                       # tiles: the exact image
+    assert np.array_equal(np.load(out / "progressive_cached.npy"), final)     # nothing changed: the same pixels
+    assert image_error(np.load(out / "progressive_preview.npy"), exact)["max_abs"] > 1e-3   # a real preview
+
+
 def test_reload_without_source_renders_the_same_pixels(rendered):
     out, _, second = rendered
     assert not second["source_exists"]

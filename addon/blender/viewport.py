@@ -157,7 +157,9 @@ class ProgressiveView:
         import numpy as np
 
         from . import engine, handlers, panels
+        import gpu
         clock = time.perf_counter()
+        target = gpu.state.active_framebuffer_get()   # offscreen passes below leave another one bound
         view = _scene_view(view_matrix, window_matrix, width, height, depth)
         volumes = _volumes(depsgraph, view)
         tfs = []
@@ -180,7 +182,7 @@ class ProgressiveView:
                 self.image, self.todo, self.state = self._render(view, volumes, tfs), [], "complete"
         elif self.todo:
             start = time.perf_counter()
-            while self.todo and (time.perf_counter() - start < self.budget or start == clock):
+            while self.todo:   # at least one tile per redraw, then as many as the budget allows
                 x0, y0, w, h = self.todo.pop()
                 self.image[height - y0 - h:height - y0, x0:x0 + w] = self._render(view.tile(x0, y0, w, h), volumes, tfs)
                 if time.perf_counter() - start >= self.budget:
@@ -188,7 +190,8 @@ class ProgressiveView:
             self.state = "refining" if self.todo else "complete"
         else:
             self.state, changed = "cached", False
-        self._show(changed)
+        with target.bind():
+            self._show(changed)
         for _, original, _, _, _ in volumes:
             entry = panels.STATS.setdefault(original.name_full, {})
             entry.update(where="viewport", refining=len(self.todo))
@@ -202,13 +205,14 @@ class ProgressiveView:
         if self.image is None:
             return
         h, w = self.image.shape[:2]
+        gpu.state.viewport_set(0, 0, w, h)   # the offscreen passes of this redraw left theirs
         if changed or self.texture is None:
             # Rows from the bottom, as the framebuffer has them.
             self.texture = gpu.types.GPUTexture((w, h), format="RGBA32F", data=_float_buffer(self.image[::-1]))
         shader = _blit_shader()
-        batch = batch_for_shader(shader, "TRI_FAN", {"pos": ((-1, -1), (1, -1), (1, 1), (-1, 1))})
+        batch = batch_for_shader(shader, "TRI_STRIP", {"pos": ((-1, -1), (1, -1), (-1, 1), (1, 1))})
         shader.bind()
-        shader.uniform_sampler("image", self.texture)
+        shader.uniform_sampler("volume_image", self.texture)
         gpu.state.blend_set("ALPHA_PREMULT")
         gpu.state.depth_test_set("NONE")
         batch.draw(shader)
@@ -225,13 +229,10 @@ def _blit_shader():
     if shader is None:
         info = gpu.types.GPUShaderCreateInfo()
         info.vertex_in(0, "VEC2", "pos")
-        iface = gpu.types.GPUStageInterfaceInfo("bivar_blit_iface")
-        iface.smooth("VEC2", "uv")
-        info.vertex_out(iface)
-        info.sampler(0, "FLOAT_2D", "image")
+        info.sampler(0, "FLOAT_2D", "volume_image")
         info.fragment_out(0, "VEC4", "color")
-        info.vertex_source("void main() { uv = 0.5 * pos + 0.5; gl_Position = vec4(pos, 0.0, 1.0); }")
-        info.fragment_source("void main() { color = texelFetch(image, ivec2(gl_FragCoord.xy), 0); }")
+        info.vertex_source("void main() { gl_Position = vec4(pos, 0.0, 1.0); }")
+        info.fragment_source("void main() { color = texelFetch(volume_image, ivec2(gl_FragCoord.xy), 0); }")
         shader = _BLIT["shader"] = gpu.shader.create_from_info(info)
     return shader
 

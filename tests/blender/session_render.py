@@ -177,6 +177,36 @@ gauss.sigma = (gauss.sigma[0] * 0.5, gauss.sigma[1])
 vp["range_edit"] = draw_again()
 V = mathutils.Matrix.Rotation(0.1, 4, "Y") @ V
 vp["view_change"] = draw_again()
+
+# The handler's drawing (ProgressiveView): a preview, tiles until complete, then the cached image.
+progressive = viewport.ProgressiveView(budget=0.0)   # one tile per redraw
+progressive.PREVIEW_PIXELS, progressive.TILE_PIXELS = 12 * 10, W * 8
+states = []
+
+
+def redraw_progressive():
+    with offscreen.bind():
+        fb = gpu.state.active_framebuffer_get()
+        fb.clear(color=(0.0, 0.0, 0.0, 0.0), depth=1.0)
+        states.append(progressive.redraw(bpy.context.evaluated_depsgraph_get(), V, P, W, H, depth=True))
+        return gpu_pass.read_pixels(fb, W, H)
+
+
+np.save(os.path.join(out, "progressive_preview.npy"), redraw_progressive())
+while states[-1]["state"] != "complete" and len(states) < 50:
+    final = redraw_progressive()
+np.save(os.path.join(out, "progressive_final.npy"), final)
+np.save(os.path.join(out, "progressive_image.npy"), progressive.image)
+np.save(os.path.join(out, "progressive_cached.npy"), redraw_progressive())
+gauss.color = (0.2, 0.9, 0.1)
+redraw_progressive()
+with offscreen.bind():
+    fb = gpu.state.active_framebuffer_get()
+    fb.clear(color=(0.0, 0.0, 0.0, 0.0), depth=1.0)
+    gauss.color = (0.9, 0.1, 0.1)
+    viewport.draw_view(bpy.context.evaluated_depsgraph_get(), V, P, W, H, depth=True)
+    np.save(os.path.join(out, "progressive_exact.npy"), gpu_pass.read_pixels(fb, W, H))
+result["progressive"] = states
 offscreen.free()
 result["viewport"] = vp
 result["viewport_registered"] = viewport.is_registered()
