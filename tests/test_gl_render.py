@@ -345,3 +345,71 @@ def test_cli_gl_backend(gl, tmp_path):
                          check=True, capture_output=True, text=True)
     assert "backend gl" in run.stdout and "order mpvo" in run.stdout
     check(np.load(tmp_path / "gl.npy"), np.load(tmp_path / "cpu.npy"), 2e-6, 1e-4)
+
+
+# ---------------------------------------------------------------------------
+# Dense bands: no segment is cut short
+
+def test_dense_bands_are_integrated_exactly(gl, grid):
+    """Bands 1/50 of a cell's value range: every segment has far more than 64 pieces, all integrated.
+
+    Before the planner bounded the pieces per segment, the pass cut every
+    segment at 64 pieces (max abs error 0.10 on such a case).
+    """
+    from bivar.core.transfer import cell_value_boxes
+
+    mesh, renderer = grid
+    s_min, s_max, _, _ = cell_value_boxes(mesh)
+    period = float(np.median(s_max - s_min)) / 50
+    bands = {"type": "triangle_bands", "s": [-1.0, 3.0], "g": [0.0, 9.0], "period": period,
+             "half_width": 0.3 * period, "color": [0.3, 1.0, 0.6], "opacity": 0.4}
+    t = tf([bands, WIDGETS["gaussian"]])
+    stats = gl.GLStats()
+    image = renderer.render(t, PERSP, stats=stats)
+    assert stats.max_pieces >= 256                     # the bound the program was compiled for
+    ref = render_cpu(mesh, t, PERSP)
+    assert ref[..., 3].max() > 0.3
+    err = check(image, ref, 2e-5, 2e-4)
+    print(f"dense bands (period {period:.4g}, up to {stats.max_pieces} pieces): "
+          f"RMSE {err['rmse']:.2e}, max abs {err['max_abs']:.2e}")
+
+
+def test_bands_too_dense_for_a_fragment_say_so(gl, grid):
+    from bivar.plan import PlanError
+
+    mesh, renderer = grid
+    bands = {"type": "sine_bands", "s": [-1.0, 3.0], "g": [0.0, 9.0], "period": 1e-6, "color": [1, 1, 1],
+             "opacity": 1.0}
+    with pytest.raises(PlanError, match="too dense.*--backend cpu"):
+        renderer.render(tf([bands]), PERSP)
+
+
+def test_pieces_bound_covers_every_segment():
+    """max_pieces bounds the pieces the CPU reference cuts on segments between random points of each cell."""
+    from bivar.core.integrate import _band_features, _region_interval
+    from bivar.core.transfer import cell_value_boxes
+    from bivar.plan.planner import max_pieces
+
+    mesh = grid_mesh()
+    boxes = cell_value_boxes(mesh)
+    rng = np.random.default_rng(7)
+    s_cell = mesh.scalar[mesh.tets]                       # (m, 4)
+    ends = []
+    for _ in range(2):
+        w = rng.dirichlet(np.ones(4), size=mesh.n_tets) ** 0.2   # towards the vertices: long segments
+        w /= w.sum(axis=1, keepdims=True)
+        ends.append((w * s_cell).sum(axis=1))
+    sf, sb = ends
+    g = np.zeros_like(sf)
+    for period in (0.3, 0.05, 0.01):
+        t = tf([dict(WIDGETS["triangle_bands"], period=period, half_width=0.2 * period),
+                dict(WIDGETS["sine_bands"], period=period * 1.3, half_width=0.7 * period), WIDGETS["box"]])
+        counts = np.ones(mesh.n_tets, np.int64)
+        for widget in t.widgets:
+            lo, hi = _region_interval(widget.region(), sf, sb - sf, g, g)
+            counts += 2 * (hi > lo)
+            if widget.is_banded:
+                ids, _ = _band_features(widget, sf, sb - sf, lo, hi)
+                counts += np.bincount(ids, minlength=mesh.n_tets)
+        bound = max_pieces(t, boxes, np.ones(mesh.n_tets, bool))
+        assert counts.max() > 8 and counts.max() <= bound, (period, counts.max(), bound)
