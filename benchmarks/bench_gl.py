@@ -1,18 +1,25 @@
-"""Speed against error of the GL pass, and VTK's projected tetrahedra as the peer.
+"""Speed against error of the GL pass, with VTK's projected tetrahedra as the peer, camera turning every frame.
 
-    .venv/bin/python benchmarks/bench_gl.py [--size 512] [--views 3] [--repeat 3]
-                                            [--samples bluntfin lox] [--out out/bench_gl]
+    .venv/bin/python benchmarks/bench_gl.py [--sizes 512x512 1280x720] [--frames 3]
+                                            [--samples bluntfin lox synthetic1m] [--modes ...]
+                                            [--no-vtk] [--no-error] [--out out/bench_gl]
 
-For each sample and view (the sample camera, then orbits of it around its
-target): the GL pass in modes 1d, analytic and approx N = 1, 2, 4, 10, 20, and
-VTK's ``vtkProjectedTetrahedraMapper`` (through pyvista, off screen) with the
-equivalent 1D transfer function, all at the same size and camera. A frame is
-timed as the median of ``--repeat`` renders of an unchanged view (so the GL
-pass does not re-sort; the sort of the first frame is reported apart). Errors
-are RMSE / max abs over RGBA against the exact CPU reference (``analytic`` for
-the 2D modes, ``1d`` for the 1d mode and for VTK), computed once and cached in
-``--out`` (they take minutes). Prints a table, writes ``results.json`` and
-``speed_vs_error.png`` (error against ms per frame).
+For each sample and image size, every mode renders ``--frames`` frames while
+the camera turns 1 degree per frame about its target (so every frame gets a
+new visibility order, as VTK re-sorts every frame), after one untimed frame
+that compiles the program; the frame time is the median, with its split
+(cull, sort, pack + upload, draw, readback). VTK's
+``vtkProjectedTetrahedraMapper`` (through pyvista, off screen, in a child
+process) renders the same turning frames with the equivalent 1D transfer
+function; its first frame (building its structures) is reported apart, as is
+our per-mesh preparation. Errors are RMSE / max abs over RGBA against the
+exact CPU reference of the first frame (``analytic`` for the 2D modes, ``1d``
+for 1d and VTK), cached in ``--out``; they are computed at 512x512 on the
+real samples only (``-`` elsewhere: a CPU reference of 1280x720 or of a
+million cells takes too long for a benchmark run). ``synthetic1m`` is a
+Freudenthal-split 56^3 grid (1,053,696 tets) with a smooth analytic field, a
+stand-in for a large mesh, not a real data set. Prints a markdown table,
+writes ``results.json`` and ``speed_vs_error.png``.
 """
 from __future__ import annotations
 
@@ -35,7 +42,47 @@ SAMPLES = {
                  ROOT / "samples/bluntfin_camera.json"),
     "lox": (ROOT / "samples/lox_post/post_tets.vtu", ROOT / "samples/lox_tf.json", ROOT / "samples/lox_camera.json"),
 }
-MODES = [("1d", 1), ("analytic", 1), ("approx", 1), ("approx", 2), ("approx", 4), ("approx", 10), ("approx", 20)]
+MODES = {"1d": ("1d", 1), "analytic": ("analytic", 1), "approx1": ("approx", 1), "approx4": ("approx", 4),
+         "approx10": ("approx", 10), "approx20": ("approx", 20)}
+SYNTHETIC_CELLS = 56
+
+
+def synthetic_sample(cells: int = SYNTHETIC_CELLS):
+    """A smooth field on a sheared, Freudenthal-split grid, with a TF and camera made for it."""
+    from bivar.core.camera import Camera
+    from bivar.core.mesh import build_mesh
+    from bivar.core.tetrahedralize import freudenthal_structured
+    from bivar.core.transfer import parse_transfer_function
+
+    n = cells + 1
+    axis = np.linspace(0.0, 1.0, n)
+    zz, yy, xx = np.meshgrid(axis, axis, axis, indexing="ij")
+    pts = np.stack([xx.ravel() + 0.1 * yy.ravel(), yy.ravel(), zz.ravel()], axis=1)
+    s = np.sin(3 * pts[:, 0]) * np.cos(2 * pts[:, 1]) + pts[:, 2] ** 2
+    mesh = build_mesh(pts, freudenthal_structured((n, n, n), pts), s, scalar_name="synthetic")
+    g_hi = float(np.percentile(mesh.gmag, 99))
+    tf = parse_transfer_function({"format": "bivar-tf/1", "unit_distance": 0.05, "widgets": [
+        {"type": "box", "s": [0.6, 1.1], "g": [0.3 * g_hi, g_hi], "color": [1.0, 0.55, 0.15], "opacity": 1.5},
+        {"type": "gaussian", "center": [-0.3, 0.5 * g_hi], "sigma": [0.15, 0.3 * g_hi], "support": 3.0,
+         "color": [0.2, 0.6, 1.0], "opacity": 2.0},
+        {"type": "sine_bands", "s": [-1.0, 2.0], "g": [0.0, 0.3 * g_hi], "period": 0.4, "half_width": 0.06,
+         "color": [0.95, 0.95, 0.9], "opacity": 3.0}],
+        "transfer1d": {"s": [-1.0, -0.3, 0.8, 2.0], "rgba": [[0, 0, 0, 0], [0.2, 0.6, 1.0, 1.0],
+                                                             [1.0, 0.55, 0.15, 0.6], [1, 1, 1, 0]]},
+        "shading": {"ambient": 0.6, "diffuse": 0.4}})
+    camera = Camera([2.3, -1.6, 1.7], [0.55, 0.5, 0.5], [0, 0, 1], fov_y=40.0, width=512, height=512)
+    return mesh, tf, camera
+
+
+def load_sample(name):
+    from bivar.core.camera import load_camera
+    from bivar.core.transfer import load_transfer_function
+    from bivar.io.readers import read_mesh
+
+    if name == "synthetic1m":
+        return synthetic_sample()
+    mesh_path, tf_path, cam_path = SAMPLES[name]
+    return read_mesh(mesh_path), load_transfer_function(tf_path), load_camera(cam_path)
 
 
 def reference(cache: Path, key: str, mesh, tf, camera, mode: str):
@@ -132,148 +179,122 @@ class VTKPeer:
         self.plotter.close()
 
 
-def views_of(name, size, n_views):
-    from bivar.core.camera import load_camera, orbit_camera
+def turning(camera, size, frames):
+    """`frames` + 1 cameras (the first untimed), turned 1 degree apart, at `size` = (width, height)."""
+    from bivar.core.camera import orbit_camera
 
-    base = dataclasses.replace(load_camera(SAMPLES[name][2]), width=size, height=size)
-    return [orbit_camera(base, 120.0 * k / max(n_views, 1)) for k in range(n_views)]
+    base = dataclasses.replace(camera, width=size[0], height=size[1])
+    return [orbit_camera(base, float(k)) for k in range(frames + 1)]
 
 
 def vtk_worker(args) -> int:
-    from bivar.core.transfer import load_transfer_function
-    from bivar.io.readers import read_mesh
-
-    name, out = args.vtk_worker, Path(args.out)
-    mesh = read_mesh(SAMPLES[name][0])
-    tf = load_transfer_function(SAMPLES[name][1])
-    peer = VTKPeer(mesh, tf, (args.size, args.size))
-    times = []
-    for v, camera in enumerate(views_of(name, args.size, args.views)):
-        peer.render(camera)  # the first render builds VTK's structures
-        times.append([peer.render(camera) for _ in range(args.repeat)])
-        np.save(out / f"vtk_{name}_v{v}_{args.size}.npy", peer.image())
+    name, out, size = args.vtk_worker, Path(args.out), parse_size(args.sizes[0])
+    mesh, tf, camera = load_sample(name)
+    peer = VTKPeer(mesh, tf, size)
+    cameras = turning(camera, size, args.frames)
+    first = peer.render(cameras[0])  # the first render builds VTK's structures
+    np.save(out / f"vtk_{name}_{size[0]}x{size[1]}.npy", peer.image())
+    times = [peer.render(c) for c in cameras[1:]]
     peer.close()
-    (out / f"vtk_{name}_{args.size}.json").write_text(json.dumps(times))
+    (out / f"vtk_{name}_{size[0]}x{size[1]}.json").write_text(json.dumps({"first": first, "frames": times}))
     return 0
+
+
+def parse_size(text: str) -> tuple:
+    w, h = text.lower().split("x")
+    return int(w), int(h)
 
 
 # ---------------------------------------------------------------------------
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--size", type=int, default=512)
-    parser.add_argument("--views", type=int, default=3)
-    parser.add_argument("--repeat", type=int, default=3)
-    parser.add_argument("--samples", nargs="+", default=["bluntfin", "lox"], choices=list(SAMPLES))
+    parser.add_argument("--sizes", nargs="+", default=["512x512", "1280x720"])
+    parser.add_argument("--frames", type=int, default=3, help="timed turning frames per mode")
+    parser.add_argument("--samples", nargs="+", default=["bluntfin", "lox", "synthetic1m"],
+                        choices=[*SAMPLES, "synthetic1m"])
+    parser.add_argument("--modes", nargs="+", default=["1d", "analytic", "approx4", "approx10"], choices=list(MODES))
     parser.add_argument("--no-vtk", action="store_true")
+    parser.add_argument("--no-error", action="store_true", help="skip the CPU references")
     parser.add_argument("--out", default=str(ROOT / "out" / "bench_gl"))
-    parser.add_argument("--refs-only", action="store_true", help="only compute and cache the CPU references")
     parser.add_argument("--vtk-worker", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
     if args.vtk_worker:
         return vtk_worker(args)
 
     from bivar.core.render import image_error
-    from bivar.core.transfer import load_transfer_function
     from bivar.gl import GLRenderer, GLStats
-    from bivar.io.readers import read_mesh
 
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
     rows = []
     for name in args.samples:
-        mesh_path, tf_path, cam_path = SAMPLES[name]
-        mesh = read_mesh(mesh_path)
-        tf = load_transfer_function(tf_path)
-        views = views_of(name, args.size, args.views)
-        if args.refs_only:
-            for v, camera in enumerate(views):
-                for mode in ("analytic", "1d"):
-                    reference(out, f"{name}_v{v}_{args.size}", mesh, tf, camera, mode)
-            continue
         clock = time.perf_counter()
+        mesh, tf, camera = load_sample(name)
+        load_s = time.perf_counter() - clock
         renderer = GLRenderer(mesh)
-        setup = time.perf_counter() - clock
-        print(f"{name}: {mesh.n_tets:,} tets, GL setup {setup:.2f} s", flush=True)
-        for v, camera in enumerate(views):
-            key = f"{name}_v{v}_{args.size}"
-            refs = {mode: reference(out, key, mesh, tf, camera, mode) for mode in ("analytic", "1d")}
-            if args.refs_only:
-                continue
-            for mode, n_parts in MODES:
-                first = GLStats()
-                renderer.render(tf, camera, mode=mode, n_parts=n_parts, stats=first)
-                frames, last, image = [], None, None
-                for _ in range(args.repeat):
+        print(f"{name}: {mesh.n_tets:,} tets, load {load_s:.2f} s, per-mesh preparation "
+              f"{renderer.setup_seconds:.2f} s ({renderer.setup_seconds / mesh.n_tets * 1e6:.2f} s per million cells)",
+              flush=True)
+        for size_text in args.sizes:
+            size = parse_size(size_text)
+            cameras = turning(camera, size, args.frames)
+            exact = not args.no_error and name in SAMPLES and size == (512, 512)
+            key = f"{name}_{size[0]}x{size[1]}"
+            refs = {m: reference(out, key, mesh, tf, cameras[0], m) for m in ("analytic", "1d")} if exact else {}
+            for label in args.modes:
+                mode, n_parts = MODES[label]
+                first = renderer.render(tf, cameras[0], mode=mode, n_parts=n_parts)
+                frames = []
+                for c in cameras[1:]:
                     stats = GLStats()
-                    clock = time.perf_counter()
-                    image = renderer.render(tf, camera, mode=mode, n_parts=n_parts, stats=stats)
-                    frames.append(time.perf_counter() - clock)
-                    last = stats
-                err = image_error(image, refs["1d" if mode == "1d" else "analytic"])
-                label = mode if mode != "approx" else f"approx N={n_parts}"
-                rows.append({"sample": name, "view": v, "method": label, "ms": 1e3 * statistics.median(frames),
-                             "rmse": err["rmse"], "max_abs": err["max_abs"],
-                             "cells_drawn": last.cells_drawn, "cells_total": last.cells_total,
-                             "split_ms": {k: 1e3 * s for k, s in last.seconds.items()},
-                             "first_frame_sort_ms": 1e3 * first.seconds.get("sort", 0.0),
-                             "first_frame_upload_ms": 1e3 * first.seconds.get("upload", 0.0)})
-                print(f"  view {v} {label:13s} {rows[-1]['ms']:8.1f} ms  RMSE {err['rmse']:.2e}  max {err['max_abs']:.2e}",
-                      flush=True)
+                    renderer.render(tf, c, mode=mode, n_parts=n_parts, stats=stats)
+                    frames.append(stats)
+                err = image_error(first, refs["1d" if mode == "1d" else "analytic"]) if refs else None
+                median = statistics.median(f.frame for f in frames)
+                split = {k: 1e3 * statistics.median(f.seconds.get(k, 0.0) for f in frames)
+                         for k in ("cull", "sort", "pack", "upload", "draw", "readback")}
+                rows.append({"sample": name, "size": size_text, "method": label, "ms": 1e3 * median,
+                             "rmse": err["rmse"] if err else None, "max_abs": err["max_abs"] if err else None,
+                             "cells": f"{frames[-1].cells_drawn:,}/{mesh.n_tets:,}", "split_ms": split,
+                             "setup_s": renderer.setup_seconds})
+                print(f"  {size_text} {label:9s} {1e3 * median:8.0f} ms  "
+                      + (f"RMSE {err['rmse']:.1e} max {err['max_abs']:.1e}" if err else ""), flush=True)
+            if not args.no_vtk:
+                # VTK in its own process: its EGL window initializes (and may
+                # terminate) the process's EGL display, which kills other contexts.
+                import subprocess
+
+                subprocess.run([sys.executable, __file__, "--vtk-worker", name, "--sizes", size_text,
+                                "--frames", str(args.frames), "--out", str(out)], check=True)
+                vtk = json.loads((out / f"vtk_{key}.json").read_text())
+                err = image_error(np.load(out / f"vtk_{key}.npy"), refs["1d"]) if refs else None
+                rows.append({"sample": name, "size": size_text, "method": "VTK PT 1d",
+                             "ms": 1e3 * statistics.median(vtk["frames"]), "vtk_first_ms": 1e3 * vtk["first"],
+                             "rmse": err["rmse"] if err else None, "max_abs": err["max_abs"] if err else None,
+                             "cells": f"{mesh.n_tets:,}/{mesh.n_tets:,}", "split_ms": {}, "setup_s": None})
+                print(f"  {size_text} {'VTK PT 1d':9s} {rows[-1]['ms']:8.0f} ms (first frame "
+                      f"{1e3 * vtk['first']:.0f} ms)", flush=True)
         renderer.release()
-        if not args.no_vtk:
-            # VTK in its own process: its EGL window initializes (and may
-            # terminate) the process's EGL display, which kills other contexts.
-            import subprocess
-
-            subprocess.run([sys.executable, __file__, "--vtk-worker", name, "--size", str(args.size),
-                            "--views", str(args.views), "--repeat", str(args.repeat), "--out", str(out)], check=True)
-            vtk_rows = json.loads((out / f"vtk_{name}_{args.size}.json").read_text())
-            for v, seconds in enumerate(vtk_rows):
-                key = f"{name}_v{v}_{args.size}"
-                err = image_error(np.load(out / f"vtk_{key}.npy"), np.load(out / f"ref_{key}_1d.npy"))
-                rows.append({"sample": name, "view": v, "method": "VTK PT 1d", "ms": 1e3 * statistics.median(seconds),
-                             "rmse": err["rmse"], "max_abs": err["max_abs"], "cells_drawn": mesh.n_tets,
-                             "cells_total": mesh.n_tets, "split_ms": {}, "first_frame_sort_ms": None})
-                print(f"  view {v} {'VTK PT 1d':13s} {rows[-1]['ms']:8.1f} ms  RMSE {err['rmse']:.2e}  max {err['max_abs']:.2e}",
-                      flush=True)
-
-    if args.refs_only:
-        return 0
     (out / "results.json").write_text(json.dumps(rows, indent=1))
     print_table(rows)
     plot(rows, out / "speed_vs_error.png")
-    targets(rows)
     return 0
-
-
-def summary(rows):
-    """Median over views per (sample, method)."""
-    table = {}
-    for r in rows:
-        table.setdefault((r["sample"], r["method"]), []).append(r)
-    out = []
-    for (sample, method), rs in table.items():
-        split = {}
-        for k in rs[0]["split_ms"]:
-            split[k] = statistics.median(r["split_ms"].get(k, 0.0) for r in rs)
-        sorts = [r["first_frame_sort_ms"] for r in rs if r["first_frame_sort_ms"] is not None]
-        out.append({"sample": sample, "method": method, "ms": statistics.median(r["ms"] for r in rs),
-                    "rmse": statistics.median(r["rmse"] for r in rs), "max_abs": max(r["max_abs"] for r in rs),
-                    "cells": f"{rs[0]['cells_drawn']:,}/{rs[0]['cells_total']:,}", "split": split,
-                    "sort_ms": statistics.median(sorts) if sorts else None})
-    return out
 
 
 def print_table(rows):
     print()
-    head = f"{'sample':9s} {'method':13s} {'ms/frame':>9s} {'RMSE':>9s} {'max abs':>9s} {'cells':>17s}  split (ms: cull/sort/upload/draw/readback; first-frame sort)"
-    print(head)
-    print("-" * len(head))
-    for s in summary(rows):
-        split = "/".join(f"{s['split'].get(k, 0):.0f}" for k in ("cull", "sort", "upload", "draw", "readback")) if s["split"] else "-"
-        sort = f"; sort {s['sort_ms']:.0f}" if s["sort_ms"] is not None else ""
-        print(f"{s['sample']:9s} {s['method']:13s} {s['ms']:9.1f} {s['rmse']:9.2e} {s['max_abs']:9.2e} {s['cells']:>17s}  {split}{sort}")
+    print("| sample | size | mode | ms/frame | / VTK | RMSE | max abs | cells drawn | cull / sort / pack+upload / draw / readback ms |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+    vtk = {(r["sample"], r["size"]): r["ms"] for r in rows if r["method"] == "VTK PT 1d"}
+    for r in rows:
+        s = r["split_ms"]
+        split = (f"{s['cull']:.0f} / {s['sort']:.0f} / {s['pack'] + s['upload']:.0f} / {s['draw']:.0f} / "
+                 f"{s['readback']:.0f}") if s else f"first frame {r.get('vtk_first_ms', 0):.0f}"
+        ratio = r["ms"] / vtk[(r["sample"], r["size"])] if (r["sample"], r["size"]) in vtk else None
+        err = f"{r['rmse']:.1e} | {r['max_abs']:.1e}" if r["rmse"] is not None else "- | -"
+        print(f"| {r['sample']} | {r['size']} | {r['method']} | {r['ms']:.0f} | "
+              f"{'' if ratio is None else f'{ratio:.2f}'} | {err} | {r['cells']} | {split} |")
 
 
 def plot(rows, path):
@@ -282,32 +303,24 @@ def plot(rows, path):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    rows_s = summary(rows)
-    samples = sorted({r["sample"] for r in rows_s})
+    rows = [r for r in rows if r["rmse"] is not None]
+    samples = sorted({r["sample"] for r in rows})
+    if not samples:
+        return
     fig, axes = plt.subplots(1, len(samples), figsize=(6 * len(samples), 4.5), squeeze=False)
     for ax, sample in zip(axes[0], samples):
-        for r in (r for r in rows_s if r["sample"] == sample):
+        for r in (r for r in rows if r["sample"] == sample):
             marker = "s" if r["method"].startswith("VTK") else ("o" if r["method"].startswith("approx") else "D")
             ax.loglog(r["ms"], max(r["rmse"], 1e-9), marker, ms=8)
-            ax.annotate(r["method"], (r["ms"], max(r["rmse"], 1e-9)), textcoords="offset points", xytext=(5, 4), fontsize=8)
-        ax.set_xlabel("ms per frame (median, llvmpipe)")
+            ax.annotate(r["method"], (r["ms"], max(r["rmse"], 1e-9)), textcoords="offset points", xytext=(5, 4),
+                        fontsize=8)
+        ax.set_xlabel("ms per turning frame (median, llvmpipe)")
         ax.set_ylabel("RMSE vs exact CPU reference (RGBA)")
-        ax.set_title(f"{sample}: speed against error")
+        ax.set_title(f"{sample} 512x512: speed against error")
         ax.grid(True, which="both", alpha=0.3)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     print(f"wrote {path}")
-
-
-def targets(rows):
-    s = {(r["sample"], r["method"]): r for r in summary(rows)}
-    a, one, vtk = s.get(("bluntfin", "analytic")), s.get(("bluntfin", "1d")), s.get(("bluntfin", "VTK PT 1d"))
-    if a and vtk:
-        print(f"target 1: analytic {a['ms']:.0f} ms <= VTK PT / 2 = {vtk['ms'] / 2:.0f} ms: "
-              f"{'met' if a['ms'] <= vtk['ms'] / 2 else 'NOT met'} (ratio {a['ms'] / vtk['ms']:.2f})")
-    if a and one:
-        print(f"target 2: analytic {a['ms']:.0f} ms <= 1.5 x 1d = {1.5 * one['ms']:.0f} ms: "
-              f"{'met' if a['ms'] <= 1.5 * one['ms'] else 'NOT met'} (ratio {a['ms'] / one['ms']:.2f})")
 
 
 if __name__ == "__main__":

@@ -1,0 +1,127 @@
+"""How long the viewport blocks Blender: the draw handler's code (ProgressiveView) headless.
+
+    .venv/bin/python benchmarks/bench_viewport.py [--sample bluntfin] [--size 1280x720] [--budget 0.1]
+
+Runs bpy in module mode with the repository's add-on, imports the sample and
+its transfer function, and drives `bivar.blender.viewport.ProgressiveView` on
+an offscreen of the region's size exactly as the POST_VIEW handler does on
+each redraw (scene depth read, preview or tiles, blit):
+
+- 30 orbit steps (2 degrees each, one redraw per step, as while dragging the view);
+- a 20-step widget drag (the Gaussian's centre moves each redraw);
+- then redraws until the image is complete (the timer-driven refinement), and
+  one more with nothing changed (the cached image).
+
+Prints, per phase, the longest and median redraw (the time Blender is
+blocked), and the time from the last change to the complete exact image.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+SAMPLES = {"bluntfin": ("samples/bluntfin/bluntfin_tets.vtu", "samples/bluntfin_tf.json", "samples/bluntfin_camera.json"),
+           "lox": ("samples/lox_post/post_tets.vtu", "samples/lox_tf.json", "samples/lox_camera.json")}
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--sample", choices=sorted(SAMPLES), default="bluntfin")
+    parser.add_argument("--size", default="1280x720")
+    parser.add_argument("--budget", type=float, default=0.1, help="refinement seconds per redraw")
+    args = parser.parse_args(argv)
+    width, height = map(int, args.size.lower().split("x"))
+    os.environ.setdefault("BLENDER_USER_RESOURCES", tempfile.mkdtemp(prefix="bivar_bench_"))
+    sys.path.insert(0, str(ROOT))
+    import bpy
+    import gpu
+    import mathutils
+
+    import bivar
+    from bivar.blender import engine, viewport
+
+    bivar.register()
+    mesh_path, tf_path, cam_path = (ROOT / p for p in SAMPLES[args.sample])
+    for obj in list(bpy.data.objects):
+        bpy.data.objects.remove(obj)
+    scene = bpy.context.scene
+    assert bpy.ops.import_mesh.bivar_tets(filepath=str(mesh_path)) == {"FINISHED"}
+    obj = bpy.context.active_object
+    assert bpy.ops.bivar.tf_import(filepath=str(tf_path), new_tree=True) == {"FINISHED"}
+    spec = json.loads(cam_path.read_text())
+    cam = bpy.data.objects.new("cam", bpy.data.cameras.new("cam"))
+    scene.collection.objects.link(cam)
+    scene.camera = cam
+    eye, target = mathutils.Vector(spec["position"]), mathutils.Vector(spec["target"])
+    cam.location = eye
+    cam.rotation_euler = (target - eye).to_track_quat("-Z", "Y").to_euler()
+    cam.data.sensor_fit = "VERTICAL"
+    cam.data.angle_y = math.radians(spec["fov_y"])
+    scene.render.engine = engine.ENGINE_ID
+    scene.render.resolution_x = scene.render.resolution_y = 4   # a 4x4 render makes the GPU context
+    bpy.ops.render.render()
+    gauss = next(n for n in obj.bivar.tree.nodes if n.bl_idname == "BivarGaussianNode")
+
+    dg = bpy.context.evaluated_depsgraph_get()
+    P = cam.evaluated_get(dg).calc_matrix_camera(dg, x=width, y=height)
+    V0 = cam.matrix_world.normalized().inverted()
+    pivot = mathutils.Matrix.Translation(target)
+    offscreen = gpu.types.GPUOffScreen(width, height, format="RGBA32F")
+    drawer = viewport.ProgressiveView(budget=args.budget)
+
+    def redraw(V):
+        with offscreen.bind():
+            fb = gpu.state.active_framebuffer_get()
+            fb.clear(color=(0, 0, 0, 0), depth=1.0)
+            clock = time.perf_counter()
+            result = drawer.redraw(bpy.context.evaluated_depsgraph_get(), V, P, width, height, depth=True)
+            fb.read_color(0, 0, 1, 1, 4, 0, "FLOAT")   # wait for the GPU
+            result["ms"] = 1e3 * (time.perf_counter() - clock)
+        return result
+
+    phases = {}
+    V = V0
+    phases["first draw"] = [redraw(V)]
+    orbit = []
+    for k in range(30):
+        turn = pivot @ mathutils.Matrix.Rotation(math.radians(2.0 * (k + 1)), 4, "Z") @ pivot.inverted()
+        V = V0 @ turn
+        orbit.append(redraw(V))
+    phases["orbit (30 steps)"] = orbit
+    drag = []
+    centre = tuple(gauss.center)
+    for k in range(20):
+        gauss.center = (centre[0] + 0.02 * (k + 1), centre[1])
+        drag.append(redraw(V))
+    phases["widget drag (20 steps)"] = drag
+    clock = time.perf_counter()
+    refine = []
+    while not refine or refine[-1]["state"] != "complete":
+        refine.append(redraw(V))
+    to_full = time.perf_counter() - clock + drag[-1]["ms"] / 1e3
+    phases["refinement to the exact image"] = refine
+    phases["nothing changed"] = [redraw(V) for _ in range(5)]
+    offscreen.free()
+
+    print(f"{args.sample}, {width}x{height} region, {gpu.platform.renderer_get()}, budget {args.budget * 1e3:.0f} ms")
+    print(f"| phase | redraws | longest redraw ms | median ms | states |")
+    print(f"| --- | --- | --- | --- | --- |")
+    for name, results in phases.items():
+        ms = [r["ms"] for r in results]
+        states = sorted({r["state"] for r in results})
+        print(f"| {name} | {len(ms)} | {max(ms):.0f} | {statistics.median(ms):.0f} | {', '.join(states)} |")
+    print(f"time from the last change to the complete exact image: {to_full:.2f} s "
+          f"({len(refine)} refinement redraws)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
