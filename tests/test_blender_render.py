@@ -144,6 +144,14 @@ def test_viewport_draw_function(rendered):
     assert first["stats_panel"]["cells_drawn"] + first["stats_panel"]["cells_culled"] == 8750
 
 
+def test_engine_tiles_progress_and_esc(rendered):
+    """A render in 6 tiles is the one-tile image; progress rises after each tile; Esc stops between tiles."""
+    out, first, _ = rendered
+    assert np.array_equal(np.load(out / "tiled.npy"), np.load(out / "analytic.npy"))
+    assert first["tile_progress"] == pytest.approx([k / 6 for k in range(1, 7)])
+    assert first["cancel"] == "cancelled" and first["cancel_progress"] == pytest.approx([1 / 6, 2 / 6])
+
+
 def test_progressive_viewport(rendered):
     """The draw handler's ProgressiveView: a preview at once, exact tiles until complete, then the cached image."""
     out, first, _ = rendered

@@ -124,8 +124,9 @@ def evaluated_tf(obj_eval, original):
 TILE_PIXELS = 512 * 512
 
 
-def tiles(width: int, height: int, pixels: int = TILE_PIXELS) -> list:
-    """Full-width bands (x0, y0, w, h), bottom first, of at most about `pixels` each."""
+def tiles(width: int, height: int, pixels: int | None = None) -> list:
+    """Full-width bands (x0, y0, w, h), bottom first, of at most about `pixels` (default `TILE_PIXELS`) each."""
+    pixels = TILE_PIXELS if pixels is None else pixels
     rows = max(1, min(height, pixels // max(width, 1)))
     return [(0, y0, width, min(rows, height - y0)) for y0 in range(0, height, rows)]
 

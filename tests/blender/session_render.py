@@ -106,6 +106,41 @@ for name, mode, silhouette in (("analytic", "analytic", 0.0), ("approx", "approx
 out_node.silhouette_power = 0.0
 obj.bivar.mode = "analytic"
 
+# Tiles: the same image from 6 bands; progress after each; Esc between tiles stops the render.
+engine.TILE_PIXELS = W * 7
+render("tiled")
+
+
+class FakeEngine:
+    """What render_depsgraph asks of a RenderEngine; Esc pressed after the second tile."""
+
+    def __init__(self):
+        self.progress, self.breaks = [], 0
+
+    def test_break(self):
+        self.breaks += 1
+        return self.breaks > 2
+
+    def update_stats(self, *_):
+        pass
+
+    def update_progress(self, value):
+        self.progress.append(value)
+
+
+fake = FakeEngine()
+try:
+    engine.render_depsgraph(bpy.context.evaluated_depsgraph_get(), W, H, engine=fake)
+    result["cancel"] = "not cancelled"
+except engine.RenderCancelled:
+    result["cancel"] = "cancelled"
+result["cancel_progress"] = fake.progress
+fake = FakeEngine()
+fake.test_break = lambda: False
+engine.render_depsgraph(bpy.context.evaluated_depsgraph_get(), W, H, engine=fake)
+result["tile_progress"] = fake.progress
+engine.TILE_PIXELS = 512 * 512
+
 # Animated widget opacity, rendered as an animation (frames 1-2): each frame its own value.
 gauss = next(n for n in tree.nodes if n.bl_idname == "BivarGaussianNode")
 gauss.opacity = 0.5
