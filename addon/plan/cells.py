@@ -60,11 +60,18 @@ class CellTable:
         return len(self.records)
 
 
-def _face_keys(tri: np.ndarray, n_points: int):
-    """One sortable key per face (its three sorted point indices)."""
-    if n_points ** 3 < 2 ** 63:
-        return (tri[..., 0] * n_points + tri[..., 1]) * n_points + tri[..., 2]
-    return None
+def _sort4(tets: np.ndarray) -> np.ndarray:
+    """(m, 4) local vertex order that sorts each cell's point indices (a sorting network on packed keys)."""
+    packed = [tets[:, k] * 4 + k for k in range(4)]
+    for i, j in ((0, 1), (2, 3), (0, 2), (1, 3), (1, 2)):
+        lo, hi = np.minimum(packed[i], packed[j]), np.maximum(packed[i], packed[j])
+        packed[i], packed[j] = lo, hi
+    return np.stack([k & 3 for k in packed], axis=1)
+
+
+def _cross(u, v):
+    return np.stack([u[..., 1] * v[..., 2] - u[..., 2] * v[..., 1], u[..., 2] * v[..., 0] - u[..., 0] * v[..., 2],
+                     u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0]], axis=-1)
 
 
 def prepare_cells(mesh) -> CellTable:
@@ -79,72 +86,91 @@ def prepare_cells(mesh) -> CellTable:
     m = len(tets)
 
     pos = p[tets]                                                   # (m, 4, 3)
-    e1, e2, e3 = pos[:, 1] - pos[:, 0], pos[:, 2] - pos[:, 0], pos[:, 3] - pos[:, 0]
-    det = np.einsum("ij,ij->i", e1, np.cross(e2, e3))
+    det = np.einsum("ij,ij->i", pos[:, 1] - pos[:, 0], _cross(pos[:, 2] - pos[:, 0], pos[:, 3] - pos[:, 0]))
     flip = det < 0
     if flip.any():
         tets = tets.copy()
         tets[flip, 2], tets[flip, 3] = tets[flip, 3].copy(), tets[flip, 2].copy()
         pos[flip, 2], pos[flip, 3] = pos[flip, 3].copy(), pos[flip, 2].copy()
 
-    tri = np.sort(tets[:, _FACE_VERTS], axis=2)                     # (m, 4, 3) canonical face vertices
-    pa = p[tri[..., 0]]
-    n = np.cross(p[tri[..., 1]] - pa, p[tri[..., 2]] - pa)
-    norm = np.sqrt(np.einsum("mfc,mfc->mf", n, n))
-    ok = np.all(norm > 0, axis=1)
-    n /= np.where(norm > 0, norm, 1.0)[..., None]
-    # Lexicographically positive normal (raycast.py's canonical plane).
-    lead = np.where(n[..., 0] != 0, n[..., 0], np.where(n[..., 1] != 0, n[..., 1], n[..., 2]))
-    n[lead < 0] *= -1.0
-    w = -np.einsum("mfc,mfc->mf", n, pa)
-    opp = np.einsum("mfc,mfc->mf", n, pos) + w                      # vertex f is opposite face f
-    ok &= np.all(opp != 0, axis=1)
-    inward = np.where(opp > 0, 1.0, -1.0)
-    n_in = n * inward[..., None]
-    planes = np.concatenate([n_in, (w * inward)[..., None]], axis=-1)  # (m, 4, 4)
+    # Canonical faces: the face opposite sorted position k has the other three
+    # sorted positions, in order; its plane comes from those positions alone,
+    # so the two cells of a face compute it bit for bit alike.
+    perm = _sort4(tets)                                             # local vertex at sorted position k
+    spos = np.take_along_axis(pos, perm[:, :, None], axis=1)        # positions in sorted-index order
+    others = ((1, 2, 3), (0, 2, 3), (0, 1, 3), (0, 1, 2))
+    # Filled in place, one face at a time: on this kind of machine every large
+    # temporary costs more in page faults than its arithmetic.
+    planes_sorted = np.empty((m, 4, 4))                             # inward (n, w), face opposite sorted k
+    height = np.empty((m, 4))                                       # distance of sorted vertex k from its face
+    ok = ~np.asarray(mesh.degenerate, bool) & (det != 0)
+    for k, (a, b, c) in enumerate(others):
+        n = _cross(spos[:, b] - spos[:, a], spos[:, c] - spos[:, a])
+        norm = np.sqrt(np.einsum("ij,ij->i", n, n))
+        ok &= norm > 0
+        n /= np.where(norm > 0, norm, 1.0)[:, None]
+        # Lexicographically positive normal (raycast.py's canonical plane).
+        lead = np.where(n[:, 0] != 0, n[:, 0], np.where(n[:, 1] != 0, n[:, 1], n[:, 2]))
+        n[lead < 0] *= -1.0
+        w = -np.einsum("ij,ij->i", n, spos[:, a])
+        opp = np.einsum("ij,ij->i", n, spos[:, k]) + w
+        ok &= opp != 0
+        inward = np.where(opp > 0, 1.0, -1.0)
+        planes_sorted[:, k, :3] = n * inward[:, None]
+        planes_sorted[:, k, 3] = w * inward
+        height[:, k] = np.where(ok, np.abs(opp), 1.0)
+    good = ok
 
-    good = ok & (det != 0) & ~np.asarray(mesh.degenerate, bool)
-    # grad(barycentric k) = n_k / d_k with d_k = |opp_k| > 0 the height of vertex k.
-    height = np.where(good[:, None], np.abs(opp), 1.0)
-    bary_grad = n_in[:, 1:] / height[:, 1:, None]                   # (m, 3, 3): k = 1..3
+    # grad f = sum_k (f_k - f_0) n_k / d_k over the sorted vertices (the term of local vertex 0 is 0),
+    # for the five fields at once: (m, 5, 4) @ (m, 4, 3).
+    sorted_tets = np.take_along_axis(tets, perm, axis=1)
     fields = np.column_stack([mesh.scalar, mesh.gmag, mesh.gradient]).astype(np.float64)   # (n, 5)
-    vals = fields[tets]                                             # (m, 4, 5)
-    lin = np.zeros((m, 5, 4))                                       # (gradient, value at P0) per field
-    for k in range(1, 4):
-        lin[..., :3] += (vals[:, k] - vals[:, 0])[:, :, None] * bary_grad[:, None, k - 1]
-    lin[~good, :, :3] = 0.0
-    lin[..., 3] = vals[:, 0]
+    v = fields[sorted_tets]                                         # (m, 4, 5)
+    v0 = fields[tets[:, 0]]                                         # (m, 5)
+    grad = np.matmul(np.transpose(v - v0[:, None], (0, 2, 1)), planes_sorted[:, :, :3] / height[:, :, None])
+    grad[~good] = 0.0
+    s_box = (v[:, :, 0].min(axis=1), v[:, :, 0].max(axis=1))
+    g_box = (v[:, :, 1].min(axis=1), v[:, :, 1].max(axis=1))
 
+    # Cast each block to float32 before the strided write into the records (numpy's casting copy is slow there).
     records = np.empty((m, 48), np.float32)
-    records[:, :12] = pos.reshape(m, 12)
-    records[:, 12:28] = planes.reshape(m, 16)
+    records[:, :12] = pos.reshape(m, 12).astype(np.float32)
+    cell_planes = np.empty((m, 4, 4), np.float32)                   # by local vertex: face f opposite vertex f
+    np.put_along_axis(cell_planes, perm[:, :, None], planes_sorted.astype(np.float32), axis=1)
+    records[:, 12:28] = cell_planes.reshape(m, 16)
+    lin = np.empty((m, 5, 4), np.float32)                           # (gradient, value at P0) per field
+    lin[:, :, :3] = grad
+    lin[:, :, 3] = v0
     records[:, 28:] = lin.reshape(m, 20)
     drawable = good & np.isfinite(records).all(axis=1)
 
     centroids = pos.mean(axis=1) + origin
-    s, g = np.asarray(mesh.scalar)[tets], np.asarray(mesh.gmag)[tets]
-    boxes = (s.min(axis=1), s.max(axis=1), g.min(axis=1), g.max(axis=1))
-    adjacency = _adjacency(tri, n_in, points, drawable, m)
-    return CellTable(records, origin, drawable, centroids, boxes, adjacency,
+    adjacency = _adjacency(sorted_tets, planes_sorted, origin, drawable, len(points))
+    return CellTable(records, origin, drawable, centroids, (*s_box, *g_box), adjacency,
                      float(np.linalg.norm(hi - lo)) or 1.0, time.perf_counter() - clock)
 
 
-def _adjacency(tri, n_in, points, active, m) -> CellAdjacency:
-    """Interior faces between two active cells, from the canonical faces already sorted per cell."""
+def _adjacency(sorted_tets, planes_sorted, origin, active, n_points) -> CellAdjacency:
+    """Interior faces between two active cells: equal face keys, from the sorted point indices."""
+    m = len(sorted_tets)
     cells = np.nonzero(active)[0]
-    faces = tri[cells].reshape(-1, 3)
-    keys = _face_keys(faces, len(points))
-    order = np.argsort(keys, kind="stable") if keys is not None else np.lexsort((faces[:, 2], faces[:, 1], faces[:, 0]))
-    if keys is not None:
+    t = sorted_tets[cells]
+    a_, b_, c_, d_ = t[:, 0], t[:, 1], t[:, 2], t[:, 3]
+    faces = ((b_, c_, d_), (a_, c_, d_), (a_, b_, d_), (a_, b_, c_))   # opposite sorted position k
+    if n_points ** 3 < 2 ** 63:
+        keys = np.stack([(x * n_points + y) * n_points + z for x, y, z in faces], axis=1).reshape(-1)
+        order = np.argsort(keys, kind="stable")
         ks = keys[order]
         same = ks[1:] == ks[:-1]
     else:
-        fs = faces[order]
+        tri = np.stack([np.stack(f, axis=1) for f in faces], axis=1).reshape(-1, 3)
+        order = np.lexsort((tri[:, 2], tri[:, 1], tri[:, 0]))
+        fs = tri[order]
         same = np.all(fs[1:] == fs[:-1], axis=1)
     first = np.nonzero(same)[0]
     i, j = order[first], order[first + 1]   # non-manifold faces keep consecutive pairs
     a, b = cells[i // 4], cells[j // 4]
-    # The normal from a into b is minus a's inward normal of that face.
-    normal = -n_in[a, i % 4]
-    anchor = points[tri[a, i % 4, 0]]
-    return CellAdjacency(a, b, normal, anchor, m, int(len(faces) - 2 * len(first)))
+    plane = planes_sorted[a, i % 4]          # a's inward plane of the face, relative to the origin
+    # The normal from a into b is minus a's inward normal; the foot of the origin is on the face's plane.
+    return CellAdjacency(a, b, -plane[:, :3], origin - plane[:, 3:] * plane[:, :3], m,
+                         int(4 * len(cells) - 2 * len(first)))
