@@ -14,9 +14,8 @@ Two orders, both back to front (the first index is drawn first):
   algorithm cannot place (they lie on or behind a cycle) are appended in
   centroid order, the safe fallback, and counted. For non-convex meshes
   (gaps between parts of the mesh along a ray) the adjacency says nothing
-  across the gap; among the cells that are ready, the farthest centroid goes
-  first (as in Williams' MPVONC; a heuristic there, see the measured errors
-  in tests/test_gl_render.py).
+  across the gap; there the farther cell goes first (as in Williams' MPVONC;
+  a heuristic there, see the measured errors in tests/test_gl_render.py).
 
 The adjacency (:class:`CellAdjacency`) depends on the mesh only and is built
 once; an order costs a few vectorized passes per view.
@@ -142,13 +141,16 @@ def mpvo_order(mesh, camera, adjacency: CellAdjacency | None = None, cells=None,
                centroids=None, method: str = "mpvo") -> tuple[np.ndarray, OrderInfo]:
     """Back-to-front order by a topological sort of the adjacency graph (MPVO).
 
-    Kahn's algorithm over the "behind" arcs of all active cells; among the
-    cells that are ready (all cells behind them placed), the one with the
-    farthest centroid goes first (``method="mpvo"``, a heap: exact for convex
-    meshes, and across the gaps of non-convex ones it falls back to centroid
-    distance, as Williams' MPVONC does), or a whole ready front at a time
-    sorted by centroid (``method="levels"``: vectorized, ~6x faster, but it
-    places near cells of an early front before far cells behind a gap).
+    Kahn's algorithm over the "behind" arcs of all active cells, one ready
+    front at a time (vectorized). ``method="mpvo"``: each cell gets the
+    priority max(-centroid distance, the priorities of the cells behind it),
+    and cells are drawn by (priority, front): every arc is kept (exact for
+    convex meshes) and across the gaps of a non-convex mesh the farther cell
+    goes first, as Williams' MPVONC does. It replaced a heap-based Kahn
+    (farthest ready cell first) that gave the same errors on the samples at
+    3.6-4x the time (Blunt Fin 245-307 ms -> 67-84 ms per view).
+    ``method="levels"``: the fronts in order, each sorted by centroid; it
+    places near cells of an early front before far cells behind a gap.
 
     Parameters
     ----------
@@ -194,24 +196,29 @@ def mpvo_order(mesh, camera, adjacency: CellAdjacency | None = None, cells=None,
             frontier = targets[indeg[targets] == 0]
         order = np.concatenate(placed) if placed else np.zeros(0, np.int64)
     elif method == "mpvo":
-        import heapq
-        negkey = (-key).tolist()
-        todo = indeg.tolist()
-        arcs = dst_sorted.tolist()
-        first = start.tolist()
-        heap = [(negkey[c], c) for c in np.nonzero(active & (indeg == 0))[0].tolist()]
-        heapq.heapify(heap)
-        pop, push = heapq.heappop, heapq.heappush
-        out = []
-        while heap:
-            _, c = pop(heap)
-            out.append(c)
-            for e in range(first[c], first[c + 1]):
-                t = arcs[e]
-                todo[t] -= 1
-                if todo[t] == 0:
-                    push(heap, (negkey[t], t))
-        order = np.array(out, dtype=np.int64)
+        # Vectorized: level by level (Kahn's fronts), each cell gets the
+        # priority max(-distance, priorities of the cells behind it); drawing
+        # by (priority, level) keeps every arc (a cell's priority and level
+        # are at least its predecessors') and, where the graph says nothing
+        # (across gaps of a non-convex mesh), draws the farther cell first.
+        priority = np.where(active, -key, np.inf)
+        level = np.full(m, -1, np.int64)
+        frontier = np.nonzero(active & (indeg == 0))[0]
+        while len(frontier):
+            level[frontier] = levels
+            levels += 1
+            counts = start[frontier + 1] - start[frontier]
+            total = int(counts.sum())
+            if total == 0:
+                break
+            offsets = np.repeat(start[frontier] - np.cumsum(counts) + counts, counts) + np.arange(total)
+            targets = dst_sorted[offsets]
+            np.maximum.at(priority, targets, np.repeat(priority[frontier], counts))
+            np.subtract.at(indeg, targets, 1)
+            targets = np.unique(targets)
+            frontier = targets[indeg[targets] == 0]
+        placed = np.nonzero(level >= 0)[0]
+        order = placed[np.lexsort((level[placed], priority[placed]))]
     else:
         raise ValueError(f"unknown MPVO variant {method!r}")
     n_left = int(active.sum()) - len(order)
