@@ -278,8 +278,27 @@ def main(argv=None) -> int:
         renderer.release()
     (out / "results.json").write_text(json.dumps(rows, indent=1))
     print_table(rows)
+    print_front(rows)
     plot(rows, out / "speed_vs_error.png")
     return 0
+
+
+BUDGETS = (1e-1, 3e-2, 1e-2, 1e-3, 3e-4, 1e-4)
+
+
+def print_front(rows):
+    """For each max-abs error budget, the fastest of our modes that meets it (VTK's 1D model aside)."""
+    print()
+    print("| sample | size | " + " | ".join(f"max abs <= {b:g}" for b in BUDGETS) + " |")
+    print("| --- | --- | " + " | ".join("---" for _ in BUDGETS) + " |")
+    for sample, size in sorted({(r["sample"], r["size"]) for r in rows if r["rmse"] is not None}):
+        ours = [r for r in rows if (r["sample"], r["size"]) == (sample, size) and r["rmse"] is not None
+                and not r["method"].startswith("VTK")]
+        cells = []
+        for budget in BUDGETS:
+            meets = sorted((r for r in ours if r["max_abs"] <= budget), key=lambda r: r["ms"])
+            cells.append(f"{meets[0]['method']} ({meets[0]['ms']:.0f} ms)" if meets else "none")
+        print(f"| {sample} | {size} | " + " | ".join(cells) + " |")
 
 
 def print_table(rows):

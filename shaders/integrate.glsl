@@ -26,10 +26,10 @@
 #include "ramp.glsl"
 
 #ifndef MAX_PIECES
-#define MAX_PIECES 64      // analytic pieces per segment; the rest is one last piece
-#endif
+#define MAX_PIECES 64      // analytic pieces per segment: the planner defines a bound on every
+#endif                     // segment of the frame (bivar.plan.planner.max_pieces), so none is cut
 #ifndef MAX_PARTS
-#define MAX_PARTS 64       // approx parts per segment (u_n_parts is clamped to it)
+#define MAX_PARTS 64       // approx parts per segment (the planner defines it >= u_n_parts)
 #endif
 #define TAU_CUT 18.0       // quadrature stops where the piece is this opaque (e^-18 = 1.5e-8)
 #define QUAD_MAX 8         // composite Gauss-Legendre: at most this many sub-intervals,
@@ -89,7 +89,7 @@ void integrate_segment(float D, float sf, float gf, float sb, float gb, out floa
                 if (WTYPE[i] == W_TRIANGLE || WTYPE[i] == W_SINE) tn = min(tn, band_next(i, sf, ds, t, lohi[i]));
             }
         }
-        if (it == MAX_PIECES - 1) tn = 1.0;   // past the cap: the rest is one piece
+        if (it == MAX_PIECES - 1) tn = 1.0;   // never reached: MAX_PIECES bounds the frame's segments
         float t0 = t, t1 = tn, tm = 0.5 * (t0 + t1), dt = t1 - t0;
         t = tn;
 
@@ -238,14 +238,18 @@ void integrate_segment(float D, float sf, float gf, float sb, float gb, out floa
 #endif // MODE_APPROX
 
 #ifdef MODE_1D
-vec4 sample_1d(float s)
+// The transfer function at s, approached from below (left limit) or from
+// above. Knots that are equal in float32 (a step written as two knots closer
+// than rounding) make the two limits differ; elsewhere they agree.
+vec4 sample_1d(float s, bool from_below)
 {
-    if (s <= u_knot_s[0]) return u_knot_rgba[0];
-    vec4 out_v = u_knot_rgba[N_KNOTS - 1];
-    for (int k = N_KNOTS - 2; k >= 0; --k) {
-        if (s < u_knot_s[k + 1]) {
-            float f = (s - u_knot_s[k]) / (u_knot_s[k + 1] - u_knot_s[k]);
-            out_v = mix(u_knot_rgba[k], u_knot_rgba[k + 1], clamp(f, 0.0, 1.0));
+    vec4 out_v = u_knot_rgba[0];
+    for (int k = 0; k < N_KNOTS - 1; ++k) {
+        bool past = from_below ? s > u_knot_s[k] : s >= u_knot_s[k];
+        if (past) {
+            float w = u_knot_s[k + 1] - u_knot_s[k];
+            float f = w > 0.0 ? clamp((s - u_knot_s[k]) / w, 0.0, 1.0) : 1.0;
+            out_v = mix(u_knot_rgba[k], u_knot_rgba[k + 1], f);
         }
     }
     return out_v;
@@ -266,31 +270,38 @@ void piece_1d(float D, vec4 front, vec4 back, float t0, float t1, inout float T,
 }
 
 // Pieces between the knots the segment crosses, in the direction of ds; at a
-// crossing the value is the knot's. One piece per loop iteration, so the
-// piece's table fetch and exponentials appear once in the program: on a SIMD
-// rasterizer (llvmpipe) every inlined copy costs all lanes whenever one needs it.
+// crossing the value is the knot's. Knots whose crossings round to the same t
+// (closer than float32 resolves: a step in the transfer function) end the
+// piece at the first of them crossed and start the next at the last, so a
+// step is never skipped. One piece per loop iteration, so the piece's table
+// fetch and exponentials appear once in the program: on a SIMD rasterizer
+// (llvmpipe) every inlined copy costs all lanes whenever one needs it.
 void integrate_segment(float D, float sf, float gf, float sb, float gb, out float tau_total, out vec3 rgb)
 {
     float ds = sb - sf;
+    bool up = ds > 0.0, down = ds < 0.0;
     float inv = ds != 0.0 ? 1.0 / ds : 0.0;
     rgb = vec3(0.0);
     tau_total = 0.0;
     float T = 1.0;
     float t = 0.0;
-    vec4 front = sample_1d(sf);
+    vec4 front = sample_1d(sf, down);    // the side the segment moves into
+    vec4 end = sample_1d(sb, up);        // the side it arrives from
     for (int it = 0; it <= N_KNOTS; ++it) {
         float tn = 1.0;
-        vec4 back = vec4(0.0);
+        vec4 reach = end, leave = end;   // the value the piece ends with, the next one starts with
         for (int j = 0; j < N_KNOTS; ++j) {
             float tc = (u_knot_s[j] - sf) * inv;
-            if (tc > t && tc < tn) {
+            if (tc > t && tc < 1.0 && tc <= tn) {
+                // tc is monotone in j: a tie is the next knot in the direction of travel
+                bool first = tc < tn;
+                if (first || !up) reach = u_knot_rgba[j];
+                if (first || up) leave = u_knot_rgba[j];
                 tn = tc;
-                back = u_knot_rgba[j];
             }
         }
-        if (tn >= 1.0) back = sample_1d(sb);
-        piece_1d(D, front, back, t, tn, T, tau_total, rgb);
-        front = back;
+        piece_1d(D, front, reach, t, tn, T, tau_total, rgb);
+        front = leave;
         t = tn;
         if (t >= 1.0) break;
     }
