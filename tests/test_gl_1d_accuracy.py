@@ -124,3 +124,26 @@ def test_1d_lox(gl, lox, view, step):
     # with the step 2.9e-6 / 1.1e-5 (before the fix 0.20 / 0.26); RMSE <= 3e-7
     assert err["max_abs"] <= 1e-4 and err["rmse"] <= 2e-6, err
 
+
+
+def test_seam_arcs_order_the_lox_post_exactly(gl, lox):
+    """The post's seam (y = 0: duplicated points, quads split along other diagonals) gets adjacency arcs.
+
+    Without them MPVO has no arc across the seam and the sample view is off
+    by 1.24e-4 max abs in 1d mode at 512^2 (3.8e-5 with them; 128^2 here).
+    """
+    import dataclasses
+
+    from bivar.core.camera import load_camera
+    from bivar.core.visibility import cell_adjacency
+    from bivar.plan import prepare_cells
+
+    table = prepare_cells(lox)
+    shared = cell_adjacency(lox)
+    assert len(table.adjacency.a) - len(shared.a) == 280           # arcs across the seam
+    seam = table.adjacency.anchor[len(shared.a):]
+    assert np.abs(seam[:, 1]).max() < 1e-9                          # all in the plane y = 0
+    camera = dataclasses.replace(load_camera(SAMPLES / "lox_camera.json"), width=128, height=128)
+    t = lox_tf(False)
+    err = image_error(gl.render_gl(lox, t, camera, mode="1d"), render_cpu(lox, t, camera, mode="1d"))
+    assert err["max_abs"] <= 1e-4 and err["rmse"] <= 2e-6, err

@@ -145,14 +145,14 @@ def prepare_cells(mesh) -> CellTable:
     drawable = good & np.isfinite(records).all(axis=1)
 
     centroids = pos.mean(axis=1) + origin
-    adjacency = _adjacency(sorted_tets, planes_sorted, origin, drawable, len(points))
+    adjacency = _adjacency(sorted_tets, planes_sorted, points, origin, drawable)
     return CellTable(records, origin, drawable, centroids, (*s_box, *g_box), adjacency,
                      float(np.linalg.norm(hi - lo)) or 1.0, time.perf_counter() - clock)
 
 
-def _adjacency(sorted_tets, planes_sorted, origin, active, n_points) -> CellAdjacency:
-    """Interior faces between two active cells: equal face keys, from the sorted point indices."""
-    m = len(sorted_tets)
+def _adjacency(sorted_tets, planes_sorted, points, origin, active) -> CellAdjacency:
+    """Interior faces between two active cells (equal face keys from the sorted point indices), and seams."""
+    m, n_points = len(sorted_tets), len(points)
     cells = np.nonzero(active)[0]
     t = sorted_tets[cells]
     a_, b_, c_, d_ = t[:, 0], t[:, 1], t[:, 2], t[:, 3]
@@ -169,8 +169,76 @@ def _adjacency(sorted_tets, planes_sorted, origin, active, n_points) -> CellAdja
         same = np.all(fs[1:] == fs[:-1], axis=1)
     first = np.nonzero(same)[0]
     i, j = order[first], order[first + 1]   # non-manifold faces keep consecutive pairs
+    shared = np.zeros(len(order), bool)
+    shared[first] = shared[first + 1] = True
+    boundary = order[~shared]
     a, b = cells[i // 4], cells[j // 4]
     plane = planes_sorted[a, i % 4]          # a's inward plane of the face, relative to the origin
+    seam_a, seam_b, seam_plane = _seam_pairs(boundary, cells, t, planes_sorted, points, origin)
+    a, b, plane = np.concatenate([a, seam_a]), np.concatenate([b, seam_b]), np.concatenate([plane, seam_plane])
     # The normal from a into b is minus a's inward normal; the foot of the origin is on the face's plane.
-    return CellAdjacency(a, b, -plane[:, :3], origin - plane[:, 3:] * plane[:, :3], m,
-                         int(4 * len(cells) - 2 * len(first)))
+    return CellAdjacency(a, b, -plane[:, :3], origin - plane[:, 3:] * plane[:, :3], m, int(len(boundary)))
+
+
+_OTHERS = np.array([[1, 2, 3], [0, 2, 3], [0, 1, 3], [0, 1, 2]])
+
+
+def _seam_pairs(boundary, cells, t, planes_sorted, points, origin):
+    """Cells facing each other across a non-conforming seam: (a, b, a's inward plane of its face).
+
+    Two boundary faces of different cells that share an edge (by position:
+    seams often duplicate their points), lie in one plane with opposite
+    outward normals and overlap (their third vertices on the same side of the
+    edge) touch along the seam although no face is shared, e.g. where the two
+    sides split the seam's quads along different diagonals. The adjacency
+    needs an arc between them, or the order across the seam falls back to
+    centroid distance (LOx post: 1.2e-4 max abs in 1d mode at 512x512).
+    """
+    empty = (np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros((0, 4)))
+    if len(boundary) < 2:
+        return empty
+    owner = cells[boundary // 4]
+    k = boundary % 4
+    verts = np.take_along_axis(t[boundary // 4], _OTHERS[k], axis=1)          # (f, 3) point ids
+    # Points by position (relative 1e-9 of the mesh's extent), only the boundary's.
+    ids, inverse = np.unique(verts, return_inverse=True)
+    scale = float(np.abs(points[ids] - origin).max()) or 1.0
+    rounded = np.round((points[ids] - origin) / (scale * 1e-9)).astype(np.int64)
+    _, canon = np.unique(rounded, axis=0, return_inverse=True)
+    cv = canon.reshape(-1)[inverse.reshape(-1)].reshape(-1, 3)
+    n_canon = int(cv.max()) + 1
+    slots = ((0, 1, 2), (0, 2, 1), (1, 2, 0))                                 # edge ends, third vertex
+    face = np.repeat(np.arange(len(boundary)), 3)
+    end0 = np.concatenate([cv[:, [e0]] for e0, _, _ in slots], axis=1).reshape(-1)
+    end1 = np.concatenate([cv[:, [e1]] for _, e1, _ in slots], axis=1).reshape(-1)
+    third = np.tile([s[2] for s in slots], len(boundary))
+    key = np.minimum(end0, end1) * n_canon + np.maximum(end0, end1)
+    by_edge = np.argsort(key, kind="stable")
+    ks = key[by_edge]
+    fi, fj, ti, tj = [], [], [], []
+    for step in (1, 2, 3):     # a seam edge has up to four boundary faces
+        hit = np.nonzero(ks[step:] == ks[:-step])[0]
+        x, y = by_edge[hit], by_edge[hit + step]
+        fi.append(face[x]); fj.append(face[y]); ti.append(third[x]); tj.append(third[y])
+    fi, fj, ti, tj = map(np.concatenate, (fi, fj, ti, tj))
+    keep = owner[fi] != owner[fj]
+    fi, fj, ti, tj = fi[keep], fj[keep], ti[keep], tj[keep]
+    pi, pj = planes_sorted[owner[fi], k[fi]], planes_sorted[owner[fj], k[fj]]
+    opposite = np.einsum("ij,ij->i", pi[:, :3], pj[:, :3]) < -1.0 + 1e-9
+    p = points - origin
+    vj = p[verts[fj]]                                                         # (q, 3, 3)
+    coplanar = np.abs(np.einsum("qc,qvc->qv", pi[:, :3], vj) + pi[:, 3:]).max(axis=1) <= 1e-9 * scale
+    # The shared edge (face i's two other vertices) and the two third vertices.
+    vi = p[verts[fi]]
+    rows = np.arange(len(fi))
+    e0 = vi[rows, np.where(ti == 0, 1, 0)]
+    e1 = vi[rows, np.where(ti == 2, 1, 2)]
+    d = e1 - e0
+    same_side = np.einsum("ij,ij->i", np.cross(d, vi[rows, ti] - e0), np.cross(d, vj[rows, tj] - e0)) > 0
+    ok = opposite & coplanar & same_side
+    if not ok.any():
+        return empty
+    # Face i's outward normal points into j's cell: the arc's plane is i's inward plane.
+    pairs = np.unique(np.stack([owner[fi[ok]], owner[fj[ok]]], axis=1), axis=0, return_index=True)[1]
+    sel = np.nonzero(ok)[0][pairs]
+    return owner[fi[sel]], owner[fj[sel]], pi[sel]
