@@ -62,8 +62,44 @@ float depth_to(Prof P[N_WIDGETS], Gauss G[N_WIDGETS], float scale[N_WIDGETS], fl
     return acc;
 }
 
+#if !defined(EMISSION_PAPER) && defined(WIDGET_MASK)
+// A cell that only one widget can light (its mask has one bit: most cells of
+// a typical transfer function). With weighted emission C = c (1 - e^-tau)
+// over the whole segment, so only that widget's pieces are visited, for tau.
+// Measured on llvmpipe, interleaved in one process: Blunt Fin 512x512 sample
+// view 1508 -> 1190 ms, LOx 309 -> 248 ms.
+bool single_widget(float D, float sf, float gf, float sb, float gb, out float tau_total, out vec3 rgb)
+{
+    tau_total = 0.0;
+    rgb = vec3(0.0);
+    if (v_mask == 0 || (v_mask & (v_mask - 1)) != 0) return false;
+    int i = int(round(log2(float(v_mask))));
+    float ds = sb - sf, dg = gb - gf;
+    vec2 lohi = region_interval(i, sf, ds, gf, dg);
+    if (!(lohi.y > lohi.x)) return true;
+    int type = WTYPE[i];
+    Gauss G;
+    if (type == W_GAUSSIAN) G = gauss_setup(i, sf, ds, gf, dg);
+    float t = lohi.x;
+    for (int it = 0; it < MAX_PIECES; ++it) {
+        float tn = lohi.y;
+        if (type == W_TRIANGLE || type == W_SINE) tn = min(tn, band_next(i, sf, ds, t, lohi));
+        Prof P = piece_profile(i, sf, ds, 0.5 * (t + tn));
+        if (P.positive) tau_total += prof_integral(i, P, G, t, tn);
+        t = tn;
+        if (t >= lohi.y) break;
+    }
+    tau_total = max(tau_total * (D / u_unit), 0.0);
+    rgb = u_wcolor[i].rgb * one_minus_exp(tau_total);
+    return true;
+}
+#endif
+
 void integrate_segment(float D, float sf, float gf, float sb, float gb, out float tau_total, out vec3 rgb)
 {
+#if !defined(EMISSION_PAPER) && defined(WIDGET_MASK)
+    if (single_widget(D, sf, gf, sb, gb, tau_total, rgb)) return;
+#endif
     float ds = sb - sf, dg = gb - gf;
     float density = D / u_unit;
     vec2 lohi[N_WIDGETS];
