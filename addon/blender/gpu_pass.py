@@ -5,7 +5,7 @@ moderngl backend; this module turns the declarations of
 `bivar.plan.interface` into a ``GPUShaderCreateInfo`` (the uniform block as a
 ``typedef_source`` + ``uniform_buf``, the samplers, the flat varyings, the
 short uniform names as ``define``\\ s), uploads what the plan says changed,
-and draws one instance per cell (12 vertices, back faces only) with
+and draws one instance per cell (a 6-vertex triangle strip, back faces only) with
 premultiplied blending (ONE, ONE_MINUS_SRC_ALPHA). `GPUPass.render` reads an
 RGBA32F offscreen back: the image of `bivar.core.render.render_cpu` for the
 same camera, within float32.
@@ -107,7 +107,8 @@ class GPUPass:
     def batch(self):
         if self._batch is None:
             fmt = gpu.types.GPUVertFormat()
-            self._batch = gpu.types.GPUBatch(type="TRIS", buf=gpu.types.GPUVertBuf(fmt, 12))
+            self._batch = gpu.types.GPUBatch(type="TRI_STRIP",
+                                             buf=gpu.types.GPUVertBuf(fmt, interface.VERTICES_PER_CELL))
         return self._batch
 
     # ------------------------------------------------------------------ drawing

@@ -3,7 +3,7 @@
 What to draw comes from `bivar.plan.FramePlanner` (culling, order, cell
 texture, uniform block, program variant); this module compiles the variant
 with the declarations `bivar.plan.interface` generates, uploads what the plan
-says changed, draws one instance per cell (12 vertices from ``gl_VertexID``,
+says changed, draws one instance per cell (a 6-vertex triangle strip from ``gl_VertexID``,
 front faces culled, so each pixel whose ray leaves a cell gets exactly one
 fragment, also with the camera inside it) with (ONE, ONE_MINUS_SRC_ALPHA)
 blending into an RGBA32F target, and reads it back.
@@ -212,7 +212,8 @@ class GLRenderer:
                     prog["BivarBlock"].binding = 0
                 self._ubo.bind_to_uniform_block(0)
                 vao = self.ctx.vertex_array(prog, [])
-                vao.render(mode=moderngl.TRIANGLES, vertices=12, instances=plan.n_instances)
+                vao.render(mode=moderngl.TRIANGLE_STRIP, vertices=interface.VERTICES_PER_CELL,
+                           instances=plan.n_instances)
                 vao.release()
             self.ctx.finish()
             stats.seconds["draw"] = time.perf_counter() - clock

@@ -27,6 +27,7 @@ import numpy as np
 CELLS_PER_ROW = 1024
 CELL_TEXELS = 13
 FLOATS_PER_CELL = 48   # what `bivar.plan.cells` stores per cell (texels 0..11)
+VERTICES_PER_CELL = 6  # one triangle strip per instance (shaders/pt_vertex.glsl)
 
 #: The uniform block, row by row: (member, GLSL type, rows, present when).
 #: ``rows`` is an int or the name of the define holding the array length.
