@@ -250,6 +250,24 @@ void integrate_segment(float D, float sf, float gf, float sb, float gb, out floa
 {
     int n = clamp(u_n_parts, 1, MAX_PARTS);
     float part = D / float(n) / u_unit;
+#if !defined(EMISSION_PAPER) && defined(WIDGET_MASK)
+    // One widget lights the cell: q = c sigma, and for sigma linear on a part
+    // int q e^-tau = c (1 - e^-tau_part) exactly, so the segment is
+    // c (1 - e^-tau) with tau the trapezoid sum: no F/B fetch, one exp
+    // (Blunt Fin 512x512, N = 10: 2108 -> 1046 ms; N = 4: 1075 -> 588 ms).
+    if (v_mask != 0 && (v_mask & (v_mask - 1)) == 0) {
+        int i = int(round(log2(float(v_mask))));
+        float acc = 0.5 * (widget_opacity(i, sf, gf) + widget_opacity(i, sb, gb));
+        for (int k = 1; k < MAX_PARTS; ++k) {
+            if (k >= n) break;
+            float t = float(k) / float(n);
+            acc += widget_opacity(i, sf + (sb - sf) * t, gf + (gb - gf) * t);
+        }
+        tau_total = acc * part;
+        rgb = u_wcolor[i].rgb * one_minus_exp(tau_total);
+        return;
+    }
+#endif
     float sig0, sig1;
     vec3 q0, q1;
     sample_tf(sf, gf, sig0, q0);
