@@ -122,7 +122,6 @@ def _progress_printer():
 
 
 _FRAME_RUN = re.compile(r"#+")
-_STAT_KEYS = ("cull", "sort", "upload", "draw", "readback")
 
 
 def frame_path(pattern: Path, frame: int) -> Path:
@@ -167,7 +166,10 @@ def _frame_split_ms(backend: str, seconds: dict) -> dict:
     ``draw`` is its trace + integrate + composite (also given apart).
     """
     if backend == "gl":
-        return {f"{k}_ms": 1e3 * seconds.get(k, 0.0) for k in _STAT_KEYS}
+        from .plan import FrameStats
+        split = FrameStats(seconds=seconds).as_ms()   # packing the cell texture counts as upload
+        del split["total_ms"]
+        return split
     cpu = {k: 1e3 * seconds.get(k, 0.0) for k in ("trace", "integrate", "composite")}
     split = {"cull_ms": 1e3 * seconds.get("cull", 0.0), "sort_ms": 0.0, "upload_ms": 0.0,
              "draw_ms": sum(cpu.values()), "readback_ms": 0.0}
