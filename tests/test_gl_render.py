@@ -255,22 +255,30 @@ def test_transform_is_a_uniform(gl, grid, mode):
     assert renderer.planner.cells is cells
 
 
-def test_regions_tile_the_image(gl, grid):
-    """Drawing an image as tiles (render tiles, progressive refinement) gives the whole image's pixels."""
+@pytest.mark.parametrize("camera", [PERSP, INSIDE, ORTHO_DIAG], ids=["persp", "inside", "ortho"])
+def test_regions_tile_the_image(gl, grid, camera):
+    """Drawing an image as tiles (render tiles, progressive refinement) gives the whole image's pixels,
+    each tile drawing only the cells whose outline reaches it."""
     from bivar.plan import View
 
     mesh, renderer = grid
     t_ = tf(list(WIDGETS.values()))
-    view = View.from_camera(PERSP)
-    whole = renderer.render(t_, view)
+    view = View.from_camera(camera)
+    W, H = camera.width, camera.height
+    stats = gl.GLStats()
+    whole = renderer.render(t_, view, stats=stats)
     tiled = np.zeros_like(whole)
-    for x0, w in ((0, 20), (20, 28)):
-        for y0, h in ((0, 13), (13, 27)):
-            tile = renderer.render(t_, view.tile(x0, y0, w, h))
-            rows = slice(PERSP.height - y0 - h, PERSP.height - y0)   # regions count rows from the bottom
+    instances = []
+    for x0, w in ((0, W // 3), (W // 3, W - W // 3)):
+        for y0, h in ((0, H // 3), (H // 3, H - H // 3)):
+            part = gl.GLStats()
+            tile = renderer.render(t_, view.tile(x0, y0, w, h), stats=part)
+            instances.append(part.instances)
+            rows = slice(H - y0 - h, H - y0)               # regions count rows from the bottom
             tiled[rows, x0:x0 + w] = tile
     assert whole[..., 3].max() > 0.5
     assert np.abs(tiled - whole).max() <= 1e-6
+    assert max(instances) <= stats.instances and min(instances) < stats.instances   # a tile draws its own cells
 
 
 def test_cell_texture_limit_message(gl, monkeypatch):

@@ -21,7 +21,6 @@ the culling mask, so a widget edit does not re-sort.
 """
 from __future__ import annotations
 
-import hashlib
 import time
 from dataclasses import dataclass, field
 
@@ -58,6 +57,7 @@ class FrameStats:
     resorted: bool = False
     reuploaded: bool = False
     max_pieces: int = 0
+    instances: int = 0          # cells drawn for this region (all visible cells for the whole image)
     seconds: dict = field(default_factory=dict)
 
     @property
@@ -251,6 +251,7 @@ class FramePlanner:
         self._pieces = MIN_PIECES
         self._texture_key = None     # what the backend holds now
         self._n_instances = 0
+        self._bbox_key = self._bbox = None
 
     @property
     def setup_seconds(self) -> float:
@@ -307,12 +308,48 @@ class FramePlanner:
             mask |= hit.astype(np.int64) << i
         return mask
 
-    def _texture(self, key, tf, mode, defines, stats):
+    def _in_region(self, view, A, t, order_key):
+        """Cells whose projected outline can reach the view's region; None for the whole image.
+
+        A tile (render tiles, viewport refinement) then draws only its own
+        cells: the vertex stage runs for all instances, wherever they land.
+        """
+        x0, y0, w, h = view.rect
+        if (x0, y0, w, h) == (0, 0, view.width, view.height):
+            return None
+        key = (order_key, A.tobytes(), t.tobytes(), view.proj, view.width, view.height)
+        if key != self._bbox_key:
+            m = self.cells.n_cells
+            forward, right, up = (np.asarray(v, np.float32) for v in view.basis())
+            M = np.asarray(A, np.float32)
+            shift = (A @ self.cells.origin + t - np.asarray(view.position)).astype(np.float32)
+            world = self.cells.records[:, :12].reshape(m, 4, 3) @ M.T + shift     # eye-relative world
+            depth, x, y = world @ forward, world @ right, world @ up
+            sx, sy = view.proj
+            if view.is_ortho:
+                px, py = x * sx, y * sy
+                behind = np.zeros(m, bool)
+            else:
+                near = 2e-6 * self.cells.diagonal * float(np.linalg.norm(A, 2))
+                behind = (depth <= near).any(axis=1)
+                safe = np.where(depth > near, depth, 1.0)
+                px, py = x * sx / safe, y * sy / safe
+            px, py = (px + 1.0) * (0.5 * view.width), (py + 1.0) * (0.5 * view.height)
+            lo_x, hi_x, lo_y, hi_y = px.min(axis=1), px.max(axis=1), py.min(axis=1), py.max(axis=1)
+            inf = np.float32(np.inf)
+            lo_x[behind], lo_y[behind], hi_x[behind], hi_y[behind] = -inf, -inf, inf, inf
+            self._bbox, self._bbox_key = (lo_x, hi_x, lo_y, hi_y), key
+        lo_x, hi_x, lo_y, hi_y = self._bbox
+        margin = 2.0   # pixels: the vertex stage widens outlines by 1/32 px
+        return (hi_x >= x0 - margin) & (lo_x <= x0 + w + margin) & (hi_y >= y0 - margin) & (lo_y <= y0 + h + margin)
+
+    def _texture(self, key, tf, mode, defines, region, stats):
         clock = time.perf_counter()
         stats.reuploaded = key != self._texture_key
         table = None
         if stats.reuploaded:
-            order = self._order[self._keep[self._order]]
+            keep = self._keep if region is None else self._keep & region
+            order = self._order[keep[self._order]]
             n = len(order)
             rows = max(1, -(-n // interface.CELLS_PER_ROW))
             table = np.zeros((rows * interface.CELLS_PER_ROW, interface.CELL_TEXELS * 4), np.float32)
@@ -396,9 +433,10 @@ class FramePlanner:
         order_key = self._sort(view, to_local, t, stats)
         info = self._order_info
         stats.order, stats.order_exact_graph, stats.cells_in_cycles = info.method, info.exact_graph, info.cells_in_cycles
-        mask_key = cull_key if "WIDGET_MASK" in defines else None
-        texture = self._texture((order_key, cull_key, mask_key,
-                                 hashlib.sha1(repr(tuple(w.region() for w in tf.widgets)).encode()).hexdigest()
-                                 if mask_key else None), tf, mode, defines, stats)
+        region = self._in_region(view, A, t, order_key)
+        texture = self._texture((order_key, cull_key, "WIDGET_MASK" in defines,
+                                 None if region is None else (view.rect, self._bbox_key)), tf, mode, defines,
+                                region, stats)
         uniforms = self._uniforms(tf, view, mode, int(n_parts), defines, A, t, to_local)
+        stats.instances = self._n_instances
         return FramePlan(defines, self._n_instances, texture, uniforms, view.rect, stats)
