@@ -112,12 +112,14 @@ def main(argv=None) -> int:
     offscreen.free()
 
     print(f"{args.sample}, {width}x{height} region, {gpu.platform.renderer_get()}, budget {args.budget * 1e3:.0f} ms")
-    print(f"| phase | redraws | longest redraw ms | median ms | states |")
-    print(f"| --- | --- | --- | --- | --- |")
+    print("| phase | redraws | longest redraw ms | median ms | median depth / scene / passes / blit ms | states |")
+    print("| --- | --- | --- | --- | --- | --- |")
     for name, results in phases.items():
         ms = [r["ms"] for r in results]
         states = sorted({r["state"] for r in results})
-        print(f"| {name} | {len(ms)} | {max(ms):.0f} | {statistics.median(ms):.0f} | {', '.join(states)} |")
+        split = " / ".join(f"{statistics.median(r['split_ms'][k] for r in results):.0f}"
+                           for k in ("depth", "scene", "passes", "show"))
+        print(f"| {name} | {len(ms)} | {max(ms):.0f} | {statistics.median(ms):.0f} | {split} | {', '.join(states)} |")
     print(f"time from the last change to the complete exact image: {to_full:.2f} s "
           f"({len(refine)} refinement redraws)")
     return 0

@@ -153,14 +153,20 @@ class ProgressiveView:
         return out
 
     def redraw(self, depsgraph, view_matrix, window_matrix, width: int, height: int, *, depth: bool = True) -> dict:
-        """Update and draw the view's image into the bound framebuffer; returns {"state", "ms", "tiles_left"}."""
+        """Update and draw the view's image into the bound framebuffer.
+
+        Returns {"state", "ms", "tiles_left", "split_ms"}: the split is the
+        scene's depth read, the scene walk, the passes and the blit.
+        """
         import numpy as np
 
         from . import engine, handlers, panels
         import gpu
         clock = time.perf_counter()
+        split = {}
         target = gpu.state.active_framebuffer_get()   # offscreen passes below leave another one bound
         view = _scene_view(view_matrix, window_matrix, width, height, depth)
+        split["depth"] = time.perf_counter() - clock
         volumes = _volumes(depsgraph, view)
         tfs = []
         for _, original, _, tree, _ in volumes:
@@ -170,6 +176,8 @@ class ProgressiveView:
                 _report(original, error)
                 tfs.append(None)
         key = self._key(view, volumes, tfs)
+        split["scene"] = time.perf_counter() - clock - split["depth"]
+        passes = time.perf_counter()
         changed = True
         if key != self.key:
             factor = max(1, int(np.ceil(np.sqrt(width * height / self.PREVIEW_PIXELS))))
@@ -190,12 +198,16 @@ class ProgressiveView:
             self.state = "refining" if self.todo else "complete"
         else:
             self.state, changed = "cached", False
+        split["passes"] = time.perf_counter() - passes
+        shown = time.perf_counter()
         with target.bind():
             self._show(changed)
+        split["show"] = time.perf_counter() - shown
         for _, original, _, _, _ in volumes:
             entry = panels.STATS.setdefault(original.name_full, {})
             entry.update(where="viewport", refining=len(self.todo))
-        return {"state": self.state, "ms": 1e3 * (time.perf_counter() - clock), "tiles_left": len(self.todo)}
+        return {"state": self.state, "ms": 1e3 * (time.perf_counter() - clock), "tiles_left": len(self.todo),
+                "split_ms": {k: 1e3 * v for k, v in split.items()}}
 
     def _show(self, changed: bool):
         import gpu
