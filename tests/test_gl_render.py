@@ -316,6 +316,24 @@ def test_resort_only_on_view_change(gl, grid):
     assert first.cells_drawn + first.cells_culled == mesh.n_tets
 
 
+def test_previews_keep_the_order_for_small_turns(gl, grid):
+    from bivar.core.camera import orbit_camera
+
+    mesh, _ = grid
+    renderer = gl.GLRenderer(mesh)
+    t = tf([WIDGETS["box"]])
+    renderer.render(t, PERSP)
+    small, large, exact = gl.GLStats(), gl.GLStats(), gl.GLStats()
+    renderer.render(t, orbit_camera(PERSP, 5.0), preview=True, stats=small)
+    assert small.order_stale and not small.resorted and not small.reuploaded
+    renderer.render(t, orbit_camera(PERSP, 25.0), preview=True, stats=large)
+    assert not large.order_stale and large.resorted
+    image = renderer.render(t, orbit_camera(PERSP, 5.0), stats=exact)          # the final image re-sorts
+    assert exact.resorted and not exact.order_stale
+    check(image, render_cpu(mesh, t, orbit_camera(PERSP, 5.0)), 1e-6, 1.5e-5)
+    renderer.release()
+
+
 def test_empty_transfer_function_gives_transparent_image(grid):
     mesh, renderer = grid
     img = renderer.render(tf([]), PERSP)

@@ -112,14 +112,14 @@ class GPUPass:
         return self._batch
 
     # ------------------------------------------------------------------ drawing
-    def draw(self, tf, view: View, *, mode: str = "analytic", n_parts: int = 10, model=None,
+    def draw(self, tf, view: View, *, mode: str = "analytic", n_parts: int = 10, model=None, preview=False,
              stats: FrameStats | None = None) -> FrameStats:
         """Draw into the bound framebuffer (blend, cull and depth state set here, restored after).
 
         The framebuffer is the view's region (`View.rect`), or the whole image.
         """
         stats = stats if stats is not None else FrameStats()
-        plan = self.planner.plan(tf, view, mode=mode, n_parts=n_parts, model=model, stats=stats)
+        plan = self.planner.plan(tf, view, mode=mode, n_parts=n_parts, model=model, preview=preview, stats=stats)
         if plan.empty:
             return stats
         shader = self.shader(plan.defines)
@@ -161,7 +161,7 @@ class GPUPass:
         depth = np.ascontiguousarray(depth, np.float32)
         return gpu.types.GPUTexture((depth.shape[1], depth.shape[0]), format="R32F", data=_float_buffer(depth))
 
-    def render(self, tf, view: View, *, mode: str = "analytic", n_parts: int = 10, model=None,
+    def render(self, tf, view: View, *, mode: str = "analytic", n_parts: int = 10, model=None, preview=False,
                stats: FrameStats | None = None) -> np.ndarray:
         """Render offscreen; (h, w, 4) float32 premultiplied RGBA of the view's region, row 0 at the top."""
         stats = stats if stats is not None else FrameStats()
@@ -172,7 +172,7 @@ class GPUPass:
                 fb = gpu.state.active_framebuffer_get()
                 fb.clear(color=(0.0, 0.0, 0.0, 0.0), depth=1.0)
                 with gpu.matrix.push_pop(), gpu.matrix.push_pop_projection():
-                    self.draw(tf, view, mode=mode, n_parts=n_parts, model=model, stats=stats)
+                    self.draw(tf, view, mode=mode, n_parts=n_parts, model=model, preview=preview, stats=stats)
                 clock = time.perf_counter()
                 image = read_pixels(fb, width, height)
                 stats.seconds["readback"] = time.perf_counter() - clock

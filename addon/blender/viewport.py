@@ -104,8 +104,9 @@ class ProgressiveView:
 
     - nothing changed (view, region size, scene depth, objects' transforms,
       transfer functions, modes): the last image is drawn again, no pass runs;
-    - something changed: the volumes are drawn at 1/`preview_factor` of the
-      resolution (at most `PREVIEW_PIXELS` pixels) and shown enlarged;
+    - something changed: the volumes are drawn at about `PREVIEW_PIXELS`
+      pixels and shown enlarged, with the last visibility order while the
+      view has turned less than `bivar.plan.planner.PREVIEW_TURN` degrees;
     - the redraws after it refine: full-resolution tiles of the exact image
       replace the preview, as many as fit in `budget` seconds per redraw
       (at least one), until the image is complete.
@@ -133,7 +134,7 @@ class ProgressiveView:
                         for (_, o, _, _, M), tf in zip(volumes, tfs))
         return (view.key(), view.proj, view.width, view.height, depth, objects)
 
-    def _render(self, view, volumes, tfs):
+    def _render(self, view, volumes, tfs, preview=False):
         """Composite of every volume for `view` (its region), back to front."""
         import numpy as np
 
@@ -145,7 +146,8 @@ class ProgressiveView:
                 continue
             try:
                 image = engine.get_pass(original, mesh).render(tf, view, mode=original.bivar.mode,
-                                                               n_parts=original.bivar.segments, model=M)
+                                                               n_parts=original.bivar.segments, model=M,
+                                                               preview=preview)
             except Exception as error:
                 _report(original, error)
                 continue
@@ -181,7 +183,7 @@ class ProgressiveView:
         changed = True
         if key != self.key:
             factor = max(1, int(np.ceil(np.sqrt(width * height / self.PREVIEW_PIXELS))))
-            preview = self._render(view.scaled(factor), volumes, tfs)
+            preview = self._render(view.scaled(factor), volumes, tfs, preview=True)
             big = np.repeat(np.repeat(preview[::-1], factor, axis=0), factor, axis=1)[:height, :width]
             self.image = np.ascontiguousarray(big[::-1])
             self.todo = engine.tiles(width, height, self.TILE_PIXELS)   # popped from the end: top first

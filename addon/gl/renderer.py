@@ -170,17 +170,18 @@ class GLRenderer:
 
     # ------------------------------------------------------------------ frame
     def render(self, tf: TransferFunction, camera: Camera | View, *, mode: str = "analytic", n_parts: int = 10,
-               model=None, stats: FrameStats | None = None) -> np.ndarray:
+               model=None, preview: bool = False, stats: FrameStats | None = None) -> np.ndarray:
         """Render one frame; same arguments and result as :func:`bivar.core.render.render_cpu`.
 
         `camera` may also be a `bivar.plan.View` (a region of an image is
-        drawn at the region's size); `model` places the mesh (4x4, default identity).
+        drawn at the region's size); `model` places the mesh (4x4, default identity);
+        `preview` lets the planner keep the last order for a slightly turned view.
         """
         stats = stats if stats is not None else FrameStats()
         view = camera if isinstance(camera, View) else View.from_camera(camera)
         if mode in ("analytic", "approx", "1d") and (mode != "1d" or tf.transfer1d is not None):
             self._check_tf_limits(tf, mode)
-        plan = self.planner.plan(tf, view, mode=mode, n_parts=n_parts, model=model, stats=stats)
+        plan = self.planner.plan(tf, view, mode=mode, n_parts=n_parts, model=model, preview=preview, stats=stats)
         x0, y0, width, height = plan.rect
         fbo = self._framebuffer(width, height)
         if not plan.empty:

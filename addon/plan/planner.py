@@ -39,6 +39,7 @@ WIDGET_CODE = {"box": 0, "gaussian": 1, "triangle_bands": 2, "sine_bands": 3}
 MAX_MASK_WIDGETS = 24            # the mask travels as a float texel: exact below 2^24
 MAX_PIECES_LIMIT = 1 << 16       # analytic pieces per segment one fragment may integrate
 MIN_PIECES = 64
+PREVIEW_TURN = 10.0              # degrees a preview may reuse the last visibility order for
 
 
 class PlanError(BivarError):
@@ -58,6 +59,7 @@ class FrameStats:
     reuploaded: bool = False
     max_pieces: int = 0
     instances: int = 0          # cells drawn for this region (all visible cells for the whole image)
+    order_stale: bool = False   # a preview drawn with the last view's order
     seconds: dict = field(default_factory=dict)
 
     @property
@@ -284,7 +286,7 @@ class FramePlanner:
         stats.seconds["cull"] = time.perf_counter() - clock
         return key
 
-    def _sort(self, view, to_local, t, stats):
+    def _sort(self, view, to_local, t, stats, preview=False):
         clock = time.perf_counter()
         eye = to_local @ (np.asarray(view.position, float) - t)
         forward = to_local @ np.asarray(view.forward, float)
@@ -292,6 +294,18 @@ class FramePlanner:
         local = _OrderView(eye, forward, view.is_ortho)
         key = (tuple(np.round(eye, 12)), tuple(np.round(forward, 12)) if view.is_ortho else (), view.is_ortho,
                self.order_method)
+        if preview and self._order_key is not None and self._order_key[2:] == key[2:]:
+            # A preview keeps the last order while the view has turned less than
+            # PREVIEW_TURN about the mesh (no sort, no re-pack): an approximate
+            # picture, replaced by the exact one.
+            centre = self.cells.origin
+            before = np.asarray(self._order_key[1] if view.is_ortho else self._order_key[0]) - (0 if view.is_ortho else centre)
+            now = forward if view.is_ortho else eye - centre
+            cos = float(before @ now) / (np.linalg.norm(before) * np.linalg.norm(now) or 1.0)
+            if cos >= np.cos(np.radians(PREVIEW_TURN)):
+                stats.resorted, stats.order_stale = False, True
+                stats.seconds["sort"] = time.perf_counter() - clock
+                return self._order_key
         stats.resorted = key != self._order_key
         if stats.resorted:
             self._order, self._order_info = visibility_order(
@@ -400,8 +414,12 @@ class FramePlanner:
 
     # ------------------------------------------------------------------ the plan
     def plan(self, tf: TransferFunction, view: View, *, mode: str = "analytic", n_parts: int = 10,
-             model=None, stats: FrameStats | None = None) -> FramePlan:
+             model=None, preview: bool = False, stats: FrameStats | None = None) -> FramePlan:
         """Plan one frame of `tf` seen by `view`, the mesh placed by `model` (4x4, default identity).
+
+        With `preview`, the last visibility order is kept while the view has
+        turned less than `PREVIEW_TURN` degrees (``stats.order_stale``): a
+        quick approximate picture, never a final one.
 
         Raises
         ------
@@ -430,7 +448,7 @@ class FramePlanner:
         stats.cells_drawn = int(self._keep.sum()) if defines else 0
         if not defines or not stats.cells_drawn:
             return FramePlan({}, 0, None, np.zeros((0, 4), np.float32), view.rect, stats)
-        order_key = self._sort(view, to_local, t, stats)
+        order_key = self._sort(view, to_local, t, stats, preview)
         info = self._order_info
         stats.order, stats.order_exact_graph, stats.cells_in_cycles = info.method, info.exact_graph, info.cells_in_cycles
         region = self._in_region(view, A, t, order_key)
