@@ -46,7 +46,7 @@ def main(argv=None) -> int:
     import mathutils
 
     import bivar
-    from bivar.blender import engine, viewport
+    from bivar.blender import engine, handlers, viewport
 
     bivar.register()
     mesh_path, tf_path, cam_path = (ROOT / p for p in SAMPLES[args.sample])
@@ -82,7 +82,8 @@ def main(argv=None) -> int:
             fb = gpu.state.active_framebuffer_get()
             fb.clear(color=(0, 0, 0, 0), depth=1.0)
             clock = time.perf_counter()
-            result = drawer.redraw(bpy.context.evaluated_depsgraph_get(), V, P, width, height, depth=True)
+            result = drawer.redraw(bpy.context.evaluated_depsgraph_get(), V, P, width, height, depth=True,
+                                   scene_key=handlers.scene_generation)
             fb.read_color(0, 0, 1, 1, 4, 0, "FLOAT")   # wait for the GPU
             result["ms"] = 1e3 * (time.perf_counter() - clock)
         return result

@@ -164,6 +164,10 @@ def test_progressive_viewport(rendered):
     assert image_error(final, exact)["max_abs"] <= 1e-6                       # tiles: the exact image
     assert np.array_equal(np.load(out / "progressive_cached.npy"), final)     # nothing changed: the same pixels
     assert image_error(np.load(out / "progressive_preview.npy"), exact)["max_abs"] > 1e-3   # a real preview
+    first_keyed, again, moved, bumped = first["progressive_keyed"]
+    assert again["state"] == "cached" and again["split_ms"]["depth"] == 0.0   # no depth read, no pass
+    assert np.array_equal(np.load(out / "progressive_keyed.npy"), final)
+    assert bumped["generation_bumped"] and moved["state"] == "preview"        # a moved object: new image
 
 
 def test_reload_without_source_renders_the_same_pixels(rendered):

@@ -15,6 +15,10 @@ from bpy.app.handlers import persistent
 
 #: Callables ``f(kind, id_data)`` with kind "tree" or "object", called after a change.
 listeners = []
+#: Bumped on every depsgraph update (objects moved, edited, added, ...): the
+#: viewport redraws its cached image without reading the scene's depth while
+#: it and the view stay the same.
+scene_generation = 0
 _tf_cache = {}  # tree session_uid -> TransferFunction or the error it raised
 _active = False  # between register() and unregister(): Blender calls tree updates while unregistering
 
@@ -89,6 +93,12 @@ def on_frame_change(scene, depsgraph=None):
 
 
 @persistent
+def on_depsgraph_update(*_args):
+    global scene_generation
+    scene_generation += 1
+
+
+@persistent
 def on_load(*_args):
     from . import storage
     storage.clear_cache()
@@ -103,6 +113,7 @@ def on_undo(*_args):
 
 
 HANDLERS = ((bpy.app.handlers.frame_change_post, on_frame_change),
+            (bpy.app.handlers.depsgraph_update_post, on_depsgraph_update),
             (bpy.app.handlers.load_post, on_load),
             (bpy.app.handlers.undo_post, on_undo),
             (bpy.app.handlers.redo_post, on_undo))

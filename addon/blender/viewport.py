@@ -126,6 +126,7 @@ class ProgressiveView:
         self.image = None       # numpy (h, w, 4), what is shown
         self.texture = None     # the same on the GPU
         self._keep = None       # transfer functions in the key (ids stay unique while held)
+        self._quick_key = None  # matrices, size and scene key of the last redraw
 
     def _key(self, view, volumes, tfs):
         import zlib
@@ -154,11 +155,16 @@ class ProgressiveView:
             out = image + (1.0 - image[..., 3:4]) * out
         return out
 
-    def redraw(self, depsgraph, view_matrix, window_matrix, width: int, height: int, *, depth: bool = True) -> dict:
+    def redraw(self, depsgraph, view_matrix, window_matrix, width: int, height: int, *, depth: bool = True,
+               scene_key=None) -> dict:
         """Update and draw the view's image into the bound framebuffer.
 
-        Returns {"state", "ms", "tiles_left", "split_ms"}: the split is the
-        scene's depth read, the scene walk, the passes and the blit.
+        `scene_key` (the draw handler passes the depsgraph update count and
+        the shading settings) lets a redraw of an unchanged, complete image
+        skip reading the scene's depth; without it the depth is read and
+        compared every time. Returns {"state", "ms", "tiles_left",
+        "split_ms"}: the split is the scene's depth read, the scene walk, the
+        passes and the blit.
         """
         import numpy as np
 
@@ -167,6 +173,16 @@ class ProgressiveView:
         clock = time.perf_counter()
         split = {}
         target = gpu.state.active_framebuffer_get()   # offscreen passes below leave another one bound
+        quick = (np.asarray(view_matrix, float).tobytes(), np.asarray(window_matrix, float).tobytes(),
+                 width, height, depth, scene_key)
+        if scene_key is not None and quick == self._quick_key and self.state in ("complete", "cached"):
+            with target.bind():
+                self._show(False)
+            self.state = "cached"
+            return {"state": "cached", "ms": 1e3 * (time.perf_counter() - clock), "tiles_left": 0,
+                    "split_ms": {"depth": 0.0, "scene": 0.0, "passes": 0.0,
+                                 "show": 1e3 * (time.perf_counter() - clock)}}
+        self._quick_key = quick
         view = _scene_view(view_matrix, window_matrix, width, height, depth)
         split["depth"] = time.perf_counter() - clock
         volumes = _volumes(depsgraph, view)
@@ -260,9 +276,13 @@ def _draw_callback():
     if space is None or rv3d is None or space.shading.type == "WIREFRAME":
         return
     drawer = _views.setdefault(rv3d.as_pointer(), ProgressiveView())
+    from . import handlers
+    shading = space.shading
+    scene_key = (handlers.scene_generation, shading.type, getattr(shading, "show_xray", False),
+                 space.overlay.show_overlays)
     try:
         result = drawer.redraw(context.evaluated_depsgraph_get(), rv3d.view_matrix, rv3d.window_matrix,
-                               region.width, region.height, depth=True)
+                               region.width, region.height, depth=True, scene_key=scene_key)
         if result["state"] in ("preview", "refining"):
             bpy.app.timers.register(_redraw_views, first_interval=0.0)
     except Exception as error:

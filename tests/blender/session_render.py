@@ -233,6 +233,27 @@ while states[-1]["state"] != "complete" and len(states) < 50:
 np.save(os.path.join(out, "progressive_final.npy"), final)
 np.save(os.path.join(out, "progressive_image.npy"), progressive.image)
 np.save(os.path.join(out, "progressive_cached.npy"), redraw_progressive())
+# With the handler's scene key an unchanged view skips even the depth read; a moved object does not.
+handlers = sub("blender.handlers")
+
+
+def redraw_keyed():
+    with offscreen.bind():
+        fb = gpu.state.active_framebuffer_get()
+        fb.clear(color=(0.0, 0.0, 0.0, 0.0), depth=1.0)
+        return progressive.redraw(bpy.context.evaluated_depsgraph_get(), V, P, W, H, depth=True,
+                                  scene_key=handlers.scene_generation), gpu_pass.read_pixels(fb, W, H)
+
+
+keyed = [redraw_keyed(), redraw_keyed()]
+np.save(os.path.join(out, "progressive_keyed.npy"), keyed[1][1])
+generation = handlers.scene_generation
+obj.location.x += 0.01
+bpy.context.view_layer.update()
+keyed.append(redraw_keyed())
+obj.location.x -= 0.01
+bpy.context.view_layer.update()
+result["progressive_keyed"] = [k[0] for k in keyed] + [{"generation_bumped": handlers.scene_generation > generation}]
 gauss.color = (0.2, 0.9, 0.1)
 redraw_progressive()
 with offscreen.bind():
