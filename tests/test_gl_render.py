@@ -194,12 +194,12 @@ def test_lox_post(gl, lox, mode):
 
 def test_lox_post_order_error(gl, lox):
     """The LOx post is not convex: centroid order is visibly wrong, MPVO with
-    farthest-ready-first is not; the level-by-level variant is in between."""
+    farthest-first across the gaps is not."""
     mesh, t, camera = lox
     ref = render_cpu(mesh, t, camera)
     errors = {order: image_error(gl.GLRenderer(mesh, order=order).render(t, camera), ref)
-              for order in ("mpvo", "levels", "centroid")}
-    # measured at 192^2: mpvo 4.9e-7 / 2.1e-5; levels 2.4e-4 / 1.5e-2; centroid 1.1e-4 / 7.0e-3
+              for order in ("mpvo", "centroid")}
+    # measured at 192^2: mpvo 4.9e-7 / 2.1e-5; centroid 1.1e-4 / 7.0e-3
     assert errors["mpvo"]["max_abs"] < 1e-4
     assert errors["centroid"]["max_abs"] > 10 * errors["mpvo"]["max_abs"]
     assert errors["centroid"]["rmse"] > 10 * errors["mpvo"]["rmse"]

@@ -39,7 +39,7 @@ def test_mpvo_respects_every_arc_on_a_convex_mesh():
     mesh = grid()
     adj = cell_adjacency(mesh)
     for camera in CAMERAS:
-        for method in ("mpvo", "levels"):
+        for method in ("mpvo",):
             order, info = mpvo_order(mesh, camera, adj, method=method)
             assert info.exact_graph and info.cells_in_cycles == 0
             assert sorted(order) == list(range(mesh.n_tets))

@@ -81,7 +81,7 @@ class GPUPass:
     Parameters
     ----------
     mesh : TetMesh
-    order : {"mpvo", "levels", "centroid"}
+    order : {"mpvo", "centroid"}
     """
 
     def __init__(self, mesh, order: str = "mpvo"):

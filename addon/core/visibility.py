@@ -149,8 +149,9 @@ def mpvo_order(mesh, camera, adjacency: CellAdjacency | None = None, cells=None,
     goes first, as Williams' MPVONC does. It replaced a heap-based Kahn
     (farthest ready cell first) that gave the same errors on the samples at
     3.6-4x the time (Blunt Fin 245-307 ms -> 67-84 ms per view).
-    ``method="levels"``: the fronts in order, each sorted by centroid; it
-    places near cells of an early front before far cells behind a gap.
+    (A variant that drew the fronts in order, each sorted by centroid, was
+    removed: 20% faster, but it placed near cells of an early front before
+    far cells behind a gap: LOx 2.4e-4 / 1.5e-2 RMSE / max abs at 192^2.)
 
     Parameters
     ----------
@@ -179,23 +180,7 @@ def mpvo_order(mesh, camera, adjacency: CellAdjacency | None = None, cells=None,
     dst_sorted = dst[by_src]
     start = np.searchsorted(src[by_src], np.arange(m + 1))
     levels = 0
-    if method == "levels":
-        frontier = np.nonzero(active & (indeg == 0))[0]
-        placed = []
-        while len(frontier):
-            levels += 1
-            frontier = frontier[np.argsort(-key[frontier], kind="stable")]
-            placed.append(frontier)
-            counts = start[frontier + 1] - start[frontier]
-            if counts.sum() == 0:
-                break
-            offsets = np.repeat(start[frontier] - np.cumsum(counts) + counts, counts) + np.arange(counts.sum())
-            targets = dst_sorted[offsets]
-            np.subtract.at(indeg, targets, 1)
-            targets = np.unique(targets)
-            frontier = targets[indeg[targets] == 0]
-        order = np.concatenate(placed) if placed else np.zeros(0, np.int64)
-    elif method == "mpvo":
+    if method == "mpvo":
         # Vectorized: level by level (Kahn's fronts), each cell gets the
         # priority max(-distance, priorities of the cells behind it); drawing
         # by (priority, level) keeps every arc (a cell's priority and level
@@ -236,7 +221,7 @@ def mpvo_order(mesh, camera, adjacency: CellAdjacency | None = None, cells=None,
     return order.astype(np.int64), info
 
 
-ORDERS = ("mpvo", "levels", "centroid")
+ORDERS = ("mpvo", "centroid")
 
 
 def visibility_order(mesh, camera, method: str = "mpvo", cells=None, adjacency=None, centroids=None):
@@ -245,6 +230,6 @@ def visibility_order(mesh, camera, method: str = "mpvo", cells=None, adjacency=N
         if cells is None:
             cells = np.nonzero(~np.asarray(mesh.degenerate, bool))[0]
         return centroid_order(mesh, camera, cells, centroids), OrderInfo("centroid", False)
-    if method in ("mpvo", "levels"):
+    if method == "mpvo":
         return mpvo_order(mesh, camera, adjacency, cells, centroids, method=method)
     raise ValueError(f"unknown visibility order {method!r}; expected one of {', '.join(ORDERS)}")

@@ -57,7 +57,7 @@ class GLRenderer:
     Parameters
     ----------
     mesh : TetMesh
-    order : {"mpvo", "levels", "centroid"}
+    order : {"mpvo", "centroid"}
         Visibility order (:mod:`bivar.core.visibility`).
     context : moderngl.Context, optional
         Default: one shared standalone EGL context per process.
@@ -259,7 +259,7 @@ def render_gl(mesh, tf: TransferFunction, camera: Camera, *, mode: str = "analyt
         Parts per segment in ``approx`` mode (1..1024).
     stats : FrameStats, optional
         Filled with cell counts and the time split (cull, sort, pack, upload, draw, readback).
-    order : {"mpvo", "levels", "centroid"}
+    order : {"mpvo", "centroid"}
 
     Returns
     -------

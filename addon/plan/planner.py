@@ -236,7 +236,7 @@ class FramePlanner:
     ----------
     mesh : TetMesh
         In its own frame; ``model`` (a 4x4 object-to-world matrix) places it.
-    order : {"mpvo", "levels", "centroid"}
+    order : {"mpvo", "centroid"}
         The visibility order (`bivar.core.visibility`).
     """
 
