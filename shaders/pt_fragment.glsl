@@ -6,18 +6,28 @@
 // integral, shading with the normal at the segment's middle, and a
 // premultiplied (colour, alpha) for back-to-front blending (ONE, ONE_MINUS_SRC_ALPHA).
 //
-// The ray is built in world space (the spec's ray: unit direction, so the ray
-// parameter is world distance) and taken into the cell frame by u_to_local;
-// the fields' gradients come back by its transpose for shading.
+// The ray is written from near the mesh, in the cell frame: X(z) = Q + z w,
+// Q = u_ray_c0 + x u_ray_a + y u_ray_b its point on the plane through the mesh
+// centre normal to the view axis (the planner computes those in float64), w
+// the spec's direction scaled to w . forward = 1 (world, taken into the cell
+// frame by u_to_local), z the depth past that plane, so the world distance
+// from the eye is l = (u_ray_depth + z) |w|. In float32 a ray from the eye
+// errs at a cell by eps times the eye's distance (the direction's rounding
+// times l, the eye's and the planes-at-the-eye's rounding), which a ray that
+// grazes a boundary face magnifies by 1/slope in its length, and a thin cell
+// whose shading normal nearly cancels at the middle by its gradient's
+// steepness: 2e-4 max abs on the LOx and Blunt Fin samples at 512^2. From Q
+// the error is eps times the cell's distance from that plane.
+// The fields' gradients come back to the world by the transpose of u_to_local.
 //
 // Expects: u_viewport (full image width, height), u_origin (pixel offset of
 // the region drawn), u_forward, u_right, u_up, u_proj (.z, .w: perspective
-// tan(fov/2) aspect, tan(fov/2); ortho half width, half height), u_to_local,
-// flat inputs v_p0..v_p3 (planes relative to the eye), v_s, v_g, v_nx, v_ny,
-// v_nz (fields anchored at P0) and v_anchor (P0 - eye), output frag_color; and
-// what integrate.glsl / shading.glsl need. SCENE_DEPTH_CLIP (Blender's
-// viewport) also needs sampler2D scene_depth (u_depth_scale texels per
-// pixel), vec4 u_clip_z, u_clip_w.
+// tan(fov/2) aspect, tan(fov/2); ortho half width, half height), u_ray_c0,
+// u_ray_a, u_ray_b, u_ray_depth, u_to_local, flat inputs v_p0..v_p3 (inward
+// planes, cell frame), v_s, v_g, v_nx, v_ny, v_nz (fields anchored at P0) and
+// v_anchor (P0, cell frame), output frag_color; and what integrate.glsl /
+// shading.glsl need. SCENE_DEPTH_CLIP (Blender's viewport) also needs
+// sampler2D scene_depth (u_depth_scale texels per pixel), vec4 u_clip_z, u_clip_w.
 #include "special.glsl"
 
 #ifdef WIDGET_MASK
@@ -51,10 +61,10 @@ void clip_plane(vec4 p, vec3 off, vec3 dir, inout float l_in, inout float l_out)
     }
 }
 
-// A cell's linear field at x (relative to the eye): value at P0 + grad . (x - P0).
+// A cell's linear field at P0 + x: value at P0 + grad . x.
 float field_at(vec4 f, vec3 x)
 {
-    return f.w + dot(f.xyz, x - v_anchor);
+    return f.w + dot(f.xyz, x);
 }
 
 void main()
@@ -65,52 +75,63 @@ void main()
 #endif
     vec2 pixel = gl_FragCoord.xy + u_origin;
     vec2 ndc = 2.0 * pixel / u_viewport - 1.0;
+    vec3 Q = u_ray_c0 + ndc.x * u_ray_a + ndc.y * u_ray_b;
 #ifdef ORTHO
-    vec3 dir_w = u_forward;
-    vec3 off_w = ndc.x * u_proj.z * u_right + ndc.y * u_proj.w * u_up;
+    vec3 w_w = u_forward;
+    vec3 dir_w = w_w;
+    float per_z = 1.0;
 #else
-    vec3 dir_w = normalize(u_forward + ndc.x * u_proj.z * u_right + ndc.y * u_proj.w * u_up);
-    vec3 off_w = vec3(0.0);
+    vec3 w_w = u_forward + ndc.x * u_proj.z * u_right + ndc.y * u_proj.w * u_up;
+    float w2 = dot(w_w, w_w), inv_len = inversesqrt(w2);
+    vec3 dir_w = w_w * inv_len;
+    float per_z = w2 * inv_len;   // world distance per unit of z
 #endif
-    vec3 dir = u_to_local * dir_w, off = u_to_local * off_w;
-    float l_in = 0.0, l_out = BV_INF;
-    clip_plane(v_p0, off, dir, l_in, l_out);
-    clip_plane(v_p1, off, dir, l_in, l_out);
-    clip_plane(v_p2, off, dir, l_in, l_out);
-    clip_plane(v_p3, off, dir, l_in, l_out);
+    vec3 w = u_to_local * w_w;
+    float z_in = -u_ray_depth, z_out = BV_INF;   // z_in: l = 0
+    clip_plane(v_p0, Q, w, z_in, z_out);
+    clip_plane(v_p1, Q, w, z_in, z_out);
+    clip_plane(v_p2, Q, w, z_in, z_out);
+    clip_plane(v_p3, Q, w, z_in, z_out);
 #ifdef SCENE_DEPTH_CLIP
     // An opaque surface of the host scene ends the ray where it is: the scene's
     // window depth at this pixel, turned back into the ray parameter. Clip z
-    // and w are linear in l (u_clip_z, u_clip_w: rows of the host's projection
-    // x view, for eye-relative points), so (z0 + z1 l) / (w0 + w1 l) = depth.
+    // and w are linear in u_ray_depth + z (u_clip_z, u_clip_w: rows of the host's
+    // projection x view, for eye-relative points), so (z0 + z1 k) / (w0 + w1 k) = depth.
     float scene = 2.0 * texelFetch(scene_depth, ivec2(pixel * u_depth_scale), 0).r - 1.0;
     if (scene < 1.0) {
-        float z0 = dot(u_clip_z.xyz, off_w) + u_clip_z.w, z1 = dot(u_clip_z.xyz, dir_w);
-        float w0 = dot(u_clip_w.xyz, off_w) + u_clip_w.w, w1 = dot(u_clip_w.xyz, dir_w);
+#ifdef ORTHO
+        vec3 off_w = ndc.x * u_proj.z * u_right + ndc.y * u_proj.w * u_up;
+#else
+        vec3 off_w = vec3(0.0);
+#endif
+        float z0 = dot(u_clip_z.xyz, off_w) + u_clip_z.w, z1 = dot(u_clip_z.xyz, w_w);
+        float w0 = dot(u_clip_w.xyz, off_w) + u_clip_w.w, w1 = dot(u_clip_w.xyz, w_w);
         float slope = z1 - scene * w1;
-        if (slope != 0.0) l_out = min(l_out, (scene * w0 - z0) / slope);
+        if (slope != 0.0) z_out = min(z_out, (scene * w0 - z0) / slope - u_ray_depth);
     }
 #endif
-    if (!(l_out > l_in) || isinf(l_out)) discard;
+    if (!(z_out > z_in) || isinf(z_out)) discard;
 
-    vec3 x_in = off + l_in * dir, x_out = off + l_out * dir, x_mid = off + (0.5 * (l_in + l_out)) * dir;
-    float sf = field_at(v_s, x_in), sb = field_at(v_s, x_out);
-    float gf = field_at(v_g, x_in), gb = field_at(v_g, x_out);
+    vec3 q = Q - v_anchor;   // the ray from P0: P0 + q + z w
+    vec3 q_in = q + z_in * w, q_out = q + z_out * w, q_mid = q + (0.5 * (z_in + z_out)) * w;
+    float sf = field_at(v_s, q_in), sb = field_at(v_s, q_out);
+    float gf = field_at(v_g, q_in), gb = field_at(v_g, q_out);
+    float D = (z_out - z_in) * per_z;
 #ifdef DEBUG_SEGMENT
     // (l_in, l_out, s_f, s_b) of the last fragment: check with blending off
-    frag_color = vec4(l_in, l_out, sf, sb);
+    frag_color = vec4((z_in + u_ray_depth) * per_z, (z_out + u_ray_depth) * per_z, sf, sb);
     return;
 #endif
     float tau;
     vec3 rgb;
-    integrate_segment(l_out - l_in, sf, gf, sb, gb, tau, rgb);
+    integrate_segment(D, sf, gf, sb, gb, tau, rgb);
 #ifdef DEBUG_TAU
-    frag_color = vec4(tau, l_out - l_in, 1.0, 0.0);   // alpha 0: the blend adds; order-free sums
+    frag_color = vec4(tau, D, 1.0, 0.0);   // alpha 0: the blend adds; order-free sums
     return;
 #endif
     float alpha = one_minus_exp(tau);
     // The per-vertex gradient is a covector: world = A^-T local.
-    vec3 grad_mid = transpose(u_to_local) * vec3(field_at(v_nx, x_mid), field_at(v_ny, x_mid), field_at(v_nz, x_mid));
+    vec3 grad_mid = transpose(u_to_local) * vec3(field_at(v_nx, q_mid), field_at(v_ny, q_mid), field_at(v_nz, q_mid));
     shade_segment(grad_mid, dir_w, rgb, alpha);
     frag_color = vec4(rgb, alpha);
 }

@@ -6,8 +6,9 @@
 // triangles: -25% vertex and raster time on llvmpipe, Blunt Fin 285 -> 215 ms.)
 // Cells are in the mesh's own frame (relative to its centre: the "cell
 // frame"); the object's transform is the uniform u_to_world, so moving a
-// volume rebuilds nothing. Everything the fragment stage needs is turned
-// relative to the eye here, once per cell (flat varyings), in the cell frame.
+// volume rebuilds nothing. The fragment stage gets the cell's planes and
+// fields as stored, in the cell frame (flat varyings): its rays start near
+// the mesh, not at the eye, so nothing is made relative to the eye here.
 //
 // Expects: load_cell(out vec3 P[4], out vec4 planes[4], out vec4 lin[5]) for
 // the current instance (positions; inward face planes n.x + w >= 0; linear
@@ -27,11 +28,6 @@ const int STRIP_CORNER[6] = int[6](0, 1, 3, 2, 0, 1);
 #ifndef COVER_PX
 #define COVER_PX 0.03125   // outline margin in pixels (> the rasterizer's 1/256 px snapping)
 #endif
-
-vec4 at_eye(vec4 f)
-{
-    return vec4(f.xyz, f.w + dot(f.xyz, u_eye));
-}
 
 vec4 clip_position(vec3 p)
 {
@@ -88,8 +84,13 @@ vec2 outline_offset(vec2 S[4], int me)
     }
     if (count == 0) return vec2(0.0);                // the inner vertex of a triangular outline
     if (count == 1) return COVER_PX * n0;            // in the middle of an outline edge
+    // Miter: each outline edge moves out by COVER_PX. Capped only at needle
+    // tips (outline angle under 0.8 degrees; then at most sqrt(2e4) COVER_PX =
+    // 4.4 px long): the old cap (8x) left pixels near a sliver's tip a margin
+    // far under the rasterizer's 1/256 px snapping, and their segments were
+    // lost (Blunt Fin 512^2: two sliver cells' tau, 8e-5 max abs).
     float c = 1.0 + dot(n0, n1);
-    vec2 d = (n0 + n1) / max(c, 1.0 / 32.0);       // miter, at most 8x longer
+    vec2 d = (n0 + n1) / max(c, 1e-4);
     return COVER_PX * d;
 }
 
@@ -99,18 +100,18 @@ void main()
     vec4 planes[4];
     vec4 lin[5];
     load_cell(P, planes, lin);
-    v_p0 = at_eye(planes[0]);
-    v_p1 = at_eye(planes[1]);
-    v_p2 = at_eye(planes[2]);
-    v_p3 = at_eye(planes[3]);
+    v_p0 = planes[0];
+    v_p1 = planes[1];
+    v_p2 = planes[2];
+    v_p3 = planes[3];
     // Fields stay anchored at P0 (their .w is the value there); the fragment
-    // stage evaluates them at x - P0 with P0 given relative to the eye.
+    // stage evaluates them at x - P0.
     v_s = lin[0];
     v_g = lin[1];
     v_nx = lin[2];
     v_ny = lin[3];
     v_nz = lin[4];
-    v_anchor = P[0] - u_eye;
+    v_anchor = P[0];
 #ifdef WIDGET_MASK
     v_mask = load_mask();
 #endif

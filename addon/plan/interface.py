@@ -45,6 +45,11 @@ BLOCK = (
     ("to_world", "vec4", 3, None),     # rows of A: cell frame -> world directions
     ("shading", "vec4", 1, None),      # ambient, diffuse, specular, shininess
     ("misc", "vec4", 1, None),         # near, unit distance, silhouette power, approx parts
+    # The pixel rays near the mesh (cell frame): ray (x, y) passes through ray_c0 + x ray_a + y ray_b,
+    # on the plane through the mesh centre normal to the view axis; ray_c0.w is that plane's depth.
+    ("ray_c0", "vec4", 1, None),
+    ("ray_a", "vec4", 1, None),
+    ("ray_b", "vec4", 1, None),
     ("clip_z", "vec4", 1, "SCENE_DEPTH_CLIP"),   # z and w rows of the host's projection x view
     ("clip_w", "vec4", 1, "SCENE_DEPTH_CLIP"),   # (for eye-relative world points)
     ("wcolor", "vec4", "N_WIDGETS", "N_WIDGETS"),
@@ -63,6 +68,7 @@ NAMES = {
     "u_to_world": "mat3(bv.to_world[0].xyz, bv.to_world[1].xyz, bv.to_world[2].xyz)",
     "u_shading": "bv.shading", "u_near": "bv.misc.x", "u_unit": "bv.misc.y", "u_silhouette": "bv.misc.z",
     "u_n_parts": "int(bv.misc.w)", "u_clip_z": "bv.clip_z", "u_clip_w": "bv.clip_w",
+    "u_ray_c0": "bv.ray_c0.xyz", "u_ray_depth": "bv.ray_c0.w", "u_ray_a": "bv.ray_a.xyz", "u_ray_b": "bv.ray_b.xyz",
     "u_wcolor": "bv.wcolor", "u_wregion": "bv.wregion", "u_wparam": "bv.wparam",
     "u_knot_s": "bv.knot_s", "u_knot_rgba": "bv.knot_rgba",
 }

@@ -396,6 +396,18 @@ class FramePlanner:
             "misc": (1e-6 * self.cells.diagonal * float(np.linalg.norm(A, 2)), tf.unit_distance,
                      tf.silhouette_power, n_parts),
         }
+        # The pixel rays from near the mesh, in float64: the fragment stage's float32
+        # then errs by eps times a cell's distance from this plane, not from the eye
+        # (which a ray grazing a boundary face, or a shading normal that nearly
+        # cancels, magnifies by 1/slope: up to 2e-4 on the samples at 512^2).
+        # Perspective: ray(x, y) = eye + (depth + z) (forward + x right/sx + y up/sy);
+        # orthographic: eye + x right/sx + y up/sy + (depth + z) forward.
+        eye_w, fwd = np.asarray(view.position, float), np.asarray(forward, float)
+        depth = float(fwd @ (A @ self.cells.origin + t - eye_w))
+        kx, ky = (1.0 / sx, 1.0 / sy) if view.is_ortho else (depth / sx, depth / sy)
+        values["ray_c0"] = (*(to_local @ (eye_w + depth * fwd - t) - self.cells.origin), depth)
+        values["ray_a"] = kx * (to_local @ np.asarray(right, float))
+        values["ray_b"] = ky * (to_local @ np.asarray(up, float))
         if "SCENE_DEPTH_CLIP" in defines:
             rows = np.asarray(view.clip_rows, float)
             # For world points relative to the eye, as the fragment stage has them.
