@@ -287,13 +287,17 @@ BUDGETS = (1e-1, 3e-2, 1e-2, 1e-3, 3e-4, 1e-4)
 
 
 def print_front(rows):
-    """For each max-abs error budget, the fastest of our modes that meets it (VTK's 1D model aside)."""
+    """For each max-abs error budget, the fastest 2D mode that meets it.
+
+    `1d` and VTK draw the 1D transfer function, another picture: they are
+    not candidates for the 2D one.
+    """
     print()
     print("| sample | size | " + " | ".join(f"max abs <= {b:g}" for b in BUDGETS) + " |")
     print("| --- | --- | " + " | ".join("---" for _ in BUDGETS) + " |")
     for sample, size in sorted({(r["sample"], r["size"]) for r in rows if r["rmse"] is not None}):
         ours = [r for r in rows if (r["sample"], r["size"]) == (sample, size) and r["rmse"] is not None
-                and not r["method"].startswith("VTK")]
+                and r["method"] != "1d" and not r["method"].startswith("VTK")]
         cells = []
         for budget in BUDGETS:
             meets = sorted((r for r in ours if r["max_abs"] <= budget), key=lambda r: r["ms"])
