@@ -37,6 +37,7 @@ def main(argv=None) -> int:
     parser.add_argument("--sample", choices=sorted(SAMPLES), default="bluntfin")
     parser.add_argument("--size", default="1280x720")
     parser.add_argument("--budget", type=float, default=0.1, help="refinement seconds per redraw")
+    parser.add_argument("--tile-pixels", type=int, help="pixels per refinement tile (default: the add-on's)")
     args = parser.parse_args(argv)
     width, height = map(int, args.size.lower().split("x"))
     os.environ.setdefault("BLENDER_USER_RESOURCES", tempfile.mkdtemp(prefix="bivar_bench_"))
@@ -76,6 +77,8 @@ def main(argv=None) -> int:
     pivot = mathutils.Matrix.Translation(target)
     offscreen = gpu.types.GPUOffScreen(width, height, format="RGBA32F")
     drawer = viewport.ProgressiveView(budget=args.budget)
+    if args.tile_pixels:
+        drawer.TILE_PIXELS = args.tile_pixels
 
     def redraw(V):
         with offscreen.bind():

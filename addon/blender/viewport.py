@@ -116,7 +116,7 @@ class ProgressiveView:
     """
 
     PREVIEW_PIXELS = 160 * 90
-    TILE_PIXELS = 64 * 1024
+    TILE_PIXELS = 16 * 1024   # about 150 ms per tile for the Blunt Fin on llvmpipe (64k: 300 ms)
 
     def __init__(self, budget: float = 0.1):
         self.budget = budget
