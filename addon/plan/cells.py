@@ -159,7 +159,7 @@ def _adjacency(sorted_tets, planes_sorted, points, origin, active) -> CellAdjace
     faces = ((b_, c_, d_), (a_, c_, d_), (a_, b_, d_), (a_, b_, c_))   # opposite sorted position k
     if n_points ** 3 < 2 ** 63:
         keys = np.stack([(x * n_points + y) * n_points + z for x, y, z in faces], axis=1).reshape(-1)
-        order = np.argsort(keys, kind="stable")
+        order = np.argsort(keys)   # equal keys end up adjacent; their order does not matter
         ks = keys[order]
         same = ks[1:] == ks[:-1]
     else:
@@ -213,7 +213,7 @@ def _seam_pairs(boundary, cells, t, planes_sorted, points, origin):
     end1 = np.concatenate([cv[:, [e1]] for _, e1, _ in slots], axis=1).reshape(-1)
     third = np.tile([s[2] for s in slots], len(boundary))
     key = np.minimum(end0, end1) * n_canon + np.maximum(end0, end1)
-    by_edge = np.argsort(key, kind="stable")
+    by_edge = np.argsort(key)
     ks = key[by_edge]
     fi, fj, ti, tj = [], [], [], []
     for step in (1, 2, 3):     # a seam edge has up to four boundary faces
