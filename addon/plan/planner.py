@@ -8,16 +8,18 @@ compile, upload and draw what a `FramePlan` says. One cache policy:
 change                               rebuilt
 ===================================  ==========================================
 mesh data                            everything (a new planner)
-object transform                     nothing but the uniform block
-view (eye, direction, projection)    the order and the cell texture
+view or object transform (the eye    the order and the cell texture; never
+in the mesh's frame)                 the per-cell data
 widget ranges, 1D support, mode      the culling mask and the cell texture
+region of the image (a tile)         the cell texture (the tile's cells)
 widget types, count, emission, ...   the program (backends cache variants)
 colours, opacities, shading, unit,   the uniform block only
-size, region, scene depth
+image size, scene depth
 ===================================  ==========================================
 
 The order is computed over all drawable cells once per view and filtered by
-the culling mask, so a widget edit does not re-sort.
+the culling mask, so a widget edit does not re-sort; a preview may keep the
+last order for a small turn (`PREVIEW_TURN`).
 """
 from __future__ import annotations
 
