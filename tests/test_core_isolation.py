@@ -1,4 +1,4 @@
-"""The core is numpy-only: it imports and renders with bpy, GL and VTK blocked."""
+"""The core and the frame planner are numpy-only: they import and work with bpy, GL and VTK blocked."""
 import subprocess
 import sys
 from pathlib import Path
@@ -26,6 +26,10 @@ tf = parse_transfer_function({"format": "bivar-tf/1", "widgets": [
     {"type": "gaussian", "center": [0.3, 1], "sigma": [0.1, 1], "color": [1, 1, 1], "opacity": 5}]})
 image = render_cpu(mesh, tf, Camera([2, 2, 2], [0, 0, 0], [0, 0, 1], fov_y=30, width=8, height=8))
 assert image[..., 3].max() > 0
+from bivar.plan import FramePlanner, View
+plan = FramePlanner(mesh).plan(tf, View.from_camera(Camera([2, 2, 2], [0, 0, 0], [0, 0, 1], fov_y=30, width=8,
+                                                           height=8)))
+assert plan.n_instances == 1 and plan.cell_texture is not None
 print("ok")
 """
 

@@ -1,0 +1,126 @@
+"""The frame planner and the pass interface, without GL (numpy only)."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from bivar.core.camera import Camera, orbit_camera
+from bivar.core.mesh import build_mesh
+from bivar.core.tetrahedralize import freudenthal_structured
+from bivar.core.transfer import parse_transfer_function
+from bivar.plan import FramePlanner, PlanError, View, interface, program_defines
+
+
+def grid_mesh(n=4):
+    axis = np.linspace(0.0, 1.0, n + 1)
+    k, j, i = np.meshgrid(axis, axis, axis, indexing="ij")
+    p = np.stack([i.ravel(), j.ravel(), k.ravel()], axis=1)
+    s = p[:, 0] + 0.5 * p[:, 1] * p[:, 2]
+    return build_mesh(p, freudenthal_structured((n + 1,) * 3, p), s, scalar_name="f")
+
+
+def tf(widgets, **extra):
+    return parse_transfer_function({"format": "bivar-tf/1", "widgets": widgets, **extra})
+
+
+BOX = {"type": "box", "s": [0.2, 0.9], "g": [0.0, 5.0], "color": [1, 0.5, 0.1], "opacity": 2.0}
+BANDS = {"type": "sine_bands", "s": [0.0, 2.0], "g": [0.0, 9.0], "period": 0.1, "color": [1, 1, 1], "opacity": 1.0}
+CAMERA = Camera([2.5, -1.7, 1.9], [0.5, 0.5, 0.5], [0, 0, 1], fov_y=40.0, width=48, height=40)
+
+
+@pytest.fixture(scope="module")
+def planner():
+    return FramePlanner(grid_mesh())
+
+
+# ---------------------------------------------------------------------------
+# The interface tables
+
+def test_uniform_block_layout_follows_the_variant():
+    t = tf([BOX, BANDS], transfer1d={"s": [0, 1, 2], "rgba": [[0, 0, 0, 0], [1, 1, 1, 1], [0, 0, 0, 0]]})
+    defines = program_defines(t, "analytic", View.from_camera(CAMERA))
+    members = interface.block_members(defines)
+    names = [m[0] for m in members]
+    assert names[:3] == ["eye", "forward", "right"] and "wcolor" in names and "knot_s" not in names
+    assert "clip_z" not in names                               # no scene depth: no clip rows
+    rows = sum(r for _, _, r, _ in members)
+    block = interface.pack_uniforms({"wcolor": [(1, 2, 3, 4), (5, 6, 7, 8)]}, defines)
+    assert block.shape == (rows, 4) and block.dtype == np.float32
+    start = sum(r for n, _, r, _ in members[:names.index("wcolor")])
+    assert block[start:start + 2].tolist() == [[1, 2, 3, 4], [5, 6, 7, 8]]
+    with pytest.raises(KeyError, match="knot_s"):
+        interface.pack_uniforms({"knot_s": [0.0]}, defines)   # a member this variant lacks
+
+
+def test_float_arrays_take_a_vec4_row_each():
+    t = tf([], transfer1d={"s": [0, 1, 2], "rgba": [[0, 0, 0, 0], [1, 1, 1, 1], [0, 0, 0, 0]]})
+    defines = program_defines(t, "1d", View.from_camera(CAMERA))
+    assert "float knot_s[3];" in interface.struct_source(defines)
+    members = interface.block_members(defines)
+    start = sum(r for n, _, r, _ in members[:[m[0] for m in members].index("knot_s")])
+    block = interface.pack_uniforms({"knot_s": [0.5, 1.5, 2.5]}, defines)
+    assert block[start:start + 3].tolist() == [[0.5, 0, 0, 0], [1.5, 0, 0, 0], [2.5, 0, 0, 0]]   # std140
+
+
+def test_glsl_declarations_declare_every_varying_and_name_once():
+    defines = program_defines(tf([BOX]), "analytic", View.from_camera(CAMERA))
+    vert = interface.glsl_declarations("vertex", defines)
+    frag = interface.glsl_declarations("fragment", defines)
+    for name, kind in interface.varyings(defines):
+        assert f"flat out {kind} {name};" in vert and f"flat in {kind} {name};" in frag
+    assert "v_mask" in vert                                     # WIDGET_MASK: the mask varying
+    for text in (vert, frag):
+        assert text.count("uniform BivarBlock") == 1
+        assert all(text.count(f"#define {name} ") == 1 for name in interface.NAMES)
+    assert "out vec4 frag_color;" in frag and "frag_color" not in vert
+
+
+# ---------------------------------------------------------------------------
+# The cache policy
+
+def test_what_each_change_rebuilds(planner):
+    view = View.from_camera(CAMERA)
+    first = planner.plan(tf([BOX]), view)
+    assert first.cell_texture is not None and first.stats.resorted and first.n_instances > 0
+    again = planner.plan(tf([BOX]), view)
+    assert again.cell_texture is None and not again.stats.resorted           # nothing changed
+    recoloured = planner.plan(tf([dict(BOX, color=[0, 1, 0])]), view)
+    assert recoloured.cell_texture is None and not np.array_equal(recoloured.uniforms, again.uniforms)
+    narrower = planner.plan(tf([dict(BOX, s=[0.4, 0.6])]), view)
+    assert narrower.cell_texture is not None and not narrower.stats.resorted
+    assert narrower.n_instances < first.n_instances
+    moved = np.eye(4)
+    moved[:3, 3] = (0.3, 0.0, 0.1)
+    placed = planner.plan(tf([dict(BOX, s=[0.4, 0.6])]), view, model=moved)
+    assert placed.stats.resorted and placed.n_instances == narrower.n_instances   # a new eye, same cells
+    cells = planner.cells
+    planner.plan(tf([BOX]), View.from_camera(orbit_camera(CAMERA, 30.0)))
+    assert planner.cells is cells                                              # never re-prepared
+
+
+def test_tiles_pack_only_their_cells(planner):
+    view = View.from_camera(CAMERA)
+    whole = planner.plan(tf([BOX]), view)
+    corner = planner.plan(tf([BOX]), view.tile(0, 0, 8, 8))
+    assert corner.rect == (0, 0, 8, 8) and corner.cell_texture is not None
+    assert corner.n_instances < whole.n_instances
+
+
+def test_inputs_the_pass_cannot_draw_exactly(planner):
+    view = View.from_camera(CAMERA)
+    with pytest.raises(PlanError, match="1 to 1024 parts"):
+        planner.plan(tf([BOX]), view, mode="approx", n_parts=2000)
+    with pytest.raises(PlanError, match="too dense"):
+        planner.plan(tf([dict(BANDS, period=1e-7)]), view)
+    with pytest.raises(PlanError, match="singular"):
+        planner.plan(tf([BOX]), view, model=np.diag([1.0, 0.0, 1.0, 1.0]))
+    empty = planner.plan(tf([]), view)
+    assert empty.empty and empty.cell_texture is None
+
+
+def test_piece_bound_compiles_a_longer_loop_for_dense_bands(planner):
+    view = View.from_camera(CAMERA)
+    sparse = planner.plan(tf([BOX]), view)
+    dense = planner.plan(tf([dict(BANDS, period=0.005)]), view)
+    assert sparse.defines["MAX_PIECES"] == 64 and dense.defines["MAX_PIECES"] > 64
+    assert dense.stats.max_pieces == dense.defines["MAX_PIECES"]
