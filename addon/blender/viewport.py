@@ -268,6 +268,7 @@ def _blit_shader():
 
 
 _views: dict = {}   # RegionView3D pointer -> ProgressiveView
+_MAX_VIEWS = 8
 
 
 def _draw_callback():
@@ -275,7 +276,11 @@ def _draw_callback():
     space, region, rv3d = context.space_data, context.region, context.region_data
     if space is None or rv3d is None or space.shading.type == "WIREFRAME":
         return
-    drawer = _views.setdefault(rv3d.as_pointer(), ProgressiveView())
+    drawer = _views.get(rv3d.as_pointer())
+    if drawer is None:
+        while len(_views) >= _MAX_VIEWS:   # views closed since: their images go
+            _views.pop(next(iter(_views)))
+        drawer = _views[rv3d.as_pointer()] = ProgressiveView()
     from . import handlers
     shading = space.shading
     scene_key = (handlers.scene_generation, shading.type, getattr(shading, "show_xray", False),
