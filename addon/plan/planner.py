@@ -204,7 +204,10 @@ def max_pieces(tf: TransferFunction, boxes, keep) -> int:
             if sel.any():
                 lo, hi = widget.region()[:2]
                 span = float(np.max(np.minimum(s_max[sel], hi) - np.maximum(s_min[sel], lo)))
-                total += 3 * (int(np.ceil(max(span, 0.0) / widget.period)) + 2)
+                periods = max(span, 0.0) / widget.period
+                if not periods <= MAX_PIECES_LIMIT:   # also inf and NaN: beyond any loop
+                    return 2 * MAX_PIECES_LIMIT
+                total += 3 * (int(np.ceil(periods)) + 2)
     return total
 
 
