@@ -10,10 +10,11 @@
 //                                       // bands: period, phase, h, 0
 #include "special.glsl"
 
-#define W_BOX 0
-#define W_GAUSSIAN 1
-#define W_TRIANGLE 2
-#define W_SINE 3
+// W_BOX, W_GAUSSIAN, W_TRIANGLE, W_SINE: the widget codes, defined by the
+// planner from bivar.plan.planner.WIDGET_CODE (the one declaration of them).
+#ifndef W_SINE
+#error "widgets.glsl needs the widget codes W_BOX, W_GAUSSIAN, W_TRIANGLE, W_SINE (bivar.plan.program_defines)"
+#endif
 
 const int WTYPE[N_WIDGETS] = int[N_WIDGETS](WIDGET_TYPES);
 

@@ -37,7 +37,9 @@ from . import interface
 from .cells import CellTable, prepare_cells
 from .view import View
 
+#: Widget type -> code in ``WIDGET_TYPES``, and the name of the code's define in shaders/widgets.glsl.
 WIDGET_CODE = {"box": 0, "gaussian": 1, "triangle_bands": 2, "sine_bands": 3}
+WIDGET_CODE_NAME = {"box": "W_BOX", "gaussian": "W_GAUSSIAN", "triangle_bands": "W_TRIANGLE", "sine_bands": "W_SINE"}
 MAX_MASK_WIDGETS = 24            # the mask travels as a float texel: exact below 2^24
 MAX_PIECES_LIMIT = 1 << 16       # analytic pieces per segment one fragment may integrate
 MIN_PIECES = 64
@@ -157,6 +159,7 @@ def program_defines(tf: TransferFunction, mode: str, view, *, max_pieces: int = 
             return {}
         defines["N_WIDGETS"] = len(tf.widgets)
         defines["WIDGET_TYPES"] = [WIDGET_CODE[w.kind] for w in tf.widgets]
+        defines.update({WIDGET_CODE_NAME[kind]: code for kind, code in WIDGET_CODE.items()})
         if tf.emission == "paper":
             defines["EMISSION_PAPER"] = True
         if mode == "analytic":
