@@ -182,7 +182,7 @@ class GLRenderer:
         if mode in ("analytic", "approx", "1d") and (mode != "1d" or tf.transfer1d is not None):
             self._check_tf_limits(tf, mode)
         plan = self.planner.plan(tf, view, mode=mode, n_parts=n_parts, model=model, preview=preview, stats=stats)
-        x0, y0, width, height = plan.rect
+        _, _, width, height = plan.rect
         fbo = self._framebuffer(width, height)
         if not plan.empty:
             prog = self.program(plan.defines)
@@ -209,8 +209,8 @@ class GLRenderer:
                 self._cell_tex.use(location=interface.SAMPLER_BINDING["cell_table"])
                 if plan.needs_fb_table:
                     self._fb_tex.use(location=interface.SAMPLER_BINDING["fb_table"])
-                if "BivarBlock" in prog:
-                    prog["BivarBlock"].binding = 0
+                if interface.GLSL_BLOCK in prog:
+                    prog[interface.GLSL_BLOCK].binding = 0
                 self._ubo.bind_to_uniform_block(0)
                 vao = self.ctx.vertex_array(prog, [])
                 vao.render(mode=moderngl.TRIANGLE_STRIP, vertices=interface.VERTICES_PER_CELL,

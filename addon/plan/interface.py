@@ -85,6 +85,7 @@ VARYINGS = (
 )
 OUTPUT = ("frag_color", "vec4")
 BLOCK_TYPE, BLOCK_NAME = "BivarParams", "bv"
+GLSL_BLOCK = "BivarBlock"   # the uniform block's name in the plain-GLSL declarations (moderngl)
 
 
 def _present(when, defines: dict) -> bool:
@@ -123,7 +124,7 @@ def varyings(defines: dict) -> list:
 
 def glsl_declarations(stage: str, defines: dict) -> str:
     """The declarations a plain GLSL 3.3 backend (moderngl) puts before a stage's shader files."""
-    lines = [struct_source(defines), f"layout(std140) uniform BivarBlock {{ {BLOCK_TYPE} {BLOCK_NAME}; }};"]
+    lines = [struct_source(defines), f"layout(std140) uniform {GLSL_BLOCK} {{ {BLOCK_TYPE} {BLOCK_NAME}; }};"]
     lines += [f"#define {name} {expr}" for name, expr in NAMES.items()]
     lines += [f"uniform sampler2D {name};" for name, _ in samplers(defines)]
     direction = "out" if stage == "vertex" else "in"
