@@ -125,3 +125,12 @@ def test_piece_bound_compiles_a_longer_loop_for_dense_bands(planner):
     dense = planner.plan(tf([dict(BANDS, period=0.005)]), view)
     assert sparse.defines["MAX_PIECES"] == 64 and dense.defines["MAX_PIECES"] > 64
     assert dense.stats.max_pieces == dense.defines["MAX_PIECES"]
+
+
+def test_more_widgets_than_mask_bits_still_cull_conservatively(planner):
+    """Past the mask's 24 bits the mask is off, but no cell a later widget sees is dropped."""
+    view = View.from_camera(CAMERA)
+    far = dict(BOX, s=[50.0, 60.0])                       # meets no cell
+    plan = planner.plan(tf([far] * 70 + [BOX]), view)      # the only visible widget is the 71st
+    alone = planner.plan(tf([BOX]), view)
+    assert "WIDGET_MASK" not in plan.defines and plan.n_instances == alone.n_instances > 0

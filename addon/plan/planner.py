@@ -189,7 +189,7 @@ def program_defines(tf: TransferFunction, mode: str, view, *, max_pieces: int = 
     return defines
 
 
-def max_pieces(tf: TransferFunction, boxes, keep) -> int:
+def max_pieces(tf: TransferFunction, boxes, keep, hits=None) -> int:
     """An upper bound on the analytic pieces of any segment through the kept cells.
 
     A segment's pieces end at its region crossings (2 per widget) and, for
@@ -200,7 +200,7 @@ def max_pieces(tf: TransferFunction, boxes, keep) -> int:
     """
     s_min, s_max = boxes[0], boxes[1]
     total = 1
-    for widget, hit in zip(tf.widgets, widget_hits(boxes, tf)):
+    for widget, hit in zip(tf.widgets, widget_hits(boxes, tf) if hits is None else hits):
         total += 2
         if widget.is_banded:
             sel = hit & keep
@@ -257,7 +257,7 @@ class FramePlanner:
         self._order = np.zeros(0, np.int64)
         self._order_info = OrderInfo(order, False)
         self._cull_key = None
-        self._keep = None
+        self._keep = self._mask = None
         self._pieces = MIN_PIECES
         self._texture_key = None     # what the backend holds now
         self._n_instances = 0
@@ -287,9 +287,21 @@ class FramePlanner:
         else:
             key = (mode, tuple((w.region(), w.opacity > 0, getattr(w, "period", None)) for w in tf.widgets))
         if key != self._cull_key:
-            self._keep = boxes_visible(self.cells.boxes, tf, mode) & self.cells.drawable
-            self._pieces = (_power_of_two(max_pieces(tf, self.cells.boxes, self._keep), MIN_PIECES)
-                            if mode == "analytic" else MIN_PIECES)
+            if mode == "1d":
+                self._keep = boxes_visible(self.cells.boxes, tf, mode) & self.cells.drawable
+                self._mask, self._pieces = None, MIN_PIECES
+            else:
+                # One test per widget gives the culling, the per-cell widget masks and the piece bound.
+                hits = widget_hits(self.cells.boxes, tf)
+                seen = np.zeros(self.cells.n_cells, bool)
+                self._mask = np.zeros(self.cells.n_cells, np.int64)
+                for i, hit in enumerate(hits):
+                    seen |= hit
+                    if i < MAX_MASK_WIDGETS:   # more widgets than mask bits: no mask (WIDGET_MASK undefined)
+                        self._mask |= hit.astype(np.int64) << i
+                self._keep = seen & self.cells.drawable
+                self._pieces = (_power_of_two(max_pieces(tf, self.cells.boxes, self._keep, hits), MIN_PIECES)
+                                if mode == "analytic" else MIN_PIECES)
             self._cull_key = key
         stats.seconds["cull"] = time.perf_counter() - clock
         return key
@@ -323,12 +335,6 @@ class FramePlanner:
             self._order_key = key
         stats.seconds["sort"] = time.perf_counter() - clock
         return key
-
-    def _masks(self, tf, order):
-        mask = np.zeros(len(order), np.int64)
-        for i, hit in enumerate(widget_hits(tuple(b[order] for b in self.cells.boxes), tf)):
-            mask |= hit.astype(np.int64) << i
-        return mask
 
     def _in_region(self, view, A, t, order_key):
         """Cells whose projected outline can reach the view's region; None for the whole image.
@@ -377,7 +383,7 @@ class FramePlanner:
             table = np.zeros((rows * interface.CELLS_PER_ROW, interface.CELL_TEXELS * 4), np.float32)
             table[:n, :interface.FLOATS_PER_CELL] = self.cells.records[order]
             if "WIDGET_MASK" in defines:
-                table[:n, interface.FLOATS_PER_CELL] = self._masks(tf, order)
+                table[:n, interface.FLOATS_PER_CELL] = self._mask[order]
             table = table.reshape(rows, -1)
             self._n_instances = n
             self._texture_key = key
