@@ -14,19 +14,12 @@ and the difference between the two images.
 from __future__ import annotations
 
 import argparse
-import json
-import math
-import os
 import statistics
 import sys
-import tempfile
 import time
-from pathlib import Path
 
 
-ROOT = Path(__file__).resolve().parents[1]
-SAMPLES = {"bluntfin": ("samples/bluntfin/bluntfin_tets.vtu", "samples/bluntfin_tf.json", "samples/bluntfin_camera.json"),
-           "lox": ("samples/lox_post/post_tets.vtu", "samples/lox_tf.json", "samples/lox_camera.json")}
+from blender_scene import SAMPLES, sample_scene
 
 
 def main(argv=None) -> int:
@@ -36,36 +29,17 @@ def main(argv=None) -> int:
     parser.add_argument("--sample", choices=sorted(SAMPLES), default="bluntfin")
     parser.add_argument("--mode", default="analytic", choices=("analytic", "approx", "1d"))
     args = parser.parse_args(argv)
-    os.environ.setdefault("BLENDER_USER_RESOURCES", tempfile.mkdtemp(prefix="bivar_bench_"))
-    sys.path.insert(0, str(ROOT))
+    obj, cam, target = sample_scene(args.sample)
+    obj.bivar.mode = args.mode
     import bpy
     import gpu
     import mathutils
 
-    import bivar
     from bivar.blender import engine, storage, viewport
     from bivar.core.render import image_error
     from bivar.gl import GLStats, render_gl
 
-    bivar.register()
-    mesh_path, tf_path, cam_path = (ROOT / p for p in SAMPLES[args.sample])
-    for obj in list(bpy.data.objects):
-        bpy.data.objects.remove(obj)
     scene = bpy.context.scene
-    assert bpy.ops.import_mesh.bivar_tets(filepath=str(mesh_path)) == {"FINISHED"}
-    obj = bpy.context.active_object
-    assert bpy.ops.bivar.tf_import(filepath=str(tf_path), new_tree=True) == {"FINISHED"}
-    obj.bivar.mode = args.mode
-    spec = json.loads(cam_path.read_text())
-    cam = bpy.data.objects.new("cam", bpy.data.cameras.new("cam"))
-    scene.collection.objects.link(cam)
-    scene.camera = cam
-    eye, target = mathutils.Vector(spec["position"]), mathutils.Vector(spec["target"])
-    cam.location = eye
-    cam.rotation_euler = (target - eye).to_track_quat("-Z", "Y").to_euler()
-    cam.data.sensor_fit = "VERTICAL"
-    cam.data.angle_y = math.radians(spec["fov_y"])
-    scene.render.engine = engine.ENGINE_ID
     scene.render.resolution_x = scene.render.resolution_y = args.size
     scene.render.resolution_percentage = 100
     scene.render.film_transparent = True

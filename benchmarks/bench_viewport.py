@@ -18,18 +18,12 @@ blocked), and the time from the last change to the complete exact image.
 from __future__ import annotations
 
 import argparse
-import json
 import math
-import os
 import statistics
 import sys
-import tempfile
 import time
-from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-SAMPLES = {"bluntfin": ("samples/bluntfin/bluntfin_tets.vtu", "samples/bluntfin_tf.json", "samples/bluntfin_camera.json"),
-           "lox": ("samples/lox_post/post_tets.vtu", "samples/lox_tf.json", "samples/lox_camera.json")}
+from blender_scene import SAMPLES, sample_scene
 
 
 def main(argv=None) -> int:
@@ -40,33 +34,14 @@ def main(argv=None) -> int:
     parser.add_argument("--tile-pixels", type=int, help="pixels per refinement tile (default: the add-on's)")
     args = parser.parse_args(argv)
     width, height = map(int, args.size.lower().split("x"))
-    os.environ.setdefault("BLENDER_USER_RESOURCES", tempfile.mkdtemp(prefix="bivar_bench_"))
-    sys.path.insert(0, str(ROOT))
+    obj, cam, target = sample_scene(args.sample)
     import bpy
     import gpu
     import mathutils
 
-    import bivar
-    from bivar.blender import engine, handlers, viewport
+    from bivar.blender import handlers, viewport
 
-    bivar.register()
-    mesh_path, tf_path, cam_path = (ROOT / p for p in SAMPLES[args.sample])
-    for obj in list(bpy.data.objects):
-        bpy.data.objects.remove(obj)
     scene = bpy.context.scene
-    assert bpy.ops.import_mesh.bivar_tets(filepath=str(mesh_path)) == {"FINISHED"}
-    obj = bpy.context.active_object
-    assert bpy.ops.bivar.tf_import(filepath=str(tf_path), new_tree=True) == {"FINISHED"}
-    spec = json.loads(cam_path.read_text())
-    cam = bpy.data.objects.new("cam", bpy.data.cameras.new("cam"))
-    scene.collection.objects.link(cam)
-    scene.camera = cam
-    eye, target = mathutils.Vector(spec["position"]), mathutils.Vector(spec["target"])
-    cam.location = eye
-    cam.rotation_euler = (target - eye).to_track_quat("-Z", "Y").to_euler()
-    cam.data.sensor_fit = "VERTICAL"
-    cam.data.angle_y = math.radians(spec["fov_y"])
-    scene.render.engine = engine.ENGINE_ID
     scene.render.resolution_x = scene.render.resolution_y = 4   # a 4x4 render makes the GPU context
     bpy.ops.render.render()
     gauss = next(n for n in obj.bivar.tree.nodes if n.bl_idname == "BivarGaussianNode")

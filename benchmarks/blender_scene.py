@@ -1,0 +1,49 @@
+"""The scene both Blender benchmarks start from: bpy in module mode, the repository's add-on, a sample.
+
+``sample_scene(name)`` registers the add-on (``BLENDER_USER_RESOURCES`` in a
+temporary folder), imports the sample through the importer with its transfer
+function, and points a new scene camera like the sample's ``bivar-camera/1``
+with the bivar render engine selected. Returns ``(obj, cam, target)``.
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+import sys
+import tempfile
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+SAMPLES = {"bluntfin": ("samples/bluntfin/bluntfin_tets.vtu", "samples/bluntfin_tf.json", "samples/bluntfin_camera.json"),
+           "lox": ("samples/lox_post/post_tets.vtu", "samples/lox_tf.json", "samples/lox_camera.json")}
+
+
+def sample_scene(name: str):
+    os.environ.setdefault("BLENDER_USER_RESOURCES", tempfile.mkdtemp(prefix="bivar_bench_"))
+    sys.path.insert(0, str(ROOT))
+    import bpy
+    import mathutils
+
+    import bivar
+    from bivar.blender import engine
+
+    bivar.register()
+    mesh_path, tf_path, cam_path = (ROOT / p for p in SAMPLES[name])
+    for obj in list(bpy.data.objects):
+        bpy.data.objects.remove(obj)
+    scene = bpy.context.scene
+    assert bpy.ops.import_mesh.bivar_tets(filepath=str(mesh_path)) == {"FINISHED"}
+    obj = bpy.context.active_object
+    assert bpy.ops.bivar.tf_import(filepath=str(tf_path), new_tree=True) == {"FINISHED"}
+    spec = json.loads(cam_path.read_text())
+    cam = bpy.data.objects.new("cam", bpy.data.cameras.new("cam"))
+    scene.collection.objects.link(cam)
+    scene.camera = cam
+    eye, target = mathutils.Vector(spec["position"]), mathutils.Vector(spec["target"])
+    cam.location = eye
+    cam.rotation_euler = (target - eye).to_track_quat("-Z", "Y").to_euler()
+    cam.data.sensor_fit = "VERTICAL"
+    cam.data.angle_y = math.radians(spec["fov_y"])
+    scene.render.engine = engine.ENGINE_ID
+    return obj, cam, target
