@@ -118,9 +118,9 @@ def evaluated_tf(obj_eval, original):
     return tree_to_tf(tree)
 
 
-#: Pixels per render tile: large enough that the vertex stage (which every tile
-#: repeats for all cells) stays a small part of a tile, small enough that
-#: progress and Esc come about every second on llvmpipe for the Blunt Fin.
+#: Pixels per render tile: small enough that progress and Esc come about every
+#: second on llvmpipe for the Blunt Fin, large enough that the cells reaching
+#: several tiles (each tile draws the cells whose outline reaches it) stay few.
 TILE_PIXELS = 512 * 512
 
 
