@@ -5,7 +5,17 @@ the Blender extension (``bl_ext.<repository>.bivar``, built by
 ``scripts/build_extension.py``). Importing it loads nothing: Blender calls
 `register` / `unregister`, which bring in the bpy layer (`bivar.blender`)
 only then, so the command line and the numpy core never import bpy.
+
+The bpy layer's property callbacks (``update=``, ``poll=``) live here, in
+the package's top-level module, and `bivar.blender` refers to them: Blender
+4.2 ends every process that enabled the extension with a segmentation fault
+(at interpreter shutdown, after unregister) when a property callback is a
+function of a module in a sub-package (``bivar.blender.props``); the same
+functions defined here do not crash it. 4.5 and later do not crash either way.
 """
+
+#: ``bl_idname`` of the transfer-function node tree (`bivar.blender.nodes.base.BivarTransferTree`).
+TREE_IDNAME = "BivarTransferTree"
 
 
 def register():
@@ -18,3 +28,20 @@ def unregister():
     """Blender entry point: undo `register` completely."""
     from . import blender
     blender.unregister()
+
+
+def is_bivar_tree(_self, tree):
+    """``poll=`` of ``Object.bivar.tree``: only bivar transfer-function trees (see the module note)."""
+    return tree.bl_idname == TREE_IDNAME
+
+
+def tree_property_changed(self, context=None):
+    """`update=` callback of every node property: the node's tree changed (see the module note)."""
+    from .blender import handlers
+    handlers.tree_changed(self.id_data)
+
+
+def object_settings_changed(self, context=None):
+    """`update=` callback of ``Object.bivar``'s properties (see the module note)."""
+    from .blender import handlers
+    handlers.object_changed(self.id_data)

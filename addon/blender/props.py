@@ -11,20 +11,12 @@ import bpy
 from bpy.props import (BoolProperty, EnumProperty, FloatProperty, IntProperty, PointerProperty,
                        StringProperty)
 
-TREE_IDNAME = "BivarTransferTree"
+# Property callbacks are defined in the package's top-level module for Blender 4.2 (see bivar/__init__.py).
+from .. import TREE_IDNAME, is_bivar_tree, object_settings_changed  # noqa: F401  (TREE_IDNAME: used from here)
 
 MODES = (("analytic", "Analytic", "Exact pre-integration of every widget (post-classification)"),
          ("approx", "Approximate", "N linear parts per segment (pre-classification, the paper's approximation)"),
          ("1d", "1D", "The 1D transfer function node, standard pre-integration"))
-
-
-def _is_bivar_tree(_self, tree):
-    return tree.bl_idname == TREE_IDNAME
-
-
-def _settings_changed(self, context):
-    from . import handlers
-    handlers.object_changed(self.id_data)
 
 
 class BivarObjectSettings(bpy.types.PropertyGroup):
@@ -32,15 +24,15 @@ class BivarObjectSettings(bpy.types.PropertyGroup):
 
     is_volume: BoolProperty(name="Is bivar volume", default=False,
                             description="The object's mesh carries tetrahedral data imported by bivar")
-    tree: PointerProperty(name="Transfer Function", type=bpy.types.NodeTree, poll=_is_bivar_tree,
-                          update=_settings_changed,
+    tree: PointerProperty(name="Transfer Function", type=bpy.types.NodeTree, poll=is_bivar_tree,
+                          update=object_settings_changed,
                           description="bivar Transfer Function node tree (objects may share one)")
-    mode: EnumProperty(name="Mode", items=MODES, default="analytic", update=_settings_changed)
+    mode: EnumProperty(name="Mode", items=MODES, default="analytic", update=object_settings_changed)
     segments: IntProperty(name="Segments", default=10, min=1, soft_max=64, max=1024,
-                          update=_settings_changed,
+                          update=object_settings_changed,
                           description="Linear parts per ray segment in Approximate mode")
     histogram_g_max: FloatProperty(name="Histogram g max", default=0.0, min=0.0,
-                                   update=_settings_changed,
+                                   update=object_settings_changed,
                                    description="Upper end of the histogram's g axis (0: the data's maximum)")
     histogram: PointerProperty(type=bpy.types.Image, name="Histogram",
                                description="The (s, g) histogram image with the widget footprints")

@@ -2,13 +2,8 @@
 import bpy
 from bpy.props import FloatVectorProperty
 
+from ... import tree_property_changed as changed  # the top-level package: Blender 4.2 (bivar/__init__.py)
 from ..props import TREE_IDNAME
-
-
-def changed(self, context=None):
-    """`update=` callback of every node property: the tree's transfer function changed."""
-    from .. import handlers
-    handlers.tree_changed(self.id_data)
 
 
 class BivarTransferTree(bpy.types.NodeTree):
