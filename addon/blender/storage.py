@@ -37,10 +37,11 @@ def fill_proxy(me, mesh) -> None:
     """Give the (empty) Blender mesh `me` the boundary surface of `mesh`."""
     faces = boundary_triangles(mesh.tets)
     used, local = np.unique(faces, return_inverse=True)
+    # foreach_set takes flat sequences: numpy 2 shapes the inverse like `faces`, 1.26 flat.
     me.vertices.add(len(used))
     me.vertices.foreach_set("co", mesh.points[used].astype(np.float32).ravel())
     me.loops.add(faces.size)
-    me.loops.foreach_set("vertex_index", local.astype(np.int32))
+    me.loops.foreach_set("vertex_index", local.astype(np.int32).ravel())
     me.polygons.add(len(faces))
     me.polygons.foreach_set("loop_start", np.arange(0, faces.size, 3, dtype=np.int32))
     me.update()

@@ -21,8 +21,11 @@ WIDGET_NODES = {"box": "BivarBoxNode", "gaussian": "BivarGaussianNode",
 
 
 def f32(value) -> float:
-    """The shortest decimal of a float32 value, as a Python float."""
-    return float(repr(np.float32(value)))
+    """The shortest decimal of a float32 value, as a Python float.
+
+    `str`, not `repr`: numpy 2's repr of a scalar is ``np.float32(0.55)``.
+    """
+    return float(str(np.float32(value)))
 
 
 def f32s(values) -> list:
