@@ -2,7 +2,7 @@
 
 Every class is registered from the one `classes` tuple; menus, handlers and
 previews are added and removed beside it, so `unregister` leaves nothing
-behind (``tests/test_blender_addon.py`` checks). Modules hold only bpy
+behind (``tests/blender/test_blender_addon.py`` checks). Modules hold only bpy
 glue: meshes are read by `bivar.io.native`, transfer functions validated by
 `bivar.core.transfer`.
 """

@@ -15,7 +15,7 @@ Two orders, both back to front (the first index is drawn first):
   centroid order, the safe fallback, and counted. For non-convex meshes
   (gaps between parts of the mesh along a ray) the adjacency says nothing
   across the gap; there the farther cell goes first (as in Williams' MPVONC;
-  a heuristic there, see the measured errors in tests/test_gl_render.py).
+  a heuristic there, see the measured errors in tests/gl/test_gl_render.py).
 
 The adjacency (:class:`CellAdjacency`) depends on the mesh only and is built
 once; an order costs a few vectorized passes per view.

@@ -17,7 +17,7 @@ tetrahedra by `bivar.core.tetrahedralize`, quadratic 3D cells reduced to
 their corners, other cells dropped with a note, cell data averaged to
 points, unused points dropped, then `bivar.core.mesh.build_mesh`. On the
 sample files both readers give identical points, tets and scalars
-(``tests/test_native_readers.py``).
+(``tests/io/test_native_readers.py``).
 
 Anything the module cannot read (a LZ4-compressed file, polyhedron cells,
 another dataset type) is a `MeshError` that says what and where.

@@ -1,13 +1,12 @@
 """The `bivar` command line, end to end on the bundled samples."""
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from bivar.cli import main
+from support import SAMPLES
 
-SAMPLES = Path(__file__).resolve().parents[1] / "samples"
 LOX = str(SAMPLES / "lox_post" / "post_tets.vtu")
 BLUNTFIN = ["--xyz", str(SAMPLES / "bluntfin" / "bluntfinxyz.bin"), "--q", str(SAMPLES / "bluntfin" / "bluntfinq.bin")]
 

@@ -1,6 +1,5 @@
 """Exact ray / tetrahedron segments (spec section 4) and linear fields in cells."""
 import itertools
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -9,8 +8,8 @@ from bivar.core.camera import Camera
 from bivar.core.mesh import TetMesh
 from bivar.core.raycast import (RaySegments, TetInterpolator, point_fields, trace_camera,
                                 trace_segments)
+from support import LOX
 
-LOX = Path(__file__).resolve().parents[1] / "samples" / "lox_post" / "post_tets.vtu"
 
 
 # ----------------------------------------------------------------- helpers

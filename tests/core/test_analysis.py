@@ -1,7 +1,6 @@
 """Mesh summary, band-frequency bounds, (s, g) histogram and its figure."""
 from __future__ import annotations
 
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -10,8 +9,8 @@ from bivar.core.analysis import (band_frequency_report, cell_scalar_ranges, hist
                                  max_single_peak_frequency, mesh_summary, unique_edges)
 from bivar.core.mesh import build_mesh
 from bivar.io.readers import read_plot3d
+from support import SAMPLES
 
-SAMPLES = Path(__file__).resolve().parent.parent / "samples"
 
 
 def _small_mesh():

@@ -1,5 +1,4 @@
 """The CPU reference renderer on hard cases with known answers, and on real samples."""
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -8,25 +7,15 @@ from bivar.core.camera import Camera
 from bivar.core.integrate import integrate_segments
 from bivar.core.mesh import build_mesh
 from bivar.core.render import RenderStats, image_error, render_cpu, shade_segments
-from bivar.core.tetrahedralize import freudenthal_structured
 from bivar.core.transfer import parse_transfer_function
 from bivar.io.readers import read_mesh
-
-SAMPLES = Path(__file__).resolve().parents[1] / "samples"
-
-
-def grid_mesh(n=4, field=lambda p: p[:, 0], gmag=None, z_axis=None):
-    """The unit cube as an n^3 Freudenthal grid with a point field."""
-    axis = np.linspace(0.0, 1.0, n + 1)
-    z_axis = axis if z_axis is None else np.asarray(z_axis, float)
-    k, j, i = np.meshgrid(z_axis, axis, axis, indexing="ij")
-    points = np.stack([i.ravel(), j.ravel(), k.ravel()], axis=1)  # i fastest
-    tets = freudenthal_structured((n + 1, n + 1, len(z_axis)), points)
-    return build_mesh(points, tets, field(points), scalar_name="f", gmag=gmag)
+from support import SAMPLES, grid_mesh as shared_grid_mesh, make_tf as tf
 
 
-def tf(widgets, **extra):
-    return parse_transfer_function({"format": "bivar-tf/1", "widgets": widgets, **extra})
+
+def grid_mesh(n=4, field=lambda p: p[:, 0], **kwargs):
+    """The shared grid with a linear field: these tests reason about x alone."""
+    return shared_grid_mesh(n, field, **kwargs)
 
 
 UNIFORM = {"type": "box", "s": [-10, 10], "g": [-10, 10], "color": [1.0, 0.5, 0.25], "opacity": 0.7}

@@ -1,7 +1,6 @@
 """Readers: the real sample meshes, PLOT3D layouts and every bad-input error."""
 from __future__ import annotations
 
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -12,8 +11,8 @@ from bivar.core.tetrahedralize import tet_faces
 from bivar.io.readers import read_mesh, read_plot3d
 
 import pyvista as pv
+from support import SAMPLES
 
-SAMPLES = Path(__file__).resolve().parent.parent / "samples"
 BF_XYZ = SAMPLES / "bluntfin" / "bluntfinxyz.bin"
 BF_Q = SAMPLES / "bluntfin" / "bluntfinq.bin"
 BF_VTU = SAMPLES / "bluntfin" / "bluntfin_tets.vtu"

@@ -3,7 +3,6 @@ from __future__ import annotations
 
 import importlib.util
 import json
-from pathlib import Path
 
 import mpmath as mp
 import numpy as np
@@ -12,8 +11,8 @@ import pytest
 from bivar.core import special as S
 from bivar.core import tables as T
 from bivar.core.ramp import ramp_weights
+from support import ROOT
 
-ROOT = Path(__file__).resolve().parents[1]
 LUT = ROOT / "lut"
 META = json.loads((LUT / "tables.json").read_text())
 

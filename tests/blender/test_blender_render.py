@@ -25,14 +25,15 @@ from bivar.core.mesh import TetMesh
 from bivar.core.render import image_error, render_cpu
 from bivar.core.transfer import parse_transfer_function
 
-from test_blender_addon import ROOT, built, run_session  # noqa: F401  (fixture)
+from harness import run_session
+from support import ROOT
 
 TOLERANCE = {"analytic": (5e-6, 1e-4), "approx": (5e-6, 1e-4), "1d": (5e-5, 2e-3),
              "silhouette": (5e-6, 1e-4), "anim1": (5e-6, 1e-4), "anim2": (5e-6, 1e-4)}
 
 
 @pytest.fixture(scope="module")
-def rendered(built, tmp_path_factory):  # noqa: F811
+def rendered(built, tmp_path_factory):
     base = tmp_path_factory.mktemp("render")
     samples, out, user = base / "samples", base / "out", base / "user"
     shutil.copytree(ROOT / "samples" / "lox_post", samples / "lox_post")

@@ -1,47 +1,21 @@
 """The Blender extension, headless: build, install, import, save, reload, undo, enable / disable.
 
-Each Blender session runs in its own bpy process (the scripts in
-``tests/blender/``), with ``BLENDER_USER_RESOURCES`` in a temporary folder and
-the repository's ``bivar`` package blocked, so only the built zip is tested.
+Each Blender session runs in its own bpy process (tests/blender/harness.py),
+so only the built zip is tested.
 Drawing (the render engine, the viewport's drawing function) is tested in test_blender_render.py.
 """
 from __future__ import annotations
 
-import importlib.util
 import json
-import os
 import shutil
-import subprocess
-import sys
 import zipfile
 from pathlib import Path
 
+import build_extension  # tests/blender/conftest.py puts scripts/ on sys.path
 import pytest
 
-ROOT = Path(__file__).resolve().parent.parent
-SCRIPTS = Path(__file__).resolve().parent / "blender"
-sys.path.insert(0, str(ROOT / "scripts"))
-import build_extension  # noqa: E402
-
-assert importlib.util.find_spec("bpy") is not None, \
-    "these tests need bpy 5.0.1 (pip install -e '.[test]' installs it)"
-
-
-def run_session(script, *args, user):
-    env = dict(os.environ, BLENDER_USER_RESOURCES=str(user))
-    env.pop("PYTHONPATH", None)
-    proc = subprocess.run([sys.executable, str(SCRIPTS / script), *map(str, args)],
-                          capture_output=True, text=True, env=env, timeout=240)
-    assert proc.returncode == 0, f"{script} failed:\n{proc.stdout[-4000:]}\n{proc.stderr[-4000:]}"
-    assert "Traceback" not in proc.stderr, proc.stderr[-4000:]
-    return proc
-
-
-@pytest.fixture(scope="module")
-def built(tmp_path_factory):
-    out = tmp_path_factory.mktemp("ext")
-    assert build_extension.main(["--out", str(out)]) == 0
-    return out / "bivar-0.1.0.zip"
+from harness import run_session
+from support import ROOT
 
 
 @pytest.fixture(scope="module")

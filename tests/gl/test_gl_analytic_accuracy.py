@@ -57,16 +57,6 @@ from bivar.core.transfer import parse_transfer_function
 
 
 
-@pytest.fixture(scope="module")
-def gl():
-    from bivar.gl.context import shared_context
-
-    shared_context()
-    import bivar.gl
-
-    return bivar.gl
-
-
 def box_tf(opacity, **extra):
     return parse_transfer_function({"format": "bivar-tf/1", **extra, "widgets": [
         {"type": "box", "s": [0.0, 1.0], "g": [0.0, 1e9], "color": [1.0, 0.6, 0.2], "opacity": opacity}]})

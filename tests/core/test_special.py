@@ -2,15 +2,14 @@
 from __future__ import annotations
 
 import importlib.util
-from pathlib import Path
 
 import mpmath as mp
 import numpy as np
 import pytest
 
 from bivar.core import special as S
+from support import ROOT
 
-ROOT = Path(__file__).resolve().parents[1]
 EPS = np.finfo(np.float64).eps  # 2.22e-16
 # The documented bound: a few ulps of relative error (the sweep in
 # lut/README.md found at most ~4.1 ulps).

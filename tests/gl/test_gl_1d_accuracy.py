@@ -22,7 +22,6 @@ mode at 512^2 whatever the shader does.
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -32,18 +31,8 @@ from bivar.core.mesh import build_mesh
 from bivar.core.render import image_error, render_cpu
 from bivar.core.tetrahedralize import freudenthal_structured
 from bivar.core.transfer import parse_transfer_function
+from support import SAMPLES
 
-SAMPLES = Path(__file__).resolve().parents[1] / "samples"
-
-
-@pytest.fixture(scope="module")
-def gl():
-    from bivar.gl.context import shared_context
-
-    shared_context()
-    import bivar.gl
-
-    return bivar.gl
 
 
 def noisy_mesh(n=8, amplitude=1.0, seed=0):

@@ -5,22 +5,8 @@ import numpy as np
 import pytest
 
 from bivar.core.camera import Camera, orbit_camera
-from bivar.core.mesh import build_mesh
-from bivar.core.tetrahedralize import freudenthal_structured
-from bivar.core.transfer import parse_transfer_function
 from bivar.plan import FramePlanner, PlanError, View, interface, program_defines
-
-
-def grid_mesh(n=4):
-    axis = np.linspace(0.0, 1.0, n + 1)
-    k, j, i = np.meshgrid(axis, axis, axis, indexing="ij")
-    p = np.stack([i.ravel(), j.ravel(), k.ravel()], axis=1)
-    s = p[:, 0] + 0.5 * p[:, 1] * p[:, 2]
-    return build_mesh(p, freudenthal_structured((n + 1,) * 3, p), s, scalar_name="f")
-
-
-def tf(widgets, **extra):
-    return parse_transfer_function({"format": "bivar-tf/1", "widgets": widgets, **extra})
+from support import grid_mesh, make_tf as tf
 
 
 BOX = {"type": "box", "s": [0.2, 0.9], "g": [0.0, 5.0], "color": [1, 0.5, 0.1], "opacity": 2.0}

@@ -1,6 +1,6 @@
 """GLSL sources: assembly as strings (no GL), the F/B table, compilation on headless EGL.
 
-Three layers, as in tests/test_gl_render.py's header: strings first (run
+Three layers, as in tests/gl/test_gl_render.py's header: strings first (run
 everywhere), then compilation (needs EGL, which .ci/run installs), then images (test_gl_render.py).
 """
 from __future__ import annotations

@@ -9,8 +9,8 @@ import pytest
 from bivar.cli import frame_path, main
 from bivar.core.camera import load_camera, orbit_camera, save_camera
 from bivar.core.errors import CameraError
+from support import SAMPLES
 
-SAMPLES = Path(__file__).resolve().parents[1] / "samples"
 LOX = str(SAMPLES / "lox_post" / "post_tets.vtu")
 TF = str(SAMPLES / "lox_tf.json")
 CAMERA = str(SAMPLES / "lox_camera.json")

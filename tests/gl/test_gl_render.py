@@ -15,49 +15,20 @@ import dataclasses
 import json
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from bivar.core.camera import Camera, load_camera
 from bivar.core.errors import BivarError
-from bivar.core.mesh import build_mesh
 from bivar.core.render import image_error, render_cpu
-from bivar.core.tetrahedralize import freudenthal_structured
-from bivar.core.transfer import load_transfer_function, parse_transfer_function
-
-SAMPLES = Path(__file__).resolve().parents[1] / "samples"
-
-
-@pytest.fixture(scope="module")
-def gl():
-    from bivar.gl.context import shared_context
-
-    # No skip: .ci/run installs Mesa's EGL, so a missing context is a failure.
-    shared_context()
-    import bivar.gl
-
-    return bivar.gl
-
-
-def grid_mesh(n=4):
-    """Unit cube, n^3 Freudenthal grid, a curved field (s, g and grad all vary)."""
-    axis = np.linspace(0.0, 1.0, n + 1)
-    k, j, i = np.meshgrid(axis, axis, axis, indexing="ij")
-    p = np.stack([i.ravel(), j.ravel(), k.ravel()], axis=1)
-    s = p[:, 0] + 0.5 * p[:, 1] * p[:, 2] + 0.3 * np.sin(3 * p[:, 2])
-    return build_mesh(p, freudenthal_structured((n + 1,) * 3, p), s, scalar_name="f")
-
+from bivar.core.transfer import load_transfer_function
+from support import SAMPLES, grid_mesh, make_tf as tf
 
 @pytest.fixture(scope="module")
 def grid(gl):
     mesh = grid_mesh()
     return mesh, gl.GLRenderer(mesh)
-
-
-def tf(widgets, **extra):
-    return parse_transfer_function({"format": "bivar-tf/1", "widgets": widgets, **extra})
 
 
 WIDGETS = {

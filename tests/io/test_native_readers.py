@@ -11,8 +11,8 @@ import pytest
 from bivar.core.errors import MeshError
 from bivar.io.native import read_native, scan_arrays
 from bivar.io.readers import read_mesh, read_plot3d
+from support import SAMPLES
 
-SAMPLES = Path(__file__).resolve().parent.parent / "samples"
 LOX_VTK = SAMPLES / "lox_post" / "post.vtk"
 LOX_VTU = SAMPLES / "lox_post" / "post_tets.vtu"
 NOTCH = SAMPLES / "notch_stress" / "notch_stress_fixed.vtk"

@@ -1,9 +1,10 @@
 """The core and the frame planner are numpy-only: they import and work with bpy, GL and VTK blocked."""
 import subprocess
 import sys
-from pathlib import Path
 
-CORE = Path(__file__).resolve().parents[1] / "addon" / "core"
+from support import ROOT
+
+CORE = ROOT / "addon" / "core"
 
 SCRIPT = r"""
 import importlib, sys

@@ -1,0 +1,39 @@
+"""Plain helpers the tests share (`from support import ...`): sample paths, a small structured
+mesh, a transfer-function builder. Fixtures are in conftest.py; tests/ mirrors the package."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+SAMPLES = ROOT / "samples"
+LOX = SAMPLES / "lox_post" / "post_tets.vtu"
+BLUNTFIN_XYZ = SAMPLES / "bluntfin" / "bluntfinxyz.bin"
+BLUNTFIN_Q = SAMPLES / "bluntfin" / "bluntfinq.bin"
+
+
+def curved_field(p: np.ndarray) -> np.ndarray:
+    """A field whose value, gradient and gradient magnitude all vary over the unit cube."""
+    return p[:, 0] + 0.5 * p[:, 1] * p[:, 2] + 0.3 * np.sin(3 * p[:, 2])
+
+
+def grid_mesh(n: int = 4, field=curved_field, gmag=None, z_axis=None):
+    """The unit cube as an n^3 Freudenthal grid (x fastest) with a point field; `z_axis`
+    replaces the z coordinates (e.g. to make a sliver layer)."""
+    from bivar.core.mesh import build_mesh
+    from bivar.core.tetrahedralize import freudenthal_structured
+
+    axis = np.linspace(0.0, 1.0, n + 1)
+    z_axis = axis if z_axis is None else np.asarray(z_axis, float)
+    k, j, i = np.meshgrid(z_axis, axis, axis, indexing="ij")
+    points = np.stack([i.ravel(), j.ravel(), k.ravel()], axis=1)
+    tets = freudenthal_structured((n + 1, n + 1, len(z_axis)), points)
+    return build_mesh(points, tets, field(points), scalar_name="f", gmag=gmag)
+
+
+def make_tf(widgets, **extra):
+    """A parsed `bivar-tf/1` transfer function from a widget list and top-level fields."""
+    from bivar.core.transfer import parse_transfer_function
+
+    return parse_transfer_function({"format": "bivar-tf/1", "widgets": widgets, **extra})
