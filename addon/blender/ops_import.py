@@ -93,6 +93,22 @@ def create_volume_object(context, mesh, name: str, *, source: str = "", tree=Non
     return obj
 
 
+#: Words of the reader's notes that mean the data was changed or partly left out.
+_WARNING_WORDS = ("degenerate", "averaged", "dropped", "ignored", "reduced")
+
+
+def note_level(note: str) -> str:
+    """The report type of one of the reader's notes: WARNING where data was changed or left out.
+
+    Splitting cells into tetrahedra, the file's format and the arrays chosen
+    are INFO; degenerate cells, cell data averaged to points, dropped cells
+    and ignored parts of the file are WARNING ("0 of n ... degenerate" is INFO).
+    """
+    if note.startswith("0 of ") or not any(word in note for word in _WARNING_WORDS):
+        return "INFO"
+    return "WARNING"
+
+
 class BIVAR_OT_import_tets(bpy.types.Operator, ImportHelper):
     """Import a tetrahedral (unstructured) mesh as a bivar volume object"""
 
@@ -169,6 +185,8 @@ class BIVAR_OT_import_tets(bpy.types.Operator, ImportHelper):
         self.report({"INFO"}, f"{obj.name}: {mesh.n_points} points, {mesh.n_tets} tetrahedra "
                               f"({mesh.n_degenerate} degenerate), s = {mesh.scalar_name!r}, "
                               f"{time.perf_counter() - start:.2f} s")
+        for note in mesh.notes:  # after the summary: the status bar shows the last report
+            self.report({note_level(note)}, f"{obj.name}: {note}")
         return {"FINISHED"}
 
 
