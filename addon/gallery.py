@@ -1,0 +1,244 @@
+"""The gallery: the paper's Section 6 figures, made our way on the three sample meshes.
+
+``GALLERY`` is the one definition of every picture: which mesh, which
+``bivar-tf/1`` file and ``bivar-camera/1`` file in ``samples/gallery/``, which
+mode, and which figure of Song et al. it stands in for. Everything else is
+derived from it:
+
+- ``bivar gallery docs/`` renders every entry through ``bivar render`` (the
+  same command line a user would type, printed as it runs) and draws each
+  entry's (s, g) histogram with the widgets' footprints, then writes
+  ``docs/gallery.md``, an index with the pictures, the captions and the
+  commands;
+- ``scripts/gallery_scene.py`` builds the same scenes in Blender (import,
+  transfer function, camera, render settings).
+
+The paper's own data sets (Heatsink, Cylinder, M6 Wing, X38, Delta Wing) are
+not public; each entry says which sample stands in for which figure. No
+bpy, GL or VTK at module level: the Blender extension ships this module.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from .core.errors import BivarError
+
+GALLERY_DIR = "gallery"   # under samples/ (inputs) and under the output folder (pictures)
+
+
+@dataclass(frozen=True)
+class MeshSource:
+    """Where a sample mesh lives under ``samples/`` and which point array is the scalar s."""
+
+    files: tuple          # one mesh file, or the PLOT3D (xyz, q) pair
+    scalar: str
+
+    def cli_arguments(self, samples: Path) -> list:
+        if len(self.files) == 2:
+            return ["--xyz", str(samples / self.files[0]), "--q", str(samples / self.files[1]),
+                    "--scalar", self.scalar]
+        return [str(samples / self.files[0]), "--scalar", self.scalar]
+
+
+MESHES = {
+    "bluntfin": MeshSource(("bluntfin/bluntfinxyz.bin", "bluntfin/bluntfinq.bin"), "Density"),
+    "lox": MeshSource(("lox_post/post_tets.vtu",), "Pressure"),
+    "notch": MeshSource(("notch_stress/notch_stress_fixed.vtk",), "Nodal Stress-normed"),
+}
+
+
+@dataclass(frozen=True)
+class Entry:
+    """One picture of the gallery."""
+
+    name: str             # file stem of the picture and of its transfer function
+    figure: str           # the paper's figure it stands in for, and on which data set
+    mesh: str             # key of MESHES
+    camera: str           # file stem of the camera in samples/gallery/
+    mode: str = "analytic"
+    segments: int = 10    # parts per segment in approx mode
+    tf: str = ""          # file stem of the transfer function (default: the entry's name)
+    caption: str = ""     # one line: what to look at
+
+    @property
+    def tf_name(self) -> str:
+        return self.tf or self.name
+
+    def tf_path(self, samples: Path) -> Path:
+        return samples / GALLERY_DIR / f"{self.tf_name}_tf.json"
+
+    def camera_path(self, samples: Path) -> Path:
+        return samples / GALLERY_DIR / f"{self.camera}_camera.json"
+
+
+BACKGROUND = (0.02, 0.02, 0.03)   # linear RGB under the PNGs
+
+GALLERY = (
+    Entry("bluntfin_1d", "Figure 2 (a), Blunt Fin: a banded 1D transfer function", "bluntfin", "bluntfin",
+          mode="1d", tf="bluntfin_bands",
+          caption="1D bands in density: the free stream and the plate's boundary layer fill the view"),
+    Entry("bluntfin_2d", "Figure 2 (b), Blunt Fin: the same bands, limited to high gradient magnitude",
+          "bluntfin", "bluntfin", tf="bluntfin_bands",
+          caption="the same bands where |grad| is high: homogeneous flow goes transparent, the bow shock "
+                  "and the vortex under it stand out"),
+    Entry("lox_box", "Figure 5 (a), uniform 2D widget (M6 Wing in the paper): LOx post", "lox", "lox",
+          caption="one box over (pressure, |grad|): only the steep pressure layer around the post shows"),
+    Entry("bluntfin_gaussian", "Figure 5 (b), 2D Gaussian widget (X38 in the paper): Blunt Fin",
+          "bluntfin", "bluntfin",
+          caption="a Gaussian on the shock's (density, |grad|) peak: the bow shock as a soft sheet"),
+    Entry("notch_triangle", "Figure 6 (a), triangle bands without lighting (Heatsink in the paper): "
+          "notched plate", "notch", "notch",
+          caption="stress contours as flat triangle-wave bands, crowding at the notch root"),
+    Entry("notch_sine", "Figure 6 (b), sine bands with diffuse lighting (Heatsink in the paper): "
+          "notched plate", "notch", "notch",
+          caption="raised-cosine bands shaded by the stress gradient: the bands read as curved sheets"),
+    Entry("bluntfin_gaussian_analytic", "Figure 7 (left), analytic pre-integration, Gaussian widget "
+          "(X38 in the paper): Blunt Fin", "bluntfin", "bluntfin", tf="bluntfin_gaussian",
+          caption="exact segment integrals of the Gaussian"),
+    Entry("bluntfin_gaussian_approx", "Figure 7 (right), approximated pre-integration, N = 10, same "
+          "Gaussian: Blunt Fin", "bluntfin", "bluntfin", mode="approx", segments=10,
+          tf="bluntfin_gaussian",
+          caption="10 linear parts per segment: the same picture, slightly off where the Gaussian is steep"),
+    Entry("lox_layers", "Figure 9 (top), semi-transparent iso-layers from narrow bands (Delta Wing in the "
+          "paper): LOx post", "lox", "lox",
+          caption="narrow triangle bands give nested, see-through pressure iso-layers"),
+    Entry("lox_silhouette", "Figure 9 (bottom), silhouette enhancement of bivariate bands (Delta Wing in "
+          "the paper): LOx post", "lox", "lox",
+          caption="the silhouette term keeps each layer's edges seen side on and fades the faces seen head on"),
+)
+
+
+def entry(name: str) -> Entry:
+    for item in GALLERY:
+        if item.name == name:
+            return item
+    raise BivarError(f"no gallery entry {name!r}; there are: {', '.join(e.name for e in GALLERY)}")
+
+
+def render_arguments(item: Entry, samples: Path, out: Path, *, backend: str = "gl",
+                     width: int | None = None, height: int | None = None) -> list:
+    """The ``bivar render`` arguments that make ``item``'s picture at ``out`` (.png or .npy)."""
+    argv = ["render", *MESHES[item.mesh].cli_arguments(samples), "--tf", str(item.tf_path(samples)),
+            "--camera", str(item.camera_path(samples)), "--mode", item.mode, "--backend", backend,
+            "--out", str(out)]
+    if item.mode == "approx":
+        argv += ["--segments", str(item.segments)]
+    if width:
+        argv += ["--width", str(width)]
+    if height:
+        argv += ["--height", str(height)]
+    if Path(out).suffix.lower() == ".png":
+        argv += ["--background", ",".join(f"{c:g}" for c in BACKGROUND)]
+    return argv
+
+
+def histogram_arguments(item: Entry, samples: Path, out: Path) -> list:
+    return ["histogram", *MESHES[item.mesh].cli_arguments(samples), "--tf", str(item.tf_path(samples)),
+            "--out", str(out)]
+
+
+def _shell(argv: list) -> str:
+    return " ".join(f'"{a}"' if " " in a else a for a in ["bivar", *argv])
+
+
+def render_gallery(out_dir, *, samples=None, backend: str = "gl", names=None, histograms: bool = True,
+                   width: int | None = None, height: int | None = None) -> list:
+    """Render the gallery (or the entries ``names``) into ``out_dir``; returns one record per entry.
+
+    Each entry runs through ``bivar render`` (and ``bivar histogram``) in
+    this process, so the pictures are exactly what those commands give.
+    """
+    from . import cli
+
+    samples = Path(samples) if samples else _default_samples()
+    out_dir = Path(out_dir)
+    if not out_dir.parent.is_dir():
+        raise BivarError(f"{out_dir}: folder {out_dir.parent} does not exist")
+    items = [entry(n) for n in names] if names else list(GALLERY)
+    for item in items:   # every input is checked before the first (slow) render
+        for path in (item.tf_path(samples), item.camera_path(samples),
+                     *(samples / f for f in MESHES[item.mesh].files)):
+            if not path.is_file():
+                raise BivarError(f"gallery entry {item.name}: {path} not found")
+    pictures = out_dir / GALLERY_DIR
+    pictures.mkdir(parents=True, exist_ok=True)
+    records = []
+    for item in items:
+        clock = time.perf_counter()
+        argv = render_arguments(item, samples, pictures / f"{item.name}.png", backend=backend,
+                                width=width, height=height)
+        print(f"$ {_shell(argv)}", flush=True)
+        if cli.main(argv) != 0:
+            raise BivarError(f"gallery entry {item.name}: bivar render failed")
+        record = {"name": item.name, "figure": item.figure, "caption": item.caption, "command": _shell(argv),
+                  "picture": f"{GALLERY_DIR}/{item.name}.png"}
+        if histograms:
+            hist = histogram_arguments(item, samples, pictures / f"{item.name}_histogram.png")
+            if cli.main(hist) != 0:
+                raise BivarError(f"gallery entry {item.name}: bivar histogram failed")
+            record["histogram"] = f"{GALLERY_DIR}/{item.name}_histogram.png"
+        record["seconds"] = time.perf_counter() - clock
+        records.append(record)
+    return records
+
+
+def write_index(records: list, path: Path, samples_label: str = "samples") -> None:
+    """``docs/gallery.md``: each picture with the figure it stands in for, what to look at, its command."""
+    lines = ["# Gallery", "",
+             "The paper's Section 6 figures, made with bivar on the sample meshes (the paper's own data "
+             "sets are not public). Written by `bivar gallery docs/` from `bivar/gallery.py`; each "
+             "picture's transfer function and camera are in `samples/gallery/`. Pictures are "
+             "opaque over a dark background; the histograms show log(1 + vertex count) over "
+             "(s, |grad s|) with each widget's footprint.", ""]
+    for record in records:
+        lines += [f"## {record['name']}", "", f"*{record['figure']}.* {record['caption'][0].upper()}"
+                  f"{record['caption'][1:]}.", ""]
+        images = f"![{record['name']}]({record['picture']})"
+        if "histogram" in record:
+            images += f" ![{record['name']} histogram]({record['histogram']})"
+        lines += [images, "", "```sh", record["command"].replace(str(Path.cwd()) + "/", ""), "```", ""]
+    path.write_text("\n".join(lines), encoding="utf-8")
+
+
+def _default_samples() -> Path:
+    """``samples/`` of the checkout this package is in (the gallery's inputs live there)."""
+    return Path(__file__).resolve().parent.parent / "samples"
+
+
+def cmd_gallery(args) -> int:
+    clock = time.perf_counter()
+    records = render_gallery(args.out_dir, samples=args.samples, backend=args.backend, names=args.only,
+                             histograms=not args.no_histograms, width=args.width, height=args.height)
+    seconds = time.perf_counter() - clock
+    out_dir = Path(args.out_dir)
+    if not args.only:
+        write_index(records, out_dir / "gallery.md")
+        print(f"wrote {out_dir / 'gallery.md'}")
+    (out_dir / GALLERY_DIR / "timings.json").write_text(json.dumps(
+        {"backend": args.backend, "total_seconds": seconds,
+         "entries": {r["name"]: r["seconds"] for r in records}}, indent=1) + "\n", encoding="utf-8")
+    print(f"gallery: {len(records)} pictures in {out_dir / GALLERY_DIR}, {seconds:.1f} s "
+          f"(backend {args.backend})")
+    return 0
+
+
+def add_gallery_parser(commands) -> None:
+    """Register ``bivar gallery`` on the CLI's sub-command parsers."""
+    from .cli import BACKENDS
+
+    gallery = commands.add_parser("gallery", help="render the gallery (the paper's figures, our way) into a folder")
+    gallery.add_argument("out_dir", help="folder to write into: pictures go to OUT_DIR/gallery/, the index "
+                                         "to OUT_DIR/gallery.md")
+    gallery.add_argument("--backend", choices=BACKENDS, default="gl",
+                         help="gl (default) or cpu: the exact reference (minutes per picture)")
+    gallery.add_argument("--only", nargs="+", metavar="NAME", choices=[e.name for e in GALLERY],
+                         help="render only these entries (no index is written)")
+    gallery.add_argument("--samples", help="the samples folder (default: the checkout's samples/)")
+    gallery.add_argument("--width", type=int, help="override every camera's width")
+    gallery.add_argument("--height", type=int, help="override every camera's height")
+    gallery.add_argument("--no-histograms", action="store_true", help="skip the histogram pictures")
+    gallery.set_defaults(run=cmd_gallery)

@@ -1,0 +1,265 @@
+"""The paper's Table 1, our way: frame times of 1d, 2D analytic and 2D approx (N = 10) at 512x512.
+
+    .venv/bin/python benchmarks/table1.py [--sizes bluntfin cylinder_size x38_size deltawing_size]
+                                          [--frames 2] [--no-vtk] [--out out/table1] [--md docs/table1.md]
+
+Rows: the Blunt Fin (224,874 tets, the paper's own data set, with the
+gallery's Gaussian transfer function and camera) and the stand-ins of
+``benchmarks/standins.py``, sized like the paper's Cylinder (0.76M tets), X38
+(1.9M) and Delta Wing (3.85M) but made here (they are not the paper's data).
+Each size runs in its own process (so that its memory is its own): import +
+gradients (time and peak memory), the GL pass's per-mesh preparation, then
+for each mode one untimed frame and ``--frames`` frames with the camera
+turning 1 degree each (every frame a new visibility order), median reported;
+each mode's first frame against the exact CPU reference (``analytic`` for the
+2D modes, ``1d`` for 1d and VTK), cached in ``--out`` by bench_gl's
+``reference``. VTK's ``vtkProjectedTetrahedraMapper`` renders the same turning
+frames with the 1D transfer function in another process (bench_gl's
+``VTKPeer``). The paper's FPS (GeForce 8800 GTS) are printed beside ours
+(this machine: Mesa llvmpipe on 2 shared CPU cores). Writes ``--md``.
+"""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import resource
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
+sys.path.insert(0, str(HERE))
+from bench_gl import VTKPeer, reference, turning  # noqa: E402
+from standins import STANDINS, standin_camera, standin_mesh, standin_tf  # noqa: E402
+
+SIZE = (512, 512)
+MODES = (("1d", "1d", 1), ("2D analytic", "analytic", 1), ("2D approx N=10", "approx", 10))
+# The paper's Table 1 (FPS on a GeForce 8800 GTS): 1D, 2D analytic, 2D approx.
+PAPER = {"Blunt Fin": (224_874, 1.27, 0.16, 0.91), "Cylinder": (762_048, 0.42, 0.07, 0.36),
+         "X38": (1_943_483, 0.18, 0.04, 0.18), "Delta Wing": (3_853_502, 0.08, 0.03, 0.07)}
+CASES = ("bluntfin", *STANDINS)
+
+
+def paper_name(case: str) -> str:
+    return "Blunt Fin" if case == "bluntfin" else STANDINS[case][0]
+
+
+def load_case(case: str):
+    """(mesh, tf, camera, import seconds): the Blunt Fin from its PLOT3D pair, or a stand-in built here."""
+    clock = time.perf_counter()
+    if case == "bluntfin":
+        from bivar import gallery
+        from bivar.core.camera import load_camera
+        from bivar.core.transfer import load_transfer_function
+        from bivar.io.readers import read_plot3d
+
+        samples = ROOT / "samples"
+        item = gallery.entry("bluntfin_gaussian")
+        source = gallery.MESHES[item.mesh]
+        mesh = read_plot3d(samples / source.files[0], samples / source.files[1], scalar=source.scalar)
+        seconds = time.perf_counter() - clock
+        camera = dataclasses.replace(load_camera(item.camera_path(samples)), width=SIZE[0], height=SIZE[1])
+        return mesh, load_transfer_function(item.tf_path(samples)), camera, seconds
+    mesh = standin_mesh(case)
+    return mesh, standin_tf(), standin_camera(*SIZE), time.perf_counter() - clock
+
+
+def _peak_mib() -> float:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0   # Linux: KiB
+
+
+def timed_reference(cache: Path, key: str, mesh, tf, camera, mode: str):
+    """bench_gl's cached reference, and how long computing it took (kept beside the cache)."""
+    note = cache / f"reftime_{key}_{mode}.json"
+    clock = time.perf_counter()
+    image = reference(cache, key, mesh, tf, camera, mode)
+    seconds = time.perf_counter() - clock
+    if seconds > 1.0 or not note.exists():   # computed now (a cached one loads in milliseconds)
+        note.write_text(json.dumps({"seconds": seconds}))
+    return image, json.loads(note.read_text())["seconds"]
+
+
+def measure(case: str, frames: int, out: Path) -> dict:
+    """One size, in this process: import, preparation, frames and errors of every mode."""
+    from bivar.core.render import image_error
+    from bivar.gl import GLRenderer, GLStats
+
+    before = _peak_mib()
+    mesh, tf, camera, import_s = load_case(case)
+    import_peak = _peak_mib() - before
+    arrays = sum(getattr(mesh, k).nbytes for k in ("points", "tets", "scalar", "gradient", "gmag"))
+    print(f"{case}: {mesh.n_tets:,} tets, import + gradients {import_s:.2f} s, peak +{import_peak:.0f} MiB",
+          flush=True)
+    cameras = turning(camera, SIZE, frames)
+    key = f"table1_{case}"
+    refs, ref_s = {}, {}
+    for mode in ("analytic", "1d"):
+        refs[mode], ref_s[mode] = timed_reference(out, key, mesh, tf, cameras[0], mode)
+        print(f"  CPU reference {mode}: {ref_s[mode]:.1f} s", flush=True)
+    renderer = GLRenderer(mesh)
+    rows = []
+    for label, mode, n_parts in MODES:
+        first = renderer.render(tf, cameras[0], mode=mode, n_parts=n_parts)
+        stats = []
+        for view in cameras[1:]:
+            frame = GLStats()
+            renderer.render(tf, view, mode=mode, n_parts=n_parts, stats=frame)
+            stats.append(frame)
+        error = image_error(first, refs["1d" if mode == "1d" else "analytic"])
+        ms = 1e3 * statistics.median(f.frame for f in stats)
+        rows.append({"mode": label, "ms": ms, "rmse": error["rmse"], "max_abs": error["max_abs"],
+                     "cells_drawn": stats[-1].cells_drawn})
+        print(f"  {label:15s} {ms:8.0f} ms  RMSE {error['rmse']:.1e}  max {error['max_abs']:.1e}", flush=True)
+    result = {"case": case, "paper": paper_name(case), "n_tets": mesh.n_tets, "import_s": import_s,
+              "import_peak_mib": import_peak, "mesh_mib": arrays / 2**20, "prep_s": renderer.setup_seconds,
+              "reference_s": ref_s, "rows": rows, "peak_mib": _peak_mib(), "frames": frames}
+    renderer.release()
+    return result
+
+
+def vtk_measure(case: str, frames: int, out: Path) -> dict:
+    """VTK's projected tetrahedra on the same mesh and turning cameras, 1D transfer function."""
+    from bivar.core.render import image_error
+
+    mesh, tf, camera, _ = load_case(case)
+    peer = VTKPeer(mesh, tf, SIZE)
+    cameras = turning(camera, SIZE, frames)
+    first = peer.render(cameras[0])   # builds VTK's structures
+    image = peer.image()
+    times = [peer.render(c) for c in cameras[1:]]
+    peer.close()
+    ref, _ = timed_reference(out, f"table1_{case}", mesh, tf, cameras[0], "1d")
+    error = image_error(image, ref)
+    return {"ms": 1e3 * statistics.median(times), "first_ms": 1e3 * first, "rmse": error["rmse"],
+            "max_abs": error["max_abs"]}
+
+
+def child(flag: str, case: str, frames: int, out: Path) -> dict | None:
+    """Run one measurement in a fresh process; None (and the reason printed) if it failed."""
+    path = out / f"{case}{'_vtk' if flag == '--vtk' else ''}.json"
+    path.unlink(missing_ok=True)
+    proc = subprocess.run([sys.executable, __file__, flag, case, "--frames", str(frames), "--out", str(out)])
+    if proc.returncode != 0 or not path.exists():
+        print(f"{case}: {flag} exited with {proc.returncode}", flush=True)
+        return None
+    return json.loads(path.read_text())
+
+
+def _fps(ms: float) -> str:
+    return f"{1e3 / ms:.2f}"
+
+
+def markdown(results: dict, failed: dict, wall: dict) -> str:
+    lines = ["# Table 1, our way", "",
+             "Frame time at 512x512 of the three modes of the paper's Table 1 (`1d`, 2D Gaussian "
+             "`analytic`, 2D Gaussian `approx` with N = 10), each mode's error against the exact CPU "
+             "reference (RMSE / max abs over premultiplied RGBA; the 2D modes against `analytic`, 1d "
+             "and VTK against `1d`), the paper's FPS beside (GeForce 8800 GTS, 2008) and VTK's "
+             "projected tetrahedra (`vtkProjectedTetrahedraMapper`, 1D transfer function) on the same "
+             "mesh and cameras. Here: Mesa llvmpipe (a CPU rasterizer) on 2 shared cores, no GPU, one run, "
+             "so FPS are not comparable in absolute terms; the ratios between modes are.",
+             "",
+             "Generated by `benchmarks/table1.py`. Only the Blunt Fin is the paper's data set (with the "
+             "gallery's two-Gaussian transfer function and camera, `samples/gallery/bluntfin_gaussian_*`). "
+             "The other rows are **stand-ins** sized like the paper's Cylinder, X38 and Delta Wing "
+             "(`benchmarks/standins.py`): structured grids of hexahedra over the unit cube, sheared and "
+             "bent, split 6 ways into tetrahedra, with an analytic field (a bent tanh front over a slow "
+             "ramp) and one 2D Gaussian on the front. They match the paper's meshes in size only.",
+             "",
+             "| data | tets | mode | paper FPS | FPS here | ms/frame | / VTK | RMSE | max abs | cells drawn |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for case in CASES:
+        if case not in results and case not in failed:
+            continue
+        name = paper_name(case)
+        paper = PAPER[name]
+        label = name if case == "bluntfin" else f"stand-in ({name} size)"
+        if case in failed:
+            lines.append(f"| {label} | {paper[0]:,} | - | {paper[1]} / {paper[2]} / {paper[3]} | "
+                         f"not measured: {failed[case]} | | | | | |")
+            continue
+        r = results[case]
+        vtk = r.get("vtk")
+        for k, row in enumerate(r["rows"]):
+            ratio = f"{row['ms'] / vtk['ms']:.2f}" if vtk else "-"
+            lines.append(f"| {label if k == 0 else ''} | {r['n_tets']:,} | {row['mode']} | {paper[1 + k]} | "
+                         f"{_fps(row['ms'])} | {row['ms']:.0f} | {ratio} | {row['rmse']:.1e} | "
+                         f"{row['max_abs']:.1e} | {row['cells_drawn']:,} |")
+        if vtk:
+            lines.append(f"| | | VTK PT 1d | - | {_fps(vtk['ms'])} | {vtk['ms']:.0f} (first {vtk['first_ms']:.0f}) "
+                         f"| 1.00 | {vtk['rmse']:.1e} | {vtk['max_abs']:.1e} | {r['n_tets']:,} |")
+        else:
+            lines.append(f"| | | VTK PT 1d | - | not measured: {r.get('vtk_failed', 'skipped (--no-vtk)')} "
+                         "| | | | | |")
+    lines += ["", "Speed of `approx` N = 10 against `analytic` (the paper's finding: approx is faster):", "",
+              "| data | paper analytic -> approx | here analytic -> approx |", "| --- | --- | --- |"]
+    for case, r in results.items():
+        paper = PAPER[r["paper"]]
+        ms = {row["mode"]: row["ms"] for row in r["rows"]}
+        lines.append(f"| {r['paper'] if case == 'bluntfin' else 'stand-in, ' + r['paper'] + ' size'} | "
+                     f"{paper[3] / paper[2]:.1f}x faster | "
+                     f"{ms['2D analytic'] / ms['2D approx N=10']:.2f}x faster |")
+    lines += ["", "Per size: import + gradients (Blunt Fin: reading the PLOT3D pair; stand-ins: building "
+              "the grid, the split and `build_mesh`'s validation and gradients), the peak memory that step "
+              "added, the mesh's arrays, the GL pass's per-mesh preparation, the exact CPU references at "
+              "512x512 (computed once, cached in `out/table1/`), the whole process's peak memory and the "
+              "wall time of the size's run.", "",
+              "| data | tets | import + gradients | import peak memory | mesh arrays | GL preparation | "
+              "CPU reference analytic / 1d | process peak memory | wall |",
+              "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+    for case, r in results.items():
+        lines.append(f"| {r['paper'] if case == 'bluntfin' else 'stand-in, ' + r['paper'] + ' size'} | "
+                     f"{r['n_tets']:,} | {r['import_s']:.2f} s | +{r['import_peak_mib']:.0f} MiB | "
+                     f"{r['mesh_mib']:.0f} MiB | {r['prep_s']:.2f} s | {r['reference_s']['analytic']:.1f} s / "
+                     f"{r['reference_s']['1d']:.1f} s | {r['peak_mib']:.0f} MiB | {wall.get(case, 0):.0f} s |")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--sizes", nargs="+", default=list(CASES), choices=CASES)
+    parser.add_argument("--frames", type=int, default=2, help="timed turning frames per mode (after one untimed)")
+    parser.add_argument("--no-vtk", action="store_true")
+    parser.add_argument("--out", default=str(ROOT / "out" / "table1"))
+    parser.add_argument("--md", default=str(ROOT / "docs" / "table1.md"))
+    parser.add_argument("--measure", choices=CASES, help=argparse.SUPPRESS)
+    parser.add_argument("--vtk", choices=CASES, help=argparse.SUPPRESS)
+    args = parser.parse_args(argv)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    if args.measure:
+        (out / f"{args.measure}.json").write_text(json.dumps(measure(args.measure, args.frames, out), indent=1))
+        return 0
+    if args.vtk:
+        (out / f"{args.vtk}_vtk.json").write_text(json.dumps(vtk_measure(args.vtk, args.frames, out), indent=1))
+        return 0
+    results, failed, wall = {}, {}, {}
+    for case in args.sizes:
+        clock = time.perf_counter()
+        result = child("--measure", case, args.frames, out)
+        if result is None:
+            failed[case] = "the run failed (see the benchmark's output)"
+            continue
+        if not args.no_vtk:
+            vtk = child("--vtk", case, args.frames, out)
+            if vtk is None:
+                result["vtk_failed"] = "VTK's run failed"
+            else:
+                result["vtk"] = vtk
+        wall[case] = time.perf_counter() - clock
+        results[case] = result
+    text = markdown(results, failed, wall)
+    Path(args.md).write_text(text, encoding="utf-8")
+    print(text)
+    print(f"wrote {args.md}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
