@@ -315,6 +315,9 @@ def build_parser() -> argparse.ArgumentParser:
                              "cull/sort/upload/draw/readback_ms (cpu: sort, upload, readback are 0 and draw "
                              "is trace + integrate + composite)")
     render.set_defaults(run=cmd_render)
+
+    from .gallery import add_gallery_parser
+    add_gallery_parser(commands)
     return parser
 
 
