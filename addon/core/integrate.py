@@ -350,23 +350,83 @@ def _approx(tf, D, sf, gf, sb, gb, n_parts):
 # ----------------------------------------------------------------------------
 # The 1D pre-integrated transfer function
 
+_GL_T = 0.5 * (_NODES_16 + 1.0)   # 16-point Gauss-Legendre on [0, 1]
+_GL_W = 0.5 * _WEIGHTS_16
+# Up to this optical thickness at either end of a piece its colour weights are
+# integrated directly (an entire integrand with non-negative terms: exact to
+# rounding, as ramp.py's own quadrature regime); beyond it, by parts with F, B.
+_DIRECT_MAX = 4.0
+
+
+def emission_weights(a, b):
+    """Colour weights ``(E_f, E_b)`` of a piece with linear extinction and linear colour.
+
+    On a piece of unit length whose optical thickness goes linearly from ``a``
+    to ``b`` (``sigma(x) = a (1 - x) + b x``, ``phi(x) = a x + (b - a) x^2 / 2``)
+    and whose colour goes linearly from ``c_f`` to ``c_b``, the emitted colour
+    is ``C = c_f E_f + c_b E_b`` with
+
+    ``E_f = int_0^1 (1 - x) sigma(x) exp(-phi(x)) dx``,
+    ``E_b = int_0^1 x sigma(x) exp(-phi(x)) dx``,
+
+    and ``E_f + E_b = 1 - exp(-(a + b) / 2)``. By parts, ``E_f = 1 - (F + B)``
+    and ``E_b = F + B - exp(-(a + b)/2)``; both differences cancel where the
+    piece is thin (``F + B -> 1``: all digits lost below an optical depth of
+    1e-16), so there the integrals are taken as they stand. Both weights are
+    >= 0.
+    """
+    a, b = np.broadcast_arrays(np.asarray(a, float), np.asarray(b, float))
+    e_f, e_b = np.zeros(a.shape), np.zeros(a.shape)
+    top = np.maximum(a, b)
+    thin = (top > 0) & (top <= _DIRECT_MAX)     # a piece of zero thickness emits nothing
+    at, bt = a[thin], b[thin]
+    f_sum, b_sum = np.zeros(at.shape), np.zeros(at.shape)
+    for x, w in zip(_GL_T, _GL_W):
+        # sigma and phi written with non-negative terms only
+        weight = (w * (at * (1.0 - x) + bt * x)) * np.exp(-(at * (x * (1.0 - 0.5 * x)) + bt * (0.5 * x * x)))
+        f_sum += (1.0 - x) * weight
+        b_sum += x * weight
+    e_f[thin], e_b[thin] = f_sum, b_sum
+    thick = top > _DIRECT_MAX
+    if thick.any():
+        F, B = ramp_weights(a[thick], b[thick])
+        mean_through = F + B
+        e_f[thick] = np.maximum(1.0 - mean_through, 0.0)
+        e_b[thick] = np.maximum(mean_through - np.exp(-0.5 * (a[thick] + b[thick])), 0.0)
+    return e_f, e_b
+
+
 def _transfer1d(tf, D, sf, gf, sb, gb):
-    knots = tf.transfer1d.s
+    """Pieces between the knots a segment crosses, taken at the knots themselves.
+
+    The knots are visited in the direction of travel; a knot that the segment
+    does not cross strictly sits at the segment's nearer end (a piece of zero
+    length). Each piece's length is its ``s`` span over ``|s_b - s_f|``, and its
+    end values are the knot's own (or the ends' samples), so a segment and its
+    reverse are cut into the same pieces with the same values, mirrored.
+    """
+    knots, rgba = tf.transfer1d.s, tf.transfer1d.rgba
     ds = sb - sf
-    with np.errstate(divide="ignore", invalid="ignore"):
-        crossings = (knots[None, :] - sf[:, None]) / ds[:, None]
-    crossings = np.where((crossings > 0) & (crossings < 1), crossings, 1.0)
-    bounds = np.sort(np.concatenate([np.zeros((len(D), 1)), crossings, np.ones((len(D), 1))], axis=1), axis=1)
-    t0, t1 = bounds[:, :-1], bounds[:, 1:]
-    front = tf.transfer1d.sample(sf[:, None] + ds[:, None] * t0)
-    back = tf.transfer1d.sample(sf[:, None] + ds[:, None] * t1)
-    thickness = ((t1 - t0) * D[:, None]) / tf.unit_distance
-    a, b = front[..., 3] * thickness, back[..., 3] * thickness
-    F, B = ramp_weights(a, b)
+    backwards = ds < 0
+    # Knot order along each segment: ascending when s increases, else descending.
+    order_s = np.where(backwards[:, None], knots[::-1][None, :], knots[None, :])
+    order_rgba = np.where(backwards[:, None, None], rgba[::-1][None], rgba[None])
+    lo, hi = np.minimum(sf, sb)[:, None], np.maximum(sf, sb)[:, None]
+    crossed = (order_s > lo) & (order_s < hi)
+    behind = np.where(backwards[:, None], order_s >= sf[:, None], order_s <= sf[:, None])
+    front, back = tf.transfer1d.sample(sf), tf.transfer1d.sample(sb)
+    values = np.where(crossed[..., None], order_rgba,
+                      np.where(behind[..., None], front[:, None], back[:, None]))
+    values = np.concatenate([front[:, None], values, back[:, None]], axis=1)
+    positions = np.concatenate([sf[:, None], np.clip(order_s, lo, hi), sb[:, None]], axis=1)
+    span = np.abs(ds)
+    moving = span > 0
+    fraction = np.abs(np.diff(positions, axis=1)) / np.where(moving, span, 1.0)[:, None]
+    fraction[~moving, 0] = 1.0       # s constant: one piece, the whole segment
+    thickness = fraction * (D / tf.unit_distance)[:, None]
+    a, b = values[:, :-1, 3] * thickness, values[:, 1:, 3] * thickness
     part_tau = 0.5 * (a + b)
-    # C = int rgb(x) tau'(x) exp(-tau) dx, integrated by parts (rgb linear in x).
-    mean_through = (F + B)[..., None]
-    part_rgb = (front[..., :3] * (1.0 - mean_through)
-                + back[..., :3] * (mean_through - np.exp(-part_tau)[..., None]))
+    e_f, e_b = emission_weights(a, b)
+    part_rgb = values[:, :-1, :3] * e_f[..., None] + values[:, 1:, :3] * e_b[..., None]
     before = np.exp(-(np.cumsum(part_tau, axis=1) - part_tau))
     return part_tau.sum(axis=1), np.einsum("kp,kpc->kc", before, part_rgb)
