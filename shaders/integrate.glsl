@@ -314,11 +314,23 @@ void piece_1d(float D, vec4 front, vec4 back, float t0, float t1, inout float T,
     float thick = (t1 - t0) * D / u_unit;
     float a = front.a * thick, b = back.a * thick;
     if (!(a > 0.0 || b > 0.0)) return;
-    vec2 FB = ramp_weights(a, b);
     float ptau = 0.5 * (a + b);
-    float mean = FB.x + FB.y;
-    // C = int rgb(x) tau'(x) exp(-tau(x)) dx, by parts (rgb linear on the piece).
-    rgb += T * (front.rgb * (1.0 - mean) + back.rgb * (mean - exp(-ptau)));
+    // C = front.rgb E_f + back.rgb E_b, E_f = int (1 - x) sigma e^-phi dx, E_b = int x sigma e^-phi dx
+    // (bivar.core.integrate.emission_weights). By parts E_f = 1 - (F + B), E_b = F + B - e^-tau,
+    // which cancel on thin pieces (all digits lost below tau ~ 1e-7 in float32): there 4-point
+    // Gauss-Legendre of the integrals themselves (< 6e-7 relative up to 0.5).
+    vec2 E;
+    if (max(a, b) <= 0.5) {
+        const vec4 X = vec4(0.0694318442, 0.3300094782, 0.6699905218, 0.9305681558);
+        const vec4 W = vec4(0.1739274226, 0.3260725774, 0.3260725774, 0.1739274226);
+        vec4 weight = W * (a * (1.0 - X) + b * X) * exp(-(a * (X * (1.0 - 0.5 * X)) + b * (0.5 * X * X)));
+        E = vec2(dot(1.0 - X, weight), dot(X, weight));
+    } else {
+        vec2 FB = ramp_weights(a, b);
+        float mean = FB.x + FB.y;
+        E = max(vec2(1.0 - mean, mean - exp(-ptau)), 0.0);
+    }
+    rgb += T * (front.rgb * E.x + back.rgb * E.y);
     T *= exp(-ptau);
     tau_total += ptau;
 }
