@@ -112,6 +112,65 @@ GALLERY = (
 )
 
 
+@dataclass(frozen=True)
+class Strip:
+    """One parameter of one entry, varied over ``values``: a row of small pictures for the user guide.
+
+    ``path`` names the transfer-function field (``widgets.*.half_width``: in
+    every widget; ``shading``: the whole shading block), or ``segments`` for
+    the approx mode's parts (``0`` meaning the analytic mode).
+    """
+
+    name: str
+    entry: str
+    path: str
+    values: tuple
+    caption: str
+    compare: bool = False   # report each picture's difference from the first (for modes)
+
+
+STRIP_SIZE = (256, 192)
+
+STRIPS = (
+    Strip("strip_g_range", "bluntfin_2d", "widgets.*.g.0", (0.0, 1.0, 3.0, 10.0),
+          "the bands' lower gradient bound g_min = 0, 1, 3, 10: raising it removes the homogeneous flow"),
+    Strip("strip_half_width", "lox_layers", "widgets.*.half_width", (0.004, 0.012, 0.03, 0.06),
+          "triangle bands' half width h = 0.004, 0.012, 0.03, 0.06: thin see-through layers to thick shells"),
+    Strip("strip_opacity", "lox_box", "widgets.*.opacity", (0.5, 1.5, 3.0, 10.0),
+          "a box's opacity (extinction per unit distance) 0.5, 1.5, 3, 10: from haze to an opaque skin"),
+    Strip("strip_shading", "notch_sine", "shading", ({"ambient": 1.0, "diffuse": 0.0},
+                                                     {"ambient": 0.6, "diffuse": 0.4},
+                                                     {"ambient": 0.25, "diffuse": 0.75},
+                                                     {"ambient": 0.0, "diffuse": 1.0}),
+          "ambient / diffuse 1 / 0, 0.6 / 0.4, 0.25 / 0.75, 0 / 1: the headlight shows the bands' shape"),
+    Strip("strip_silhouette", "lox_silhouette", "silhouette.power", (0.0, 1.0, 2.0, 4.0),
+          "silhouette power p = 0, 1, 2, 4: faces seen head on fade, edges seen side on stay"),
+    Strip("strip_segments", "bluntfin_gaussian", "segments", (0, 10, 4, 1),
+          "analytic, then approx with N = 10, 4, 1 parts per segment", compare=True),
+)
+
+
+def _set_field(tf: dict, path: str, value) -> None:
+    """Set ``path`` (dot-separated, ``*`` for every item of a list) in a transfer-function dict."""
+    keys = path.split(".")
+    targets = [tf]
+    for key in keys[:-1]:
+        step = []
+        for target in targets:
+            if key == "*":
+                step.extend(target)
+            else:
+                if isinstance(target, dict):
+                    target.setdefault(key, {})
+                step.append(target[int(key)] if isinstance(target, list) else target[key])
+        targets = step
+    for target in targets:
+        if isinstance(target, list):
+            target[int(keys[-1])] = value
+        else:
+            target[keys[-1]] = value
+
+
 def entry(name: str) -> Entry:
     for item in GALLERY:
         if item.name == name:
@@ -120,9 +179,9 @@ def entry(name: str) -> Entry:
 
 
 def render_arguments(item: Entry, samples: Path, out: Path, *, backend: str = "gl",
-                     width: int | None = None, height: int | None = None) -> list:
+                     width: int | None = None, height: int | None = None, tf_path=None) -> list:
     """The ``bivar render`` arguments that make ``item``'s picture at ``out`` (.png or .npy)."""
-    argv = ["render", *MESHES[item.mesh].cli_arguments(samples), "--tf", str(item.tf_path(samples)),
+    argv = ["render", *MESHES[item.mesh].cli_arguments(samples), "--tf", str(tf_path or item.tf_path(samples)),
             "--camera", str(item.camera_path(samples)), "--mode", item.mode, "--backend", backend,
             "--out", str(out)]
     if item.mode == "approx":
@@ -136,6 +195,38 @@ def render_arguments(item: Entry, samples: Path, out: Path, *, backend: str = "g
     return argv
 
 
+def render_strip(strip: Strip, samples: Path, out: Path, work: Path) -> dict:
+    """Render ``strip``'s pictures side by side into ``out`` (PNG), through ``bivar render``.
+
+    Returns each picture's max abs difference (premultiplied RGBA) from the first one.
+    """
+    import numpy as np
+
+    from . import cli
+    from .core.image import premultiplied_to_png_rgba, write_png
+
+    item = entry(strip.entry)
+    base = json.loads(item.tf_path(samples).read_text(encoding="utf-8"))
+    images = []
+    for k, value in enumerate(strip.values):
+        tf, variant = json.loads(json.dumps(base)), item
+        if strip.path == "segments":
+            variant = Entry(**{**item.__dict__, "mode": "approx" if value else "analytic", "segments": value or 10})
+        else:
+            _set_field(tf, strip.path, value)
+        tf_path = work / f"{strip.name}_{k}_tf.json"
+        tf_path.write_text(json.dumps(tf), encoding="utf-8")
+        npy = work / f"{strip.name}_{k}.npy"
+        argv = render_arguments(variant, samples, npy, width=STRIP_SIZE[0], height=STRIP_SIZE[1], tf_path=tf_path)
+        if cli.main(argv) != 0:
+            raise BivarError(f"strip {strip.name}: bivar render failed")
+        images.append(np.load(npy))
+    gap = np.zeros((STRIP_SIZE[1], 4, 4), np.float32)
+    row = np.concatenate([part for image in images for part in (image, gap)][:-1], axis=1)
+    write_png(out, premultiplied_to_png_rgba(row, BACKGROUND))
+    return {"max_abs": [float(np.abs(image - images[0]).max()) for image in images]}
+
+
 def histogram_arguments(item: Entry, samples: Path, out: Path) -> list:
     return ["histogram", *MESHES[item.mesh].cli_arguments(samples), "--tf", str(item.tf_path(samples)),
             "--out", str(out)]
@@ -146,11 +237,13 @@ def _shell(argv: list) -> str:
 
 
 def render_gallery(out_dir, *, samples=None, backend: str = "gl", names=None, histograms: bool = True,
-                   width: int | None = None, height: int | None = None) -> list:
-    """Render the gallery (or the entries ``names``) into ``out_dir``; returns one record per entry.
+                   strips: bool = True, width: int | None = None, height: int | None = None) -> tuple:
+    """Render the gallery (or the entries ``names``) into ``out_dir``.
 
     Each entry runs through ``bivar render`` (and ``bivar histogram``) in
-    this process, so the pictures are exactly what those commands give.
+    this process, so the pictures are exactly what those commands give; with
+    ``strips``, the user guide's parameter strips (GL backend) follow.
+    Returns (one record per entry, one per strip).
     """
     from . import cli
 
@@ -183,10 +276,23 @@ def render_gallery(out_dir, *, samples=None, backend: str = "gl", names=None, hi
             record["histogram"] = f"{GALLERY_DIR}/{item.name}_histogram.png"
         record["seconds"] = time.perf_counter() - clock
         records.append(record)
-    return records
+    strip_records = []
+    if strips:
+        import tempfile
+
+        with tempfile.TemporaryDirectory(prefix="bivar_strips_") as work:
+            for strip in STRIPS:
+                clock = time.perf_counter()
+                print(f"strip {strip.name}: {strip.entry}, {strip.path} = {strip.values}", flush=True)
+                result = render_strip(strip, samples, pictures / f"{strip.name}.png", Path(work))
+                strip_records.append({"name": strip.name, "entry": strip.entry, "caption": strip.caption,
+                                      "compare": strip.compare,
+                                      "picture": f"{GALLERY_DIR}/{strip.name}.png", **result,
+                                      "seconds": time.perf_counter() - clock})
+    return records, strip_records
 
 
-def write_index(records: list, path: Path, samples_label: str = "samples") -> None:
+def write_index(records: list, strip_records: list, path: Path) -> None:
     """``docs/gallery.md``: each picture with the figure it stands in for, what to look at, its command."""
     lines = ["# Gallery", "",
              "The paper's Section 6 figures, made with bivar on the sample meshes (the paper's own data "
@@ -201,6 +307,16 @@ def write_index(records: list, path: Path, samples_label: str = "samples") -> No
         if "histogram" in record:
             images += f" ![{record['name']} histogram]({record['histogram']})"
         lines += [images, "", "```sh", record["command"].replace(str(Path.cwd()) + "/", ""), "```", ""]
+    if strip_records:
+        lines += ["## One parameter at a time", "",
+                  f"Each row varies one field of a gallery entry's transfer function (or the mode), left to "
+                  f"right, at {STRIP_SIZE[0]}x{STRIP_SIZE[1]}; the numbers are each picture's max abs "
+                  "difference from the first (premultiplied RGBA).", ""]
+        for record in strip_records:
+            diffs = ", ".join(f"{d:.2g}" for d in record["max_abs"][1:])
+            note = f" (max abs from the first: {diffs})" if record["compare"] else ""
+            lines += [f"**{record['name']}** ({record['entry']}): {record['caption']}{note}.", "",
+                      f"![{record['name']}]({record['picture']})", ""]
     path.write_text("\n".join(lines), encoding="utf-8")
 
 
@@ -211,17 +327,20 @@ def _default_samples() -> Path:
 
 def cmd_gallery(args) -> int:
     clock = time.perf_counter()
-    records = render_gallery(args.out_dir, samples=args.samples, backend=args.backend, names=args.only,
-                             histograms=not args.no_histograms, width=args.width, height=args.height)
+    records, strip_records = render_gallery(
+        args.out_dir, samples=args.samples, backend=args.backend, names=args.only,
+        histograms=not args.no_histograms, strips=not (args.only or args.no_strips),
+        width=args.width, height=args.height)
     seconds = time.perf_counter() - clock
     out_dir = Path(args.out_dir)
     if not args.only:
-        write_index(records, out_dir / "gallery.md")
+        write_index(records, strip_records, out_dir / "gallery.md")
         print(f"wrote {out_dir / 'gallery.md'}")
     (out_dir / GALLERY_DIR / "timings.json").write_text(json.dumps(
         {"backend": args.backend, "total_seconds": seconds,
-         "entries": {r["name"]: r["seconds"] for r in records}}, indent=1) + "\n", encoding="utf-8")
-    print(f"gallery: {len(records)} pictures in {out_dir / GALLERY_DIR}, {seconds:.1f} s "
+         "entries": {r["name"]: r["seconds"] for r in records + strip_records}}, indent=1) + "\n", encoding="utf-8")
+    print(f"gallery: {len(records)} pictures and {len(strip_records)} parameter strips in "
+          f"{out_dir / GALLERY_DIR}, {seconds:.1f} s "
           f"(backend {args.backend})")
     return 0
 
@@ -241,4 +360,5 @@ def add_gallery_parser(commands) -> None:
     gallery.add_argument("--width", type=int, help="override every camera's width")
     gallery.add_argument("--height", type=int, help="override every camera's height")
     gallery.add_argument("--no-histograms", action="store_true", help="skip the histogram pictures")
+    gallery.add_argument("--no-strips", action="store_true", help="skip the user guide's parameter strips")
     gallery.set_defaults(run=cmd_gallery)
