@@ -28,7 +28,8 @@ BACKENDS = ("gl", "cpu")
 
 
 def _mesh_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("mesh", nargs="?", help="mesh file (.vtu, .vtk, .msh, .exo, ...)")
+    parser.add_argument("mesh", nargs="?", help="mesh file (.vtu, .vts, .vtr, .vti, .vtk; .exo, .msh, .vtm, ... "
+                                                "through VTK in a child process)")
     parser.add_argument("--xyz", help="PLOT3D grid file (instead of MESH)")
     parser.add_argument("--q", help="PLOT3D solution file (with --xyz)")
     parser.add_argument("--scalar", help="point array to render (default: the active scalars)")
@@ -315,6 +316,9 @@ def build_parser() -> argparse.ArgumentParser:
                              "cull/sort/upload/draw/readback_ms (cpu: sort, upload, readback are 0 and draw "
                              "is trace + integrate + composite)")
     render.set_defaults(run=cmd_render)
+
+    from .io.convert import add_convert_parser
+    add_convert_parser(commands)
 
     from .gallery import add_gallery_parser
     add_gallery_parser(commands)

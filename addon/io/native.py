@@ -39,6 +39,12 @@ __all__ = ["read_native", "parse_grid", "read_plot3d", "scan_arrays", "RawGrid",
 PLOT3D_SUFFIXES = (".bin", ".xyz", ".x", ".g", ".grd", ".p3d")
 #: File name endings of the VTK formats this module reads.
 NATIVE_SUFFIXES = (".vtu", ".vts", ".vtr", ".vti", ".vtk")
+# What to call the files of other formats in a message.
+_FOREIGN_NAMES = {".e": "an Exodus II", ".exo": "an Exodus II", ".ex2": "an Exodus II",
+                  ".msh": "a Gmsh", ".vtm": "a VTK multi-block",
+                  ".vtmb": "a VTK multi-block", ".pvtu": "a parallel VTK", ".pvts": "a parallel VTK",
+                  ".vtp": "a VTK PolyData", ".stl": "an STL surface", ".obj": "an OBJ surface",
+                  ".ply": "a PLY surface", ".cgns": "a CGNS", ".case": "an EnSight"}
 
 
 def _check_file(path: Path) -> None:
@@ -91,7 +97,7 @@ def parse_grid(path, progress=progress_stub) -> RawGrid:
     if suffix in NATIVE_SUFFIXES:
         raise MeshError(f"{path}: neither an XML VTK file nor a legacy VTK file "
                         f"(starts with {raw[:24]!r})")
-    raise NotNative(path, f"a {suffix or 'suffix-less'} file (not VTK XML, legacy VTK or PLOT3D)")
+    raise NotNative(path, _FOREIGN_NAMES.get(suffix, f"a {suffix or 'suffix-less'}") + " file")
 
 
 def guess_plot3d_solution(xyz) -> Path | None:
