@@ -117,7 +117,8 @@ class BIVAR_OT_import_tets(bpy.types.Operator, ImportHelper):
     bl_options = {"REGISTER", "UNDO"}
 
     filename_ext = ".vtu"
-    filter_glob: StringProperty(default="*.vtu;*.vtk;*.bin;*.xyz;*.x;*.g;*.grd;*.p3d", options={"HIDDEN"})
+    filter_glob: StringProperty(default="*.vtu;*.vts;*.vtr;*.vti;*.vtk;*.bin;*.xyz;*.x;*.g;*.grd;*.p3d",
+                                options={"HIDDEN"})
     scalar: StringProperty(name="Scalar", default="",
                            description="Array to use as s (\"Name\", \"Name:k\" or \"Name:magnitude\"); "
                                        "empty: the file's active scalars (PLOT3D: Density)")

@@ -42,6 +42,8 @@ CELL_NAMES = {1: "VERTEX", 2: "POLY_VERTEX", 3: "LINE", 4: "POLY_LINE", 5: "TRIA
               29: "TRIQUADRATIC_HEXAHEDRON", 42: "POLYHEDRON"}
 # 3D cell types that bivar cannot use (so the error says "no supported 3D cells", not "2D-only").
 OTHER_3D = {15, 16, 42, 32, 33, 34, 48, 49, 50, 51, 67, 68, 71, 72, 73, 74, 75, 76, 77, 78, 79, 80}
+#: Coordinates beyond this overflow float64 in the cell volumes (length cubed) and their ratios.
+COORDINATE_LIMIT = 1e100
 # VTK bookkeeping arrays that are never a useful default scalar.
 INTERNAL_ARRAYS = {"vtkGhostType", "vtkOriginalPointIds", "vtkOriginalCellIds", "vtkValidPointMask"}
 
@@ -384,6 +386,10 @@ def grid_to_mesh(grid: RawGrid, *, scalar: str | None = None, gmag: str | None =
     points = np.asarray(grid.coordinates(), dtype=np.float64)
     if points.shape != (n, 3):
         raise MeshError(f"{where}points have shape {points.shape}, expected ({n}, 3)")
+    reach = np.abs(points[np.isfinite(points)]).max(initial=0.0)
+    if reach > COORDINATE_LIMIT:
+        raise MeshError(f"{where}point coordinates reach {reach:.3g}; beyond {COORDINATE_LIMIT:g} the "
+                        "cell volumes (length cubed) overflow float64")
 
     if grid.dims is not None:
         dims = tuple(int(d) for d in grid.dims)

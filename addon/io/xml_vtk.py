@@ -287,7 +287,8 @@ class _XmlData:
                 values = np.array(words, dtype=np.float64)
         except (ValueError, OverflowError) as exc:
             raise MeshError(f"{self.where}DataArray {label!r}: not a number ({str(exc)[:80]})") from None
-        return values.astype(dtype.newbyteorder("="))
+        with np.errstate(over="ignore"):  # 1e300 as Float32 is inf, which the mesh checks name
+            return values.astype(dtype.newbyteorder("="))
 
     def _from_bytes(self, data: bytes, dtype, label: str) -> np.ndarray:
         if len(data) % dtype.itemsize:
