@@ -22,7 +22,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .core.errors import BivarError
+from .core.camera import MAX_IMAGE_SIDE
+from .core.errors import BivarError, NumericRangeError
 
 BACKENDS = ("gl", "cpu")
 
@@ -66,8 +67,12 @@ def cmd_info(args) -> int:
     mesh, seconds = _timed_load(args)
     summary = mesh_summary(mesh)
     bands = band_frequency_report(mesh)
+    _check_finite_report({"summary": summary})
     if args.json:
-        print(json.dumps({"summary": summary, "bands": bands, "import_seconds": seconds}, indent=2, default=float))
+        # A constant field has no band limit: its periods are infinite, written as null (JSON has no Infinity).
+        bands = {k: (None if isinstance(v, float) and math.isinf(v) else v) for k, v in bands.items()}
+        print(json.dumps({"summary": summary, "bands": bands, "import_seconds": seconds}, indent=2,
+                         default=float, allow_nan=False))
         return 0
     (x0, x1), (y0, y1), (z0, z1) = summary["bounds"]
     lines = [
@@ -90,17 +95,35 @@ def cmd_info(args) -> int:
     return 0
 
 
+def _check_finite_report(report, where: str = "") -> None:
+    """Refuse a report with an inf or NaN number (JSON has none), naming the entry (``summary.g_range[1]``)."""
+    if isinstance(report, dict):
+        for key, value in report.items():
+            _check_finite_report(value, f"{where}.{key}" if where else str(key))
+    elif isinstance(report, (list, tuple)):
+        for k, value in enumerate(report):
+            _check_finite_report(value, f"{where}[{k}]")
+    elif isinstance(report, (float, np.floating)) and not math.isfinite(report):
+        raise NumericRangeError(f"{where} is {report}: the mesh's values overflow float64 there (scalars "
+                                "near 1e307 give an infinite gradient); rescale the data")
+
+
 def cmd_histogram(args) -> int:
     from .core.analysis import histogram2d
     from .core.transfer import load_transfer_function
     from .plots import histogram_figure
 
+    bins = _whole_number("--bins", args.bins, 2, 8192)
     tf = load_transfer_function(args.tf) if args.tf else None
     mesh, _ = _timed_load(args)
+    _check_finite_report({"s range": [float(mesh.scalar.min()), float(mesh.scalar.max())],
+                          "g range": [float(mesh.gmag.min()), float(mesh.gmag.max())]})
     # Gradient magnitudes have long tails (the Blunt Fin's 99th percentile is
     # 26, its maximum 168): by default the g axis ends at the 99.5th percentile.
-    g_max = args.g_max if args.g_max else float(np.percentile(mesh.gmag, 99.5))
-    counts, s_edges, g_edges = histogram2d(mesh, bins=(args.bins, args.bins // 2),
+    g_max = float(np.percentile(mesh.gmag, 99.5)) if args.g_max is None else _real_option("--g-max", args.g_max)
+    if not g_max > float(mesh.gmag.min()):
+        raise BivarError(f"--g-max {args.g_max}: the g axis must end above the smallest g, {mesh.gmag.min():.6g}")
+    counts, s_edges, g_edges = histogram2d(mesh, bins=(bins, max(1, bins // 2)),
                                            g_range=(float(mesh.gmag.min()), g_max))
     footprints = [] if tf is None else [w.footprint(k, float(s_edges[0]), float(s_edges[-1]))
                                         for k, w in enumerate(tf.widgets)]
@@ -145,8 +168,8 @@ def _frame_count(text: str) -> int:
         frames = int(text)
     except ValueError:
         raise BivarError(f"--frames {text!r}: give a whole number of frames, 1 or more") from None
-    if frames < 1:
-        raise BivarError(f"--frames {frames}: give a whole number of frames, 1 or more")
+    if not 1 <= frames <= MAX_FRAMES:
+        raise BivarError(f"--frames {text}: give a whole number of frames, 1 to {MAX_FRAMES:,}")
     return frames
 
 
@@ -158,6 +181,67 @@ def _orbit_degrees(text: str) -> float:
     if not math.isfinite(degrees):
         raise BivarError(f"--orbit {text!r}: give the turn in degrees, a finite number such as 360")
     return degrees
+
+
+MAX_SEGMENTS = 1 << 20
+MAX_FRAMES = 100_000
+
+
+def _whole_number(option: str, text, lo: int, hi: int) -> int:
+    """``text`` as an int in ``[lo, hi]``, or one line naming the option."""
+    try:
+        value = int(str(text).strip())
+    except ValueError:
+        value = None
+    if value is None or not lo <= value <= hi:
+        raise BivarError(f"{option} {text!r}: give a whole number from {lo:,} to {hi:,}")
+    return value
+
+
+def _real_option(option: str, text: str) -> float:
+    """``text`` as a finite float, or one line naming the option."""
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not math.isfinite(value):
+        raise BivarError(f"{option} {text!r}: give a finite number")
+    return value
+
+
+def _background(text: str) -> list:
+    """``R,G,B`` as three finite linear values >= 0."""
+    try:
+        rgb = [float(v) for v in text.split(",")]
+    except ValueError:
+        rgb = []
+    if len(rgb) != 3 or not all(math.isfinite(v) and 0.0 <= v <= 1e30 for v in rgb):
+        raise BivarError(f"--background {text!r}: give three finite numbers >= 0 (linear RGB), e.g. 1,1,1")
+    return rgb
+
+
+def _reference_image(path: str, camera) -> np.ndarray:
+    """The ``--reference`` image: a float RGBA .npy of the camera's size, finite (checked before rendering)."""
+    try:
+        with open(path, "rb") as handle:
+            magic = handle.read(6)
+    except OSError as error:
+        raise BivarError(f"--reference {path}: cannot read it ({error.strerror})") from None
+    if magic != b"\x93NUMPY":
+        raise BivarError(f"--reference {path}: not a .npy file (no NumPy header)")
+    try:
+        reference = np.load(path, allow_pickle=False)
+    except (ValueError, OSError, EOFError) as error:
+        raise BivarError(f"--reference {path}: not a .npy array ({str(error).splitlines()[0][:80]})") from None
+    if not isinstance(reference, np.ndarray):
+        raise BivarError(f"--reference {path}: not a single .npy array (an .npz archive?)")
+    expected = (camera.height, camera.width, 4)
+    if reference.shape != expected or reference.dtype.kind not in "fiu":
+        raise BivarError(f"--reference {path}: a {reference.dtype} array of shape {reference.shape}, expected "
+                         f"float RGBA of shape {expected} (height, width, 4) as the render")
+    if not np.all(np.isfinite(reference)):
+        raise BivarError(f"--reference {path}: holds NaN or inf values")
+    return reference
 
 
 def _frame_split_ms(backend: str, seconds: dict) -> dict:
@@ -180,6 +264,7 @@ def _frame_split_ms(backend: str, seconds: dict) -> dict:
 
 def cmd_render(args) -> int:
     from .core.camera import load_camera, orbit_camera
+    from .core.limits import check_image_cost
     from .core.image import save_image
     from .core.render import RenderStats, image_error, render_cpu
     from .core.transfer import load_transfer_function
@@ -195,19 +280,18 @@ def cmd_render(args) -> int:
     stats_json = Path(args.stats_json) if args.stats_json else None
     if stats_json is not None and not stats_json.parent.is_dir():
         raise BivarError(f"--stats-json {stats_json}: folder {stats_json.parent} does not exist")
-    tf = load_transfer_function(args.tf)
-    camera = load_camera(args.camera)
-    if args.width or args.height:
-        camera = dataclasses.replace(camera, width=args.width or camera.width, height=args.height or camera.height)
     if frame_path(out, 1).suffix.lower() not in (".npy", ".png"):
         raise BivarError(f"--out {out}: use a .npy (float32 RGBA) or .png file name")
-    background = None
-    if args.background:
-        try:
-            background = [float(v) for v in args.background.split(",")]
-            assert len(background) == 3
-        except (ValueError, AssertionError):
-            raise BivarError(f"--background {args.background!r}: give three numbers, e.g. 1,1,1") from None
+    n_parts = _whole_number("--segments", args.segments, 1, MAX_SEGMENTS)
+    width = None if args.width is None else _whole_number("--width", args.width, 1, MAX_IMAGE_SIDE)
+    height = None if args.height is None else _whole_number("--height", args.height, 1, MAX_IMAGE_SIDE)
+    background = None if args.background is None else _background(args.background)
+    tf = load_transfer_function(args.tf)
+    camera = load_camera(args.camera)
+    if width is not None or height is not None:
+        camera = dataclasses.replace(camera, width=width or camera.width, height=height or camera.height)
+    reference = None if args.reference is None else _reference_image(args.reference, camera)
+    check_image_cost(camera.width, camera.height, args.backend)   # before the mesh is read
     if args.backend == "gl":
         # Fail early (before the import) when there is no EGL / GL 3.3.
         from .gl.context import shared_context
@@ -230,11 +314,11 @@ def cmd_render(args) -> int:
             clock = time.perf_counter()
             if renderer is not None:
                 stats = GLStats()
-                image = renderer.render(tf, view, mode=args.mode, n_parts=args.segments, stats=stats)
+                image = renderer.render(tf, view, mode=args.mode, n_parts=n_parts, stats=stats)
                 extra = f"order {stats.order}"
             else:
                 stats = RenderStats()
-                image = render_cpu(mesh, tf, view, mode=args.mode, n_parts=args.segments, stats=stats,
+                image = render_cpu(mesh, tf, view, mode=args.mode, n_parts=n_parts, stats=stats,
                                    progress=_progress_printer())
                 extra = f"{stats.segments:,} segments"
             seconds = time.perf_counter() - clock
@@ -265,15 +349,21 @@ def cmd_render(args) -> int:
                   "frames": records}
         stats_json.write_text(json.dumps(report, indent=1, allow_nan=False) + "\n", encoding="utf-8")
         print(f"wrote {stats_json}")
-    if args.reference:
-        reference = np.load(args.reference)
+    if reference is not None:
         error = image_error(image, reference)
         print(f"error against {args.reference}: RMSE {error['rmse']:.3e}, max abs {error['max_abs']:.3e}")
     return 0
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with its usage errors as one line, like every other bad input (exit status 2)."""
+
+    def error(self, message):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="bivar", description=__doc__.split("\n")[0])
+    parser = _Parser(prog="bivar", description=__doc__.split("\n")[0])
     commands = parser.add_subparsers(dest="command", required=True)
 
     info = commands.add_parser("info", help="print a mesh's size, ranges and band-frequency limit")
@@ -284,8 +374,8 @@ def build_parser() -> argparse.ArgumentParser:
     histogram = commands.add_parser("histogram", help="draw the 2D (s, g) histogram with widget footprints")
     _mesh_arguments(histogram)
     histogram.add_argument("--tf", help="transfer function whose widgets to draw over the histogram")
-    histogram.add_argument("--bins", type=int, default=256, help="bins along s (half as many along g)")
-    histogram.add_argument("--g-max", type=float, help="end of the g axis (default: 99.5th percentile of g)")
+    histogram.add_argument("--bins", default="256", help="bins along s, 2 to 8192 (half as many along g)")
+    histogram.add_argument("--g-max", help="end of the g axis (default: 99.5th percentile of g)")
     histogram.add_argument("--out", required=True, help="PNG file to write")
     histogram.set_defaults(run=cmd_histogram)
 
@@ -298,9 +388,11 @@ def build_parser() -> argparse.ArgumentParser:
                         help="gl: the GPU projected-tetrahedra pass (OpenGL 3.3 on EGL, headless; default); "
                              "cpu: the exact reference renderer")
     render.add_argument("--mode", choices=("analytic", "approx", "1d"), default="analytic")
-    render.add_argument("--segments", type=int, default=10, help="parts per segment in approx mode")
-    render.add_argument("--width", type=int, help="override the camera's width")
-    render.add_argument("--height", type=int, help="override the camera's height")
+    render.add_argument("--segments", default="10", metavar="N",
+                        help=f"parts per segment in approx mode (1 to {MAX_SEGMENTS:,}; the gl backend takes "
+                             "up to 1024)")
+    render.add_argument("--width", metavar="W", help="override the camera's width")
+    render.add_argument("--height", metavar="H", help="override the camera's height")
     render.add_argument("--background", help="PNG only: composite over this linear RGB colour, e.g. 1,1,1")
     render.add_argument("--reference", help="a reference .npy to report the RMSE and max error against "
                                             "(one frame only)")
@@ -334,6 +426,11 @@ def main(argv=None) -> int:
         return 2
     except OSError as error:
         print(f"bivar: error: {error}", file=sys.stderr)
+        return 2
+    except MemoryError:
+        # The cost checks (bivar.core.limits) should have refused this input up front.
+        print("bivar: error: out of memory: this input needs more than the machine has (the estimate before "
+              "the work missed it; please report the input)", file=sys.stderr)
         return 2
 
 

@@ -19,12 +19,12 @@ from __future__ import annotations
 
 import json
 import math
-import numbers
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from .documents import is_number, read_json_document, real, shown
 from .errors import CameraError
 
 FORMAT = "bivar-camera/1"
@@ -38,47 +38,36 @@ _FIELDS = ("format", "position", "target", "up", "fov_y", "ortho_height", "width
 _PARALLEL_TOL = 1e-9
 
 
+# Coordinates beyond this would overflow float64 in the camera's basis
+# (|target - position|^2); image sides beyond this are not an image.
+MAX_COORDINATE = 1e150
+MAX_IMAGE_SIDE = 1 << 20
+
+
 def _vector3(value, name: str) -> np.ndarray:
-    """Check that ``value`` is three finite numbers; return them as float64."""
-    if isinstance(value, (str, bytes)) or value is None:
-        raise CameraError(f"camera field '{name}' must be a list of 3 numbers, got {value!r}")
-    try:
-        items = list(value)
-    except TypeError:
-        raise CameraError(f"camera field '{name}' must be a list of 3 numbers, got {value!r}") from None
-    if len(items) != 3 or not all(
-            isinstance(v, numbers.Real) and not isinstance(v, bool) for v in items):
-        raise CameraError(f"camera field '{name}' must be a list of 3 numbers, got {value!r}")
-    vec = np.array([float(v) for v in items], dtype=np.float64)
-    if not np.all(np.isfinite(vec)):
-        raise CameraError(f"camera field '{name}' must be finite, got {vec.tolist()}")
+    """Check that ``value`` is three finite numbers of a sane size; return them as float64."""
+    if not isinstance(value, (list, tuple, np.ndarray)) or len(value) != 3:
+        raise CameraError(f"camera field '{name}' must be a list of 3 numbers, got {shown(value)}")
+    vec = np.array([real(v, CameraError, f"camera field '{name}' (item {k})") for k, v in enumerate(value)])
+    if np.abs(vec).max() > MAX_COORDINATE:
+        raise CameraError(f"camera field '{name}' has a coordinate of {np.abs(vec).max():.3g}: beyond "
+                          f"{MAX_COORDINATE:.0e} the view basis overflows float64; scale the scene")
     return vec
 
 
 def _number(value, name: str) -> float:
     """Check that ``value`` is one finite real number."""
-    if not isinstance(value, numbers.Real) or isinstance(value, bool):
-        raise CameraError(f"camera field '{name}' must be a number, got {value!r}")
-    out = float(value)
-    if not math.isfinite(out):
-        raise CameraError(f"camera field '{name}' must be finite, got {out}")
-    return out
+    return real(value, CameraError, f"camera field '{name}'")
 
 
 def _size(value, name: str) -> int:
-    """Check that ``value`` is a positive integer (an integral float is accepted)."""
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise CameraError(f"camera field '{name}' must be a positive integer, got {value!r}")
-    if isinstance(value, numbers.Integral):
-        out = int(value)
-    else:
-        fvalue = float(value)
-        if not (math.isfinite(fvalue) and fvalue.is_integer()):
-            raise CameraError(f"camera field '{name}' must be a positive integer, got {value!r}")
-        out = int(fvalue)
-    if out <= 0:
-        raise CameraError(f"camera field '{name}' must be a positive integer, got {value!r}")
-    return out
+    """Check that ``value`` is a positive integer (an integral float is accepted) of at most MAX_IMAGE_SIDE."""
+    number = real(value, CameraError, f"camera field '{name}'")
+    if not number.is_integer() or number <= 0:
+        raise CameraError(f"camera field '{name}' must be a positive integer, got {shown(value)}")
+    if number > MAX_IMAGE_SIDE:
+        raise CameraError(f"camera field '{name}' is {shown(value)} pixels, over the limit of {MAX_IMAGE_SIDE:,}")
+    return int(number)
 
 
 def _normalize(v: np.ndarray) -> np.ndarray:
@@ -136,11 +125,14 @@ class Camera:
         self.height = _size(self.height, "height")
 
         view = self.target - self.position
-        if not np.any(view != 0.0):
-            raise CameraError("camera field 'target' equals 'position': there is no view direction")
+        if not np.sum(view * view) > 0.0:
+            raise CameraError("camera field 'target' equals 'position' (or lies within rounding of it): "
+                              "there is no view direction")
+        if self.ortho_height is not None and self.ortho_height > MAX_COORDINATE:
+            raise CameraError(f"camera field 'ortho_height' is {self.ortho_height:.3g}, over {MAX_COORDINATE:.0e}")
         forward = _normalize(view)
         up_len = math.sqrt(float(np.dot(self.up, self.up)))
-        if up_len == 0.0:
+        if not up_len > 0.0:
             raise CameraError("camera field 'up' is the zero vector")
         side = np.cross(forward, self.up / up_len)
         if math.sqrt(float(np.dot(side, side))) <= _PARALLEL_TOL:
@@ -267,7 +259,7 @@ def camera_from_dict(data: dict, source: str = "camera") -> Camera:
     if not isinstance(data, dict):
         raise CameraError(f"{source}: a camera must be a JSON object, got {type(data).__name__}")
     if data.get("format") != FORMAT:
-        raise CameraError(f"{source}: field 'format' must be {FORMAT!r}, got {data.get('format')!r}")
+        raise CameraError(f"{source}: field 'format' must be {FORMAT!r}, got {shown(data.get('format'))}")
     unknown = sorted(set(data) - set(_FIELDS))
     if unknown:
         raise CameraError(f"{source}: unknown camera field {unknown[0]!r} (allowed: {', '.join(_FIELDS)})")
@@ -301,12 +293,7 @@ def load_camera(path_or_dict) -> Camera:
     if isinstance(path_or_dict, dict):
         return camera_from_dict(path_or_dict)
     path = Path(path_or_dict)
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise CameraError(f"{path}: cannot read camera file ({exc.strerror})") from None
-    except json.JSONDecodeError as exc:
-        raise CameraError(f"{path}: not valid JSON (line {exc.lineno}: {exc.msg})") from None
+    data = read_json_document(path, CameraError, "camera file")
     return camera_from_dict(data, source=str(path))
 
 
@@ -350,7 +337,7 @@ def orbit_camera(camera: Camera, degrees: float) -> Camera:
     >>> np.round(orbit_camera(cam, 90.0).position, 12).tolist()
     [0.0, 2.0, 1.0]
     """
-    if isinstance(degrees, bool) or not isinstance(degrees, numbers.Real) or not math.isfinite(float(degrees)):
+    if not is_number(degrees) or not math.isfinite(float(degrees)):
         raise CameraError(f"orbit angle must be a finite number of degrees, got {degrees!r}")
     a = math.radians(math.fmod(float(degrees), 360.0))
     if a == 0.0:

@@ -19,3 +19,11 @@ class TransferFunctionError(BivarError):
 
 class CameraError(BivarError):
     """A `bivar-camera/1` camera that fails validation."""
+
+
+class CostError(BivarError):
+    """Work or memory beyond what this machine has; the message gives the estimate and the limit."""
+
+
+class NumericRangeError(BivarError):
+    """Input whose sizes would overflow the floats of the pipeline (inf or NaN pixels, a blank image)."""

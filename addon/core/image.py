@@ -10,6 +10,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .errors import BivarError, NumericRangeError
+
 
 def linear_to_srgb(linear: np.ndarray) -> np.ndarray:
     """sRGB transfer curve of linear values in [0, 1] (values are clipped)."""
@@ -53,9 +55,12 @@ def write_png(path, pixels: np.ndarray) -> None:
 def save_image(path, image: np.ndarray, background=None) -> None:
     """Save a premultiplied linear RGBA float image as .npy (float32) or .png."""
     path = Path(path)
+    bad = int((~np.isfinite(image)).any(axis=-1).sum())
+    if bad:
+        raise NumericRangeError(f"{path}: not written, the image has {bad:,} pixels with NaN or inf values")
     if path.suffix.lower() == ".npy":
         np.save(path, image.astype(np.float32))
     elif path.suffix.lower() == ".png":
         write_png(path, premultiplied_to_png_rgba(image, background))
     else:
-        raise ValueError(f"unsupported image format {path.suffix!r}: use .npy or .png")
+        raise BivarError(f"unsupported image format {path.suffix!r}: use .npy or .png")

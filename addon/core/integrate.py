@@ -28,12 +28,17 @@ from __future__ import annotations
 
 import numpy as np
 
+from .limits import check_segment_cost, segment_costs
 from .ramp import ramp_weights
 from .transfer import TransferFunction, TransferFunctionError
 
 MODES = ("analytic", "approx", "1d")
 OPAQUE_DEPTH = 40.0
-_MAX_PIECES_PER_CHUNK = 2_000_000
+# Segments are integrated in runs of at most this many (piece x widget) units
+# (bivar.core.limits.segment_costs): about 640 MB of arrays.
+_MAX_UNITS_PER_CHUNK = 8_000_000
+# Intervals one quadrature batch may refine into (with 24 nodes each: ~25 MB per temporary array).
+_QUADRATURE_INTERVALS = 1 << 17
 
 
 def integrate_segments(tf: TransferFunction, length, s_front, g_front, s_back, g_back, *,
@@ -66,19 +71,17 @@ def integrate_segments(tf: TransferFunction, length, s_front, g_front, s_back, g
     (1.0, 0.632...)
     """
     D, sf, gf, sb, gb = (np.atleast_1d(np.asarray(x, float)) for x in (length, s_front, g_front, s_back, g_back))
-    if mode == "analytic":
-        return _chunked(_analytic, tf, D, sf, gf, sb, gb, _estimate_pieces(tf, sf, sb), progress)
-    if mode == "approx":
-        if int(n_parts) < 1:
-            raise ValueError(f"approx mode needs at least 1 part per segment, got {n_parts}")
-        return _chunked(lambda *a: _approx(*a, int(n_parts)), tf, D, sf, gf, sb, gb,
-                        np.full(len(D), int(n_parts) + 1.0), progress)
-    if mode == "1d":
-        if tf.transfer1d is None:
-            raise TransferFunctionError("mode 1d needs a 'transfer1d' in the transfer function")
-        return _chunked(_transfer1d, tf, D, sf, gf, sb, gb, np.full(len(D), len(tf.transfer1d.s) + 1.0),
-                        progress)
-    raise ValueError(f"unknown mode {mode!r}; expected one of {', '.join(MODES)}")
+    if mode not in MODES:
+        raise ValueError(f"unknown mode {mode!r}; expected one of {', '.join(MODES)}")
+    if mode == "approx" and not (isinstance(n_parts, (int, np.integer)) and n_parts >= 1):
+        raise TransferFunctionError(f"approx mode needs a whole number of parts per segment >= 1, got {n_parts!r}")
+    if mode == "1d" and tf.transfer1d is None:
+        raise TransferFunctionError("mode 1d needs a 'transfer1d' in the transfer function")
+    # Refused here when one segment's arrays or the whole work would not fit (bivar.core.limits).
+    cost = segment_costs(tf, mode, n_parts, sf, sb)
+    check_segment_cost(tf, mode, n_parts, cost)
+    kernel = {"analytic": _analytic, "approx": lambda *a: _approx(*a, int(n_parts)), "1d": _transfer1d}[mode]
+    return _chunked(kernel, tf, D, sf, gf, sb, gb, cost, progress)
 
 
 def _chunked(kernel, tf, D, sf, gf, sb, gb, cost, progress=None):
@@ -86,8 +89,8 @@ def _chunked(kernel, tf, D, sf, gf, sb, gb, cost, progress=None):
     tau = np.zeros(len(D))
     rgb = np.zeros((len(D), 3))
     running = np.cumsum(cost)
-    cuts = np.searchsorted(running, np.arange(1, int(running[-1] // _MAX_PIECES_PER_CHUNK) + 1)
-                           * _MAX_PIECES_PER_CHUNK) if len(D) else []
+    cuts = np.searchsorted(running, np.arange(1, int(running[-1] // _MAX_UNITS_PER_CHUNK) + 1)
+                           * _MAX_UNITS_PER_CHUNK) if len(D) else []
     bounds = np.unique(np.concatenate([[0], cuts, [len(D)]]).astype(int))
     for start, stop in zip(bounds[:-1], bounds[1:]):
         part = slice(start, stop)
@@ -150,15 +153,6 @@ def _band_peak_range(widget, sf, ds, lo, hi):
     k0 = np.floor((np.minimum(s_a, s_b) - widget.phase) / widget.period) - 1
     k1 = np.ceil((np.maximum(s_a, s_b) - widget.phase) / widget.period) + 1
     return k0, k1
-
-
-def _estimate_pieces(tf, sf, sb):
-    cost = np.full(len(sf), 2.0 + 2 * len(tf.widgets))
-    for widget in tf.widgets:
-        if widget.is_banded:
-            span = np.abs(sb - sf) / widget.period + 3
-            cost += len(widget.feature_offsets()) * span
-    return cost
 
 
 def _band_features(widget, sf, ds, lo, hi):
@@ -263,7 +257,14 @@ def _analytic(tf, D, sf, gf, sb, gb):
         deep = tau[rest] > OPAQUE_DEPTH
         end[deep] = _depth_crossing(depth_to, rest[deep], t0[rest][deep], t1[rest][deep])
         bound = np.where(paper, density[rest] * (end - t0[rest]), 1.0)
-        weights[rest] = adaptive_integrate(integrand, rest, t0[rest], end, scale=bound)
+        # In batches, so that the quadrature's (intervals x nodes x widgets) arrays stay bounded
+        # however many pieces a segment has (each piece is integrated on its own anyway).
+        max_intervals = max(64, min(_QUADRATURE_INTERVALS, (1 << 22) // len(widgets)))
+        size = max(1, max_intervals // 16)
+        for first in range(0, len(rest), size):
+            part = slice(first, first + size)
+            weights[rest[part]] = adaptive_integrate(integrand, rest[part], t0[rest[part]], end[part],
+                                                     scale=bound[part], max_intervals=max_intervals)
 
     colors = np.array([w.color for w in widgets])
     piece_rgb = weights @ colors

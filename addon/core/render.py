@@ -13,7 +13,9 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from .camera import Camera
+from .errors import NumericRangeError
 from .integrate import MODES, composite_front_to_back, integrate_segments
+from .limits import check_image_cost, check_ranges, check_trace_cost
 from .mesh import TetMesh
 from .raycast import TetInterpolator, trace_camera
 from .transfer import TransferFunction, visible_cells
@@ -90,6 +92,9 @@ def render_cpu(mesh: TetMesh, tf: TransferFunction, camera: Camera, *, mode: str
     clock = time.perf_counter()
 
     keep = visible_cells(mesh, tf, mode)
+    check_image_cost(camera.width, camera.height, "cpu")
+    check_ranges(mesh, tf, mode, "cpu", eye=camera.position)
+    check_trace_cost(camera.n_rays, int(keep.sum()))
     # Culled cells contribute nothing (every value inside them is outside every
     # widget), so tracing only the kept ones gives the same image.
     visible = replace(mesh, tets=mesh.tets[keep], degenerate=mesh.degenerate[keep])
@@ -121,7 +126,18 @@ def render_cpu(mesh: TetMesh, tf: TransferFunction, camera: Camera, *, mode: str
     color, through = composite_front_to_back(segments.ray, camera.n_rays, rgb, 1.0 - alpha)
     image = np.concatenate([color, (1.0 - through)[:, None]], axis=1)
     stats.seconds["composite"] = time.perf_counter() - clock
-    return image.reshape(camera.height, camera.width, 4).astype(np.float32)
+    image = image.reshape(camera.height, camera.width, 4).astype(np.float32)
+    check_finite_image(image, "the CPU reference")
+    return image
+
+
+def check_finite_image(image: np.ndarray, where: str) -> None:
+    """Refuse an image with a NaN or inf pixel (the range checks should have caught its input)."""
+    bad = ~np.isfinite(image).all(axis=-1)
+    if bad.any():
+        row, col = (int(v[0]) for v in np.nonzero(bad))
+        raise NumericRangeError(f"{where} produced {int(bad.sum()):,} non-finite pixels (first at row {row}, "
+                                f"column {col}): the input's values overflow float32 there")
 
 
 def image_error(image: np.ndarray, reference: np.ndarray) -> dict:

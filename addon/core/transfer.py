@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .documents import read_json_document, real, shown
 from .errors import TransferFunctionError
 from .profiles import ConstantProfile, CosineProfile, GaussianProfile, LinearProfile
 
@@ -28,54 +29,54 @@ EMISSION_MODELS = ("weighted", "paper")
 
 
 # ----------------------------------------------------------------------------
-# Validation helpers: every message names the widget and the field.
+# Validation helpers: every message names the field, e.g. "widgets[2].sigma[0]".
 
-def _finite(where: str, name: str, value) -> float:
-    try:
-        number = float(value)
-    except (TypeError, ValueError):
-        raise TransferFunctionError(f"{where}: {name} must be a number, got {value!r}") from None
-    if isinstance(value, bool) or not math.isfinite(number):
-        raise TransferFunctionError(f"{where}: {name} must be a finite number, got {value!r}")
-    return number
+def _finite(where: str, value) -> float:
+    return real(value, TransferFunctionError, where)
 
 
-def _positive(where: str, name: str, value) -> float:
-    number = _finite(where, name, value)
+def _positive(where: str, value) -> float:
+    number = _finite(where, value)
     if number <= 0:
-        raise TransferFunctionError(f"{where}: {name} must be > 0, got {value!r}")
+        raise TransferFunctionError(f"{where}: must be > 0, got {shown(value)}")
     return number
 
 
-def _non_negative(where: str, name: str, value) -> float:
-    number = _finite(where, name, value)
+def _non_negative(where: str, value) -> float:
+    number = _finite(where, value)
     if number < 0:
-        raise TransferFunctionError(f"{where}: {name} must be >= 0, got {value!r}")
+        raise TransferFunctionError(f"{where}: must be >= 0, got {shown(value)}")
     return number
 
 
-def _vector(where: str, name: str, value, length: int) -> tuple:
+def _vector(where: str, value, length: int) -> tuple:
     if not isinstance(value, (list, tuple)) or len(value) != length:
-        raise TransferFunctionError(f"{where}: {name} must be a list of {length} numbers, got {value!r}")
-    return tuple(_finite(where, f"{name}[{k}]", v) for k, v in enumerate(value))
+        raise TransferFunctionError(f"{where}: must be a list of {length} numbers, got {shown(value)}")
+    return tuple(_finite(f"{where}[{k}]", v) for k, v in enumerate(value))
 
 
-def _range(where: str, name: str, value) -> tuple:
-    lo, hi = _vector(where, name, value, 2)
+def _range(where: str, value) -> tuple:
+    lo, hi = _vector(where, value, 2)
     if lo > hi:
-        raise TransferFunctionError(f"{where}: {name} has lo > hi ({lo} > {hi})")
+        raise TransferFunctionError(f"{where}: has lo > hi ({lo} > {hi})")
     return lo, hi
 
 
 def _color(where: str, value) -> tuple:
-    rgb = _vector(where, "color", value, 3)
+    rgb = _vector(where, value, 3)
     if min(rgb) < 0:
-        raise TransferFunctionError(f"{where}: color components must be >= 0, got {list(value)}")
+        raise TransferFunctionError(f"{where}: components must be >= 0, got {list(rgb)}")
     return rgb
 
 
+def _object(where: str, value) -> dict:
+    if not isinstance(value, dict):
+        raise TransferFunctionError(f"{where}: must be an object, got {shown(value)}")
+    return value
+
+
 def _check_keys(where: str, data: dict, allowed: set) -> None:
-    unknown = sorted(set(data) - allowed)
+    unknown = sorted(map(str, set(data) - allowed))
     if unknown:
         raise TransferFunctionError(
             f"{where}: unknown field(s) {', '.join(unknown)}; allowed: {', '.join(sorted(allowed))}")
@@ -133,8 +134,12 @@ class Widget:
             out.update(center=self.center, sigma=self.sigma)
         if self.is_banded:
             lo, hi = max(self.s[0], s_lo), min(self.s[1], s_hi)
-            first = math.ceil((lo - self.phase) / self.period)
-            count = max(0, math.floor((hi - self.phase) / self.period) - first + 1)
+            first, last = (lo - self.phase) / self.period, (hi - self.phase) / self.period
+            if not (math.isfinite(first) and math.isfinite(last)):
+                out["peaks"] = []   # too many to draw (a period that is tiny beside the values)
+                return out
+            first = math.ceil(first)
+            count = max(0, math.floor(last) - first + 1)
             out["peaks"] = [self.phase + (first + k) * self.period for k in range(min(count, 500))]
         return out
 
@@ -279,38 +284,37 @@ WIDGET_TYPES = {cls.kind: cls for cls in (BoxWidget, GaussianWidget, TriangleBan
 
 
 def _parse_widget(index: int, data) -> Widget:
-    if not isinstance(data, dict):
-        raise TransferFunctionError(f"widgets[{index}]: must be an object, got {data!r}")
+    where = f"widgets[{index}]"
+    _object(where, data)
     kind = data.get("type")
-    if kind not in WIDGET_TYPES:
+    if not isinstance(kind, str) or kind not in WIDGET_TYPES:
         raise TransferFunctionError(
-            f"widgets[{index}]: unknown type {kind!r}; expected one of {', '.join(WIDGET_TYPES)}")
-    where = f"widgets[{index}] ({kind})"
+            f"{where}.type: unknown type {shown(kind)}; expected one of {', '.join(WIDGET_TYPES)}")
     common = {"type", "color", "opacity"}
-    for required in ("color", "opacity"):
-        if required not in data:
-            raise TransferFunctionError(f"{where}: missing field {required!r}")
-    color = _color(where, data["color"])
-    opacity = _non_negative(where, "opacity", data["opacity"])
+    fields = {"box": {"s", "g"}, "gaussian": {"center", "sigma", "support"}}.get(
+        kind, {"s", "g", "period", "phase", "half_width"})
+    _check_keys(f"{where} ({kind})", data, common | fields)
+    required = ("color", "opacity") + {"gaussian": ("center", "sigma"), "box": ("s", "g")}.get(
+        kind, ("s", "g", "period"))
+    for name in required:
+        if name not in data:
+            raise TransferFunctionError(f"{where} ({kind}): missing field {name!r}")
+    color = _color(f"{where}.color", data["color"])
+    opacity = _non_negative(f"{where}.opacity", data["opacity"])
     if kind == "box":
-        _check_keys(where, data, common | {"s", "g"})
-        return BoxWidget(color, opacity, s=_range(where, "s", data.get("s")), g=_range(where, "g", data.get("g")))
+        return BoxWidget(color, opacity, s=_range(f"{where}.s", data["s"]), g=_range(f"{where}.g", data["g"]))
     if kind == "gaussian":
-        _check_keys(where, data, common | {"center", "sigma", "support"})
-        sigma = _vector(where, "sigma", data.get("sigma"), 2)
+        sigma = _vector(f"{where}.sigma", data["sigma"], 2)
         for k, value in enumerate(sigma):
             if value <= 0:
-                raise TransferFunctionError(f"{where}: sigma[{k}] must be > 0, got {value}")
-        return GaussianWidget(color, opacity, center=_vector(where, "center", data.get("center"), 2),
-                              sigma=sigma, support=_positive(where, "support", data.get("support", 3.0)))
-    _check_keys(where, data, common | {"s", "g", "period", "phase", "half_width"})
-    if "period" not in data:
-        raise TransferFunctionError(f"{where}: missing field 'period'")
+                raise TransferFunctionError(f"{where}.sigma[{k}]: must be > 0, got {value}")
+        return GaussianWidget(color, opacity, center=_vector(f"{where}.center", data["center"], 2),
+                              sigma=sigma, support=_positive(f"{where}.support", data.get("support", 3.0)))
     half_width = data.get("half_width")
     return WIDGET_TYPES[kind](
-        color, opacity, s=_range(where, "s", data.get("s")), g=_range(where, "g", data.get("g")),
-        period=_positive(where, "period", data["period"]), phase=_finite(where, "phase", data.get("phase", 0.0)),
-        half_width=None if half_width is None else _positive(where, "half_width", half_width))
+        color, opacity, s=_range(f"{where}.s", data["s"]), g=_range(f"{where}.g", data["g"]),
+        period=_positive(f"{where}.period", data["period"]), phase=_finite(f"{where}.phase", data.get("phase", 0.0)),
+        half_width=None if half_width is None else _positive(f"{where}.half_width", half_width))
 
 
 # ----------------------------------------------------------------------------
@@ -347,20 +351,20 @@ class Transfer1D:
 
 def _parse_transfer1d(data) -> Transfer1D:
     where = "transfer1d"
-    if not isinstance(data, dict):
-        raise TransferFunctionError(f"{where}: must be an object with 's' and 'rgba'")
+    _object(where, data)
     _check_keys(where, data, {"s", "rgba"})
     knots, rgba = data.get("s"), data.get("rgba")
     if not isinstance(knots, list) or len(knots) < 1:
-        raise TransferFunctionError(f"{where}: s must be a non-empty list of knots")
+        raise TransferFunctionError(f"{where}.s: must be a non-empty list of knots, got {shown(knots)}")
     if not isinstance(rgba, list) or len(rgba) != len(knots):
-        raise TransferFunctionError(f"{where}: rgba must hold one [r, g, b, a] per knot ({len(knots)})")
-    s = np.array([_finite(where, f"s[{k}]", v) for k, v in enumerate(knots)])
-    values = np.array([_vector(where, f"rgba[{k}]", v, 4) for k, v in enumerate(rgba)])
+        raise TransferFunctionError(f"{where}.rgba: must hold one [r, g, b, a] per knot ({len(knots)})")
+    s = np.array([_finite(f"{where}.s[{k}]", v) for k, v in enumerate(knots)])
+    values = np.array([_vector(f"{where}.rgba[{k}]", v, 4) for k, v in enumerate(rgba)]).reshape(-1, 4)
     if np.any(np.diff(s) <= 0):
-        raise TransferFunctionError(f"{where}: s knots must be strictly increasing, got {knots}")
+        raise TransferFunctionError(f"{where}.s: knots must be strictly increasing, got {shown(knots)}")
     if np.any(values < 0):
-        raise TransferFunctionError(f"{where}: rgba values must be >= 0")
+        k = int(np.nonzero((values < 0).any(axis=1))[0][0])
+        raise TransferFunctionError(f"{where}.rgba[{k}]: values must be >= 0, got {values[k].tolist()}")
     return Transfer1D(s, values)
 
 
@@ -410,51 +414,39 @@ class TransferFunction:
 def parse_transfer_function(data: dict) -> TransferFunction:
     """Validate a `bivar-tf/1` document (already parsed JSON) and build it."""
     if not isinstance(data, dict):
-        raise TransferFunctionError("transfer function: the document must be a JSON object")
+        raise TransferFunctionError(f"transfer function: the document must be a JSON object, got {shown(data)}")
     if data.get("format") != FORMAT:
-        raise TransferFunctionError(f"transfer function: format must be {FORMAT!r}, got {data.get('format')!r}")
+        raise TransferFunctionError(f"format: must be {FORMAT!r}, got {shown(data.get('format'))}")
     _check_keys("transfer function", data,
                 {"format", "unit_distance", "emission", "widgets", "transfer1d", "shading", "silhouette"})
     emission = data.get("emission", "weighted")
-    if emission not in EMISSION_MODELS:
-        raise TransferFunctionError(
-            f"transfer function: emission must be one of {', '.join(EMISSION_MODELS)}, got {emission!r}")
+    if not isinstance(emission, str) or emission not in EMISSION_MODELS:
+        raise TransferFunctionError(f"emission: must be one of {', '.join(EMISSION_MODELS)}, got {shown(emission)}")
     widgets = data.get("widgets", [])
     if not isinstance(widgets, list):
-        raise TransferFunctionError("transfer function: widgets must be a list")
-    shading = data.get("shading", {})
-    if not isinstance(shading, dict):
-        raise TransferFunctionError("shading: must be an object")
+        raise TransferFunctionError(f"widgets: must be a list, got {shown(widgets)}")
+    shading = _object("shading", data.get("shading", {}))
     _check_keys("shading", shading, {"ambient", "diffuse", "specular", "shininess"})
-    silhouette = data.get("silhouette", {})
-    if not isinstance(silhouette, dict):
-        raise TransferFunctionError("silhouette: must be an object")
+    silhouette = _object("silhouette", data.get("silhouette", {}))
     _check_keys("silhouette", silhouette, {"power"})
     return TransferFunction(
         widgets=tuple(_parse_widget(k, w) for k, w in enumerate(widgets)),
-        unit_distance=_positive("transfer function", "unit_distance", data.get("unit_distance", 1.0)),
+        unit_distance=_positive("unit_distance", data.get("unit_distance", 1.0)),
         emission=emission,
         transfer1d=None if data.get("transfer1d") is None else _parse_transfer1d(data["transfer1d"]),
-        shading=Shading(**{k: _non_negative("shading", k, shading.get(k, getattr(Shading, k)))
+        shading=Shading(**{k: _non_negative(f"shading.{k}", shading.get(k, getattr(Shading, k)))
                            for k in ("ambient", "diffuse", "specular", "shininess")}),
-        silhouette_power=_non_negative("silhouette", "power", silhouette.get("power", 0.0)))
+        silhouette_power=_non_negative("silhouette.power", silhouette.get("power", 0.0)))
 
 
 def load_transfer_function(source) -> TransferFunction:
-    """Load a transfer function from a path, a JSON string or a dict."""
+    """Load a transfer function from a path or a dict (see `bivar.core.documents` for the file checks)."""
     if isinstance(source, TransferFunction):
         return source
     if isinstance(source, dict):
         return parse_transfer_function(source)
     path = Path(source)
-    try:
-        text = path.read_text()
-    except OSError as error:
-        raise TransferFunctionError(f"{path}: cannot read transfer function ({error.strerror})") from None
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as error:
-        raise TransferFunctionError(f"{path}: not valid JSON ({error})") from None
+    data = read_json_document(path, TransferFunctionError, "transfer function")
     try:
         return parse_transfer_function(data)
     except TransferFunctionError as error:

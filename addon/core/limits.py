@@ -1,0 +1,263 @@
+"""What a render may cost and which input sizes its floating point can hold: the checks in one place.
+
+Two kinds of refusal, both before the work starts:
+
+- **Cost** (`CostError`): memory a step would take beyond what the machine has
+  free now (``MemAvailable`` in /proc/meminfo, else ``os.sysconf``; at most
+  `MEMORY_FRACTION` of it), or an estimated run time beyond
+  `time_limit_seconds` (10 minutes, or ``BIVAR_MAX_SECONDS``). The message
+  gives the estimate and the limit.
+- **Range** (`NumericRangeError`): values that would overflow the floats of a
+  backend (float64 on the CPU, float32 on the GPU and in every image): an
+  optical depth, a colour, a Gaussian's or a band's argument, a camera too far
+  from the mesh, a mesh whose gradient overflowed. Where such input went
+  through before, the image came out with inf or NaN pixels, or blank.
+
+The estimates are deliberately simple (per-segment and per-pixel counts times
+bytes or seconds measured on the CPU reference); they are meant to catch the
+inputs that are off by orders of magnitude, not to predict a render's time.
+"""
+from __future__ import annotations
+
+import math
+import os
+
+import numpy as np
+
+from .errors import CostError, NumericRangeError
+
+MEMORY_FRACTION = 0.5
+DEFAULT_TIME_LIMIT = 600.0
+
+# Bytes the CPU reference holds per pixel (rays, the float64 image and its
+# compositing arrays) and per traced segment (ids, lengths, values, colours).
+CPU_BYTES_PER_PIXEL = 200
+CPU_BYTES_PER_SEGMENT = 400
+# Bytes per (piece, widget) pair in the analytic integrator's arrays, and
+# per (part or knot) of one segment in approx / 1d mode.
+BYTES_PER_PIECE_WIDGET = 200
+BYTES_PER_PART = 160
+# Bytes the GL pass holds per pixel (RGBA32F target, the read-back copy, the flipped image).
+GL_BYTES_PER_PIXEL = 64
+# Seconds per (piece, widget) unit of the analytic CPU integrator and per
+# (part, widget) unit of approx mode: the fastest measured on the Blunt Fin
+# (2e-7 .. 4e-6 s per unit), so that the estimate refuses only what is far out.
+SECONDS_PER_PIECE_WIDGET = 2e-7
+SECONDS_PER_PART = 1e-7
+# Pieces whose colour needs quadrature (Gaussian or sine profiles with paper emission, or
+# overlapping widgets): 1e-5 .. 4e-5 s per (piece, widget) measured.
+SECONDS_PER_QUADRATURE_UNIT = 5e-6
+
+# Largest magnitudes a backend computes with (with room for sums and squares).
+FLOAT_LIMITS = {"cpu": 1e100, "gl": 1e30}
+# A pixel's colour must fit the float32 image.
+MAX_PIXEL = 1e30
+# The camera may be this many mesh diagonals away before the mesh is below
+# the rounding of the rays' origins.
+MAX_CAMERA_DISTANCE = 1e8
+
+
+def available_memory() -> int:
+    """Bytes of memory free for new allocations now (MemAvailable), or the free physical pages."""
+    try:
+        with open("/proc/meminfo", encoding="ascii") as handle:
+            for line in handle:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        return int(os.sysconf("SC_AVPHYS_PAGES")) * int(os.sysconf("SC_PAGE_SIZE"))
+    except (ValueError, OSError, AttributeError):
+        return 4 << 30   # no way to ask (not Linux): assume a small machine
+
+
+def memory_limit() -> int:
+    """The most bytes one step may allocate: `MEMORY_FRACTION` of the memory available now."""
+    return int(MEMORY_FRACTION * available_memory())
+
+
+def time_limit_seconds() -> float:
+    """The longest estimated run time a render may start with (``BIVAR_MAX_SECONDS`` overrides)."""
+    try:
+        value = float(os.environ.get("BIVAR_MAX_SECONDS", DEFAULT_TIME_LIMIT))
+    except ValueError:
+        return DEFAULT_TIME_LIMIT
+    return value if value > 0 else DEFAULT_TIME_LIMIT
+
+
+def format_bytes(n: float) -> str:
+    for unit, size in (("TB", 1e12), ("GB", 1e9), ("MB", 1e6), ("KB", 1e3)):
+        if n >= size:
+            return f"{n / size:.3g} {unit}"
+    return f"{n:.0f} B"
+
+
+def check_memory(nbytes: float, what: str, advice: str) -> None:
+    """Refuse a step that would allocate ``nbytes`` beyond `memory_limit`."""
+    limit = memory_limit()
+    if not nbytes <= limit:
+        raise CostError(f"{what} would need about {format_bytes(nbytes)} of memory, over the limit of "
+                        f"{format_bytes(limit)} ({MEMORY_FRACTION:.0%} of the {format_bytes(available_memory())} "
+                        f"available now); {advice}")
+
+
+def check_time(seconds: float, what: str, advice: str) -> None:
+    """Refuse work estimated to take longer than `time_limit_seconds`."""
+    limit = time_limit_seconds()
+    if not seconds <= limit:
+        raise CostError(f"{what} would take about {seconds:.3g} s, over the limit of {limit:.0f} s "
+                        f"(BIVAR_MAX_SECONDS); {advice}")
+
+
+# ----------------------------------------------------------------------------
+# Cost
+
+def check_image_cost(width: int, height: int, backend: str) -> None:
+    """Memory for a ``width x height`` image on ``backend`` ("cpu" or "gl")."""
+    per_pixel = CPU_BYTES_PER_PIXEL if backend == "cpu" else GL_BYTES_PER_PIXEL
+    check_memory(float(width) * float(height) * per_pixel, f"a {width}x{height} image on the {backend} backend",
+                 "render a smaller image (--width/--height)")
+
+
+def segment_costs(tf, mode: str, n_parts: int, s_front, s_back) -> np.ndarray:
+    """Per segment, the size of its arrays in "units" (pieces x widgets, parts, knots)."""
+    if mode == "approx":
+        return np.full(len(s_front), (float(n_parts) + 1.0) * (len(tf.widgets) + 1.0))
+    if mode == "1d":
+        return np.full(len(s_front), len(tf.transfer1d.s) + 2.0)
+    lit = max(1, sum(1 for w in tf.widgets if w.opacity > 0))
+    pieces = np.full(len(s_front), 2.0 + 2 * lit)
+    span = np.abs(np.asarray(s_back, float) - np.asarray(s_front, float))
+    for widget in tf.widgets:
+        if widget.is_banded and widget.opacity > 0:
+            with np.errstate(over="ignore"):
+                pieces += len(widget.feature_offsets()) * (span / widget.period + 3)
+    return pieces * lit
+
+
+def check_segment_cost(tf, mode: str, n_parts: int, cost: np.ndarray) -> None:
+    """Refuse integrating segments whose arrays (one segment cannot be split) or total work are too large."""
+    if len(cost) == 0:
+        return
+    worst, total = float(cost.max()), float(cost.sum())
+    per_unit = BYTES_PER_PART if mode != "analytic" else BYTES_PER_PIECE_WIDGET
+    advice = {"approx": "use fewer parts per segment (--segments)",
+              "1d": "use fewer knots",
+              "analytic": "use fewer widgets, wider band periods, or --mode approx"}[mode]
+    check_memory(worst * per_unit, f"one segment in {mode} mode ({worst:.3g} pieces x widgets)", advice)
+    seconds = total * (SECONDS_PER_PART if mode != "analytic" else
+                       SECONDS_PER_QUADRATURE_UNIT if may_need_quadrature(tf) else SECONDS_PER_PIECE_WIDGET)
+    check_time(seconds, f"integrating {len(cost):,} segments in {mode} mode ({total:.3g} pieces x widgets)", advice)
+
+
+def may_need_quadrature(tf) -> bool:
+    """Whether some piece's colour may need quadrature (``integrate._analytic``'s last branch):
+    a Gaussian or sine profile with paper emission, or several lit widgets that can overlap."""
+    lit = [w for w in tf.widgets if w.opacity > 0]
+    curved = any(w.kind in ("gaussian", "sine_bands") for w in lit)
+    return curved and (tf.emission == "paper" or len(lit) > 1)
+
+
+def check_trace_cost(n_pixels: int, n_cells: int) -> None:
+    """Memory of the traced segments, estimated as pixels x cells a ray crosses (~ 2 n^(1/3))."""
+    segments = float(n_pixels) * 2.0 * max(1.0, n_cells) ** (1.0 / 3.0)
+    check_memory(segments * CPU_BYTES_PER_SEGMENT, f"tracing about {segments:.3g} segments",
+                 "render a smaller image")
+
+
+# ----------------------------------------------------------------------------
+# Ranges
+
+def check_ranges(mesh, tf, mode: str, backend: str, eye=None) -> None:
+    """Refuse input whose sizes overflow the floats of ``backend`` ("cpu": float64, "gl": float32).
+
+    Checked: the mesh's values and gradient finite; the optical depth a ray
+    can reach (the summed opacity over the unit distance, times the mesh's
+    diagonal); the brightest pixel (colour times shading, and with paper
+    emission times the depth in unit distances) within float32; each
+    Gaussian's and band's argument (the data's distance from the centre over
+    sigma, the data's span over the band's half width); the camera's distance
+    from the mesh (``eye``, in the mesh's frame, when given).
+    """
+    big = FLOAT_LIMITS[backend]
+    points = mesh.points
+    if not (np.all(np.isfinite(mesh.scalar)) and np.all(np.isfinite(mesh.gmag))):
+        raise NumericRangeError(f"the mesh's scalar or gradient magnitude is not finite (largest |s| "
+                                f"{_largest(mesh.scalar):.3g}): the gradient overflowed float64; rescale the data")
+    lo, hi = points.min(axis=0), points.max(axis=0)
+    with np.errstate(over="ignore", invalid="ignore"):
+        diagonal = float(np.sqrt(np.sum((hi - lo) ** 2)))
+    if not (math.isfinite(diagonal) and diagonal < big):
+        raise NumericRangeError(f"the mesh spans {diagonal:.3g} units, too large for the {backend} backend "
+                                f"(at most {big:.0e}); scale the mesh")
+    s_lo, s_hi = float(mesh.scalar.min()), float(mesh.scalar.max())
+    g_lo, g_hi = float(mesh.gmag.min()), float(mesh.gmag.max())
+    u = tf.unit_distance
+    if mode == "1d":
+        extinction = float(tf.transfer1d.rgba[:, 3].max()) if tf.transfer1d is not None else 0.0
+        colours = [tf.transfer1d.rgba[:, :3].max()] if tf.transfer1d is not None else [0.0]
+    else:
+        extinction = float(sum(w.opacity for w in tf.widgets))
+        colours = [max(w.color) for w in tf.widgets] or [0.0]
+    with np.errstate(over="ignore"):
+        depth = extinction * diagonal / u
+    if not depth <= big:
+        raise NumericRangeError(f"unit_distance {u:.3g} with opacities up to {extinction:.3g} over a mesh "
+                                f"{diagonal:.3g} across gives optical depths of {depth:.3g}, beyond the "
+                                f"{backend} backend's {big:.0e}; raise unit_distance")
+    shading = tf.shading.ambient + tf.shading.diffuse + tf.shading.specular
+    emitters = len(tf.widgets) if mode != "1d" else 1
+    pixel = float(max(colours)) * max(shading, 1.0)
+    if tf.emission == "paper" and mode != "1d":
+        pixel *= emitters * max(1.0, diagonal / u)
+    if not pixel <= MAX_PIXEL:
+        raise NumericRangeError(f"colours up to {max(colours):.3g}"
+                                + (f" (paper emission over {diagonal / u:.3g} unit distances)"
+                                   if tf.emission == "paper" and mode != "1d" else "")
+                                + f" can make a pixel of {pixel:.3g}, beyond float32 images ({MAX_PIXEL:.0e}); "
+                                  "scale the colours down")
+    if mode != "1d":
+        for index, widget in enumerate(tf.widgets):
+            _check_widget(index, widget, (s_lo, s_hi), (g_lo, g_hi), big, backend)
+    if eye is not None:
+        _check_eye(np.asarray(eye, float), lo, hi, diagonal)
+
+
+def _largest(values) -> float:
+    finite = np.asarray(values)[np.isfinite(values)]
+    return float(np.abs(finite).max()) if len(finite) else float("nan")
+
+
+def _check_widget(index, widget, s_range, g_range, big, backend):
+    where = f"widgets[{index}]"
+    if widget.kind == "gaussian":
+        for axis, (lo, hi), centre, sigma in (("s", s_range, widget.center[0], widget.sigma[0]),
+                                               ("g", g_range, widget.center[1], widget.sigma[1])):
+            with np.errstate(over="ignore"):
+                reach = max(abs(lo - centre), abs(hi - centre), abs(hi - lo)) / sigma
+            if not reach <= math.sqrt(big):
+                k = 0 if axis == "s" else 1
+                raise NumericRangeError(
+                    f"{where}.sigma[{k}] = {sigma:.3g} is {reach:.3g} times smaller than the distance of the "
+                    f"data's {axis} from the centre: its exponent overflows the {backend} backend's floats "
+                    f"(at most {math.sqrt(big):.0e}); widen sigma")
+    elif widget.is_banded:
+        span = max(s_range[1] - s_range[0], abs(s_range[0]), abs(s_range[1]))
+        for name, width in (("half_width", widget.h), ("period", widget.period)):
+            with np.errstate(over="ignore"):
+                ratio = span / width
+            if not ratio <= big:
+                raise NumericRangeError(
+                    f"{where}.{name} = {width:.3g} beside data values up to {span:.3g} ({ratio:.3g} times "
+                    f"larger) overflows the {backend} backend's floats (at most {big:.0e}); widen the bands")
+
+
+def _check_eye(eye, lo, hi, diagonal):
+    centre = 0.5 * (lo + hi)
+    distance = float(np.linalg.norm(eye - centre))
+    size = max(diagonal, 1e-300)
+    if distance > MAX_CAMERA_DISTANCE * size:
+        raise NumericRangeError(f"the camera is {distance:.3g} from the mesh's centre, {distance / size:.3g} "
+                                f"times the mesh's size (at most {MAX_CAMERA_DISTANCE:.0e}): the mesh would lie "
+                                "below the rounding of the rays; move the camera closer")
