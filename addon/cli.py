@@ -409,6 +409,9 @@ def build_parser() -> argparse.ArgumentParser:
                              "is trace + integrate + composite)")
     render.set_defaults(run=cmd_render)
 
+    from .doctor import add_parser as add_doctor_parser
+    add_doctor_parser(commands)
+
     from .io.convert import add_convert_parser
     add_convert_parser(commands)
 
