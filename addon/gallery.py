@@ -19,7 +19,6 @@ bpy, GL or VTK at module level: the Blender extension ships this module.
 """
 from __future__ import annotations
 
-import argparse
 import json
 import time
 from dataclasses import dataclass
@@ -83,13 +82,14 @@ GALLERY = (
           caption="1D bands in density: the free stream and the plate's boundary layer fill the view"),
     Entry("bluntfin_2d", "Figure 2 (b), Blunt Fin: the same bands, limited to high gradient magnitude",
           "bluntfin", "bluntfin", tf="bluntfin_bands",
-          caption="the same bands where |grad| is high: homogeneous flow goes transparent, the bow shock "
-                  "and the vortex under it stand out"),
+          caption="the same bands only where |grad| > 3: the homogeneous flow goes transparent and the "
+                  "bow shock around the fin's nose and the layers at its root stand out"),
     Entry("lox_box", "Figure 5 (a), uniform 2D widget (M6 Wing in the paper): LOx post", "lox", "lox",
           caption="one box over (pressure, |grad|): only the steep pressure layer around the post shows"),
     Entry("bluntfin_gaussian", "Figure 5 (b), 2D Gaussian widget (X38 in the paper): Blunt Fin",
           "bluntfin", "bluntfin",
-          caption="a Gaussian on the shock's (density, |grad|) peak: the bow shock as a soft sheet"),
+          caption="a Gaussian on the shock's (density, |grad|) peak (blue) and one on the compressed air "
+                  "behind it (orange): the bow shock as a thin curved sheet before the fin's nose"),
     Entry("notch_triangle", "Figure 6 (a), triangle bands without lighting (Heatsink in the paper): "
           "notched plate", "notch", "notch",
           caption="stress contours as flat triangle-wave bands, crowding at the notch root"),
@@ -97,12 +97,12 @@ GALLERY = (
           "notched plate", "notch", "notch",
           caption="raised-cosine bands shaded by the stress gradient: the bands read as curved sheets"),
     Entry("bluntfin_gaussian_analytic", "Figure 7 (left), analytic pre-integration, Gaussian widget "
-          "(X38 in the paper): Blunt Fin", "bluntfin", "bluntfin", tf="bluntfin_gaussian",
-          caption="exact segment integrals of the Gaussian"),
+          "(X38 in the paper): Blunt Fin", "bluntfin", "bluntfin_nose", tf="bluntfin_gaussian",
+          caption="the Figure 5 (b) Gaussians seen close to the fin's nose, integrated exactly along each ray"),
     Entry("bluntfin_gaussian_approx", "Figure 7 (right), approximated pre-integration, N = 10, same "
-          "Gaussian: Blunt Fin", "bluntfin", "bluntfin", mode="approx", segments=10,
+          "Gaussian: Blunt Fin", "bluntfin", "bluntfin_nose", mode="approx", segments=10,
           tf="bluntfin_gaussian",
-          caption="10 linear parts per segment: the same picture, slightly off where the Gaussian is steep"),
+          caption="10 linear parts per cell crossing: the same picture, within 1e-3 of the exact one"),
     Entry("lox_layers", "Figure 9 (top), semi-transparent iso-layers from narrow bands (Delta Wing in the "
           "paper): LOx post", "lox", "lox",
           caption="narrow triangle bands give nested, see-through pressure iso-layers"),
@@ -269,11 +269,12 @@ def render_gallery(out_dir, *, samples=None, backend: str = "gl", names=None, hi
             raise BivarError(f"gallery entry {item.name}: bivar render failed")
         record = {"name": item.name, "figure": item.figure, "caption": item.caption, "command": _shell(argv),
                   "picture": f"{GALLERY_DIR}/{item.name}.png"}
-        if histograms:
-            hist = histogram_arguments(item, samples, pictures / f"{item.name}_histogram.png")
-            if cli.main(hist) != 0:
-                raise BivarError(f"gallery entry {item.name}: bivar histogram failed")
-            record["histogram"] = f"{GALLERY_DIR}/{item.name}_histogram.png"
+        if histograms:   # one per transfer function: entries that share one share its histogram
+            histogram = f"{GALLERY_DIR}/{item.tf_name}_histogram.png"
+            if not any(r.get("histogram") == histogram for r in records):
+                if cli.main(histogram_arguments(item, samples, out_dir / histogram)) != 0:
+                    raise BivarError(f"gallery entry {item.name}: bivar histogram failed")
+            record["histogram"] = histogram
         record["seconds"] = time.perf_counter() - clock
         records.append(record)
     strip_records = []
