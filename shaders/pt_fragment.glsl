@@ -26,8 +26,9 @@
 // u_ray_a, u_ray_b, u_ray_depth, u_to_local, flat inputs v_p0..v_p3 (inward
 // planes, cell frame), v_s, v_g, v_nx, v_ny, v_nz (fields anchored at P0) and
 // v_anchor (P0, cell frame), output frag_color; and what integrate.glsl /
-// shading.glsl need. SCENE_DEPTH_CLIP (Blender's viewport) also needs
-// sampler2D scene_depth (u_depth_scale texels per pixel), vec4 u_clip_z, u_clip_w.
+// shading.glsl need. SCENE_DEPTH_CLIP (Blender's viewport and renders) also needs
+// sampler2D scene_depth (u_depth_scale texels per pixel), vec4 u_clip_z, u_clip_w;
+// VIEW_RANGE (a render camera's clip start and end) vec2 u_view_range.
 #include "special.glsl"
 
 #ifdef WIDGET_MASK
@@ -92,12 +93,19 @@ void main()
     clip_plane(v_p1, Q, w, z_in, z_out);
     clip_plane(v_p2, Q, w, z_in, z_out);
     clip_plane(v_p3, Q, w, z_in, z_out);
+#ifdef VIEW_RANGE
+    // The view depth of X(z) is u_ray_depth + z (w . forward = 1, Q at depth u_ray_depth).
+    z_in = max(z_in, u_view_range.x - u_ray_depth);
+    z_out = min(z_out, u_view_range.y - u_ray_depth);
+#endif
 #ifdef SCENE_DEPTH_CLIP
     // An opaque surface of the host scene ends the ray where it is: the scene's
-    // window depth at this pixel, turned back into the ray parameter. Clip z
-    // and w are linear in u_ray_depth + z (u_clip_z, u_clip_w: rows of the host's
-    // projection x view, for eye-relative points), so (z0 + z1 k) / (w0 + w1 k) = depth.
-    float scene = 2.0 * texelFetch(scene_depth, ivec2(pixel * u_depth_scale), 0).r - 1.0;
+    // depth value at this pixel (1 or more: no surface), turned back into the
+    // ray parameter. It is the ratio of two rows linear in world points (a
+    // window depth buffer: the z and w rows of projection x view mapped to [0, 1];
+    // a render's store: view depth / scale over 1), which are linear in
+    // u_ray_depth + z for eye-relative points: (z0 + z1 k) / (w0 + w1 k) = depth.
+    float scene = texelFetch(scene_depth, ivec2(pixel * u_depth_scale), 0).r;
     if (scene < 1.0) {
 #ifdef ORTHO
         vec3 off_w = ndc.x * u_proj.z * u_right + ndc.y * u_proj.w * u_up;

@@ -8,7 +8,7 @@ glue: meshes are read by `bivar.io.native`, transfer functions validated by
 """
 import bpy
 
-from . import engine, handlers, histogram, nodes, ops_import, ops_tf, panels, props, viewport
+from . import compositing, engine, handlers, histogram, nodes, ops_import, ops_tf, panels, props, viewport
 
 classes = (
     *props.classes,
@@ -17,6 +17,7 @@ classes = (
     *ops_tf.classes,
     *panels.classes,
     *engine.classes,
+    *compositing.classes,
 )
 
 

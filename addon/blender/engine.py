@@ -6,80 +6,38 @@ mode). Each volume object is drawn with its evaluated transform and its
 transfer-function tree as evaluated for the frame (keyframed widget
 parameters follow the frame), into an RGBA32F offscreen; objects are
 composited back to front by the distance of their centres (exact when they
-do not overlap on screen in depth). The Combined pass gets premultiplied
-linear RGBA: over transparent black with Film > Transparent, else over the
-World colour with alpha 1. Other scene objects are not drawn.
+do not overlap on screen in depth). The scene's other objects are not drawn
+but end the rays where they are (`surfaces`: their depth from the render
+camera), so an opaque object hides the volume behind it and cuts the rays
+that enter it; the camera's clip start and end bound the rays too.
+
+The Combined pass gets premultiplied linear RGBA: over transparent black
+with Film > Transparent, else over the World's background colour with alpha
+1. The Render Region is honoured with and without Crop (only its pixels are
+drawn), and the resolution percentage. A volume is drawn in full-width tiles
+of about `TILE_PIXELS` pixels, with progress after each and Esc
+(``test_break``) before each.
 
 The camera becomes the spec's camera (`camera_view`): eye and basis from
 the camera's world matrix, the clip scales from Blender's own projection
 (``calc_matrix_camera``: sensor fit, lens, ortho scale, pixel aspect), so a
 Blender render and ``bivar render`` with ``View.to_camera()`` give the same image.
-Each volume is drawn in full-width tiles with progress after each and Esc
-(``test_break``) between them; its world matrix is a uniform of the pass.
 """
 from __future__ import annotations
 
 import time
-from dataclasses import replace
 
 import bpy
 import numpy as np
 
 from ..core.errors import BivarError
+from . import volumes
 
 ENGINE_ID = "BIVAR"
-_PASSES: dict = {}   # (object name, order) -> (mesh, GPUPass)
-_MAX_PASSES = 6
-
-
-# ---------------------------------------------------------------------------
-# numpy helpers (no GPU)
-
-def world_mesh(mesh, matrix):
-    """`mesh` (object-local) in world coordinates under the 4x4 `matrix`.
-
-    Points are mapped by the matrix; the per-vertex gradients (used for
-    shading and the silhouette) as covectors, by the inverse transpose of
-    its linear part, so normals stay normal to the iso-surfaces under any
-    scale or shear. ``s`` and ``g`` are data values and are kept.
-    """
-    M = np.asarray(matrix, dtype=np.float64).reshape(4, 4)
-    if np.array_equal(M, np.eye(4)):
-        return mesh
-    A, t = M[:3, :3], M[:3, 3]
-    if abs(np.linalg.det(A)) < 1e-300:
-        raise BivarError("the object's transform is singular (a zero scale): nothing to draw")
-    return replace(mesh, points=mesh.points @ A.T + t, gradient=mesh.gradient @ np.linalg.inv(A))
-
-
-def _matrix(m) -> np.ndarray:
-    return np.array([list(row) for row in m], dtype=np.float64)
-
-
-def get_pass(obj, mesh, order: str = "mpvo"):
-    """The cached `GPUPass` of a volume object's mesh (in its own frame: the transform is a uniform).
-
-    One pass per object; new mesh data replaces it, a new transform does not.
-    """
-    from . import gpu_pass
-    key = (obj.name_full, order)
-    entry = _PASSES.get(key)
-    if entry is not None and entry[0] is mesh:
-        return entry[1]
-    _PASSES.pop(key, None)
-    while len(_PASSES) >= _MAX_PASSES:
-        _PASSES.pop(next(iter(_PASSES)))
-    drawer = gpu_pass.GPUPass(mesh, order=order)
-    _PASSES[key] = (mesh, drawer)
-    return drawer
-
-
-def clear_passes():
-    _PASSES.clear()
 
 
 def camera_view(cam_obj, depsgraph, width: int, height: int):
-    """The `bivar.plan.View` of a Blender camera object for a width x height image."""
+    """The `bivar.plan.View` of a Blender camera object for a width x height image (clip start/end included)."""
     from ..plan import View
     if cam_obj.data.type == "PANO":
         raise BivarError("bivar renders perspective and orthographic cameras, not panoramic ones")
@@ -87,26 +45,127 @@ def camera_view(cam_obj, depsgraph, width: int, height: int):
     P = cam_obj.calc_matrix_camera(depsgraph, x=width, y=height,
                                    scale_x=render.pixel_aspect_x, scale_y=render.pixel_aspect_y)
     V = cam_obj.matrix_world.normalized().inverted()
-    return View.from_matrices(_matrix(V), _matrix(P), width, height)
+    view = View.from_matrices(volumes.matrix4(V), volumes.matrix4(P), width, height)
+    view.view_range = (float(cam_obj.data.clip_start), float(cam_obj.data.clip_end))
+    return view
 
 
-def resolution(scene) -> tuple:
-    r = scene.render
-    return (max(1, int(r.resolution_x * r.resolution_percentage / 100)),
-            max(1, int(r.resolution_y * r.resolution_percentage / 100)))
+def with_surfaces(view, depsgraph, cam_obj):
+    """`view` with the depth of the scene's opaque surfaces from the camera (`bivar.blender.surfaces`)."""
+    from . import surfaces
+    render = depsgraph.scene.render
+    P = cam_obj.calc_matrix_camera(depsgraph, x=view.width, y=view.height,
+                                   scale_x=render.pixel_aspect_x, scale_y=render.pixel_aspect_y)
+    V = cam_obj.matrix_world.normalized().inverted()
+    geometry = surfaces.surface_geometry(depsgraph, volumes.is_volume)
+    if geometry is None:
+        return view
+    view.scene_depth, view.clip_rows = surfaces.depth_image(geometry, volumes.matrix4(V), volumes.matrix4(P),
+                                                            view.width, view.height, cam_obj.data.clip_end)
+    return view
 
 
-# ---------------------------------------------------------------------------
+def region_rect(render, width: int, height: int, size=None) -> tuple:
+    """(x0, y0, w, h), rows from the bottom, of the pixels a render of `width` x `height` draws.
 
-def volume_instances(depsgraph):
-    """(original object, evaluated object, world matrix) of every visible bivar volume."""
-    found = []
-    for inst in depsgraph.object_instances:
-        obj = inst.object
-        original = obj.original
-        if original.type == "MESH" and original.bivar.is_volume:
-            found.append((original, obj, inst.matrix_world.copy()))
-    return found
+    The whole image, or with Render Region on (Crop or not) the region as
+    Blender computes it (float32 border x size, truncated); `size` is the
+    (w, h) of the result Blender handed out, which wins if they disagree.
+    """
+    if not render.use_border:
+        return (0, 0, width, height)
+    f32 = np.float32
+    x0, x1 = int(f32(render.border_min_x) * f32(width)), int(f32(render.border_max_x) * f32(width))
+    y0, y1 = int(f32(render.border_min_y) * f32(height)), int(f32(render.border_max_y) * f32(height))
+    w, h = (x1 - x0, y1 - y0) if size is None else (int(size[0]), int(size[1]))
+    return (min(x0, width - w), min(y0, height - h), w, h)
+
+
+def world_background(world):
+    """The RGB a render without Film > Transparent sits on: the World's Background shader colour x strength.
+
+    The World Output's surface must be a Background node whose colour and
+    strength are plain values; anything else (a sky texture, a node chain)
+    falls back to the World's viewport colour.
+    """
+    if world is None:
+        return np.zeros(3, np.float32)
+    tree = world.node_tree if getattr(world, "use_nodes", True) else None
+    if tree is not None:
+        outputs = [n for n in tree.nodes if n.bl_idname == "ShaderNodeOutputWorld"]
+        active = [n for n in outputs if n.is_active_output] or outputs
+        links = active[0].inputs["Surface"].links if active else ()
+        node = links[0].from_node if links else None
+        if node is not None and node.bl_idname == "ShaderNodeBackground":
+            color, strength = node.inputs["Color"], node.inputs["Strength"]
+            if not color.is_linked and not strength.is_linked:
+                return np.array(color.default_value[:3], np.float32) * np.float32(strength.default_value)
+    return np.array(world.color[:3], np.float32)
+
+
+#: Pixels per render tile: small enough that progress and Esc come about every
+#: second on llvmpipe for the Blunt Fin, large enough that the cells reaching
+#: several tiles (each tile draws the cells whose outline reaches it) stay few.
+TILE_PIXELS = 512 * 512
+
+
+class RenderCancelled(Exception):
+    """Esc during a render (`RenderEngine.test_break`)."""
+
+
+def render_depsgraph(depsgraph, width: int, height: int, *, rect=None, engine=None, order: str = "mpvo",
+                     surfaces: bool = True) -> np.ndarray:
+    """The bivar image of the scene camera's view: (h, w, 4) float32 of `rect` (default all), row 0 at the top.
+
+    Each volume is drawn in tiles (`bivar.plan.view.bands`); with an `engine`,
+    ``engine.test_break()`` (Esc) before each tile raises `RenderCancelled`
+    and progress is reported after each. With `surfaces`, the scene's
+    opaque objects end the rays.
+    """
+    from ..plan import FrameStats
+    from ..plan.view import bands
+    scene = depsgraph.scene
+    cam = scene.camera
+    if cam is None:
+        raise BivarError("the scene has no camera")
+    cam_eval = cam.evaluated_get(depsgraph)
+    rect = tuple(rect) if rect is not None else (0, 0, width, height)
+    x0, y0, w, h = rect
+    view = camera_view(cam_eval, depsgraph, width, height)
+    found = volumes.far_to_near(volumes.instances(depsgraph), view)
+    if found and surfaces:
+        view = with_surfaces(view, depsgraph, cam_eval)
+    tiles = bands(rect, TILE_PIXELS)
+    images = []
+    for k, volume in enumerate(found):
+        tf = evaluated_tf(volume.evaluated, volume.original)
+        drawer = volume.drawer(order)
+        image = np.zeros((h, w, 4), np.float32)
+        clock = time.perf_counter()
+        stats = FrameStats()
+        drawn = 0
+        for b, (tx, ty, tw, th) in enumerate(tiles):
+            if engine is not None:
+                if engine.test_break():
+                    raise RenderCancelled()
+                engine.update_stats("bivar", f"volume {volume.original.name} ({k + 1}/{len(found)}), "
+                                             f"tile {b + 1}/{len(tiles)}")
+            stats = FrameStats()
+            tile = drawer.render(tf, view.tile(tx, ty, tw, th), mode=volume.original.bivar.mode,
+                                 n_parts=volume.original.bivar.segments, model=volume.matrix, stats=stats)
+            top = y0 + h - (ty + th)   # rows from the top of the rect
+            image[top:top + th, tx - x0:tx - x0 + tw] = tile
+            drawn = max(drawn, stats.cells_drawn)
+            if engine is not None:
+                engine.update_progress((k + (b + 1) / len(tiles)) / len(found))
+        volumes.record(volume.original, cells_drawn=drawn, cells_culled=stats.cells_total - drawn,
+                       frame_ms=1e3 * (time.perf_counter() - clock), where="render")
+        images.append(image)
+    out = volumes.composite(images) if images else np.zeros((h, w, 4), np.float32)
+    if not scene.render.film_transparent:
+        out[..., :3] += (1.0 - out[..., 3:4]) * world_background(scene.world)
+        out[..., 3] = 1.0
+    return out
 
 
 def evaluated_tf(obj_eval, original):
@@ -116,75 +175,6 @@ def evaluated_tf(obj_eval, original):
     if tree is None:
         raise BivarError(f"volume {original.name!r} has no transfer-function tree")
     return tree_to_tf(tree)
-
-
-#: Pixels per render tile: small enough that progress and Esc come about every
-#: second on llvmpipe for the Blunt Fin, large enough that the cells reaching
-#: several tiles (each tile draws the cells whose outline reaches it) stay few.
-TILE_PIXELS = 512 * 512
-
-
-def tiles(width: int, height: int, pixels: int | None = None) -> list:
-    """Full-width bands (x0, y0, w, h), bottom first, of at most about `pixels` (default `TILE_PIXELS`) each."""
-    pixels = TILE_PIXELS if pixels is None else pixels
-    rows = max(1, min(height, pixels // max(width, 1)))
-    return [(0, y0, width, min(rows, height - y0)) for y0 in range(0, height, rows)]
-
-
-class RenderCancelled(Exception):
-    """Esc during a render (`RenderEngine.test_break`)."""
-
-
-def render_depsgraph(depsgraph, width: int, height: int, *, engine=None, order: str = "mpvo") -> np.ndarray:
-    """The bivar image of the scene camera's view: (height, width, 4) float32, row 0 at the top.
-
-    Each volume is drawn in tiles (`tiles`); with an `engine`, progress is
-    reported after each tile and `engine.test_break()` (Esc) between tiles
-    raises `RenderCancelled`.
-    """
-    from . import gpu_pass, panels, storage
-    scene = depsgraph.scene
-    cam = scene.camera
-    if cam is None:
-        raise BivarError("the scene has no camera")
-    view = camera_view(cam.evaluated_get(depsgraph), depsgraph, width, height)
-    items = [(original, obj_eval, matrix, storage.load_object(original))
-             for original, obj_eval, matrix in volume_instances(depsgraph)]
-    items = [item for item in items if item[3] is not None]
-    bands = tiles(width, height)
-    layers = []
-    for k, (original, obj_eval, matrix, mesh) in enumerate(items):
-        tf = evaluated_tf(obj_eval, original)
-        drawer = get_pass(original, mesh, order)
-        M = _matrix(matrix)
-        image = np.zeros((height, width, 4), np.float32)
-        clock = time.perf_counter()
-        stats = gpu_pass.FrameStats()
-        for b, (x0, y0, w, h) in enumerate(bands):
-            if engine is not None:
-                if engine.test_break():
-                    raise RenderCancelled()
-                engine.update_stats("bivar", f"volume {original.name} ({k + 1}/{len(items)}), "
-                                             f"tile {b + 1}/{len(bands)}")
-            stats = gpu_pass.FrameStats()
-            tile = drawer.render(tf, view.tile(x0, y0, w, h), mode=original.bivar.mode,
-                                 n_parts=original.bivar.segments, model=M, stats=stats)
-            image[height - y0 - h:height - y0, x0:x0 + w] = tile
-            if engine is not None:
-                engine.update_progress((k + (b + 1) / len(bands)) / len(items))
-        panels.STATS[original.name_full] = {"cells_drawn": stats.cells_drawn, "cells_culled": stats.cells_culled,
-                                            "frame_ms": 1e3 * (time.perf_counter() - clock), "where": "render"}
-        centre = M @ np.append(mesh.points.mean(axis=0), 1.0)
-        layers.append((float(np.dot(centre[:3] - view.position, view.forward)), image))
-    out = np.zeros((height, width, 4), np.float32)
-    for _, image in sorted(layers, key=lambda item: -item[0]):   # farthest first, "over"
-        out = image + (1.0 - image[..., 3:4]) * out
-    if not scene.render.film_transparent:
-        world = scene.world
-        bg = np.array(world.color[:3] if world is not None else (0.0, 0.0, 0.0), np.float32)
-        out[..., :3] += (1.0 - out[..., 3:4]) * bg
-        out[..., 3] = 1.0
-    return out
 
 
 class BivarRenderEngine(bpy.types.RenderEngine):
@@ -202,20 +192,25 @@ class BivarRenderEngine(bpy.types.RenderEngine):
     def render(self, depsgraph):
         from .gpu_pass import GPUUnavailableError
         scene = depsgraph.scene
-        width, height = resolution(scene)
+        width, height = self.resolution_x, self.resolution_y   # the resolution percentage applied
         clock = time.perf_counter()
+        # With a Render Region Blender hands out a result of the region's size (Crop or not).
+        result = self.begin_result(0, 0, width, height)
+        rect = region_rect(scene.render, width, height, (result.resolution_x, result.resolution_y))
         try:
-            image = render_depsgraph(depsgraph, width, height, engine=self)
+            image = render_depsgraph(depsgraph, width, height, rect=rect, engine=self)
         except RenderCancelled:
+            self.end_result(result, cancel=True)
             self.update_stats("bivar", "cancelled")
             return
         except GPUUnavailableError as error:
+            self.end_result(result, cancel=True)
             self._fail(str(error))
             return
         except BivarError as error:
+            self.end_result(result, cancel=True)
             self._fail(f"bivar: {error}")
             return
-        result = self.begin_result(0, 0, width, height)
         result.layers[0].passes["Combined"].rect.foreach_set(np.ascontiguousarray(image[::-1]).ravel())
         self.end_result(result)
         self.update_stats("bivar", f"{1e3 * (time.perf_counter() - clock):.0f} ms")
@@ -263,7 +258,9 @@ def register():
 
 
 def unregister():
+    from . import surfaces
     for panel in _added_compat:
         panel.COMPAT_ENGINES.discard(ENGINE_ID)
     _added_compat.clear()
-    clear_passes()
+    volumes.clear_passes()
+    surfaces.free()

@@ -1,11 +1,14 @@
 """What happens when a transfer function, an object or the frame changes.
 
 Property `update=` callbacks and ``NodeTree.update`` call `tree_changed` /
-`object_changed`; they drop the cached `TransferFunction`, redraw the
-histogram images that show the tree, and tell `listeners` (the drawing code
-subscribes there to rebuild only what a change invalidates). Keyframed node
-properties change without `update=` callbacks during playback, so
-``frame_change_post`` does the same for every animated tree.
+`object_changed`; they drop the cached `TransferFunction` and tell
+`listeners` (the viewport and the histogram subscribe there, each to
+rebuild only what a change invalidates; this module imports neither).
+Keyframed node properties change without `update=` callbacks during
+playback, so ``frame_change_post`` does the same for every animated tree.
+New volume objects (imported, duplicated, appended, in a loaded file) get
+their proxy kept out of other engines' renders
+(`bivar.blender.volumes.keep_out_of_renders`).
 
 Caches are plain dicts keyed by data-block session ids; file loads and undo
 steps clear them (the data-blocks behind them are new).
@@ -13,7 +16,8 @@ steps clear them (the data-blocks behind them are new).
 import bpy
 from bpy.app.handlers import persistent
 
-#: Callables ``f(kind, id_data)`` with kind "tree" or "object", called after a change.
+#: Callables ``f(kind, id_data)`` with kind "tree" or "object", called after a change
+#: (and "refine" from the viewport's timer, with None).
 listeners = []
 #: Bumped on every depsgraph update (objects moved, edited, added, ...): the
 #: viewport redraws its cached image without reading the scene's depth while
@@ -58,25 +62,12 @@ def tree_changed(tree):
     if tree is None or not _active:
         return
     _tf_cache.pop(tree.session_uid, None)
-    for obj in users_of(tree):
-        _redraw_histogram(obj)
     _notify("tree", tree)
-
-
-def _redraw_histogram(obj):
-    from . import histogram
-    try:
-        histogram.update(obj)
-    except (RuntimeError, AttributeError):
-        # Blender also calls tree updates where ID data may not be written (file reading,
-        # drawing); the image is redrawn at the next edit or with Refresh Histogram.
-        pass
 
 
 def object_changed(obj):
     if not _active:
         return
-    _redraw_histogram(obj)
     _notify("object", obj)
 
 
@@ -93,9 +84,20 @@ def on_frame_change(scene, depsgraph=None):
 
 
 @persistent
-def on_depsgraph_update(*_args):
+def on_depsgraph_update(scene=None, depsgraph=None):
     global scene_generation
     scene_generation += 1
+    if depsgraph is not None and any(update.id.bl_rna.identifier == "Object" and update.is_updated_geometry
+                                     for update in depsgraph.updates):
+        _keep_proxies_out()
+
+
+def _keep_proxies_out():
+    from . import volumes
+    try:
+        volumes.keep_all_out_of_renders()
+    except (RuntimeError, AttributeError):   # where ID data may not be written (drawing, file reading)
+        pass
 
 
 @persistent
@@ -103,6 +105,7 @@ def on_load(*_args):
     from . import storage
     storage.clear_cache()
     _tf_cache.clear()
+    _keep_proxies_out()
 
 
 @persistent

@@ -5,7 +5,9 @@ the picture is drawn with numpy: log(1 + count) in grey, each widget's
 support box in its colour, Gaussian 1-sigma ellipses, band peaks as
 vertical lines. It is written into the Image ``obj.bivar.histogram`` (open
 it in an Image Editor) and into a preview icon that the node editor's bivar
-panel shows. Only the overlay is redrawn when a widget changes.
+panel shows. It listens to `handlers.listeners` as the viewport does: a
+tree change redraws the pictures of the objects that use the tree, an
+object change that object's; only the overlay is redrawn when a widget changes.
 """
 import bpy
 import numpy as np
@@ -141,12 +143,34 @@ def update(obj) -> str | None:
     return error
 
 
+def _on_change(kind, id_data):
+    from .handlers import users_of
+    if kind == "tree":
+        objects = users_of(id_data)
+    elif kind == "object":
+        objects = [id_data]
+    else:
+        return
+    for obj in objects:
+        try:
+            update(obj)
+        except (RuntimeError, AttributeError):
+            # Blender also calls tree updates where ID data may not be written (file reading,
+            # drawing); the image is redrawn at the next edit or with Refresh Histogram.
+            pass
+
+
 def register():
-    pass
+    from . import handlers
+    if _on_change not in handlers.listeners:
+        handlers.listeners.append(_on_change)
 
 
 def unregister():
     global _previews
+    from . import handlers
+    while _on_change in handlers.listeners:
+        handlers.listeners.remove(_on_change)
     if _previews is not None:
         import bpy.utils.previews
         bpy.utils.previews.remove(_previews)

@@ -1,11 +1,7 @@
-"""Panels: the volume's render settings (Object properties) and the histogram (node editor)."""
+"""Panels: the volume's render settings and statistics (Object properties), the histogram (node editor)."""
 import bpy
 
 from .props import TREE_IDNAME
-
-#: Live statistics written by the drawing code: object name -> dict with
-#: ``cells_drawn``, ``cells_culled``, ``frame_ms`` (and anything else it likes).
-STATS = {}
 
 
 def histogram_object(context, tree):
@@ -69,6 +65,7 @@ class OBJECT_PT_bivar_stats(bpy.types.Panel):
         col.label(text=f"{data.n_degenerate:,} degenerate (not drawn)")
         col.label(text=f"s: {data.scalar_name}")
         col.label(text=f"g: {data.gmag_name or '|gradient s|'}")
+        from .volumes import STATS
         live = STATS.get(obj.name_full)
         col.separator()
         if live:

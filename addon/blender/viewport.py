@@ -28,32 +28,23 @@ import time
 
 import bpy
 
+from . import volumes
+
 _handle = None
 _errors_shown: set = set()
 
 
 def _volumes(depsgraph, view):
-    """[(distance, object, mesh, tree, world matrix)] of the visible volumes, farthest first."""
-    from . import engine, storage
-    items = []
-    for original, obj_eval, matrix in engine.volume_instances(depsgraph):
-        mesh = storage.load_object(original)
-        tree = original.bivar.tree
-        if mesh is None or tree is None:
-            continue
-        M = engine._matrix(matrix)
-        centre = M @ [*mesh.points.mean(axis=0), 1.0]
-        items.append((float((centre[:3] - view.position) @ view.forward), original, mesh, tree, M))
-    return sorted(items, key=lambda item: -item[0])
+    """The visible volumes (`volumes.Volume`) that have a transfer-function tree, farthest first."""
+    return volumes.far_to_near([v for v in volumes.instances(depsgraph) if v.original.bivar.tree is not None], view)
 
 
 def _report(original, error):
-    from . import panels
     key = (original.name_full, str(error))
     if key not in _errors_shown:
         _errors_shown.add(key)
         print(f"bivar: cannot draw {original.name!r}: {error}")
-    panels.STATS[original.name_full] = {"error": str(error)}
+    volumes.record(original, error=str(error))
 
 
 def _scene_view(view_matrix, window_matrix, width, height, depth):
@@ -75,24 +66,25 @@ def draw_view(depsgraph, view_matrix, window_matrix, width: int, height: int, *,
     `view_matrix` and `window_matrix` as in ``RegionView3D`` (world to view,
     view to clip); with `depth` the rays end at the bound depth buffer's surface.
     """
-    from . import engine, handlers, panels
+    from . import handlers
     from ..plan import FrameStats
     view = _scene_view(view_matrix, window_matrix, width, height, depth)
     out = {}
-    for _, original, mesh, tree, M in _volumes(depsgraph, view):
+    for volume in _volumes(depsgraph, view):
+        original = volume.original
         clock = time.perf_counter()
         stats = FrameStats()
         try:
-            tf = handlers.transfer_function(tree)
-            drawer = engine.get_pass(original, mesh)
-            drawer.draw(tf, view, mode=original.bivar.mode, n_parts=original.bivar.segments, model=M, stats=stats)
+            tf = handlers.transfer_function(original.bivar.tree)
+            volume.drawer().draw(tf, view, mode=original.bivar.mode, n_parts=original.bivar.segments,
+                                 model=volume.matrix, stats=stats)
         except Exception as error:  # a broken tree must not break the viewport's drawing
             _report(original, error)
             continue
         entry = {"cells_drawn": stats.cells_drawn, "cells_culled": stats.cells_culled,
                  "frame_ms": 1e3 * (time.perf_counter() - clock), "resorted": stats.resorted,
                  "reuploaded": stats.reuploaded, "where": "viewport"}
-        panels.STATS[original.name_full] = entry
+        volumes.record(original, **entry)
         out[original.name_full] = entry
     return out
 
@@ -128,32 +120,30 @@ class ProgressiveView:
         self._keep = None       # transfer functions in the key (ids stay unique while held)
         self._quick_key = None  # matrices, size and scene key of the last redraw
 
-    def _key(self, view, volumes, tfs):
+    def _key(self, view, found, tfs):
         import zlib
         depth = zlib.crc32(view.scene_depth.tobytes()) if view.scene_depth is not None else None
-        objects = tuple((o.name_full, M.tobytes(), id(tf), o.bivar.mode, o.bivar.segments)
-                        for (_, o, _, _, M), tf in zip(volumes, tfs))
+        objects = tuple((v.name, v.matrix.tobytes(), id(tf), v.original.bivar.mode, v.original.bivar.segments)
+                        for v, tf in zip(found, tfs))
         return (view.key(), view.proj, view.width, view.height, depth, objects)
 
-    def _render(self, view, volumes, tfs, preview=False):
+    def _render(self, view, found, tfs, preview=False):
         """Composite of every volume for `view` (its region), back to front."""
         import numpy as np
 
-        from . import engine
         _, _, w, h = view.rect
-        out = np.zeros((h, w, 4), np.float32)
-        for (_, original, mesh, _, M), tf in zip(volumes, tfs):
+        images = [np.zeros((h, w, 4), np.float32)]
+        for volume, tf in zip(found, tfs):
             if tf is None:
                 continue
+            original = volume.original
             try:
-                image = engine.get_pass(original, mesh).render(tf, view, mode=original.bivar.mode,
-                                                               n_parts=original.bivar.segments, model=M,
-                                                               preview=preview)
+                images.append(volume.drawer().render(tf, view, mode=original.bivar.mode,
+                                                     n_parts=original.bivar.segments, model=volume.matrix,
+                                                     preview=preview))
             except Exception as error:
                 _report(original, error)
-                continue
-            out = image + (1.0 - image[..., 3:4]) * out
-        return out
+        return volumes.composite(images)
 
     def redraw(self, depsgraph, view_matrix, window_matrix, width: int, height: int, *, depth: bool = True,
                scene_key=None) -> dict:
@@ -168,7 +158,8 @@ class ProgressiveView:
         """
         import numpy as np
 
-        from . import engine, handlers, panels
+        from . import handlers
+        from ..plan.view import bands
         import gpu
         clock = time.perf_counter()
         split = {}
@@ -185,32 +176,32 @@ class ProgressiveView:
         self._quick_key = quick
         view = _scene_view(view_matrix, window_matrix, width, height, depth)
         split["depth"] = time.perf_counter() - clock
-        volumes = _volumes(depsgraph, view)
+        found = _volumes(depsgraph, view)
         tfs = []
-        for _, original, _, tree, _ in volumes:
+        for volume in found:
             try:
-                tfs.append(handlers.transfer_function(tree))
+                tfs.append(handlers.transfer_function(volume.original.bivar.tree))
             except Exception as error:
-                _report(original, error)
+                _report(volume.original, error)
                 tfs.append(None)
-        key = self._key(view, volumes, tfs)
+        key = self._key(view, found, tfs)
         split["scene"] = time.perf_counter() - clock - split["depth"]
         passes = time.perf_counter()
         changed = True
         if key != self.key:
             factor = max(1, int(np.ceil(np.sqrt(width * height / self.PREVIEW_PIXELS))))
-            preview = self._render(view.scaled(factor), volumes, tfs, preview=True)
+            preview = self._render(view.scaled(factor), found, tfs, preview=True)
             big = np.repeat(np.repeat(preview[::-1], factor, axis=0), factor, axis=1)[:height, :width]
             self.image = np.ascontiguousarray(big[::-1])
-            self.todo = engine.tiles(width, height, self.TILE_PIXELS)   # popped from the end: top first
+            self.todo = bands((0, 0, width, height), self.TILE_PIXELS)   # popped from the end: top first
             self.key, self._keep, self.state = key, tfs, "preview" if factor > 1 else "refining"
             if factor == 1:
-                self.image, self.todo, self.state = self._render(view, volumes, tfs), [], "complete"
+                self.image, self.todo, self.state = self._render(view, found, tfs), [], "complete"
         elif self.todo:
             start = time.perf_counter()
             while self.todo:   # at least one tile per redraw, then as many as the budget allows
                 x0, y0, w, h = self.todo.pop()
-                self.image[height - y0 - h:height - y0, x0:x0 + w] = self._render(view.tile(x0, y0, w, h), volumes, tfs)
+                self.image[height - y0 - h:height - y0, x0:x0 + w] = self._render(view.tile(x0, y0, w, h), found, tfs)
                 if time.perf_counter() - start >= self.budget:
                     break
             self.state = "refining" if self.todo else "complete"
@@ -221,9 +212,8 @@ class ProgressiveView:
         with target.bind():
             self._show(changed)
         split["show"] = time.perf_counter() - shown
-        for _, original, _, _, _ in volumes:
-            entry = panels.STATS.setdefault(original.name_full, {})
-            entry.update(where="viewport", refining=len(self.todo))
+        for volume in found:
+            volumes.update_record(volume.original, where="viewport", refining=len(self.todo))
         return {"state": self.state, "ms": 1e3 * (time.perf_counter() - clock), "tiles_left": len(self.todo),
                 "split_ms": {k: 1e3 * v for k, v in split.items()}}
 

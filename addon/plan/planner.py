@@ -186,6 +186,8 @@ def program_defines(tf: TransferFunction, mode: str, view, *, max_pieces: int = 
         defines["ORTHO"] = True
     if getattr(view, "has_depth", False):
         defines["SCENE_DEPTH_CLIP"] = True
+    if getattr(view, "view_range", None) is not None:
+        defines["VIEW_RANGE"] = True
     return defines
 
 
@@ -427,6 +429,8 @@ class FramePlanner:
             # For world points relative to the eye, as the fragment stage has them.
             values["clip_z"] = (*rows[0, :3], rows[0, 3] + rows[0, :3] @ view.position)
             values["clip_w"] = (*rows[1, :3], rows[1, 3] + rows[1, :3] @ view.position)
+        if "VIEW_RANGE" in defines:
+            values["view_range"] = (*view.view_range, 0.0, 0.0)
         if "N_WIDGETS" in defines:
             values["wcolor"] = [(*w.color, w.opacity) for w in tf.widgets]
             values["wregion"] = [w.region() for w in tf.widgets]

@@ -3,8 +3,9 @@
 A `View` is backend-neutral: `from_camera` makes one from a ``bivar-camera/1``
 camera (CLI, moderngl), `from_matrices` from a host's view and projection
 matrices (Blender's viewport and its render camera). `region` draws one tile
-of the image (render tiles, progressive refinement); `scaled` the whole image
-at a lower resolution with the same rays' geometry (previews).
+of the image (render tiles, progressive refinement, a render region: `bands`
+cuts one into tiles); `scaled` the whole image at a lower resolution with the
+same rays' geometry (previews).
 """
 from __future__ import annotations
 
@@ -43,6 +44,7 @@ class View:
     clip_rows: np.ndarray | None = None
     scene_depth: np.ndarray | None = None
     depth_scale: float = 1.0
+    view_range: tuple | None = None
 
     def basis(self):
         return self.forward, self.right, self.up
@@ -109,7 +111,7 @@ class View:
             if near < 0:
                 eye = eye + near * forward
         return cls(eye, forward, right, up, (float(P[0, 0]), float(P[1, 1])), bool(ortho), int(width), int(height),
-                   clip_rows=(P @ V)[2:4].copy() if depth else None)
+                   clip_rows=window_depth_rows(P @ V) if depth else None)
 
     def to_camera(self) -> Camera:
         """The ``bivar-camera/1`` camera of this view (its pixels must be square)."""
@@ -123,3 +125,16 @@ class View:
         if self.is_ortho:
             return Camera(ortho_height=2.0 / sy, **common)
         return Camera(fov_y=math.degrees(2.0 * math.atan(1.0 / sy)), **common)
+
+
+def window_depth_rows(clip_from_world) -> np.ndarray:
+    """The (a, b) rows whose ratio is the window depth in [0, 1] of a host's projection x view (OpenGL)."""
+    M = np.asarray(clip_from_world, float).reshape(4, 4)
+    return np.stack([0.5 * (M[2] + M[3]), M[3]])
+
+
+def bands(rect, pixels: int) -> list:
+    """Full-width tiles (x0, y0, w, h) of `rect` (x0, y0, w, h), bottom first, of at most about `pixels` each."""
+    x0, y0, width, height = (int(v) for v in rect)
+    rows = max(1, min(height, int(pixels) // max(width, 1)))
+    return [(x0, y, width, min(rows, y0 + height - y)) for y in range(y0, y0 + height, rows)]

@@ -1,0 +1,197 @@
+"""The bivar volume objects of a scene, as the engine and the viewport draw them.
+
+One place owns what both drawing paths share: which objects of a depsgraph
+are volumes (`instances`, as `Volume` records with their world matrix and
+tetrahedral mesh), their GPU passes (`get_pass`: one per object, kept while
+its mesh data is the same), their back-to-front compositing (`composite`),
+and the live statistics the Statistics panel shows (`STATS`, written with
+`record`). It also keeps the proxies (the boundary meshes that stand for the
+volumes in the viewport) out of other engines' renders (`keep_out_of_renders`).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import bpy
+import numpy as np
+
+from ..core.errors import BivarError
+
+#: Live statistics of the last drawing of each volume: object name -> dict with
+#: ``cells_drawn``, ``cells_culled``, ``frame_ms``, ``where`` ("render" or
+#: "viewport"), and ``refining`` (viewport tiles to go) or ``error``.
+STATS: dict = {}
+
+_PASSES: dict = {}   # (object name, order) -> (mesh, GPUPass)
+_MAX_PASSES = 6
+
+
+def matrix4(m) -> np.ndarray:
+    """A Blender 4x4 matrix (or nested rows) as float64 numpy."""
+    return np.array([list(row) for row in m], dtype=np.float64)
+
+
+def world_mesh(mesh, matrix):
+    """`mesh` (object-local) in world coordinates under the 4x4 `matrix`.
+
+    Points are mapped by the matrix; the per-vertex gradients (used for
+    shading and the silhouette) as covectors, by the inverse transpose of
+    its linear part, so normals stay normal to the iso-surfaces under any
+    scale or shear. ``s`` and ``g`` are data values and are kept. (The
+    passes take the matrix as a uniform; this is for CPU references.)
+    """
+    M = np.asarray(matrix, dtype=np.float64).reshape(4, 4)
+    if np.array_equal(M, np.eye(4)):
+        return mesh
+    A, t = M[:3, :3], M[:3, 3]
+    if abs(np.linalg.det(A)) < 1e-300:
+        raise BivarError("the object's transform is singular (a zero scale): nothing to draw")
+    return replace(mesh, points=mesh.points @ A.T + t, gradient=mesh.gradient @ np.linalg.inv(A))
+
+
+@dataclass
+class Volume:
+    """One visible volume of a depsgraph."""
+
+    original: object      # the bpy Object (its settings, its name)
+    evaluated: object     # the depsgraph's copy (keyframed tree values for the frame)
+    matrix: np.ndarray    # 4x4 world matrix of this instance
+    mesh: object          # TetMesh in the object's own frame
+
+    @property
+    def name(self) -> str:
+        return self.original.name_full
+
+    def distance(self, view) -> float:
+        """View depth of the mesh's centre: the order in which volumes are composited."""
+        centre = self.matrix @ np.append(self.mesh.points.mean(axis=0), 1.0)
+        return float(np.dot(centre[:3] - view.position, view.forward))
+
+    def drawer(self, order: str = "mpvo"):
+        return get_pass(self.original, self.mesh, order)
+
+
+def is_volume(obj) -> bool:
+    return obj.type == "MESH" and getattr(obj, "bivar", None) is not None and obj.bivar.is_volume
+
+
+def instances(depsgraph) -> list:
+    """Every visible volume of `depsgraph` that holds tetrahedral data, as `Volume` records."""
+    from . import storage
+    found = []
+    for inst in depsgraph.object_instances:
+        original = inst.object.original
+        if not is_volume(original):
+            continue
+        mesh = storage.load_object(original)
+        if mesh is not None:
+            found.append(Volume(original, inst.object, matrix4(inst.matrix_world), mesh))
+    return found
+
+
+def far_to_near(volumes, view) -> list:
+    return sorted(volumes, key=lambda v: -v.distance(view))
+
+
+def composite(images) -> np.ndarray:
+    """Premultiplied RGBA images, farthest first, composited with "over"."""
+    out = None
+    for image in images:
+        out = image.copy() if out is None else image + (1.0 - image[..., 3:4]) * out
+    return out
+
+
+def get_pass(obj, mesh, order: str = "mpvo"):
+    """The cached `GPUPass` of a volume object's mesh (in its own frame: the transform is a uniform).
+
+    One pass per object; new mesh data replaces it, a new transform does not.
+    """
+    from . import gpu_pass
+    key = (obj.name_full, order)
+    entry = _PASSES.get(key)
+    if entry is not None and entry[0] is mesh:
+        return entry[1]
+    _PASSES.pop(key, None)
+    while len(_PASSES) >= _MAX_PASSES:
+        _PASSES.pop(next(iter(_PASSES)))
+    drawer = gpu_pass.GPUPass(mesh, order=order)
+    _PASSES[key] = (mesh, drawer)
+    return drawer
+
+
+def clear_passes():
+    _PASSES.clear()
+
+
+def record(obj, **entry):
+    """Replace the object's statistics with `entry`."""
+    STATS[obj.name_full] = entry
+
+
+def update_record(obj, **entry):
+    """Add `entry` to the object's statistics."""
+    STATS.setdefault(obj.name_full, {}).update(entry)
+
+
+# ---------------------------------------------------------------------------
+# Proxies in other engines
+
+PROXY_GROUP = "bivar proxy: viewport only"
+PROXY_MODIFIER = "bivar: not in renders"
+
+
+def _proxy_group():
+    """A geometry-nodes group that passes its geometry through in the viewport only.
+
+    Renders of any engine (Cycles, Eevee, Workbench, the compositor's other
+    scenes) evaluate it with Is Viewport false: the proxy is an empty mesh
+    there, while the object itself stays in the depsgraph (the bivar engine
+    finds the volume by it and draws the tetrahedra stored in its data).
+    """
+    group = bpy.data.node_groups.get(PROXY_GROUP)
+    if group is not None and group.bl_idname == "GeometryNodeTree":
+        return group
+    group = bpy.data.node_groups.new(PROXY_GROUP, "GeometryNodeTree")
+    group.interface.new_socket("Geometry", in_out="INPUT", socket_type="NodeSocketGeometry")
+    group.interface.new_socket("Geometry", in_out="OUTPUT", socket_type="NodeSocketGeometry")
+    nodes, links = group.nodes, group.links
+    source, sink = nodes.new("NodeGroupInput"), nodes.new("NodeGroupOutput")
+    viewport, switch = nodes.new("GeometryNodeIsViewport"), nodes.new("GeometryNodeSwitch")
+    switch.input_type = "GEOMETRY"
+    links.new(viewport.outputs[0], switch.inputs["Switch"])
+    links.new(source.outputs[0], switch.inputs["True"])
+    links.new(switch.outputs[0], sink.inputs[0])
+    source.location, viewport.location, switch.location, sink.location = (-300, 0), (-300, 150), (0, 0), (250, 0)
+    return group
+
+
+def keep_out_of_renders(obj) -> bool:
+    """Make sure the proxy of volume `obj` renders as nothing in every engine; True if it changed.
+
+    A geometry-nodes modifier empties the mesh outside the viewport (F12,
+    command-line renders, Workbench included), and the ray visibility flags
+    keep it out of Cycles' and Eevee's rendered viewport. The bivar engine and
+    viewport read the volume from the object's stored data, not its mesh.
+    """
+    changed = False
+    modifier = obj.modifiers.get(PROXY_MODIFIER)
+    if modifier is None or modifier.type != "NODES":
+        modifier = obj.modifiers.new(PROXY_MODIFIER, "NODES")
+        modifier.show_in_editmode = False
+        changed = True
+    if modifier.node_group is None or modifier.node_group.name != PROXY_GROUP:
+        modifier.node_group = _proxy_group()
+        changed = True
+    for flag in ("visible_camera", "visible_diffuse", "visible_glossy", "visible_transmission",
+                 "visible_volume_scatter", "visible_shadow"):
+        if getattr(obj, flag, False):
+            setattr(obj, flag, False)
+            changed = True
+    return changed
+
+
+def keep_all_out_of_renders(data=None) -> int:
+    """`keep_out_of_renders` for every volume object of the file; how many changed."""
+    data = data if data is not None else bpy.data
+    return sum(keep_out_of_renders(obj) for obj in data.objects
+               if is_volume(obj) and obj.library is None and obj.override_library is None)
