@@ -140,7 +140,8 @@ def _region_interval(region, sf, ds, gf, dg):
     for v0, dv, r_lo, r_hi in ((sf, ds, s_lo, s_hi), (gf, dg, g_lo, g_hi)):
         moving = dv != 0
         safe = np.where(moving, dv, 1.0)
-        ta, tb = (r_lo - v0) / safe, (r_hi - v0) / safe
+        with np.errstate(over="ignore"):   # a tiny dv: the crossing is far outside [0, 1]
+            ta, tb = (r_lo - v0) / safe, (r_hi - v0) / safe
         inside = (v0 >= r_lo) & (v0 <= r_hi)
         lo = np.maximum(lo, np.where(moving, np.minimum(ta, tb), np.where(inside, -np.inf, np.inf)))
         hi = np.minimum(hi, np.where(moving, np.maximum(ta, tb), np.where(inside, np.inf, -np.inf)))
@@ -150,8 +151,9 @@ def _region_interval(region, sf, ds, gf, dg):
 def _band_peak_range(widget, sf, ds, lo, hi):
     """First and last peak index whose features can fall in ``[lo, hi]``."""
     s_a, s_b = sf + ds * lo, sf + ds * hi
-    k0 = np.floor((np.minimum(s_a, s_b) - widget.phase) / widget.period) - 1
-    k1 = np.ceil((np.maximum(s_a, s_b) - widget.phase) / widget.period) + 1
+    with np.errstate(over="ignore"):   # values beyond float range in periods: refused by core.limits in a render
+        k0 = np.floor((np.minimum(s_a, s_b) - widget.phase) / widget.period) - 1
+        k1 = np.ceil((np.maximum(s_a, s_b) - widget.phase) / widget.period) + 1
     return k0, k1
 
 
@@ -167,7 +169,8 @@ def _band_features(widget, sf, ds, lo, hi):
     k = np.repeat(k0, count) + (np.arange(count.sum()) - first)
     ids, ts = [], []
     for offset in widget.feature_offsets():
-        t = (widget.phase + k * widget.period + offset - sf[owner]) / ds[owner]
+        with np.errstate(over="ignore"):
+            t = (widget.phase + k * widget.period + offset - sf[owner]) / ds[owner]
         keep = (t > lo[owner]) & (t < hi[owner])
         ids.append(owner[keep])
         ts.append(t[keep])

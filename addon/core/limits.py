@@ -50,6 +50,8 @@ SECONDS_PER_QUADRATURE_UNIT = 5e-6
 
 # Largest magnitudes a backend computes with (with room for sums and squares).
 FLOAT_LIMITS = {"cpu": 1e100, "gl": 1e30}
+# A band's phase may be this many periods from 0 (peak index = (s - phase) / period).
+PHASE_PERIODS = {"cpu": 1e12, "gl": 1e6}
 # A pixel's colour must fit the float32 image.
 MAX_PIXEL = 1e30
 # The camera may be this many mesh diagonals away before the mesh is below
@@ -243,6 +245,13 @@ def _check_widget(index, widget, s_range, g_range, big, backend):
                     f"data's {axis} from the centre: its exponent overflows the {backend} backend's floats "
                     f"(at most {math.sqrt(big):.0e}); widen sigma")
     elif widget.is_banded:
+        with np.errstate(over="ignore"):
+            periods = abs(widget.phase) / widget.period
+        if not periods <= PHASE_PERIODS[backend]:
+            raise NumericRangeError(
+                f"{where}.phase = {widget.phase:.3g} is {periods:.3g} periods from 0: the peaks' positions "
+                f"are lost to rounding beyond {PHASE_PERIODS[backend]:.0e} on the {backend} backend; "
+                "give the phase within one period (the bands repeat)")
         span = max(s_range[1] - s_range[0], abs(s_range[0]), abs(s_range[1]))
         for name, width in (("half_width", widget.h), ("period", widget.period)):
             with np.errstate(over="ignore"):

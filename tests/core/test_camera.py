@@ -172,3 +172,34 @@ def test_file_errors_name_the_file(tmp_path):
     with pytest.raises(CameraError, match="JSON object"):
         wrong.write_text("[1, 2]")
         load_camera(wrong)
+
+
+# ----------------------------------------------------------------- inputs the issue found (10)
+@pytest.mark.parametrize("changes, message", [
+    ({"position": [1e308, 0, 0]}, r"'position' has a coordinate of 1e\+308: beyond 1e\+150"),
+    ({"position": [-1e308, -1e308, 1e308]}, r"'position' has a coordinate"),
+    ({"target": [0, 0, 1e200]}, r"'target' has a coordinate"),
+    ({"position": [1e20, 0, 0], "target": [1e20 + 1, 0, 0]}, r"'target' equals 'position' \(or lies within"),
+    ({"position": [0, "1", 0]}, r"'position' \(item 1\): must be a number, got '1'"),
+    ({"fov_y": True}, r"'fov_y': must be a number, got True"),
+    ({"width": 10 ** 12}, r"'width' is 1000000000000 pixels, over the limit of 1,048,576"),
+    ({"height": 1e300}, r"'height' is 1e\+300 pixels, over the limit"),
+    ({"width": 10 ** 400}, r"'width': must be a finite number, got an integer of 401 digits"),
+    ({"fov_y": ..., "ortho_height": 1e200}, r"'ortho_height' is 1e\+200, over 1e\+150"),
+])
+def test_sizes_that_overflow_the_basis_or_memory_are_refused(changes, message):
+    with pytest.raises(CameraError, match=message):
+        load_camera(base(**changes))
+
+
+@pytest.mark.parametrize("raw, message", [
+    (b'{"format": "bivar-camera/1", "up": ' + b"[" * 1000 + b"]" * 1000 + b"}", r"JSON nested 1001 deep"),
+    (b'{"format": "bivar-c\xe4mera/1"}', r"not UTF-8 text \(byte 0xe4"),
+    (b'{"format": "bivar-camera/1", "width": ' + b"7" * 400 + b"}", r"an integer of 400 digits"),
+    (b'{"format": "bivar-camera/1", "width": 8, "width": 9}', r"field 'width' appears twice"),
+])
+def test_camera_files_that_try_to_trick_the_parser(tmp_path, raw, message):
+    path = tmp_path / "cam.json"
+    path.write_bytes(raw)
+    with pytest.raises(CameraError, match=r"cam\.json: " + message):
+        load_camera(path)

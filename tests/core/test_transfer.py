@@ -62,30 +62,38 @@ def test_widget_profiles_follow_the_table():
     assert sine.opacity_at(0.125, 1.0) == pytest.approx(5 * np.cos(np.pi * 0.025 / 0.1) ** 2)
 
 
+BOX = {"type": "box", "s": [0, 1], "g": [0, 1], "color": [1, 1, 1], "opacity": 1}
 BAD = [
-    ({"widgets": [{"type": "cone", "color": [1, 1, 1], "opacity": 1}]}, r"widgets\[0\]: unknown type 'cone'"),
-    ({"widgets": [{"type": "box", "s": [0, 1], "g": [0, 1], "color": [1, 1, 1], "opacity": -1}]},
-     r"widgets\[0\] \(box\): opacity must be >= 0"),
+    ({"widgets": [{"type": "cone", "color": [1, 1, 1], "opacity": 1}]}, r"widgets\[0\]\.type: unknown type 'cone'"),
+    ({"widgets": [dict(BOX, opacity=-1)]}, r"widgets\[0\]\.opacity: must be >= 0"),
     ({"widgets": [{"type": "gaussian", "center": [0, 0], "sigma": [0.1, -2], "color": [1, 1, 1], "opacity": 1}]},
-     r"widgets\[0\] \(gaussian\): sigma\[1\] must be > 0"),
+     r"widgets\[0\]\.sigma\[1\]: must be > 0"),
     ({"widgets": [{"type": "sine_bands", "s": [0, 1], "g": [0, 1], "period": 0, "color": [1, 1, 1],
-                   "opacity": 1}]}, r"sine_bands\): period must be > 0"),
-    ({"widgets": [{"type": "box", "s": [0.5, 0.1], "g": [0, 1], "color": [1, 1, 1], "opacity": 1}]},
-     r"widgets\[0\] \(box\): s has lo > hi"),
-    ({"widgets": [{"type": "box", "s": [0, float("nan")], "g": [0, 1], "color": [1, 1, 1], "opacity": 1}]},
-     r"s\[1\] must be a finite number"),
-    ({"widgets": [{"type": "box", "s": [0, 1], "g": [0, 1], "color": [1, 1], "opacity": 1}]},
-     r"color must be a list of 3"),
-    ({"widgets": [{"type": "box", "s": [0, 1], "g": [0, 1], "color": [1, 1, 1], "opacity": 1, "opactiy": 2}]},
-     r"unknown field\(s\) opactiy"),
+                   "opacity": 1}]}, r"widgets\[0\]\.period: must be > 0"),
+    ({"widgets": [dict(BOX, s=[0.5, 0.1])]}, r"widgets\[0\]\.s: has lo > hi"),
+    ({"widgets": [dict(BOX, s=[0, float("nan")])]}, r"widgets\[0\]\.s\[1\]: must be a finite number"),
+    ({"widgets": [dict(BOX, color=[1, 1])]}, r"widgets\[0\]\.color: must be a list of 3"),
+    ({"widgets": [dict(BOX, opactiy=2)]}, r"widgets\[0\] \(box\): unknown field\(s\) opactiy"),
     ({"widgets": [{"type": "triangle_bands", "s": [0, 1], "g": [0, 1], "color": [1, 1, 1], "opacity": 1}]},
      r"missing field 'period'"),
-    ({"emission": "glow"}, r"emission must be one of weighted, paper"),
-    ({"unit_distance": 0}, r"unit_distance must be > 0"),
-    ({"transfer1d": {"s": [0, 0.5, 0.5], "rgba": [[0, 0, 0, 0]] * 3}}, r"strictly increasing"),
+    ({"emission": "glow"}, r"emission: must be one of weighted, paper"),
+    ({"unit_distance": 0}, r"unit_distance: must be > 0"),
+    ({"transfer1d": {"s": [0, 0.5, 0.5], "rgba": [[0, 0, 0, 0]] * 3}}, r"transfer1d\.s: knots must be strictly"),
     ({"transfer1d": {"s": [0, 1], "rgba": [[0, 0, 0, 0]]}}, r"one \[r, g, b, a\] per knot"),
-    ({"shading": {"diffuse": -1}}, r"shading: diffuse must be >= 0"),
-    ({"silhouette": {"power": float("inf")}}, r"silhouette: power must be a finite number"),
+    ({"transfer1d": {"s": [0, 1], "rgba": [[0, 0, 0, 0], [0, 0, -1, 0]]}}, r"transfer1d\.rgba\[1\]: values"),
+    ({"shading": {"diffuse": -1}}, r"shading\.diffuse: must be >= 0"),
+    ({"silhouette": {"power": float("inf")}}, r"silhouette\.power: must be a finite number"),
+    # what the issue found accepted or crashing
+    ({"widgets": [dict(BOX, opacity="2")]}, r"widgets\[0\]\.opacity: must be a number, got '2'"),
+    ({"widgets": [dict(BOX, opacity=True)]}, r"widgets\[0\]\.opacity: must be a number, got True"),
+    ({"widgets": [dict(BOX, type=["box"])]}, r"widgets\[0\]\.type: unknown type \['box'\]"),
+    ({"widgets": [dict(BOX, color=[10 ** 400, 1, 1])]}, r"widgets\[0\]\.color\[0\]: must be a finite number"),
+    ({"widgets": [dict(BOX, s="0 1")]}, r"widgets\[0\]\.s: must be a list of 2 numbers"),
+    ({"widgets": {"0": BOX}}, r"widgets: must be a list"),
+    ({"widgets": [BOX, [1, 2]]}, r"widgets\[1\]: must be an object"),
+    ({"emission": ["paper"]}, r"emission: must be one of"),
+    ({"shading": [1]}, r"shading: must be an object"),
+    ({"transfer1d": {"s": [0, "1"], "rgba": [[0, 0, 0, 0]] * 2}}, r"transfer1d\.s\[1\]: must be a number"),
 ]
 
 
@@ -105,8 +113,40 @@ def test_bad_files(tmp_path):
         load_transfer_function(broken)
     wrong = tmp_path / "wrong.json"
     wrong.write_text(json.dumps({"format": "bivar-tf/2"}))
-    with pytest.raises(TransferFunctionError, match=r"wrong.json: .*format must be 'bivar-tf/1'"):
+    with pytest.raises(TransferFunctionError, match=r"wrong.json: format: must be 'bivar-tf/1'"):
         load_transfer_function(wrong)
+
+
+@pytest.mark.parametrize("raw, message", [
+    (b"[" * 1000 + b"]" * 1000, r"JSON nested 1000 deep, over the limit of 16"),
+    (b'{"format": "bivar-tf/1", "emission": "w\xe9ighted"}', r"not UTF-8 text \(byte 0xe9 at offset 39\)"),
+    (b'{"format": "bivar-tf/1", "unit_distance": ' + b"9" * 400 + b"}", r"an integer of 400 digits"),
+    (b'{"format": "bivar-tf/1", "unit_distance": 1, "unit_distance": 2}', r"field 'unit_distance' appears twice"),
+    (b'{"format": "bivar-tf/1", "unit_distance": NaN}', r"unit_distance: must be a finite number, got nan"),
+    (b'{"format": "bivar-tf/1", "unit_distance": 1e999}', r"unit_distance: must be a finite number, got inf"),
+    (b'{"format": "bivar-tf/1", "widgets": [', r"not valid JSON \(line 1 column"),
+    (b"", r"not valid JSON"),
+    (b'"[[[[[[[[[[[[[[[[[[[[["', r"transfer function: the document must be a JSON object"),   # brackets in a string do not nest
+])
+def test_files_that_try_to_trick_the_parser(tmp_path, raw, message):
+    path = tmp_path / "tricky.json"
+    path.write_bytes(raw)
+    with pytest.raises(TransferFunctionError, match=r"tricky\.json: " + message):
+        load_transfer_function(path)
+
+
+def test_file_over_the_size_limit_is_refused_before_reading(tmp_path):
+    from bivar.core.documents import MAX_DOCUMENT_BYTES
+    path = tmp_path / "big.json"
+    path.write_bytes(b" " * (MAX_DOCUMENT_BYTES + 1))
+    with pytest.raises(TransferFunctionError, match=r"big\.json: 4,194,305 bytes, over the 4,194,304-byte limit"):
+        load_transfer_function(path)
+
+
+def test_a_utf8_bom_is_accepted(tmp_path):
+    path = tmp_path / "bom.json"
+    path.write_bytes(b"\xef\xbb\xbf" + json.dumps(SPEC_EXAMPLE).encode())
+    assert len(load_transfer_function(path).widgets) == 4
 
 
 def _one_tet(values, gmag=None):
