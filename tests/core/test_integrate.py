@@ -2,8 +2,10 @@
 import numpy as np
 import pytest
 
+import mpmath as mp
+
 import mp_reference as ref
-from bivar.core.integrate import composite_front_to_back, integrate_segments
+from bivar.core.integrate import composite_front_to_back, emission_weights, integrate_segments
 from bivar.core.transfer import parse_transfer_function
 
 
@@ -182,9 +184,72 @@ def test_chunking_changes_nothing(monkeypatch):
     rng = np.random.default_rng(0)
     args = [rng.uniform(0, 2, 300)] + [rng.uniform(0, 1, 300) for _ in range(4)]
     whole = integrate_segments(tf, *args)
-    monkeypatch.setattr(integrate, "_MAX_PIECES_PER_CHUNK", 40)
+    monkeypatch.setattr(integrate, "_MAX_UNITS_PER_CHUNK", 40)
     pieces = integrate_segments(tf, *args)
     np.testing.assert_allclose(pieces[0], whole[0], rtol=1e-14)  # summation order: an ulp
     np.testing.assert_allclose(pieces[1], whole[1], rtol=1e-14, atol=1e-300)
     empty = integrate_segments(tf, [], [], [], [], [])
     assert empty[0].shape == (0,) and empty[1].shape == (0, 3)
+
+
+# ----------------------------------------------------------------------------- 1d at every optical depth
+THIN_1D = {"s": [0.0, 0.4, 1.0], "rgba": [[1, 0.4, 0, 0.5], [0.2, 0.2, 1, 3], [0.5, 1, 0.5, 1]]}
+
+
+@pytest.mark.parametrize("tau_target", [1e-18, 1e-16, 1e-13, 1e-10, 1e-6, 1e-2, 1.0, 30.0, 1e4])
+def test_transfer1d_exact_from_tiny_to_huge_optical_depth(tau_target):
+    """1 - (F + B) cancelled completely below tau ~ 6e-17 (C = 0, relative error 100%) and cost
+    2e-4 at 2e-13 before the thin pieces' weights were integrated directly."""
+    data = make_tf([], transfer1d=THIN_1D, unit_distance=0.7)
+    tf = parse_transfer_function(data)
+    unit_tau, _ = integrate_segments(tf, [1.0], [0.1], [0.0], [0.9], [0.0], mode="1d")
+    D = tau_target / unit_tau[0]
+    tau, rgb = integrate_segments(tf, [D], [0.1], [0.0], [0.9], [0.0], mode="1d")
+    with mp.workdps(32):   # the reference's quadrature tolerance is absolute: more digits for tiny depths
+        tau_ref, rgb_ref = ref.transfer1d_segment(data, D, 0.1, 0.9)
+    rgb_ref = np.array(rgb_ref, dtype=float)
+    assert tau[0] == pytest.approx(float(tau_ref), rel=1e-13)
+    np.testing.assert_allclose(rgb[0], rgb_ref, rtol=2e-13, atol=1e-300 if tau_target < 1e3 else 1e-15)
+    assert np.all(rgb[0] >= 0)
+
+
+def test_emission_weights_sum_to_the_opacity_and_are_never_negative():
+    rng = np.random.default_rng(5)
+    a = 10.0 ** rng.uniform(-20, 4, 200000)
+    b = a * 10.0 ** rng.uniform(-3, 3, 200000)
+    a[:1000], b[1000:2000] = 0.0, 0.0
+    e_f, e_b = emission_weights(a, b)
+    assert np.all(e_f >= 0) and np.all(e_b >= 0)
+    np.testing.assert_allclose(e_f + e_b, -np.expm1(-0.5 * (a + b)), rtol=2e-14)
+    # thin limit: E_f -> a/3 + b/6, E_b -> a/6 + b/3
+    tiny = np.maximum(a, b) < 1e-12
+    np.testing.assert_allclose(e_f[tiny], (a / 3 + b / 6)[tiny], rtol=1e-11)
+    np.testing.assert_allclose(e_b[tiny], (a / 6 + b / 3)[tiny], rtol=1e-11)
+
+
+def test_emission_weights_continuous_where_the_direct_integral_hands_over():
+    from bivar.core.integrate import _DIRECT_MAX
+    edge = np.array([_DIRECT_MAX, np.nextafter(_DIRECT_MAX, np.inf)])
+    for other in (0.0, 1.0, 3.9):
+        e_f, e_b = emission_weights(edge, np.full(2, other))
+        assert e_f[1] == pytest.approx(e_f[0], rel=1e-13) and e_b[1] == pytest.approx(e_b[0], rel=1e-13)
+
+
+def test_transfer1d_tau_is_the_same_for_a_segment_and_its_reverse():
+    """Knots closer than the rounding of s_f + ds t (a step as two knots one ulp apart): the pieces
+    were re-sampled at s_f + ds t, so tau depended on the direction, by 100% here; the pieces are
+    now taken at the knots, and their lengths from the s spans, the same both ways."""
+    step = float(np.nextafter(0.5, 1.0))
+    tf = parse_transfer_function(make_tf([], transfer1d={
+        "s": [0.0, 0.5, step, 1.0], "rgba": [[0, 0, 0, 0], [1, 0, 0, 0], [0, 1, 0, 50], [0, 0, 1, 50]]}))
+    rng = np.random.default_rng(1)
+    sf, sb, D = rng.uniform(0, 1, 20000), rng.uniform(0, 1, 20000), rng.uniform(0, 2, 20000)
+    sf[:100], sb[100:200] = 0.5, step
+    zeros = np.zeros_like(sf)
+    forward, rgb_forward = integrate_segments(tf, D, sf, zeros, sb, zeros, mode="1d")
+    backward, rgb_backward = integrate_segments(tf, D, sb, zeros, sf, zeros, mode="1d")
+    np.testing.assert_allclose(forward, backward, rtol=1e-15, atol=0)
+    assert rgb_forward.min() >= 0 and rgb_backward.min() >= 0
+    # the step itself: from below 0.5 to above it, all the opacity is beyond the step
+    tau, _ = integrate_segments(tf, [1.0], [0.25], [0.0], [0.75], [0.0], mode="1d")
+    assert tau[0] == pytest.approx(0.5 * 50, rel=1e-14)
