@@ -179,10 +179,11 @@ def entry(name: str) -> Entry:
 
 
 def render_arguments(item: Entry, samples: Path, out: Path, *, backend: str = "gl",
-                     width: int | None = None, height: int | None = None, tf_path=None) -> list:
-    """The ``bivar render`` arguments that make ``item``'s picture at ``out`` (.png or .npy)."""
+                     width: int | None = None, height: int | None = None, tf_path=None, camera_path=None) -> list:
+    """The ``bivar render`` arguments that make ``item``'s picture at ``out`` (.png or .npy);
+    ``tf_path`` and ``camera_path`` replace the entry's files."""
     argv = ["render", *MESHES[item.mesh].cli_arguments(samples), "--tf", str(tf_path or item.tf_path(samples)),
-            "--camera", str(item.camera_path(samples)), "--mode", item.mode, "--backend", backend,
+            "--camera", str(camera_path or item.camera_path(samples)), "--mode", item.mode, "--backend", backend,
             "--out", str(out)]
     if item.mode == "approx":
         argv += ["--segments", str(item.segments)]

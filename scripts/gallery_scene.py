@@ -104,7 +104,14 @@ def build_scene(package, name: str, samples, *, width=None, height=None, transpa
     render.film_transparent = transparent
     world = scene.world or bpy.data.worlds.new("World")
     scene.world = world
-    world.color = gallery.BACKGROUND   # the engine composites over the World colour when not transparent
+    # Without Film > Transparent the engine composites over the World's background: its Background
+    # node's colour where the World uses nodes, else the World colour. Set both.
+    world.color = gallery.BACKGROUND
+    tree = world.node_tree if getattr(world, "use_nodes", True) else None
+    for node in (tree.nodes if tree is not None else ()):
+        if node.bl_idname == "ShaderNodeBackground":
+            node.inputs["Color"].default_value = (*gallery.BACKGROUND, 1.0)
+            node.inputs["Strength"].default_value = 1.0
     scene.view_settings.view_transform = "Standard"   # sRGB in the saved picture, as the CLI's PNG
     scene.view_settings.look = "None"
     scene.view_settings.exposure, scene.view_settings.gamma = 0.0, 1.0
