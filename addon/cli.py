@@ -359,7 +359,7 @@ class _Parser(argparse.ArgumentParser):
     """argparse with its usage errors as one line, like every other bad input (exit status 2)."""
 
     def error(self, message):
-        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+        self.exit(2, f"bivar: error: {message} (see {self.prog} --help)\n")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -67,3 +67,128 @@ def test_bad_input_is_one_line_and_status_2(args, message, capsys):
     assert main(args) == 2
     err = capsys.readouterr().err
     assert err.startswith("bivar: error:") and message in err and "Traceback" not in err
+
+
+def error_line(err: str) -> str:
+    """The one error line of a failed command (after any notes), with no traceback."""
+    lines = err.strip().splitlines()
+    assert "Traceback" not in err and lines and lines[-1].startswith("bivar: error:"), err
+    assert sum(line.startswith("bivar: error:") for line in lines) == 1, err
+    return lines[-1]
+
+
+def _render(tmp_path, *extra, tf=None, camera=None, out="x.npy"):
+    return ["render", LOX, "--tf", tf or str(SAMPLES / "lox_tf.json"), "--camera", camera or small_camera(tmp_path, 8),
+            "--out", str(tmp_path / out), "--backend", "cpu", *extra]
+
+
+def _json_file(tmp_path, name, data):
+    path = tmp_path / name
+    path.write_bytes(data if isinstance(data, bytes) else json.dumps(data).encode())
+    return str(path)
+
+
+# Every option's bad values (the issue found tracebacks, or exit 0 with the option ignored).
+BAD_OPTIONS = [
+    (["--width", "0"], "--width '0': give a whole number from 1 to 1,048,576"),
+    (["--height", "0"], "--height '0': give a whole number"),
+    (["--width", "-3"], "--width '-3'"),
+    (["--width", "2.5"], "--width '2.5'"),
+    (["--height", "10000000"], "--height '10000000'"),
+    (["--width", "100000", "--height", "100000"], "would need about"),
+    (["--segments", "0", "--mode", "approx"], "--segments '0'"),
+    (["--segments", "-1", "--mode", "approx"], "--segments '-1'"),
+    (["--segments", "1000000000", "--mode", "approx"], "--segments '1000000000'"),
+    (["--segments", "ten"], "--segments 'ten'"),
+    (["--background", "1,1"], "--background '1,1': give three finite numbers"),
+    (["--background", "1,nan,1"], "--background '1,nan,1'"),
+    (["--background", "a,b,c"], "--background 'a,b,c'"),
+    (["--background=-1,0,0"], "--background '-1,0,0'"),
+    (["--frames", "0"], "--frames 0"),
+    (["--frames", "1e9"], "--frames '1e9'"),
+    (["--orbit", "inf"], "--orbit 'inf'"),
+    (["--mode", "fast"], "invalid choice: 'fast'"),
+    (["--widht", "8"], "unrecognized arguments: --widht"),
+]
+
+
+@pytest.mark.parametrize("extra, message", BAD_OPTIONS, ids=[" ".join(e) for e, _ in BAD_OPTIONS])
+def test_bad_option_is_one_line_and_status_2(tmp_path, capsys, extra, message):
+    with pytest.raises(SystemExit) as stop:
+        code = main(_render(tmp_path, *extra))
+        raise SystemExit(code)
+    assert stop.value.code == 2
+    err = capsys.readouterr().err
+    assert err.startswith("bivar: error:") and message in err and "Traceback" not in err
+    assert len(err.strip().splitlines()) == 1, err
+    assert not (tmp_path / "x.npy").exists()
+
+
+def test_reference_of_the_wrong_kind_is_refused_before_rendering(tmp_path, capsys):
+    wrong_shape = tmp_path / "shape.npy"
+    np.save(wrong_shape, np.zeros((3, 3)))
+    text = tmp_path / "text.npy"
+    text.write_text("hello")
+    pickled = tmp_path / "objects.npy"
+    np.save(pickled, np.array([{"a": 1}], dtype=object), allow_pickle=True)
+    nan = tmp_path / "nan.npy"
+    np.save(nan, np.full((8, 8, 4), np.nan, np.float32))
+    for path, message in [(wrong_shape, "a float64 array of shape (3, 3), expected float RGBA of shape (8, 8, 4)"),
+                          (text, "not a .npy file (no NumPy header)"), (pickled, "not a .npy array"),
+                          (nan, "holds NaN or inf values"), (tmp_path / "none.npy", "cannot read it")]:
+        assert main(_render(tmp_path, "--reference", str(path))) == 2
+        assert message in error_line(capsys.readouterr().err)
+        assert not (tmp_path / "x.npy").exists()
+
+
+@pytest.mark.parametrize("tf, message", [
+    ({"format": "bivar-tf/1", "widgets": [{"type": "box", "s": [0, 1], "g": [0, 1], "color": [1e308, 1, 1],
+                                           "opacity": 1}]}, "beyond float32 images"),
+    ({"format": "bivar-tf/1", "unit_distance": 5e-324,
+      "widgets": [{"type": "box", "s": [0, 1], "g": [0, 1], "color": [1, 1, 1], "opacity": 1}]}, "optical depths"),
+    ({"format": "bivar-tf/1", "widgets": [{"type": "box", "s": [0, 1], "g": [0, 1], "color": [1, 1, 1],
+                                           "opacity": "2"}]}, "widgets[0].opacity: must be a number, got '2'"),
+    (b"[" * 1000 + b"]" * 1000, "JSON nested 1000 deep"),
+])
+@pytest.mark.parametrize("backend", ["cpu", "gl"])
+def test_transfer_functions_that_overflow_or_trick_are_one_line(tmp_path, capsys, tf, message, backend):
+    args = _render(tmp_path, tf=_json_file(tmp_path, "tf.json", tf))
+    args[args.index("--backend") + 1] = backend
+    assert main(args) == 2
+    assert message in error_line(capsys.readouterr().err)
+    assert not (tmp_path / "x.npy").exists()
+
+
+def test_camera_at_1e308_is_one_line(tmp_path, capsys):
+    camera = json.loads((SAMPLES / "lox_camera.json").read_text())
+    camera["position"] = [1e308, -1e308, 0]
+    assert main(_render(tmp_path, camera=_json_file(tmp_path, "c.json", camera))) == 2
+    assert "'position' has a coordinate of 1e+308" in error_line(capsys.readouterr().err)
+
+
+HUGE_VALUES_VTK = """# vtk DataFile Version 3.0
+scalars near the float64 limit: their gradient overflows
+ASCII
+DATASET UNSTRUCTURED_GRID
+POINTS 4 double
+0 0 0  1 0 0  0 1 0  0 0 1
+CELLS 1 5
+4 0 1 2 3
+CELL_TYPES 1
+10
+POINT_DATA 4
+SCALARS f double 1
+LOOKUP_TABLE default
+0 1.7e308 -1.7e308 0
+"""
+
+
+@pytest.mark.parametrize("command", [["info", "--json"], ["info"], ["histogram", "--out", "h.png"]])
+def test_an_infinite_gradient_is_one_line_not_infinity(tmp_path, capsys, command):
+    """Scalars near 1e307 overflow the gradient: `info --json` printed Infinity (not JSON)."""
+    path = tmp_path / "huge.vtk"
+    path.write_text(HUGE_VALUES_VTK)
+    args = [command[0], str(path), *[str(tmp_path / a) if a.endswith(".png") else a for a in command[1:]]]
+    assert main(args) == 2
+    line = error_line(capsys.readouterr().err)
+    assert "Infinity" not in line and ("overflow" in line or "not finite" in line), line
