@@ -1,4 +1,4 @@
-"""The numpy-only readers used inside Blender, against the pyvista reader, and their errors."""
+"""bivar's numpy reader (every entry point uses it), against VTK's reader of the same files, and its errors."""
 from __future__ import annotations
 
 import subprocess
@@ -9,6 +9,8 @@ import numpy as np
 import pytest
 
 from bivar.core.errors import MeshError
+from bivar.io.foreign import vtk_grid
+from bivar.io.grid import grid_to_mesh
 from bivar.io.native import read_native, scan_arrays
 from bivar.io.readers import read_mesh, read_plot3d
 from support import SAMPLES
@@ -22,6 +24,11 @@ BF_Q = SAMPLES / "bluntfin" / "bluntfinq.bin"
 FIELDS = ("points", "tets", "scalar", "gmag", "gradient", "degenerate")
 
 
+def vtk_mesh(path, **options):
+    """The reference: VTK's reader (in this process: the files are trusted), then the same conversion."""
+    return grid_to_mesh(vtk_grid(path), source=str(path), **options)
+
+
 def assert_same_mesh(a, b):
     for name in FIELDS:
         np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
@@ -33,8 +40,9 @@ def assert_same_mesh(a, b):
     (BF_VTU, {"scalar": "Momentum:1", "gmag": "VelocityMagnitude"}),
     (NOTCH, {"scalar": "Nodal Stress-0"}),
 ])
-def test_samples_match_pyvista(path, options):
-    assert_same_mesh(read_native(path, **options), read_mesh(path, **options))
+def test_samples_match_vtk(path, options):
+    assert_same_mesh(read_native(path, **options), vtk_mesh(path, **options))
+    assert_same_mesh(read_mesh(path, **options), read_native(path, **options))  # one reader for all
 
 
 def test_plot3d_is_the_shared_numpy_reader():
@@ -85,7 +93,7 @@ def _written(tmp_path):
 def test_every_written_layout(tmp_path):
     for path in _written(tmp_path):
         for scalar in (None, "cell_id"):  # a point array and an averaged cell array
-            a, b = read_native(path, scalar=scalar), read_mesh(path, scalar=scalar)
+            a, b = read_native(path, scalar=scalar), vtk_mesh(path, scalar=scalar)
             assert_same_mesh(a, b)
 
 
@@ -160,19 +168,23 @@ BAD = {
     "zlib.vtu": (_corrupt_zlib(), "is corrupt"),
     "base64.vtu": (_bytes(LOX_VTU).replace(b"eNr", b"e#r", 1), "invalid base64"),
     "polydata.vtu": (_bytes(LOX_VTU).replace(b'type="UnstructuredGrid"', b'type="PolyData"', 1),
-                     "'PolyData' is not read inside Blender"),
-    "lz4.vtu": (_bytes(LOX_VTU).replace(b"vtkZLibDataCompressor", b"vtkLZ4DataCompressor"), "'lz4'"),
+                     "a VTK XML PolyData file, which bivar's own reader"),
+    "lz4.vtu": (_bytes(LOX_VTU).replace(b"vtkZLibDataCompressor", b"vtkLZ4DataCompressor"),
+                "an LZ4-compressed VTK XML file"),
     "triangles.vtu": (_tri_vtu().format(conn="0 1 2", size=3, kind=5).encode(), "2D-only mesh"),
     "index.vtu": (_tri_vtu().format(conn="0 1 2 7", size=4, kind=10).encode(),
                   "refers to point indices outside 0..2"),
     "truncated.vtk": (_bytes(LOX_VTK)[:100000], "file ends early"),
     "points.vtk": (b"# vtk DataFile Version 3.0\nx\nASCII\nDATASET STRUCTURED_POINTS\n",
-                   "dataset 'STRUCTURED_POINTS' is not read"),
+                   "no DIMENSIONS line"),
+    "polydata.vtk": (b"# vtk DataFile Version 3.0\nx\nASCII\nDATASET POLYDATA\n",
+                     "a legacy VTK POLYDATA dataset"),
     "format.vtk": (b"# vtk DataFile Version 3.0\nx\nBINARYISH\nDATASET UNSTRUCTURED_GRID\n",
-                   "third line must be ASCII or BINARY"),
+                   "the line after the title must say ASCII or BINARY, got 'BINARYISH'"),
+    "title.vtk": (b"# vtk DataFile Version 3.0\nx\n", "must say ASCII or BINARY, got '' (the file ends there)"),
     "ascii.vtk": (b"# vtk DataFile Version 3.0\nx\nASCII\nDATASET UNSTRUCTURED_GRID\nPOINTS 4 float\n"
                   b"0 0 0 1 0 0 0 1 0 0 0 x\n", "not a number"),
-    "mesh.obj": (b"v 0 0 0\n", "unknown mesh format '.obj'"),
+    "mesh.obj": (b"v 0 0 0\n", "an OBJ surface file, which bivar's own reader"),
 }
 
 
@@ -185,6 +197,8 @@ def test_bad_files(tmp_path, name):
         read_native(path)
     assert message in str(info.value), str(info.value)
     assert str(path) in str(info.value)
+    if "bivar's own reader" in message:  # a format for VTK: Blender's message says how to convert it
+        assert f"bivar convert {path} " in str(info.value)
 
 
 def test_bad_requests(tmp_path):

@@ -240,7 +240,7 @@ def test_image_data_voxels_and_unused_points(tmp_path):
     assert m.n_tets == 8 * 6
     assert signed_volumes(m.points, m.tets).sum() == pytest.approx(1.0 * 2.0 * 4.0)
     np.testing.assert_allclose(m.gradient, np.tile([1.0, -2.0, 0.5], (27, 1)), atol=1e-12)
-    assert any("8 voxel -> 48 tets" in n for n in m.notes)
+    assert any("8 hexahedra of the 3 x 3 x 3 structured grid split into 48 tets" in n for n in m.notes)
 
 
 def test_mixed_cells_with_2d_cells_and_quadratic_tet(tmp_path):
