@@ -143,18 +143,19 @@ class _XmlData:
                             f"{len(out)} bytes, its header says {size}")
         return out
 
-    def _blocks(self, read, label: str, need: int | None) -> bytes:
+    def _blocks(self, read, label: str, need: int | None, declared: str = "") -> bytes:
         """The data of one array from `read(offset, nbytes) -> bytes` (header first).
 
-        `need`, when known, is the number of bytes the array must hold; a
-        header that says otherwise is an error before anything is inflated.
+        `need`, when known, is the number of bytes the array must hold
+        (`declared` says why); a header that says otherwise is an error
+        before anything is read or inflated.
         """
         hb = self.header.itemsize
         if self.inflate is None:
             (nbytes,) = self._words(read, 0, 1)
             if need is not None and nbytes != need:
-                raise MeshError(f"{self.where}DataArray {label!r}: its header says {nbytes} bytes, "
-                                f"its declared size needs {need}")
+                raise MeshError(f"{self.where}DataArray {label!r} holds {nbytes} bytes, but {declared} "
+                                f"need {need}")
             return read(hb, nbytes)
         nblocks, block, last = self._words(read, 0, 3)
         sizes = self._words(read, 3 * hb, nblocks)
@@ -163,8 +164,8 @@ class _XmlData:
                             f"{block} and last block {last}")
         expect = block * (nblocks - 1) + (last if last else block) if nblocks else 0
         if need is not None and expect != need:
-            raise MeshError(f"{self.where}DataArray {label!r}: its compression header says {expect} "
-                            f"bytes, its declared size needs {need}")
+            raise MeshError(f"{self.where}DataArray {label!r} inflates to {expect} bytes, but {declared} "
+                            f"need {need}")
         packed = sum(sizes)
         if self.inflate == "zlib" and expect > _ZLIB_RATIO * packed + 1024:
             raise MeshError(f"{self.where}DataArray {label!r}: {packed} compressed bytes cannot hold "
@@ -247,11 +248,12 @@ class _XmlData:
             raise MeshError(f"{where}DataArray {label!r} has {ncomp} components, expected {components}")
         count = None if tuples is None else tuples * ncomp
         need = None if count is None else count * dtype.itemsize
+        declared = f"{tuples} tuples of {ncomp} {kind} values"
         fmt = node.get("format", "ascii")
         if fmt == "ascii":
             values = self._ascii(node.text or "", dtype, label, count)
         elif fmt == "binary":
-            data = self._blocks(self._inline_reader(node.text or "", label), label, need)
+            data = self._blocks(self._inline_reader(node.text or "", label), label, need, declared)
             values = self._from_bytes(data, dtype, label)
         elif fmt == "appended":
             if self.appended is None:
@@ -265,7 +267,7 @@ class _XmlData:
                 read = self._bounded(self.appended, label, base=offset)
             else:
                 read = self._inline_reader(self.appended[offset:], label)
-            values = self._from_bytes(self._blocks(read, label, need), dtype, label)
+            values = self._from_bytes(self._blocks(read, label, need, declared), dtype, label)
         else:
             raise MeshError(f"{where}DataArray {label!r}: unknown format {fmt[:40]!r}")
         if values.size % ncomp:
@@ -359,8 +361,9 @@ def _arrays(data: _XmlData, piece, section: str, count: int, store: dict) -> str
 
 
 def _merge(store: dict, nparts: int) -> dict:
-    """Arrays present in every piece, pieces concatenated."""
-    return {k: (np.concatenate(v) if len(v) > 1 else v[0]) for k, v in store.items() if len(v) == nparts}
+    """Arrays present in every piece with the same number of components, pieces concatenated."""
+    return {k: (np.concatenate(v) if len(v) > 1 else v[0]) for k, v in store.items()
+            if len(v) == nparts and len({part.shape[1:] for part in v}) == 1}
 
 
 def parse_xml(path: Path, raw: bytes, progress=progress_stub) -> RawGrid:
