@@ -27,7 +27,7 @@
 // planes, cell frame), v_s, v_g, v_nx, v_ny, v_nz (fields anchored at P0) and
 // v_anchor (P0, cell frame), output frag_color; and what integrate.glsl /
 // shading.glsl need. SCENE_DEPTH_CLIP (Blender's viewport and renders) also needs
-// sampler2D scene_depth (u_depth_scale texels per pixel), vec4 u_clip_z, u_clip_w;
+// sampler2D scene_depth (u_depth_scale texels per pixel), vec4 u_clip_z, u_clip_w, vec2 u_depth_map;
 // VIEW_RANGE (a render camera's clip start and end) vec2 u_view_range.
 #include "special.glsl"
 
@@ -100,12 +100,13 @@ void main()
 #endif
 #ifdef SCENE_DEPTH_CLIP
     // An opaque surface of the host scene ends the ray where it is: the scene's
-    // depth value at this pixel (1 or more: no surface), turned back into the
-    // ray parameter. It is the ratio of two rows linear in world points (a
-    // window depth buffer: the z and w rows of projection x view mapped to [0, 1];
-    // a render's store: view depth / scale over 1), which are linear in
-    // u_ray_depth + z for eye-relative points: (z0 + z1 k) / (w0 + w1 k) = depth.
-    float scene = texelFetch(scene_depth, ivec2(pixel * u_depth_scale), 0).r;
+    // depth at this pixel (mapped: a window depth buffer's [0, 1] to NDC, or a
+    // render's view depth / scale as it is; 1 or more: no surface), turned back
+    // into the ray parameter. It is the ratio of two rows linear in world points
+    // (u_clip_z, u_clip_w: for a window depth, the host's projection x view),
+    // which are linear in k = u_ray_depth + z for eye-relative points:
+    // (z0 + z1 k) / (w0 + w1 k) = depth.
+    float scene = u_depth_map.x * texelFetch(scene_depth, ivec2(pixel * u_depth_scale), 0).r + u_depth_map.y;
     if (scene < 1.0) {
 #ifdef ORTHO
         vec3 off_w = ndc.x * u_proj.z * u_right + ndc.y * u_proj.w * u_up;

@@ -60,6 +60,7 @@ def with_surfaces(view, depsgraph, cam_obj):
     geometry = surfaces.surface_geometry(depsgraph, volumes.is_volume)
     if geometry is None:
         return view
+    view.depth_map = (1.0, 0.0)   # view depth / scale, as stored
     view.scene_depth, view.clip_rows = surfaces.depth_image(geometry, volumes.matrix4(V), volumes.matrix4(P),
                                                             view.width, view.height, cam_obj.data.clip_end)
     return view

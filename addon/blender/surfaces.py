@@ -11,7 +11,8 @@ times the camera's clip end (1 where there is none). That encoding keeps
 float32's relative precision at every distance (a window depth buffer loses
 it with distance: 2^-24 of the clip range at the far end), and its two
 rows (`View.clip_rows`) let the pass's fragment stage turn it back into the
-ray parameter exactly as it does the viewport's window depth.
+ray parameter exactly as it does the viewport's window depth (with the
+map (1, 0): `View.depth_map`).
 
 Transparent and alpha-blended materials count as opaque: the engine does
 not evaluate materials.

@@ -50,8 +50,9 @@ BLOCK = (
     ("ray_c0", "vec4", 1, None),
     ("ray_a", "vec4", 1, None),
     ("ray_b", "vec4", 1, None),
-    ("clip_z", "vec4", 1, "SCENE_DEPTH_CLIP"),   # the rows whose ratio is the scene depth texture's value
+    ("clip_z", "vec4", 1, "SCENE_DEPTH_CLIP"),   # the rows whose ratio is the mapped scene depth
     ("clip_w", "vec4", 1, "SCENE_DEPTH_CLIP"),   # (View.clip_rows, for eye-relative world points)
+    ("depth_map", "vec4", 1, "SCENE_DEPTH_CLIP"),   # xy: scale, offset of the stored depth (View.depth_map)
     ("view_range", "vec4", 1, "VIEW_RANGE"),     # xy: the view depths rays start and end at (clip start, end)
     ("wcolor", "vec4", "N_WIDGETS", "N_WIDGETS"),
     ("wregion", "vec4", "N_WIDGETS", "N_WIDGETS"),
@@ -69,7 +70,7 @@ NAMES = {
     "u_to_world": "mat3(bv.to_world[0].xyz, bv.to_world[1].xyz, bv.to_world[2].xyz)",
     "u_shading": "bv.shading", "u_near": "bv.misc.x", "u_unit": "bv.misc.y", "u_silhouette": "bv.misc.z",
     "u_n_parts": "int(bv.misc.w)", "u_clip_z": "bv.clip_z", "u_clip_w": "bv.clip_w",
-    "u_view_range": "bv.view_range.xy",
+    "u_view_range": "bv.view_range.xy", "u_depth_map": "bv.depth_map.xy",
     "u_ray_c0": "bv.ray_c0.xyz", "u_ray_depth": "bv.ray_c0.w", "u_ray_a": "bv.ray_a.xyz", "u_ray_b": "bv.ray_b.xyz",
     "u_wcolor": "bv.wcolor", "u_wregion": "bv.wregion", "u_wparam": "bv.wparam",
     "u_knot_s": "bv.knot_s", "u_knot_rgba": "bv.knot_rgba",

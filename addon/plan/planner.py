@@ -429,6 +429,7 @@ class FramePlanner:
             # For world points relative to the eye, as the fragment stage has them.
             values["clip_z"] = (*rows[0, :3], rows[0, 3] + rows[0, :3] @ view.position)
             values["clip_w"] = (*rows[1, :3], rows[1, 3] + rows[1, :3] @ view.position)
+            values["depth_map"] = (*getattr(view, "depth_map", (2.0, -1.0)), 0.0, 0.0)
         if "VIEW_RANGE" in defines:
             values["view_range"] = (*view.view_range, 0.0, 0.0)
         if "N_WIDGETS" in defines:

@@ -26,10 +26,18 @@ class View:
     tan(fov/2)`` for a perspective view, ``1 / half width, 1 / half height``
     for an orthographic one. ``region`` = (x0, y0, w, h) in pixels of the full
     ``width`` x ``height`` image, rows counted from the bottom (GL), default
-    the whole image. ``clip_rows`` (world coordinates) are the z and w rows of
-    the host's projection x view matrix and ``scene_depth`` the host's window
-    depth (rows from the bottom) at ``depth_scale`` texels per image pixel:
-    with both, each ray ends at the scene's surface.
+    the whole image. ``scene_depth`` is the host's depth image (rows from the
+    bottom, ``depth_scale`` texels per image pixel) and ``clip_rows`` (world
+    coordinates) two rows (a, b) such that a point X = (x, y, z, 1) on a
+    surface has ``depth_map[0] * stored + depth_map[1] = (a . X) / (b . X)``,
+    1 or more where there is no surface. A window depth buffer: the z and w
+    rows of the host's projection x view with the map (2, -1) (the default:
+    stored [0, 1] to NDC, exact in float32). Blender renders store view
+    depth / a scale with the map (1, 0) (`bivar.blender.surfaces`): float32
+    keeps its relative precision at every distance. With both, each ray ends
+    at the scene's surface. ``view_range`` (start, end) keeps only what lies
+    between two view depths (a camera's clip start and end): rays start and
+    end on those planes.
     """
 
     position: np.ndarray
@@ -44,6 +52,7 @@ class View:
     clip_rows: np.ndarray | None = None
     scene_depth: np.ndarray | None = None
     depth_scale: float = 1.0
+    depth_map: tuple = (2.0, -1.0)
     view_range: tuple | None = None
 
     def basis(self):
@@ -111,7 +120,7 @@ class View:
             if near < 0:
                 eye = eye + near * forward
         return cls(eye, forward, right, up, (float(P[0, 0]), float(P[1, 1])), bool(ortho), int(width), int(height),
-                   clip_rows=window_depth_rows(P @ V) if depth else None)
+                   clip_rows=(P @ V)[2:4].copy() if depth else None)
 
     def to_camera(self) -> Camera:
         """The ``bivar-camera/1`` camera of this view (its pixels must be square)."""
@@ -125,12 +134,6 @@ class View:
         if self.is_ortho:
             return Camera(ortho_height=2.0 / sy, **common)
         return Camera(fov_y=math.degrees(2.0 * math.atan(1.0 / sy)), **common)
-
-
-def window_depth_rows(clip_from_world) -> np.ndarray:
-    """The (a, b) rows whose ratio is the window depth in [0, 1] of a host's projection x view (OpenGL)."""
-    M = np.asarray(clip_from_world, float).reshape(4, 4)
-    return np.stack([0.5 * (M[2] + M[3]), M[3]])
 
 
 def bands(rect, pixels: int) -> list:

@@ -20,6 +20,7 @@ zip_path, samples, out = sys.argv[-3:]
 W, H = 48, 40
 result = {"install_s": install(zip_path)}
 engine = sub("blender.engine")
+volumes = sub("blender.volumes")
 storage = sub("blender.storage")
 render_mod = sub("core.render")
 convert = sub("blender.nodes.convert")
@@ -89,7 +90,7 @@ def save_reference(name, frame=None):
     return {"camera": camera.to_dict(), "tf": tf, "mode": obj.bivar.mode, "segments": obj.bivar.segments}
 
 
-np.savez(os.path.join(out, "world_mesh.npz"), **{k: getattr(engine.world_mesh(storage.load_object(obj),
+np.savez(os.path.join(out, "world_mesh.npz"), **{k: getattr(volumes.world_mesh(storage.load_object(obj),
                                                                              obj.matrix_world), k)
                                                  for k in ("points", "tets", "scalar", "gmag", "gradient",
                                                            "degenerate")})
@@ -166,7 +167,7 @@ world.color = (0.25, 0.5, 0.75)
 scene.render.film_transparent = False
 render("opaque")
 scene.render.film_transparent = True
-result["world_color"] = list(world.color)
+result["world_color"] = [float(c) for c in engine.world_background(world)]   # its shader's colour
 
 # The viewport's drawing function on an offscreen with the camera's matrices.
 dg = bpy.context.evaluated_depsgraph_get()
@@ -272,5 +273,5 @@ gauss.color, gauss.sigma = (0.2, 0.55, 1.0), (0.12, 4.0)
 render("before_save")
 result["cases"] = cases
 bpy.ops.wm.save_as_mainfile(filepath=os.path.join(out, "render.blend"))
-result["stats_panel"] = sub("blender.panels").STATS.get(obj.name_full)
+result["stats_panel"] = volumes.STATS.get(obj.name_full)
 report(result, os.path.join(out, "session_render.json"))

@@ -21,10 +21,10 @@ import numpy as np
 import pytest
 
 from bivar.core.camera import camera_from_dict
-from bivar.core.mesh import TetMesh
 from bivar.core.render import image_error, render_cpu
 from bivar.core.transfer import parse_transfer_function
 
+from cpu_reference import clipped_reference, load_world_mesh
 from harness import run_session
 from support import ROOT
 
@@ -47,19 +47,13 @@ def rendered(built, tmp_path_factory):
         json.loads((out / "session_render_reload.json").read_text())
 
 
-def world_mesh(out):
-    d = np.load(out / "world_mesh.npz")
-    return TetMesh(points=d["points"], tets=d["tets"], scalar=d["scalar"], scalar_name="s",
-                   gradient=d["gradient"], gmag=d["gmag"], degenerate=d["degenerate"])
-
-
 @pytest.mark.parametrize("case", sorted(TOLERANCE))
 def test_engine_matches_cpu_reference(rendered, case):
     out, first, _ = rendered
     info = first["cases"][case]
     image = np.load(out / f"{case}.npy")
-    reference = render_cpu(world_mesh(out), parse_transfer_function(info["tf"]), camera_from_dict(info["camera"]),
-                           mode=info["mode"], n_parts=info["segments"])
+    reference = render_cpu(load_world_mesh(out / "world_mesh.npz"), parse_transfer_function(info["tf"]),
+                           camera_from_dict(info["camera"]), mode=info["mode"], n_parts=info["segments"])
     assert image.shape == (40, 48, 4)
     assert reference[..., 3].max() > 0.7  # something substantial is on screen
     error = image_error(image, reference)
@@ -73,35 +67,13 @@ def test_viewport_rays_end_at_the_scene_surface(rendered):
     the depth buffer) cuts every ray where it crosses it, not at cell
     granularity: the CPU reference is the exact renderer's segments clipped
     at the plane."""
-    from bivar.core.integrate import composite_front_to_back, integrate_segments
-    from bivar.core.raycast import TetInterpolator, trace_camera
-    from bivar.core.render import shade_segments
-    from bivar.core.transfer import visible_cells
-
     out, first, _ = rendered
     info, plane = first["cases"]["analytic"], first["depth_plane"]
-    mesh, tf = world_mesh(out), parse_transfer_function(info["tf"])
+    mesh, tf = load_world_mesh(out / "world_mesh.npz"), parse_transfer_function(info["tf"])
     camera = camera_from_dict(info["camera"])
-    keep = visible_cells(mesh, tf)
-    mesh = TetMesh(points=mesh.points, tets=mesh.tets[keep], scalar=mesh.scalar, scalar_name="s",
-                   gradient=mesh.gradient, gmag=mesh.gmag, degenerate=mesh.degenerate[keep])
-    segments = trace_camera(mesh, camera)
-    origins, directions = camera.rays()
-    d = directions[segments.ray]
-    end = plane["view_depth"] / (d @ np.array(plane["forward"]))       # the plane along each ray
-    l_out = np.minimum(segments.l_out, end)
-    live = l_out > segments.l_in
-    ray, tet, l_in, l_out, d = segments.ray[live], segments.tet[live], segments.l_in[live], l_out[live], d[live]
-    o = origins[ray]
-    fields = TetInterpolator(mesh)
-    s_f, g_f, _ = fields(tet, o + l_in[:, None] * d)
-    s_b, g_b, _ = fields(tet, o + l_out[:, None] * d)
-    _, _, grad = fields(tet, o + (0.5 * (l_in + l_out))[:, None] * d)
-    tau, rgb = integrate_segments(tf, l_out - l_in, s_f, g_f, s_b, g_b)
-    rgb, alpha = shade_segments(tf, rgb, tau, grad, d)
-    color, through = composite_front_to_back(ray, camera.n_rays, rgb, 1.0 - alpha)
-    expected = np.concatenate([color, (1.0 - through)[:, None]], axis=1).reshape(camera.height, camera.width, 4)
-
+    _, directions = camera.rays()
+    end = plane["view_depth"] / (directions @ np.array(plane["forward"]))       # the plane along each ray
+    expected = clipped_reference(mesh, tf, camera, end=end)
     image, full = np.load(out / "viewport_depth_plane.npy"), np.load(out / "analytic.npy")
     assert 0.05 < expected[..., 3].mean() < full[..., 3].mean() - 0.05  # the plane cuts off a real part
     error = image_error(image, expected)

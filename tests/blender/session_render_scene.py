@@ -1,0 +1,156 @@
+"""Render session: the volume inside a scene (surfaces, clip range, render region, World, composite).
+
+The LOX sample (object moved and rotated) with two opaque cubes: one between
+the camera and the volume, one inside the volume. Saves, as .npy (row 0 at
+the top), the engine's images and everything the test needs for exact CPU
+references: the world mesh, the camera, the cubes' triangles, the clip range.
+argv: zip, samples folder, out folder.
+"""
+import os
+import sys
+
+import numpy as np
+
+sys.path.insert(0, os.path.dirname(__file__))
+from common import bpy, install, report, sub  # noqa: E402
+
+import mathutils  # noqa: E402
+
+zip_path, samples, out = sys.argv[-3:]
+W, H = 48, 40
+result = {"install_s": install(zip_path), "blender_version": bpy.app.version_string}
+engine = sub("blender.engine")
+storage = sub("blender.storage")
+volumes = sub("blender.volumes")
+convert = sub("blender.nodes.convert")
+
+for obj in list(bpy.data.objects):
+    bpy.data.objects.remove(obj)
+scene = bpy.context.scene
+assert bpy.ops.import_mesh.bivar_tets(filepath=os.path.join(samples, "lox_post/post_tets.vtu")) == {"FINISHED"}
+obj = bpy.context.active_object
+assert bpy.ops.bivar.tf_import(filepath=os.path.join(samples, "lox_tf.json"), new_tree=True) == {"FINISHED"}
+obj.location = (0.5, -0.3, 0.2)
+obj.rotation_euler = (0.3, -0.2, 0.7)
+bpy.context.view_layer.update()
+result["proxy_modifiers"] = [m.name for m in obj.modifiers]
+
+cam = bpy.data.objects.new("cam", bpy.data.cameras.new("cam"))
+scene.collection.objects.link(cam)
+scene.camera = cam
+M = obj.matrix_world.copy()
+centre_local = mathutils.Vector(storage.load_object(obj).points.mean(axis=0))
+centre = M @ centre_local
+eye = M @ mathutils.Vector((5.5, -6.5, 5.0))
+cam.location = eye
+cam.rotation_euler = (centre - eye).to_track_quat("-Z", "Y").to_euler()
+cam.data.lens = 40.0
+scene.render.engine = engine.ENGINE_ID
+scene.render.resolution_x, scene.render.resolution_y, scene.render.resolution_percentage = W, H, 100
+scene.render.film_transparent = True
+scene.view_settings.view_transform = "Standard"
+settings = scene.render.image_settings
+settings.file_format, settings.color_depth, settings.color_mode = "OPEN_EXR", "32", "RGBA"
+
+# Two opaque cubes: one between the camera and the volume, one inside it (both rotated).
+to_eye = (eye - centre).normalized()
+side = to_eye.cross(mathutils.Vector((0.0, 0.0, 1.0))).normalized()
+bpy.ops.mesh.primitive_cube_add(size=1.0, location=centre + 3.0 * to_eye + 1.0 * side, rotation=(0.4, 0.2, 0.1))
+front = bpy.context.active_object
+bpy.ops.mesh.primitive_cube_add(size=1.8, location=centre - 1.0 * side, rotation=(0.1, 0.5, 0.3))
+inside = bpy.context.active_object
+bpy.context.view_layer.objects.active = obj
+bpy.context.view_layer.update()
+
+
+def read_exr(path):
+    img = bpy.data.images.load(path, check_existing=False)
+    img.alpha_mode = "PREMUL"
+    px = np.empty(len(img.pixels), np.float32)
+    img.pixels.foreach_get(px)
+    w, h = img.size
+    bpy.data.images.remove(img)
+    return px.reshape(h, w, 4)[::-1].copy()
+
+
+def render(name):
+    path = os.path.join(out, name + ".exr")
+    scene.render.filepath = path
+    assert bpy.ops.render.render(write_still=True) == {"FINISHED"}
+    image = read_exr(path)
+    np.save(os.path.join(out, name + ".npy"), image)
+    return image
+
+
+def triangles(cube):
+    mesh = cube.data
+    mesh.calc_loop_triangles()
+    tris = np.array([list(t.vertices) for t in mesh.loop_triangles])
+    points = np.array([list(cube.matrix_world @ v.co) for v in mesh.vertices])
+    return points[tris].tolist()
+
+
+dg = bpy.context.evaluated_depsgraph_get()
+view = engine.camera_view(cam.evaluated_get(dg), dg, W, H)
+result["camera"] = view.to_camera().to_dict()
+result["forward"] = list(view.forward)
+result["tf"] = convert.tree_to_dict(obj.bivar.tree)
+np.savez(os.path.join(out, "world_mesh.npz"),
+         **{k: getattr(volumes.world_mesh(storage.load_object(obj), obj.matrix_world), k)
+            for k in ("points", "tets", "scalar", "gmag", "gradient", "degenerate")})
+result["cubes"] = {"front": triangles(front), "inside": triangles(inside)}
+
+render("surfaces")
+for cube in (front, inside):
+    cube.hide_render = True
+render("free")                      # no surfaces: the volume alone
+
+# The camera's clip range cuts a slab out of the volume.
+depth = float((centre - eye) @ mathutils.Vector(view.forward))
+cam.data.clip_start, cam.data.clip_end = depth - 0.4, depth + 0.5
+result["clip"] = [cam.data.clip_start, cam.data.clip_end]
+render("clipped")
+cam.data.clip_start, cam.data.clip_end = 0.1, 100.0
+for cube in (front, inside):
+    cube.hide_render = False
+
+# Render Region, without and with Crop; the resolution percentage.
+render_settings = scene.render
+render_settings.border_min_x, render_settings.border_max_x = 0.2, 0.7
+render_settings.border_min_y, render_settings.border_max_y = 0.3, 0.95
+render_settings.use_border, render_settings.use_crop_to_border = True, False
+render("border")
+render_settings.use_crop_to_border = True
+render("crop")
+result["region"] = list(engine.region_rect(render_settings, W, H))
+render_settings.use_border = render_settings.use_crop_to_border = False
+render_settings.resolution_x, render_settings.resolution_y, render_settings.resolution_percentage = 2 * W, 2 * H, 50
+render("percent")
+render_settings.resolution_x, render_settings.resolution_y, render_settings.resolution_percentage = W, H, 100
+
+# Film not transparent: over the World's Background shader colour x strength.
+world = scene.world or bpy.data.worlds.new("World")
+scene.world = world
+if hasattr(world, "use_nodes"):
+    world.use_nodes = True
+background = next(n for n in world.node_tree.nodes if n.bl_idname == "ShaderNodeBackground")
+background.inputs["Color"].default_value = (0.25, 0.5, 0.75, 1.0)
+background.inputs["Strength"].default_value = 0.8
+world.color = (1.0, 0.0, 0.0)        # the viewport colour, not what renders
+scene.render.film_transparent = False
+render("world")
+result["world_background"] = [0.25 * 0.8, 0.5 * 0.8, 0.75 * 0.8]
+
+# Workbench: the proxy renders as nothing (the same pixels as with the volume hidden).
+scene.render.engine = "BLENDER_WORKBENCH"
+surface_only = render("workbench")
+obj.hide_render = True
+render("workbench_no_volume")
+obj.hide_render = False
+
+# The composite: the operator, then one F12 gives the volume over the Workbench surfaces.
+result["composite_op"] = list(bpy.ops.bivar.composite_setup())
+render("composite")
+result["scenes"] = [s.name for s in bpy.data.scenes]
+bpy.ops.wm.save_as_mainfile(filepath=os.path.join(out, "composite.blend"))
+report(result, os.path.join(out, "session_render_scene.json"))
