@@ -17,7 +17,7 @@ import time
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(__file__))
-from common import MODULE, bpy, install, report, sub  # noqa: E402
+from common import MODULE, bpy, install, render_exr, report, sub  # noqa: E402
 
 zip_path, samples, scripts, out, width, height = sys.argv[-6:]
 W, H = int(width), int(height)
@@ -30,27 +30,12 @@ gallery = sub("gallery")
 engine = sub("blender.engine")
 
 
-def read_exr(path):
-    img = bpy.data.images.load(path, check_existing=False)
-    img.alpha_mode = "PREMUL"
-    px = np.empty(len(img.pixels), np.float32)
-    img.pixels.foreach_get(px)
-    w, h = img.size
-    bpy.data.images.remove(img)
-    return px.reshape(h, w, 4)[::-1].copy()
-
-
 cases = {}
 for item in gallery.GALLERY:
     clock = time.perf_counter()
     obj, cam = gallery_scene.build_scene(package, item.name, samples, width=W, height=H, transparent=True)
     scene = bpy.context.scene
-    settings = scene.render.image_settings
-    settings.file_format, settings.color_depth, settings.color_mode = "OPEN_EXR", "32", "RGBA"
-    path = os.path.join(out, item.name + ".exr")
-    scene.render.filepath = path
-    assert bpy.ops.render.render(write_still=True) == {"FINISHED"}
-    np.save(os.path.join(out, item.name + ".npy"), read_exr(path))
+    np.save(os.path.join(out, item.name + ".npy"), render_exr(scene, os.path.join(out, item.name + ".exr")))
     dg = bpy.context.evaluated_depsgraph_get()
     view = engine.camera_view(cam.evaluated_get(dg), dg, W, H)
     cases[item.name] = {"camera": view.to_camera().to_dict(), "mode": obj.bivar.mode,
