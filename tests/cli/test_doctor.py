@@ -1,0 +1,48 @@
+"""`bivar doctor` on this machine: Mesa's llvmpipe on EGL and headless bpy are installed here (as in
+CI), so the GL context, Blender's gpu module and every mode on both backends must be reported working."""
+from __future__ import annotations
+
+import json
+
+from bivar import doctor
+from bivar.cli import main
+
+
+def test_doctor_json_reports_gl_blender_and_every_mode(capsys):
+    assert main(["doctor", "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    gl = report["gl"]
+    assert gl["egl"] and gl["context"] and gl["GL_VENDOR"] and gl["GL_RENDERER"] and gl["GL_VERSION"]
+    assert gl["GL_MAX_TEXTURE_SIZE"] >= 2048 and gl["GL_MAX_UNIFORM_BLOCK_SIZE"] >= 16384
+    assert report["blender"]["bpy"] and report["blender"]["gpu_draws"], report["blender"]
+    assert report["memory_limit"] <= report["memory_available"] and report["time_limit_s"] > 0
+    rows = {(r["backend"], r["mode"]): r for r in report["modes"]}
+    assert set(rows) == {(b, m) for b in ("cpu", "gl") for m in ("analytic", "approx", "1d")}
+    assert all(r["runs"] and r["ms"] > 0 for r in rows.values()), rows
+    # the GL frames are the CPU reference's image (the probe is small and smooth)
+    assert all(rows[("gl", m)]["max_abs_vs_cpu"] < 1e-3 for m in ("analytic", "approx", "1d"))
+
+
+def test_doctor_table_has_one_row_per_fact(capsys):
+    assert main(["doctor", "--no-blender"]) == 0
+    out = capsys.readouterr().out
+    for key in ("GL vendor", "GL renderer", "GL version", "max texture size", "max uniform block", "EGL",
+                "Blender gpu", "cpu analytic", "gl 1d", "memory", "time limit"):
+        assert any(line.startswith(key) for line in out.splitlines()), key
+    assert "not checked (--no-blender)" in out
+
+
+def test_blender_check_that_does_not_answer_in_time_is_reported_not_waited_for():
+    report = doctor.blender_report(timeout=0.05)
+    assert report["gpu_draws"] is False and "no answer within" in report["error"]
+
+
+def test_a_mode_that_cannot_run_says_why():
+    rows = doctor.mode_report(gl_ok=False)
+    gl = [r for r in rows if r["backend"] == "gl"]
+    assert gl and all(not r["runs"] and "no GL context" in r["error"] for r in gl)
+    assert doctor.format_table({"python": "3", "numpy": "1", "platform": "x", "cpus": 1, "memory_available": 1e9,
+                                "memory_limit": 5e8, "time_limit_s": 600,
+                                "gl": {"egl": False, "context": False, "error": "no EGL"},
+                                "blender": {"bpy": None, "gpu_draws": False, "error": "no bpy"},
+                                "modes": rows}).count("does not run: no GL context") == 3
