@@ -45,14 +45,18 @@ class _LegacyStream:
     def __init__(self, buf: bytes, binary: bool, pos: int, where: str):
         self.buf, self.binary, self.pos, self.where = buf, binary, pos, where
 
+    def raw_line(self) -> bytes:
+        """The next line's bytes, stripped (b"" for an empty line or the end of the file)."""
+        end = self.buf.find(b"\n", self.pos)
+        end = len(self.buf) if end < 0 else end
+        text = self.buf[self.pos:end].strip()
+        self.pos = end + 1
+        return text
+
     def line(self) -> str | None:
         """The next non-empty line, stripped; None at the end of the file."""
-        buf = self.buf
-        while self.pos < len(buf):
-            end = buf.find(b"\n", self.pos)
-            end = len(buf) if end < 0 else end
-            text = buf[self.pos:end].strip()
-            self.pos = end + 1
+        while self.pos < len(self.buf):
+            text = self.raw_line()
             if text:
                 try:
                     return text.decode("ascii")
@@ -128,13 +132,8 @@ def _skip_metadata(stream: _LegacyStream, seen: bool = False) -> None:
         if stream.peek() != "METADATA":
             return
         stream.line()
-    buf = stream.buf
-    while stream.pos < len(buf):
-        end = buf.find(b"\n", stream.pos)
-        end = len(buf) if end < 0 else end
-        text = buf[stream.pos:end].strip()
-        stream.pos = end + 1
-        if not text:
+    while stream.pos < len(stream.buf):
+        if not stream.raw_line():
             return
 
 

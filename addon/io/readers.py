@@ -36,31 +36,13 @@ def read_grid(path):
 
 def read_mesh(path, *, scalar: str | None = None, gmag: str | None = None,
               drop_nonfinite: bool = False, hex_tets: int = 6) -> TetMesh:
-    """Read a mesh file into a `TetMesh`.
+    """Read a mesh file into a `TetMesh`: `read_grid`, then `bivar.io.grid.grid_to_mesh`.
 
-    Only the 3D cells are kept (tetrahedra; hexahedra, voxels, wedges and
-    pyramids split into conforming tetrahedra; quadratic cells reduced to
-    their corners; structured grids split 6 tets per cell); other cells are
-    dropped with a note, cell data is averaged to points, unused points are
-    dropped (see `bivar.io.grid.grid_to_mesh`).
-
-    Parameters
-    ----------
-    path : str or path-like
-        .vtu, .vts, .vtr, .vti, legacy .vtk (numpy reader); .exo/.e, .msh,
-        .vtm, .vtp, ... (VTK in a child process). A multi-block file is
-        merged (coincident points joined).
-    scalar : str, optional
-        Point (or cell) array to use as ``s``. ``"Name:k"`` picks component
-        ``k`` of a multi-component array, ``"Name:magnitude"`` its length.
-        Default: the file's active scalars, else its first point array, else
-        its first cell array.
-    gmag : str, optional
-        Array to use as ``g`` instead of the gradient magnitude, same syntax.
-    drop_nonfinite : bool
-        Drop the cells touching NaN/inf values instead of failing.
-    hex_tets : {6, 5}
-        See `bivar.core.tetrahedralize.split_hexahedra`.
+    `path` is a .vtu, .vts, .vtr, .vti or legacy .vtk file (bivar's numpy
+    reader), or anything else VTK / meshio read (.exo/.e, .msh, .vtm, .vtp,
+    ..., read in a child process; a multi-block file is merged, coincident
+    points joined). `scalar`, `gmag`, `drop_nonfinite` and `hex_tets` are
+    those of `grid_to_mesh`.
 
     Raises
     ------

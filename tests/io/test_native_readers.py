@@ -13,14 +13,7 @@ from bivar.io.foreign import vtk_grid
 from bivar.io.grid import grid_to_mesh
 from bivar.io.native import read_native, scan_arrays
 from bivar.io.readers import read_mesh, read_plot3d
-from support import SAMPLES
-
-LOX_VTK = SAMPLES / "lox_post" / "post.vtk"
-LOX_VTU = SAMPLES / "lox_post" / "post_tets.vtu"
-NOTCH = SAMPLES / "notch_stress" / "notch_stress_fixed.vtk"
-BF_VTU = SAMPLES / "bluntfin" / "bluntfin_tets.vtu"
-BF_XYZ = SAMPLES / "bluntfin" / "bluntfinxyz.bin"
-BF_Q = SAMPLES / "bluntfin" / "bluntfinq.bin"
+from io_samples import BF_Q, BF_VTU, BF_XYZ, LOX_VTK, LOX_VTU, NOTCH
 FIELDS = ("points", "tets", "scalar", "gmag", "gradient", "degenerate")
 
 

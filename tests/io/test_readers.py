@@ -11,14 +11,7 @@ from bivar.core.tetrahedralize import tet_faces
 from bivar.io.readers import read_mesh, read_plot3d
 
 import pyvista as pv
-from support import SAMPLES
-
-BF_XYZ = SAMPLES / "bluntfin" / "bluntfinxyz.bin"
-BF_Q = SAMPLES / "bluntfin" / "bluntfinq.bin"
-BF_VTU = SAMPLES / "bluntfin" / "bluntfin_tets.vtu"
-LOX_VTU = SAMPLES / "lox_post" / "post_tets.vtu"
-LOX_VTK = SAMPLES / "lox_post" / "post.vtk"
-NOTCH = SAMPLES / "notch_stress" / "notch_stress_fixed.vtk"
+from io_samples import BF_Q, BF_VTU, BF_XYZ, LOX_VTK, LOX_VTU, NOTCH
 
 
 @pytest.fixture(scope="module")

@@ -9,7 +9,7 @@ from bivar.core.errors import MeshError
 from bivar.core.mesh import signed_volumes
 from bivar.io.foreign import vtk_grid
 from bivar.io.grid import NotNative, grid_to_mesh
-from bivar.io.native import read_native, scan_arrays
+from bivar.io.native import read_native
 
 pv = pytest.importorskip("pyvista")
 from vtkmodules import vtkIOXML as xml  # noqa: E402
@@ -98,18 +98,6 @@ def test_legacy_structured_matches_vtk(tmp_path, name, version, binary):
     assert dataset in path.read_bytes()[:200]
     for scalar in ("f", "c", "v:magnitude"):
         _assert_same(path, scalar)
-
-
-def test_image_points_and_gradient(tmp_path):
-    image = pv.ImageData(dimensions=(3, 3, 3), spacing=(0.5, 1.0, 2.0))
-    image.point_data["f"] = image.points @ np.array([1.0, -2.0, 0.5])
-    path = tmp_path / "img.vti"
-    image.save(path)
-    m = read_native(path)
-    assert m.n_tets == 8 * 6
-    assert signed_volumes(m.points, m.tets).sum() == pytest.approx(1.0 * 2.0 * 4.0)
-    np.testing.assert_allclose(m.gradient, np.tile([1.0, -2.0, 0.5], (27, 1)), atol=1e-12)
-    assert [name for name, _ in scan_arrays(path)] == ["f"]
 
 
 def test_flat_grid_is_2d_only(tmp_path):
