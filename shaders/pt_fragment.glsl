@@ -25,7 +25,8 @@
 // tan(fov/2) aspect, tan(fov/2); ortho half width, half height), u_ray_c0,
 // u_ray_a, u_ray_b, u_ray_depth, u_to_local, flat inputs v_p0..v_p3 (inward
 // planes, cell frame), v_s, v_g, v_nx, v_ny, v_nz (fields anchored at P0) and
-// v_anchor (P0, cell frame), output frag_color; and what integrate.glsl /
+// v_anchor (P0, cell frame), output frag_color (and frag_depth with DEPTH_OUTPUT,
+// the renders' Depth pass); and what integrate.glsl /
 // shading.glsl need. SCENE_DEPTH_CLIP (Blender's viewport and renders) also needs
 // sampler2D scene_depth (u_depth_scale texels per pixel), vec4 u_clip_z, u_clip_w, vec2 u_depth_map;
 // VIEW_RANGE (a render camera's clip start and end) vec2 u_view_range.
@@ -143,4 +144,9 @@ void main()
     vec3 grad_mid = transpose(u_to_local) * vec3(field_at(v_nx, q_mid), field_at(v_ny, q_mid), field_at(v_nz, q_mid));
     shade_segment(grad_mid, dir_w, rgb, alpha);
     frag_color = vec4(rgb, alpha);
+#ifdef DEPTH_OUTPUT
+    // The view depth of the segment's middle, weighted by its alpha and blended like the
+    // colour: the composite is sum T_k alpha_k depth_k, its alpha sum T_k alpha_k.
+    frag_depth = vec4(alpha * (u_ray_depth + 0.5 * (z_in + z_out)), 0.0, 0.0, alpha);
+#endif
 }

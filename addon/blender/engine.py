@@ -115,14 +115,18 @@ class RenderCancelled(Exception):
 
 
 def render_depsgraph(depsgraph, width: int, height: int, *, rect=None, engine=None, order: str = "mpvo",
-                     surfaces: bool = True) -> np.ndarray:
+                     surfaces: bool = True, depth: bool = False):
     """The bivar image of the scene camera's view: (h, w, 4) float32 of `rect` (default all), row 0 at the top.
 
     Each volume is drawn in tiles (`bivar.plan.view.bands`); with an `engine`,
     ``engine.test_break()`` (Esc) before each tile raises `RenderCancelled`
     and progress is reported after each. With `surfaces`, the scene's
-    opaque objects end the rays.
+    opaque objects end the rays. With `depth`, (image, depth): the Depth
+    pass, (h, w) view depth (`gpu_pass.mean_depth`: the alpha-weighted mean
+    of the segments' middles; `gpu_pass.BACKGROUND_DEPTH` where the alpha is
+    below 1/255).
     """
+    from .gpu_pass import mean_depth
     from ..plan import FrameStats
     from ..plan.view import bands
     scene = depsgraph.scene
@@ -137,11 +141,12 @@ def render_depsgraph(depsgraph, width: int, height: int, *, rect=None, engine=No
     if found and surfaces:
         view = with_surfaces(view, depsgraph, cam_eval)
     tiles = bands(rect, TILE_PIXELS)
-    images = []
+    images, depths = [], []
     for k, volume in enumerate(found):
         tf = evaluated_tf(volume.evaluated, volume.original)
         drawer = volume.drawer(order)
         image = np.zeros((h, w, 4), np.float32)
+        weighted = np.zeros((h, w, 4), np.float32) if depth else None
         clock = time.perf_counter()
         stats = FrameStats()
         drawn = 0
@@ -153,8 +158,11 @@ def render_depsgraph(depsgraph, width: int, height: int, *, rect=None, engine=No
                                              f"tile {b + 1}/{len(tiles)}")
             stats = FrameStats()
             tile = drawer.render(tf, view.tile(tx, ty, tw, th), mode=volume.original.bivar.mode,
-                                 n_parts=volume.original.bivar.segments, model=volume.matrix, stats=stats)
+                                 n_parts=volume.original.bivar.segments, model=volume.matrix, stats=stats,
+                                 depth_output=depth)
             top = y0 + h - (ty + th)   # rows from the top of the rect
+            if depth:
+                tile, weighted[top:top + th, tx - x0:tx - x0 + tw] = tile
             image[top:top + th, tx - x0:tx - x0 + tw] = tile
             drawn = max(drawn, stats.cells_drawn)
             if engine is not None:
@@ -162,10 +170,13 @@ def render_depsgraph(depsgraph, width: int, height: int, *, rect=None, engine=No
         volumes.record(volume.original, cells_drawn=drawn, cells_culled=stats.cells_total - drawn,
                        frame_ms=1e3 * (time.perf_counter() - clock), where="render")
         images.append(image)
+        depths.append(weighted)
     out = volumes.composite(images) if images else np.zeros((h, w, 4), np.float32)
     if not scene.render.film_transparent:
         out[..., :3] += (1.0 - out[..., 3:4]) * world_background(scene.world)
         out[..., 3] = 1.0
+    if depth:
+        return out, mean_depth(volumes.composite(depths) if depths else np.zeros((h, w, 4), np.float32))
     return out
 
 
@@ -198,8 +209,9 @@ class BivarRenderEngine(bpy.types.RenderEngine):
         # With a Render Region Blender hands out a result of the region's size (Crop or not).
         result = self.begin_result(0, 0, width, height)
         rect = region_rect(scene.render, width, height, (result.resolution_x, result.resolution_y))
+        depth = "Depth" in result.layers[0].passes
         try:
-            image = render_depsgraph(depsgraph, width, height, rect=rect, engine=self)
+            image = render_depsgraph(depsgraph, width, height, rect=rect, engine=self, depth=depth)
         except RenderCancelled:
             self.end_result(result, cancel=True)
             self.update_stats("bivar", "cancelled")
@@ -212,9 +224,18 @@ class BivarRenderEngine(bpy.types.RenderEngine):
             self.end_result(result, cancel=True)
             self._fail(f"bivar: {error}")
             return
-        result.layers[0].passes["Combined"].rect.foreach_set(np.ascontiguousarray(image[::-1]).ravel())
+        passes = result.layers[0].passes
+        if depth:
+            image, z = image
+            passes["Depth"].rect.foreach_set(np.ascontiguousarray(z[::-1]).ravel())
+        passes["Combined"].rect.foreach_set(np.ascontiguousarray(image[::-1]).ravel())
         self.end_result(result)
         self.update_stats("bivar", f"{1e3 * (time.perf_counter() - clock):.0f} ms")
+
+    def update_render_passes(self, scene=None, renderlayer=None):
+        self.register_pass(scene, renderlayer, "Combined", 4, "RGBA", "COLOR")
+        if renderlayer.use_pass_z:
+            self.register_pass(scene, renderlayer, "Depth", 1, "Z", "VALUE")
 
     def _fail(self, message):
         self.report({"ERROR"}, message)

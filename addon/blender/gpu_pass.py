@@ -56,7 +56,8 @@ def create_shader(defines: dict):
     for name, kind in interface.varyings(defines):
         iface.flat(_GPU_TYPES[kind], name)
     info.vertex_out(iface)
-    info.fragment_out(0, interface.OUTPUT[1].upper(), interface.OUTPUT[0])
+    for slot, (name, kind) in enumerate(interface.outputs(defines)):
+        info.fragment_out(slot, kind.upper(), name)
     info.vertex_source(vert.text)
     info.fragment_source(frag.text)
     try:
@@ -113,16 +114,17 @@ class GPUPass:
 
     # ------------------------------------------------------------------ drawing
     def draw(self, tf, view: View, *, mode: str = "analytic", n_parts: int = 10, model=None, preview=False,
-             stats: FrameStats | None = None) -> FrameStats:
+             stats: FrameStats | None = None, depth_output: bool = False) -> FrameStats:
         """Draw into the bound framebuffer (blend, cull and depth state set here, restored after).
 
-        The framebuffer is the view's region (`View.rect`), or the whole image.
+        The framebuffer is the view's region (`View.rect`), or the whole image;
+        with `depth_output` it has a second colour target for ``frag_depth``.
         """
         stats = stats if stats is not None else FrameStats()
         plan = self.planner.plan(tf, view, mode=mode, n_parts=n_parts, model=model, preview=preview, stats=stats)
         if plan.empty:
             return stats
-        shader = self.shader(plan.defines)
+        shader = self.shader(dict(plan.defines, DEPTH_OUTPUT=True) if depth_output else plan.defines)
         clock = time.perf_counter()
         if plan.cell_texture is not None:
             rows, floats = plan.cell_texture.shape
@@ -162,10 +164,27 @@ class GPUPass:
         return gpu.types.GPUTexture((depth.shape[1], depth.shape[0]), format="R32F", data=_float_buffer(depth))
 
     def render(self, tf, view: View, *, mode: str = "analytic", n_parts: int = 10, model=None, preview=False,
-               stats: FrameStats | None = None) -> np.ndarray:
-        """Render offscreen; (h, w, 4) float32 premultiplied RGBA of the view's region, row 0 at the top."""
+               stats: FrameStats | None = None, depth_output: bool = False):
+        """Render offscreen; (h, w, 4) float32 premultiplied RGBA of the view's region, row 0 at the top.
+
+        With `depth_output`, (image, depth) where depth is (h, w, 4) with
+        the alpha-weighted view depth in red and the alpha in alpha, composited
+        like the colour (`mean_depth` turns it into a depth).
+        """
         stats = stats if stats is not None else FrameStats()
         _, _, width, height = view.rect
+        if depth_output:
+            targets = [make_texture(width, height) for _ in range(2)]
+            fb = gpu.types.GPUFrameBuffer(color_slots=targets)
+            with fb.bind():
+                fb.clear(color=(0.0, 0.0, 0.0, 0.0))
+                with gpu.matrix.push_pop(), gpu.matrix.push_pop_projection():
+                    self.draw(tf, view, mode=mode, n_parts=n_parts, model=model, preview=preview, stats=stats,
+                              depth_output=True)
+                clock = time.perf_counter()
+                images = [read_pixels(fb, width, height, slot) for slot in range(2)]
+                stats.seconds["readback"] = time.perf_counter() - clock
+            return tuple(images)
         offscreen = make_offscreen(width, height)
         try:
             with offscreen.bind():
@@ -181,10 +200,31 @@ class GPUPass:
         return image
 
 
-def read_pixels(fb, width: int, height: int) -> np.ndarray:
+def read_pixels(fb, width: int, height: int, slot: int = 0) -> np.ndarray:
     buf = gpu.types.Buffer("FLOAT", width * height * 4)
-    fb.read_color(0, 0, width, height, 4, 0, "FLOAT", data=buf)
+    fb.read_color(0, 0, width, height, 4, slot, "FLOAT", data=buf)
     return np.asarray(buf).reshape(height, width, 4)[::-1].copy()
+
+
+#: Alpha below which a pixel has no volume depth (Blender's background depth there).
+DEPTH_ALPHA_MIN = 1.0 / 255.0
+BACKGROUND_DEPTH = 1e10
+
+
+def mean_depth(depth: np.ndarray) -> np.ndarray:
+    """The volume's alpha-weighted mean view depth per pixel from a composited ``frag_depth`` image."""
+    alpha = depth[..., 3]
+    out = np.full(alpha.shape, BACKGROUND_DEPTH, np.float32)
+    seen = alpha >= DEPTH_ALPHA_MIN
+    out[seen] = depth[..., 0][seen] / alpha[seen]
+    return out
+
+
+def make_texture(width: int, height: int):
+    try:
+        return gpu.types.GPUTexture((int(width), int(height)), format="RGBA32F")
+    except SystemError as error:
+        raise GPUUnavailableError(gpu_unavailable_message(error)) from None
 
 
 def make_offscreen(width: int, height: int):

@@ -86,7 +86,9 @@ VARYINGS = (
     ("v_s", "vec4", None), ("v_g", "vec4", None), ("v_nx", "vec4", None), ("v_ny", "vec4", None),
     ("v_nz", "vec4", None), ("v_anchor", "vec3", None), ("v_mask", "int", "WIDGET_MASK"),
 )
-OUTPUT = ("frag_color", "vec4")
+#: Fragment outputs: (name, GLSL type, present when). ``frag_depth`` (renders' Depth pass): the
+#: segment's view depth times its alpha, and its alpha, blended like the colour.
+OUTPUTS = (("frag_color", "vec4", None), ("frag_depth", "vec4", "DEPTH_OUTPUT"))
 BLOCK_TYPE, BLOCK_NAME = "BivarParams", "bv"
 GLSL_BLOCK = "BivarBlock"   # the uniform block's name in the plain-GLSL declarations (moderngl)
 
@@ -121,6 +123,11 @@ def samplers(defines: dict) -> list:
     return [(name, binding) for name, binding, when in SAMPLERS if _present(when, defines)]
 
 
+def outputs(defines: dict) -> list:
+    """[(name, type)] of the fragment outputs, in slot order."""
+    return [(name, kind) for name, kind, when in OUTPUTS if _present(when, defines)]
+
+
 def varyings(defines: dict) -> list:
     return [(name, kind) for name, kind, when in VARYINGS if _present(when, defines)]
 
@@ -133,7 +140,7 @@ def glsl_declarations(stage: str, defines: dict) -> str:
     direction = "out" if stage == "vertex" else "in"
     lines += [f"flat {direction} {kind} {name};" for name, kind in varyings(defines)]
     if stage == "fragment":
-        lines.append(f"out {OUTPUT[1]} {OUTPUT[0]};")
+        lines += [f"layout(location = {slot}) out {kind} {name};" for slot, (name, kind) in enumerate(outputs(defines))]
     return "\n".join(lines)
 
 

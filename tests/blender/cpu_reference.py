@@ -22,8 +22,14 @@ def load_world_mesh(path) -> TetMesh:
                    gradient=d["gradient"], gmag=d["gmag"], degenerate=d["degenerate"])
 
 
-def clipped_reference(mesh, tf, camera, start=None, end=None) -> np.ndarray:
-    """(h, w, 4) premultiplied RGBA, row 0 at the top; `start`, `end`: per-ray distances (or None)."""
+def clipped_reference(mesh, tf, camera, start=None, end=None, depth_along=None):
+    """(h, w, 4) premultiplied RGBA, row 0 at the top; `start`, `end`: per-ray distances (or None).
+
+    With `depth_along` (the view depth per unit distance of each ray), also the
+    Depth pass as the engine defines it: sum T_k alpha_k z_k / sum T_k alpha_k
+    over the ray's segments k, z_k the view depth of the segment's middle
+    (nan where the alpha is below 1/255).
+    """
     keep = visible_cells(mesh, tf)
     mesh = TetMesh(points=mesh.points, tets=mesh.tets[keep], scalar=mesh.scalar, scalar_name="s",
                    gradient=mesh.gradient, gmag=mesh.gmag, degenerate=mesh.degenerate[keep])
@@ -45,7 +51,16 @@ def clipped_reference(mesh, tf, camera, start=None, end=None) -> np.ndarray:
     tau, rgb = integrate_segments(tf, l_out - l_in, s_f, g_f, s_b, g_b)
     rgb, alpha = shade_segments(tf, rgb, tau, grad, d)
     color, through = composite_front_to_back(ray, camera.n_rays, rgb, 1.0 - alpha)
-    return np.concatenate([color, (1.0 - through)[:, None]], axis=1).reshape(camera.height, camera.width, 4)
+    image = np.concatenate([color, (1.0 - through)[:, None]], axis=1).reshape(camera.height, camera.width, 4)
+    if depth_along is None:
+        return image
+    z_mid = 0.5 * (l_in + l_out) * depth_along[ray]
+    weighted, _ = composite_front_to_back(ray, camera.n_rays, np.repeat((alpha * z_mid)[:, None], 3, axis=1),
+                                          1.0 - alpha)
+    total = image[..., 3].ravel()
+    with np.errstate(invalid="ignore", divide="ignore"):
+        depth = np.where(total >= 1.0 / 255.0, weighted[:, 0] / total, np.nan)
+    return image, depth.reshape(camera.height, camera.width)
 
 
 def first_hits(origins, directions, triangles) -> np.ndarray:

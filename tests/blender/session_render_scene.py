@@ -128,6 +128,19 @@ render_settings.resolution_x, render_settings.resolution_y, render_settings.reso
 render("percent")
 render_settings.resolution_x, render_settings.resolution_y, render_settings.resolution_percentage = W, H, 100
 
+# The Depth pass (View Layer > Passes > Z), read through the compositor (Depth into the output).
+compositing = sub("blender.compositing")
+scene.view_layers[0].use_pass_z = True
+tree, output = compositing._tree(scene)
+layer = tree.nodes.new("CompositorNodeRLayers")
+layer.scene = scene
+tree.links.new(layer.outputs["Depth"], output)
+scene.render.use_compositing = True
+np.save(os.path.join(out, "depth_pass.npy"), render("depth_pass")[..., 0])
+tree.nodes.remove(layer)
+scene.render.use_compositing = False
+scene.view_layers[0].use_pass_z = False
+
 # Film not transparent: over the World's Background shader colour x strength.
 world = scene.world or bpy.data.worlds.new("World")
 scene.world = world

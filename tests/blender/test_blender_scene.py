@@ -69,6 +69,25 @@ def test_opaque_objects_hide_and_cut_the_volume(scene_renders):
     assert image_error(free, clipped_reference(mesh, tf, camera))["max_abs"] < 1e-4
 
 
+def test_depth_pass_is_the_alpha_weighted_depth(scene_renders):
+    """The Depth pass through F12 and the compositor: the volume's alpha-weighted mean view depth
+    of its segments' middles (rays ending at the cubes); Blender's 1e10 where alpha < 1/255."""
+    out, info = scene_renders
+    mesh, tf = load_world_mesh(out / "world_mesh.npz"), parse_transfer_function(info["tf"])
+    camera = camera_from_dict(info["camera"])
+    origins, directions = camera.rays()
+    hit = first_hits(origins, directions, info["cubes"]["front"] + info["cubes"]["inside"])
+    _, expected = clipped_reference(mesh, tf, camera, end=hit, depth_along=directions @ np.asarray(info["forward"]))
+    depth = np.load(out / "depth_pass.npy")
+    seen = np.isfinite(expected)
+    assert seen.mean() > 0.2 and np.all(depth[~seen] > 1e9)
+    # Pixels on the alpha threshold may fall either side; the rest agree to float32.
+    close = np.abs(depth - np.where(seen, expected, 1e10)) <= 1e-4 * np.where(seen, expected, 1e10)
+    assert close.mean() > 0.99, np.abs(depth[seen] - expected[seen]).max()
+    spread = np.ptp(expected[seen])
+    assert spread > 0.5   # a real depth image, not a constant
+
+
 def test_camera_clip_start_and_end_bound_the_rays(scene_renders):
     out, info = scene_renders
     mesh, tf = load_world_mesh(out / "world_mesh.npz"), parse_transfer_function(info["tf"])
