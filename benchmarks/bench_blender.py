@@ -54,13 +54,13 @@ def main(argv=None) -> int:
     dg = bpy.context.evaluated_depsgraph_get()
     view = engine.camera_view(cam.evaluated_get(dg), dg, args.size, args.size)
     camera = view.to_camera()
-    from bivar.blender import panels
-    live = panels.STATS[obj.name_full]
+    from bivar.blender import volumes
+    live = volumes.STATS[obj.name_full]
 
     # The engine's image (the pass's render, as the engine calls it) for the comparison.
     from bivar.blender import handlers
     tf = handlers.transfer_function(obj.bivar.tree)
-    drawer = engine.get_pass(obj, storage.load_object(obj))
+    drawer = volumes.get_pass(obj, storage.load_object(obj))
     blender_image = drawer.render(tf, view, mode=args.mode, n_parts=obj.bivar.segments)
 
     # Viewport drawing function, offscreen, unchanged view and a turned view.

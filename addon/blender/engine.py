@@ -14,9 +14,10 @@ that enter it; the camera's clip start and end bound the rays too.
 The Combined pass gets premultiplied linear RGBA: over transparent black
 with Film > Transparent, else over the World's background colour with alpha
 1. The Render Region is honoured with and without Crop (only its pixels are
-drawn), and the resolution percentage. A volume is drawn in full-width tiles
-of about `TILE_PIXELS` pixels, with progress after each and Esc
-(``test_break``) before each.
+drawn), and the resolution percentage. A volume is drawn in full-width bands
+sized to take about `TILE_SECONDS` each, with progress after each and Esc
+(``test_break``) before each; a Depth pass (View Layer > Passes > Z) is
+written when enabled.
 
 The camera becomes the spec's camera (`camera_view`): eye and basis from
 the camera's world matrix, the clip scales from Blender's own projection
@@ -104,10 +105,24 @@ def world_background(world):
     return np.array(world.color[:3], np.float32)
 
 
-#: Pixels per render tile: small enough that progress and Esc come about every
-#: second on llvmpipe for the Blunt Fin, large enough that the cells reaching
-#: several tiles (each tile draws the cells whose outline reaches it) stay few.
+#: Seconds a render tile aims at: progress and Esc come about this often, whatever
+#: the machine, mesh and image size. Each tile is a full-width band; the next
+#: band's height is the last one's rows x TILE_SECONDS / its time, at most twice
+#: the last (an empty band is quick, the next one may not be), and at most
+#: TILE_PIXELS pixels (each tile repeats the cells whose outline reaches it).
+#: None: fixed bands of TILE_PIXELS (reproducible tilings, for tests).
+TILE_SECONDS = 0.5
+#: The first band's pixels (no time measured yet), and the largest band's.
+FIRST_TILE_PIXELS = 32 * 1024
 TILE_PIXELS = 512 * 512
+
+
+def _next_rows(rows: int, seconds: float, width: int) -> int:
+    """Rows of the next band after one of `rows` rows took `seconds` (`TILE_SECONDS`)."""
+    cap = max(1, TILE_PIXELS // max(width, 1))
+    if TILE_SECONDS is None:
+        return cap
+    return int(max(1, min(cap, 2 * rows, rows * TILE_SECONDS / max(seconds, 1e-3))))
 
 
 class RenderCancelled(Exception):
@@ -118,9 +133,10 @@ def render_depsgraph(depsgraph, width: int, height: int, *, rect=None, engine=No
                      surfaces: bool = True, depth: bool = False):
     """The bivar image of the scene camera's view: (h, w, 4) float32 of `rect` (default all), row 0 at the top.
 
-    Each volume is drawn in tiles (`bivar.plan.view.bands`); with an `engine`,
-    ``engine.test_break()`` (Esc) before each tile raises `RenderCancelled`
-    and progress is reported after each. With `surfaces`, the scene's
+    Each volume is drawn in full-width bands sized to take about
+    `TILE_SECONDS` each; with an `engine`, ``engine.test_break()`` (Esc)
+    before each band raises `RenderCancelled` and progress (the share of
+    the rows done) is reported after each. With `surfaces`, the scene's
     opaque objects end the rays. With `depth`, (image, depth): the Depth
     pass, (h, w) view depth (`gpu_pass.mean_depth`: the alpha-weighted mean
     of the segments' middles; `gpu_pass.BACKGROUND_DEPTH` where the alpha is
@@ -128,7 +144,6 @@ def render_depsgraph(depsgraph, width: int, height: int, *, rect=None, engine=No
     """
     from .gpu_pass import mean_depth
     from ..plan import FrameStats
-    from ..plan.view import bands
     scene = depsgraph.scene
     cam = scene.camera
     if cam is None:
@@ -140,7 +155,7 @@ def render_depsgraph(depsgraph, width: int, height: int, *, rect=None, engine=No
     found = volumes.far_to_near(volumes.instances(depsgraph), view)
     if found and surfaces:
         view = with_surfaces(view, depsgraph, cam_eval)
-    tiles = bands(rect, TILE_PIXELS)
+    first = max(1, (FIRST_TILE_PIXELS if TILE_SECONDS is not None else TILE_PIXELS) // max(w, 1))
     images, depths = [], []
     for k, volume in enumerate(found):
         tf = evaluated_tf(volume.evaluated, volume.original)
@@ -149,13 +164,15 @@ def render_depsgraph(depsgraph, width: int, height: int, *, rect=None, engine=No
         weighted = np.zeros((h, w, 4), np.float32) if depth else None
         clock = time.perf_counter()
         stats = FrameStats()
-        drawn = 0
-        for b, (tx, ty, tw, th) in enumerate(tiles):
+        drawn, ty, rows = 0, y0, first
+        while ty < y0 + h:
+            tx, tw, th = x0, w, min(rows, y0 + h - ty)
             if engine is not None:
                 if engine.test_break():
                     raise RenderCancelled()
                 engine.update_stats("bivar", f"volume {volume.original.name} ({k + 1}/{len(found)}), "
-                                             f"tile {b + 1}/{len(tiles)}")
+                                             f"rows {ty - y0 + 1}-{ty - y0 + th} of {h}")
+            started = time.perf_counter()
             stats = FrameStats()
             tile = drawer.render(tf, view.tile(tx, ty, tw, th), mode=volume.original.bivar.mode,
                                  n_parts=volume.original.bivar.segments, model=volume.matrix, stats=stats,
@@ -165,8 +182,10 @@ def render_depsgraph(depsgraph, width: int, height: int, *, rect=None, engine=No
                 tile, weighted[top:top + th, tx - x0:tx - x0 + tw] = tile
             image[top:top + th, tx - x0:tx - x0 + tw] = tile
             drawn = max(drawn, stats.cells_drawn)
+            ty += th
+            rows = _next_rows(th, time.perf_counter() - started, w)
             if engine is not None:
-                engine.update_progress((k + (b + 1) / len(tiles)) / len(found))
+                engine.update_progress((k + (ty - y0) / h) / len(found))
         volumes.record(volume.original, cells_drawn=drawn, cells_culled=stats.cells_total - drawn,
                        frame_ms=1e3 * (time.perf_counter() - clock), where="render")
         images.append(image)

@@ -108,7 +108,8 @@ out_node.silhouette_power = 0.0
 obj.bivar.mode = "analytic"
 
 # Tiles: the same image from 6 bands; progress after each; Esc between tiles stops the render.
-engine.TILE_PIXELS = W * 7
+# (Timed bands are checked in test_blender_scene: their sizes depend on the machine.)
+engine.TILE_SECONDS, engine.TILE_PIXELS = None, W * 7   # fixed bands of 7 rows
 render("tiled")
 
 
@@ -140,7 +141,7 @@ fake = FakeEngine()
 fake.test_break = lambda: False
 engine.render_depsgraph(bpy.context.evaluated_depsgraph_get(), W, H, engine=fake)
 result["tile_progress"] = fake.progress
-engine.TILE_PIXELS = 512 * 512
+engine.TILE_SECONDS, engine.TILE_PIXELS = 0.5, 512 * 512
 
 # Animated widget opacity, rendered as an animation (frames 1-2): each frame its own value.
 gauss = next(n for n in tree.nodes if n.bl_idname == "BivarGaussianNode")

@@ -121,8 +121,9 @@ def test_engine_tiles_progress_and_esc(rendered):
     """A render in 6 tiles is the one-tile image; progress rises after each tile; Esc stops between tiles."""
     out, first, _ = rendered
     assert np.array_equal(np.load(out / "tiled.npy"), np.load(out / "analytic.npy"))
-    assert first["tile_progress"] == pytest.approx([k / 6 for k in range(1, 7)])
-    assert first["cancel"] == "cancelled" and first["cancel_progress"] == pytest.approx([1 / 6, 2 / 6])
+    rows = [min(7 * k, 40) / 40 for k in range(1, 7)]    # bands of 7 rows: the share of rows done
+    assert first["tile_progress"] == pytest.approx(rows)
+    assert first["cancel"] == "cancelled" and first["cancel_progress"] == pytest.approx(rows[:2])
 
 
 def test_progressive_viewport(rendered):
