@@ -18,6 +18,7 @@ from typing import Callable
 
 import numpy as np
 
+from ..core import limits
 from ..core import tetrahedralize as tz
 from ..core.errors import MeshError
 from ..core.mesh import TetMesh, build_mesh, compact_points
@@ -43,7 +44,12 @@ CELL_NAMES = {1: "VERTEX", 2: "POLY_VERTEX", 3: "LINE", 4: "POLY_LINE", 5: "TRIA
 # 3D cell types that bivar cannot use (so the error says "no supported 3D cells", not "2D-only").
 OTHER_3D = {15, 16, 42, 32, 33, 34, 48, 49, 50, 51, 67, 68, 71, 72, 73, 74, 75, 76, 77, 78, 79, 80}
 #: Coordinates beyond this overflow float64 in the cell volumes (length cubed) and their ratios.
-COORDINATE_LIMIT = 1e100
+COORDINATE_LIMIT = limits.FLOAT_LIMITS["cpu"]
+#: Peak bytes of reading a mesh, per tet and per point (split, orientation, gradients, compaction):
+#: 340-370 B per tet measured with tracemalloc on image grids and hexahedral .vtu files.
+BYTES_PER_TET, BYTES_PER_POINT = 400, 200
+#: Tets per cell of each VTK type (hexahedra: `hex_tets`).
+_TETS_PER_CELL = {VTK_TETRA: 1, VTK_WEDGE: 3, VTK_PYRAMID: 2}
 # VTK bookkeeping arrays that are never a useful default scalar.
 INTERNAL_ARRAYS = {"vtkGhostType", "vtkOriginalPointIds", "vtkOriginalCellIds", "vtkValidPointMask"}
 
@@ -331,6 +337,19 @@ def image_points(axes, origin, direction) -> np.ndarray:
     return np.asarray(origin, dtype=np.float64) + local @ matrix.T
 
 
+def _tet_count(grid: RawGrid, hex_tets: int) -> int:
+    """How many tets the grid's 3D cells will split into (before anything is split)."""
+    if grid.dims is not None:
+        return 6 * grid.n_cells
+    present, counts = np.unique(np.asarray(grid.types), return_counts=True)
+    total = 0
+    for t, count in zip(present.tolist(), counts.tolist()):
+        linear = QUADRATIC_3D[t][1] if t in QUADRATIC_3D else t
+        if linear in LINEAR_3D:
+            total += count * _TETS_PER_CELL.get(linear, hex_tets)
+    return total
+
+
 def _check_array_lengths(grid: RawGrid, where: str) -> None:
     for kind, arrays, count in (("point", grid.point_arrays, grid.n_points),
                                 ("cell", grid.cell_arrays, grid.n_cells)):
@@ -383,6 +402,10 @@ def grid_to_mesh(grid: RawGrid, *, scalar: str | None = None, gmag: str | None =
     point_arrays, cell_arrays = grid.point_arrays, grid.cell_arrays
     if not point_arrays and not cell_arrays:
         raise MeshError(f"{where}the file has no point or cell array to use as the scalar")
+    tets_expected = _tet_count(grid, hex_tets)
+    limits.check_memory(BYTES_PER_TET * tets_expected + BYTES_PER_POINT * n,
+                        f"{where}reading {tets_expected:,} tetrahedra on {n:,} points",
+                        "crop or subsample the grid first (for example with VTK or ParaView)")
     points = np.asarray(grid.coordinates(), dtype=np.float64)
     if points.shape != (n, 3):
         raise MeshError(f"{where}points have shape {points.shape}, expected ({n}, 3)")

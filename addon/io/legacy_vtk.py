@@ -251,7 +251,7 @@ def parse_legacy(path: Path, buf: bytes, progress=progress_stub) -> RawGrid:
     origin, spacing, axes = [0.0, 0.0, 0.0], [1.0, 1.0, 1.0], {}
     parrays: dict = {}
     carrays: dict = {}
-    active = None
+    active = {"point": None, "cell": None}  # the first SCALARS of each section, as VTK makes them
     section = None  # "point" or "cell"
     declared = {"point": None, "cell": None}  # counts of the POINT_DATA / CELL_DATA lines
     n_points = n_cells = None
@@ -349,8 +349,8 @@ def parse_legacy(path: Path, buf: bytes, progress=progress_stub) -> RawGrid:
                 vals = vals / 255.0
             store = parrays if section == "point" else carrays
             store[name] = vals.reshape(count, ncomp) if ncomp > 1 else vals
-            if key == "SCALARS" and section == "point" and active is None:
-                active = name
+            if key == "SCALARS" and active[section] is None:
+                active[section] = name
         elif key == "LOOKUP_TABLE":
             size = _count(words, 2, key, where)
             stream.values(4 * size, "unsigned_char" if stream.binary else "float", "LOOKUP_TABLE")
@@ -359,6 +359,7 @@ def parse_legacy(path: Path, buf: bytes, progress=progress_stub) -> RawGrid:
         else:
             raise MeshError(f"{where}unexpected keyword {words[0][:40]!r} in a {dataset} file "
                             f"(at byte {stream.pos})")
+    active = active["point"] or active["cell"]  # VTK's active point scalars, else its active cell scalars
     note = (f"read {path.name} (legacy VTK {version[0]}.{version[1]} {dataset}, "
             f"{'binary' if stream.binary else 'ASCII'})")
     progress(0.8)

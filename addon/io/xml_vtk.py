@@ -409,9 +409,9 @@ def _unstructured(data: _XmlData, pieces, where: str, progress) -> RawGrid:
         off_all.append(np.concatenate([[0], ends[:-1]]) + c_base if c else ends)
         conn_all.append(conn + n_base)
         c_base += len(conn)
-        piece_active = _arrays(data, piece, "PointData", n, parrays)
-        active = active or piece_active
-        _arrays(data, piece, "CellData", c, carrays)
+        point_active = _arrays(data, piece, "PointData", n, parrays)
+        cell_active = _arrays(data, piece, "CellData", c, carrays)
+        active = active or point_active or cell_active
         n_base += n
         progress(0.8 * (index + 1) / len(pieces))
     offsets = np.concatenate(off_all + [[c_base]]).astype(np.int64)
@@ -444,9 +444,9 @@ def _structured(kind: str, data: _XmlData, grid, pieces, where: str, progress) -
                 raise MeshError(f"{where}piece {index}: Coordinates must hold 3 DataArrays, has {len(nodes)}")
             for axis, node, size in zip("xyz", nodes, pd):
                 coords[axis].append(data.array(node, size, 1).astype(np.float64))
-        piece_active = _arrays(data, piece, "PointData", n, parrays)
-        active = active or piece_active
-        _arrays(data, piece, "CellData", c, carrays)
+        point_active = _arrays(data, piece, "PointData", n, parrays)
+        cell_active = _arrays(data, piece, "CellData", c, carrays)
+        active = active or point_active or cell_active
         extents.append(e)
         progress(0.8 * (index + 1) / len(pieces))
     parrays, carrays = _merge_pieces(parrays, whole, extents, False, where), \

@@ -2,10 +2,13 @@
 read by bivar's numpy reader, against VTK's own reader of the same VTK-written files."""
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
-from bivar.core.errors import MeshError
+from bivar.core import limits
+from bivar.core.errors import CostError, MeshError
 from bivar.core.mesh import signed_volumes
 from bivar.io.foreign import vtk_grid
 from bivar.io.grid import NotNative, grid_to_mesh
@@ -142,3 +145,25 @@ def test_other_formats_name_the_convert_command(tmp_path, suffix, text):
     with pytest.raises(NotNative) as info:
         read_native(path)
     assert f"bivar convert {path} " in str(info.value) and str(info.value).endswith(".vtu")
+
+
+PYVISTA_EXAMPLES = Path(pv.__file__).parent / "examples"
+
+
+@pytest.mark.parametrize("name", ["rectilinear.vtk", "uniform.vtk", "hexbeam.vtk"])
+def test_files_shipped_with_pyvista(name):
+    # Files nobody here wrote: the same mesh and the same default scalar as VTK's reader gives.
+    path = PYVISTA_EXAMPLES / name
+    mesh = read_native(path)
+    ref = grid_to_mesh(vtk_grid(path), source=str(path))
+    assert mesh.scalar_name == ref.scalar_name
+    assert (mesh.n_points, mesh.n_tets) == (ref.n_points, ref.n_tets)
+    np.testing.assert_allclose(mesh.scalar, ref.scalar)
+
+
+def test_a_grid_too_large_for_memory_is_refused_before_it_is_split(monkeypatch):
+    # channels.vti: 251 x 251 x 101 points, 37.5 million tets (about 16 GB to build).
+    monkeypatch.setattr(limits, "available_memory", lambda: 8 << 30)
+    with pytest.raises(CostError, match=r"reading 37,500,000 tetrahedra on 6,363,101 points would need "
+                                        r"about 16.\d GB of memory, over the limit of 4.29 GB"):
+        read_native(PYVISTA_EXAMPLES / "channels.vti")
