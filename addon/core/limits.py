@@ -33,6 +33,8 @@ DEFAULT_TIME_LIMIT = 600.0
 # compositing arrays) and per traced segment (ids, lengths, values, colours).
 CPU_BYTES_PER_PIXEL = 200
 CPU_BYTES_PER_SEGMENT = 400
+# Per (ray, cell) candidate pair, the trace's result arrays at their bound (ray, tet, l_in, l_out).
+TRACE_BYTES_PER_CANDIDATE = 32
 # Bytes per (piece, widget) pair in the analytic integrator's arrays, and
 # per (part or knot) of one segment in approx / 1d mode.
 BYTES_PER_PIECE_WIDGET = 200
@@ -161,10 +163,15 @@ def may_need_quadrature(tf) -> bool:
     return curved and (tf.emission == "paper" or len(lit) > 1)
 
 
-def check_trace_cost(n_pixels: int, n_cells: int) -> None:
-    """Memory of the traced segments, estimated as pixels x cells a ray crosses (~ 2 n^(1/3))."""
-    segments = float(n_pixels) * 2.0 * max(1.0, n_cells) ** (1.0 / 3.0)
-    check_memory(segments * CPU_BYTES_PER_SEGMENT, f"tracing about {segments:.3g} segments",
+def check_trace_cost(n_candidates: int) -> None:
+    """Memory of tracing: its result arrays are sized by the (ray, cell) candidate pairs (a bound on the segments)."""
+    check_memory(float(n_candidates) * TRACE_BYTES_PER_CANDIDATE, f"tracing {n_candidates:,} (ray, cell) pairs",
+                 "render a smaller image, or cull more cells")
+
+
+def check_segments_memory(n_segments: int) -> None:
+    """Memory of the traced segments' values, colours and interpolation (CPU reference)."""
+    check_memory(float(n_segments) * CPU_BYTES_PER_SEGMENT, f"shading {n_segments:,} ray segments",
                  "render a smaller image")
 
 

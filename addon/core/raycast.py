@@ -54,6 +54,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .limits import check_trace_cost
 from .mesh import TetMesh
 
 # Face f of a cell is the face opposite its local vertex f.
@@ -644,6 +645,7 @@ def trace_camera(mesh: TetMesh, camera, *, chunk: int = DEFAULT_CHUNK) -> RaySeg
     # memory), filled band by band, and shrunk in place at the end, so the
     # peak memory is the result plus one band, not twice the result.
     bound = int(n_cols.sum())
+    check_trace_cost(bound)
     out = (np.empty(bound, np.int64), np.empty(bound, np.int64),
            np.empty(bound, np.float64), np.empty(bound, np.float64))
     filled = 0

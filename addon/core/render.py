@@ -15,7 +15,7 @@ import numpy as np
 from .camera import Camera
 from .errors import NumericRangeError
 from .integrate import MODES, composite_front_to_back, integrate_segments
-from .limits import check_image_cost, check_ranges, check_trace_cost
+from .limits import check_image_cost, check_ranges, check_segments_memory
 from .mesh import TetMesh
 from .raycast import TetInterpolator, trace_camera
 from .transfer import TransferFunction, visible_cells
@@ -94,7 +94,6 @@ def render_cpu(mesh: TetMesh, tf: TransferFunction, camera: Camera, *, mode: str
     keep = visible_cells(mesh, tf, mode)
     check_image_cost(camera.width, camera.height, "cpu")
     check_ranges(mesh, tf, mode, "cpu", eye=camera.position)
-    check_trace_cost(camera.n_rays, int(keep.sum()))
     # Culled cells contribute nothing (every value inside them is outside every
     # widget), so tracing only the kept ones gives the same image.
     visible = replace(mesh, tets=mesh.tets[keep], degenerate=mesh.degenerate[keep])
@@ -107,6 +106,7 @@ def render_cpu(mesh: TetMesh, tf: TransferFunction, camera: Camera, *, mode: str
     segments = trace_camera(visible, camera)
     origins, directions = camera.rays()
     stats.segments = len(segments)
+    check_segments_memory(stats.segments)
     stats.seconds["trace"] = time.perf_counter() - clock
 
     clock = time.perf_counter()
