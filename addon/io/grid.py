@@ -48,6 +48,8 @@ COORDINATE_LIMIT = limits.FLOAT_LIMITS["cpu"]
 #: Peak bytes of reading a mesh, per tet and per point (split, orientation, gradients, compaction):
 #: 340-370 B per tet measured with tracemalloc on image grids and hexahedral .vtu files.
 BYTES_PER_TET, BYTES_PER_POINT = 400, 200
+# Meshes whose reading takes less than this (at most 6 tets per cell) are not checked against memory.
+_SMALL_MESH_BYTES = 256 << 20
 #: Tets per cell of each VTK type (hexahedra: `hex_tets`).
 _TETS_PER_CELL = {VTK_TETRA: 1, VTK_WEDGE: 3, VTK_PYRAMID: 2}
 # VTK bookkeeping arrays that are never a useful default scalar.
@@ -402,14 +404,17 @@ def grid_to_mesh(grid: RawGrid, *, scalar: str | None = None, gmag: str | None =
     point_arrays, cell_arrays = grid.point_arrays, grid.cell_arrays
     if not point_arrays and not cell_arrays:
         raise MeshError(f"{where}the file has no point or cell array to use as the scalar")
-    tets_expected = _tet_count(grid, hex_tets)
-    limits.check_memory(BYTES_PER_TET * tets_expected + BYTES_PER_POINT * n,
-                        f"{where}reading {tets_expected:,} tetrahedra on {n:,} points",
-                        "crop or subsample the grid first (for example with VTK or ParaView)")
+    if BYTES_PER_TET * 6 * n_cells + BYTES_PER_POINT * n > _SMALL_MESH_BYTES:  # else not worth asking
+        tets_expected = _tet_count(grid, hex_tets)
+        limits.check_memory(BYTES_PER_TET * tets_expected + BYTES_PER_POINT * n,
+                            f"{where}reading {tets_expected:,} tetrahedra on {n:,} points",
+                            "crop or subsample the grid first (for example with VTK or ParaView)")
     points = np.asarray(grid.coordinates(), dtype=np.float64)
     if points.shape != (n, 3):
         raise MeshError(f"{where}points have shape {points.shape}, expected ({n}, 3)")
-    reach = np.abs(points[np.isfinite(points)]).max(initial=0.0)
+    reach = np.abs(points).max(initial=0.0)
+    if not np.isfinite(reach):  # NaN / inf points are build_mesh's to report (or drop)
+        reach = np.abs(points[np.isfinite(points)]).max(initial=0.0)
     if reach > COORDINATE_LIMIT:
         raise MeshError(f"{where}point coordinates reach {reach:.3g}; beyond {COORDINATE_LIMIT:g} the "
                         "cell volumes (length cubed) overflow float64")
