@@ -298,8 +298,10 @@ def write_index(records: list, strip_records: list, path: Path) -> None:
     """``docs/gallery.md``: each picture with the figure it stands in for, what to look at, its command."""
     lines = ["# Gallery", "",
              "The paper's Section 6 figures, made with bivar on the sample meshes (the paper's own data "
-             "sets are not public). Written by `bivar gallery docs/` from `bivar/gallery.py`; each "
-             "picture's transfer function and camera are in `samples/gallery/`. Pictures are "
+             "sets are not public). Written by `bivar gallery docs/` from the gallery's definition "
+             "(`addon/gallery.py`, the module `bivar.gallery`); each picture's transfer function and "
+             "camera are in `samples/gallery/`, its Blender scene comes from `scripts/gallery_scene.py`. "
+             "Pictures are "
              "opaque over a dark background; the histograms show log(1 + vertex count) over "
              "(s, |grad s|) with each widget's footprint.", ""]
     for record in records:

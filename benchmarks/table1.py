@@ -30,7 +30,6 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
@@ -81,8 +80,34 @@ def timed_reference(cache: Path, key: str, mesh, tf, camera, mode: str):
     image = reference(cache, key, mesh, tf, camera, mode)
     seconds = time.perf_counter() - clock
     if seconds > 1.0 or not note.exists():   # computed now (a cached one loads in milliseconds)
-        note.write_text(json.dumps({"seconds": seconds}))
+        note.write_text(json.dumps({"seconds": seconds, "peak_mib": _peak_mib()}))
     return image, json.loads(note.read_text())["seconds"]
+
+
+def reference_peak_mib(out: Path, case: str, size) -> float | None:
+    """The process's peak memory when the size's references were computed (None if not recorded)."""
+    key = f"table1_{case}" + ("" if tuple(size) == SIZE else f"_{size[0]}x{size[1]}")
+    peaks = [json.loads(p.read_text()).get("peak_mib") for p in out.glob(f"reftime_{key}_*.json")]
+    return max(peaks) if peaks and None not in peaks else None
+
+
+def references(out: Path, case: str, mesh, tf, camera):
+    """The CPU references of both modes at 512x512, or at 256x256 where the reference renderer
+    refuses 512x512 (its memory estimate over the limit); returns (images, seconds, their camera)."""
+    from bivar.core.errors import CostError
+
+    for size in (SIZE, (SIZE[0] // 2, SIZE[1] // 2)):
+        view = dataclasses.replace(camera, width=size[0], height=size[1])
+        key = f"table1_{case}" + ("" if size == SIZE else f"_{size[0]}x{size[1]}")
+        try:
+            refs, seconds = {}, {}
+            for mode in ("analytic", "1d"):
+                refs[mode], seconds[mode] = timed_reference(out, key, mesh, tf, view, mode)
+                print(f"  CPU reference {mode} {size[0]}x{size[1]}: {seconds[mode]:.1f} s", flush=True)
+            return refs, seconds, view
+        except CostError as error:
+            print(f"  CPU reference {size[0]}x{size[1]} refused: {error}", flush=True)
+    raise SystemExit(f"{case}: no CPU reference fits this machine")
 
 
 def measure(case: str, frames: int, out: Path) -> dict:
@@ -97,15 +122,11 @@ def measure(case: str, frames: int, out: Path) -> dict:
     print(f"{case}: {mesh.n_tets:,} tets, import + gradients {import_s:.2f} s, peak +{import_peak:.0f} MiB",
           flush=True)
     cameras = turning(camera, SIZE, frames)
-    key = f"table1_{case}"
-    refs, ref_s = {}, {}
-    for mode in ("analytic", "1d"):
-        refs[mode], ref_s[mode] = timed_reference(out, key, mesh, tf, cameras[0], mode)
-        print(f"  CPU reference {mode}: {ref_s[mode]:.1f} s", flush=True)
+    refs, ref_s, error_camera = references(out, case, mesh, tf, cameras[0])
     renderer = GLRenderer(mesh)
     rows = []
     for label, mode, n_parts in MODES:
-        first = renderer.render(tf, cameras[0], mode=mode, n_parts=n_parts)
+        first = renderer.render(tf, error_camera, mode=mode, n_parts=n_parts)
         stats = []
         for view in cameras[1:]:
             frame = GLStats()
@@ -117,6 +138,8 @@ def measure(case: str, frames: int, out: Path) -> dict:
                      "cells_drawn": stats[-1].cells_drawn})
         print(f"  {label:15s} {ms:8.0f} ms  RMSE {error['rmse']:.1e}  max {error['max_abs']:.1e}", flush=True)
     result = {"case": case, "paper": paper_name(case), "n_tets": mesh.n_tets, "import_s": import_s,
+              "reference_peak_mib": reference_peak_mib(out, case, (error_camera.width, error_camera.height)),
+              "error_size": [error_camera.width, error_camera.height],
               "import_peak_mib": import_peak, "mesh_mib": arrays / 2**20, "prep_s": renderer.setup_seconds,
               "reference_s": ref_s, "rows": rows, "peak_mib": _peak_mib(), "frames": frames}
     renderer.release()
@@ -134,8 +157,13 @@ def vtk_measure(case: str, frames: int, out: Path) -> dict:
     image = peer.image()
     times = [peer.render(c) for c in cameras[1:]]
     peer.close()
-    ref, _ = timed_reference(out, f"table1_{case}", mesh, tf, cameras[0], "1d")
-    error = image_error(image, ref)
+    refs, _, error_camera = references(out, case, mesh, tf, cameras[0])   # cached by the measuring run
+    if (error_camera.width, error_camera.height) != SIZE:
+        small = VTKPeer(mesh, tf, (error_camera.width, error_camera.height))
+        small.render(error_camera)
+        image = small.image()
+        small.close()
+    error = image_error(image, refs["1d"])
     return {"ms": 1e3 * statistics.median(times), "first_ms": 1e3 * first, "rmse": error["rmse"],
             "max_abs": error["max_abs"]}
 
@@ -155,7 +183,7 @@ def _fps(ms: float) -> str:
     return f"{1e3 / ms:.2f}"
 
 
-def markdown(results: dict, failed: dict, wall: dict) -> str:
+def markdown(results: dict, failed: dict) -> str:
     lines = ["# Table 1, our way", "",
              "Frame time at 512x512 of the three modes of the paper's Table 1 (`1d`, 2D Gaussian "
              "`analytic`, 2D Gaussian `approx` with N = 10), each mode's error against the exact CPU "
@@ -186,38 +214,62 @@ def markdown(results: dict, failed: dict, wall: dict) -> str:
             continue
         r = results[case]
         vtk = r.get("vtk")
+        mark = "" if tuple(r["error_size"]) == SIZE else " *"
         for k, row in enumerate(r["rows"]):
             ratio = f"{row['ms'] / vtk['ms']:.2f}" if vtk else "-"
             lines.append(f"| {label if k == 0 else ''} | {r['n_tets']:,} | {row['mode']} | {paper[1 + k]} | "
-                         f"{_fps(row['ms'])} | {row['ms']:.0f} | {ratio} | {row['rmse']:.1e} | "
-                         f"{row['max_abs']:.1e} | {row['cells_drawn']:,} |")
+                         f"{_fps(row['ms'])} | {row['ms']:.0f} | {ratio} | {row['rmse']:.1e}{mark} | "
+                         f"{row['max_abs']:.1e}{mark} | {row['cells_drawn']:,} |")
         if vtk:
             lines.append(f"| | | VTK PT 1d | - | {_fps(vtk['ms'])} | {vtk['ms']:.0f} (first {vtk['first_ms']:.0f}) "
-                         f"| 1.00 | {vtk['rmse']:.1e} | {vtk['max_abs']:.1e} | {r['n_tets']:,} |")
+                         f"| 1.00 | {vtk['rmse']:.1e}{mark} | {vtk['max_abs']:.1e}{mark} | {r['n_tets']:,} |")
         else:
             lines.append(f"| | | VTK PT 1d | - | not measured: {r.get('vtk_failed', 'skipped (--no-vtk)')} "
                          "| | | | | |")
-    lines += ["", "Speed of `approx` N = 10 against `analytic` (the paper's finding: approx is faster):", "",
-              "| data | paper analytic -> approx | here analytic -> approx |", "| --- | --- | --- |"]
+    small = [paper_name(c) for c, r in results.items() if tuple(r["error_size"]) != SIZE]
+    if small:
+        lines += ["", f"\\* Errors at {SIZE[0] // 2}x{SIZE[1] // 2} (the same camera and mode, the GL frame "
+                  f"rendered at that size too) for {', '.join(small)}: the exact CPU reference refuses "
+                  f"{SIZE[0]}x{SIZE[1]} there, as its memory estimate for the segments is over half the "
+                  "memory this machine has free (`bivar.core.limits`). The frame times are at "
+                  f"{SIZE[0]}x{SIZE[1]}."]
+    lines += ["", "Frame time of `analytic` over that of `approx` N = 10 (above 1: approx is faster; the "
+              "paper's finding):", "",
+              "| data | paper | here |", "| --- | --- | --- |"]
     for case, r in results.items():
         paper = PAPER[r["paper"]]
         ms = {row["mode"]: row["ms"] for row in r["rows"]}
         lines.append(f"| {r['paper'] if case == 'bluntfin' else 'stand-in, ' + r['paper'] + ' size'} | "
-                     f"{paper[3] / paper[2]:.1f}x faster | "
-                     f"{ms['2D analytic'] / ms['2D approx N=10']:.2f}x faster |")
+                     f"{paper[3] / paper[2]:.1f} | {ms['2D analytic'] / ms['2D approx N=10']:.2f} |")
+    if results:
+        ratios = [next(r["ms"] for r in res["rows"] if r["mode"] == "2D analytic")
+                  / next(r["ms"] for r in res["rows"] if r["mode"] == "2D approx N=10") for res in results.values()]
+        paper = [PAPER[res["paper"]][3] / PAPER[res["paper"]][2] for res in results.values()]
+        lines += ["", f"Reading: that ratio is {min(ratios):.2f}-{max(ratios):.2f} here, against "
+                  f"{min(paper):.1f}-{max(paper):.1f} in the paper. The paper's analytic "
+                  "Gaussian went through table look-ups per fragment; this GPU pass evaluates erf in the "
+                  "shader and, where one widget alone lights a cell (weighted emission), closes the "
+                  "colour integral as c (1 - e^-tau), so the exact mode costs about what the "
+                  "approximation does, with errors near float32 rounding instead of 1e-4 to 1e-3. Both 2D "
+                  "modes draw only the cells whose (s, g) range meets a widget, while VTK's projected "
+                  "tetrahedra (and our `1d` where the 1D function spans most values) draw every cell: "
+                  "the larger the mesh, the more that culling is worth."]
     lines += ["", "Per size: import + gradients (Blunt Fin: reading the PLOT3D pair; stand-ins: building "
               "the grid, the split and `build_mesh`'s validation and gradients), the peak memory that step "
-              "added, the mesh's arrays, the GL pass's per-mesh preparation, the exact CPU references at "
-              "512x512 (computed once, cached in `out/table1/`), the whole process's peak memory and the "
-              "wall time of the size's run.", "",
+              "added, the mesh's arrays, the GL pass's per-mesh preparation, the exact CPU references (at the size "
+              "given, computed once, cached in `out/table1/`), the whole process's peak memory and the "
+              "wall time of the size's run (with the references already cached), and the peak memory of the "
+              "run that computed the references.", "",
               "| data | tets | import + gradients | import peak memory | mesh arrays | GL preparation | "
-              "CPU reference analytic / 1d | process peak memory | wall |",
-              "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+              "CPU reference analytic / 1d | process peak memory | wall | peak memory with the references |",
+              "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     for case, r in results.items():
         lines.append(f"| {r['paper'] if case == 'bluntfin' else 'stand-in, ' + r['paper'] + ' size'} | "
                      f"{r['n_tets']:,} | {r['import_s']:.2f} s | +{r['import_peak_mib']:.0f} MiB | "
                      f"{r['mesh_mib']:.0f} MiB | {r['prep_s']:.2f} s | {r['reference_s']['analytic']:.1f} s / "
-                     f"{r['reference_s']['1d']:.1f} s | {r['peak_mib']:.0f} MiB | {wall.get(case, 0):.0f} s |")
+                     f"{r['reference_s']['1d']:.1f} s at {r['error_size'][0]}x{r['error_size'][1]} | "
+                     f"{r['peak_mib']:.0f} MiB | {r['wall_s']:.0f} s | "
+                     + (f"{r['reference_peak_mib']:.0f} MiB |" if r.get("reference_peak_mib") else "not recorded |"))
     return "\n".join(lines) + "\n"
 
 
@@ -228,6 +280,9 @@ def main(argv=None) -> int:
     parser.add_argument("--no-vtk", action="store_true")
     parser.add_argument("--out", default=str(ROOT / "out" / "table1"))
     parser.add_argument("--md", default=str(ROOT / "docs" / "table1.md"))
+    parser.add_argument("--reuse", action="store_true",
+                        help="also put the sizes not in --sizes into the table, from their last run's results "
+                             "in --out")
     parser.add_argument("--measure", choices=CASES, help=argparse.SUPPRESS)
     parser.add_argument("--vtk", choices=CASES, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
@@ -239,8 +294,12 @@ def main(argv=None) -> int:
     if args.vtk:
         (out / f"{args.vtk}_vtk.json").write_text(json.dumps(vtk_measure(args.vtk, args.frames, out), indent=1))
         return 0
-    results, failed, wall = {}, {}, {}
-    for case in args.sizes:
+    results, failed = {}, {}
+    for case in CASES:
+        if case not in args.sizes:
+            if args.reuse and (out / f"{case}_table1.json").exists():
+                results[case] = json.loads((out / f"{case}_table1.json").read_text())
+            continue
         clock = time.perf_counter()
         result = child("--measure", case, args.frames, out)
         if result is None:
@@ -252,9 +311,10 @@ def main(argv=None) -> int:
                 result["vtk_failed"] = "VTK's run failed"
             else:
                 result["vtk"] = vtk
-        wall[case] = time.perf_counter() - clock
+        result["wall_s"] = time.perf_counter() - clock
         results[case] = result
-    text = markdown(results, failed, wall)
+        (out / f"{case}_table1.json").write_text(json.dumps(result, indent=1))
+    text = markdown(results, failed)
     Path(args.md).write_text(text, encoding="utf-8")
     print(text)
     print(f"wrote {args.md}")

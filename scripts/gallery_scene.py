@@ -66,6 +66,20 @@ def place_camera(cam_obj, camera) -> None:
     cam_obj.data.clip_start, cam_obj.data.clip_end = 1e-3 * distance, 1e3 * distance
 
 
+def _clear(package) -> None:
+    """Empty the file of objects and of what earlier builds left (trees, meshes, cameras, histograms)."""
+    import bpy
+
+    tree_type = importlib.import_module(f"{package.__name__}.blender.nodes.base").TREE_IDNAME
+    for obj in list(bpy.data.objects):
+        bpy.data.objects.remove(obj)
+    for tree in [t for t in bpy.data.node_groups if t.bl_idname == tree_type]:
+        bpy.data.node_groups.remove(tree)
+    for image in [i for i in bpy.data.images if i.name.startswith("bivar histogram")]:
+        bpy.data.images.remove(image)
+    bpy.data.orphans_purge(do_recursive=True)
+
+
 def build_scene(package, name: str, samples, *, width=None, height=None, transparent: bool = False):
     """Make the current scene entry ``name``'s scene; returns (volume object, camera object)."""
     import bpy
@@ -76,12 +90,11 @@ def build_scene(package, name: str, samples, *, width=None, height=None, transpa
     item = gallery.entry(name)
     samples = Path(samples)
     source = gallery.MESHES[item.mesh]
-    for obj in list(bpy.data.objects):
-        bpy.data.objects.remove(obj)
+    _clear(package)
     scene = bpy.context.scene
     files = [str(samples / f) for f in source.files]
     options = {"q_filepath": files[1]} if len(files) == 2 else {}
-    result = bpy.ops.import_mesh.bivar_tets(filepath=files[0], scalar=source.scalar, **options)
+    result = bpy.ops.import_mesh.bivar_tets(filepath=files[0], scalar=source.scalar, new_tree=False, **options)
     assert result == {"FINISHED"}, f"import of {files[0]} failed"
     obj = bpy.context.active_object
     obj.name = item.name
