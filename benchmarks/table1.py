@@ -275,7 +275,8 @@ def markdown(results: dict, failed: dict) -> str:
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--sizes", nargs="+", default=list(CASES), choices=CASES)
+    parser.add_argument("--sizes", nargs="*", default=list(CASES), choices=CASES,
+                        help="sizes to measure (none, with --reuse: only rebuild the table)")
     parser.add_argument("--frames", type=int, default=2, help="timed turning frames per mode (after one untimed)")
     parser.add_argument("--no-vtk", action="store_true")
     parser.add_argument("--out", default=str(ROOT / "out" / "table1"))
