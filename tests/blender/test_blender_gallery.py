@@ -18,7 +18,10 @@ about 10x.
 from __future__ import annotations
 
 import json
+import os
 import shutil
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -88,3 +91,20 @@ def test_ready_blend_renders_like_blender_b_f_1(scenes, tmp_path):
     expected = cli_render(gallery.entry("notch_sine"), tmp_path / "cli.png")
     assert picture.shape == expected.shape == (H, W, 3)
     assert np.abs(picture - expected).max() <= 1
+
+
+def test_scene_script_from_the_command_line(tmp_path):
+    """`scripts/gallery_scene.py ENTRY --blend --render` with bpy as a module (the checkout's add-on)."""
+    env = dict(os.environ, BLENDER_USER_RESOURCES=str(tmp_path / "user"))
+    env.pop("PYTHONPATH", None)
+    blend, picture = tmp_path / "lox_layers.blend", tmp_path / "lox_layers.png"
+    proc = subprocess.run([sys.executable, str(ROOT / "scripts/gallery_scene.py"), "lox_layers", "--blend", str(blend),
+                           "--render", str(picture), "--width", str(W), "--height", str(H)],
+                          capture_output=True, text=True, env=env, timeout=240)
+    assert proc.returncode == 0 and "Traceback" not in proc.stderr, proc.stderr[-3000:]
+    assert blend.stat().st_size > 10_000
+    expected = cli_render(gallery.entry("lox_layers"), tmp_path / "cli.png")
+    rendered = np.asarray(Image.open(picture).convert("RGB")).astype(int)
+    assert rendered.shape == expected.shape == (H, W, 3)
+    # 8-bit rounding, and the float32 camera placement on the bands' sharp edges (see above).
+    assert np.abs(rendered - expected).max() <= 2
