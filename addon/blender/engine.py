@@ -37,16 +37,21 @@ from . import volumes
 ENGINE_ID = "BIVAR"
 
 
+def camera_matrices(cam_obj, depsgraph, width: int, height: int):
+    """(view, projection) 4x4 float64 of a Blender camera for a width x height image (pixel aspect included)."""
+    render = depsgraph.scene.render
+    P = cam_obj.calc_matrix_camera(depsgraph, x=width, y=height,
+                                   scale_x=render.pixel_aspect_x, scale_y=render.pixel_aspect_y)
+    V = cam_obj.matrix_world.normalized().inverted()
+    return volumes.matrix4(V), volumes.matrix4(P)
+
+
 def camera_view(cam_obj, depsgraph, width: int, height: int):
     """The `bivar.plan.View` of a Blender camera object for a width x height image (clip start/end included)."""
     from ..plan import View
     if cam_obj.data.type == "PANO":
         raise BivarError("bivar renders perspective and orthographic cameras, not panoramic ones")
-    render = depsgraph.scene.render
-    P = cam_obj.calc_matrix_camera(depsgraph, x=width, y=height,
-                                   scale_x=render.pixel_aspect_x, scale_y=render.pixel_aspect_y)
-    V = cam_obj.matrix_world.normalized().inverted()
-    view = View.from_matrices(volumes.matrix4(V), volumes.matrix4(P), width, height)
+    view = View.from_matrices(*camera_matrices(cam_obj, depsgraph, width, height), width, height)
     view.view_range = (float(cam_obj.data.clip_start), float(cam_obj.data.clip_end))
     return view
 
@@ -54,16 +59,13 @@ def camera_view(cam_obj, depsgraph, width: int, height: int):
 def with_surfaces(view, depsgraph, cam_obj):
     """`view` with the depth of the scene's opaque surfaces from the camera (`bivar.blender.surfaces`)."""
     from . import surfaces
-    render = depsgraph.scene.render
-    P = cam_obj.calc_matrix_camera(depsgraph, x=view.width, y=view.height,
-                                   scale_x=render.pixel_aspect_x, scale_y=render.pixel_aspect_y)
-    V = cam_obj.matrix_world.normalized().inverted()
     geometry = surfaces.surface_geometry(depsgraph, volumes.is_volume)
     if geometry is None:
         return view
+    V, P = camera_matrices(cam_obj, depsgraph, view.width, view.height)
     view.depth_map = (1.0, 0.0)   # view depth / scale, as stored
-    view.scene_depth, view.clip_rows = surfaces.depth_image(geometry, volumes.matrix4(V), volumes.matrix4(P),
-                                                            view.width, view.height, cam_obj.data.clip_end)
+    view.scene_depth, view.clip_rows = surfaces.depth_image(geometry, V, P, view.width, view.height,
+                                                            cam_obj.data.clip_end)
     return view
 
 
@@ -106,14 +108,16 @@ def world_background(world):
 
 
 #: Seconds a render tile aims at: progress and Esc come about this often, whatever
-#: the machine, mesh and image size. Each tile is a full-width band; the next
+#: the machine, mesh and image size (each band costs a re-cull, a cell texture and
+#: the triangles of the cells it shares with others: 32 bands of a Blunt Fin 1080p
+#: frame took 8% more than one). Each tile is a full-width band; the next
 #: band's height is the last one's rows x TILE_SECONDS / its time, at most twice
 #: the last (an empty band is quick, the next one may not be), and at most
 #: TILE_PIXELS pixels (each tile repeats the cells whose outline reaches it).
 #: None: fixed bands of TILE_PIXELS (reproducible tilings, for tests).
-TILE_SECONDS = 0.5
+TILE_SECONDS = 1.0
 #: The first band's pixels (no time measured yet), and the largest band's.
-FIRST_TILE_PIXELS = 32 * 1024
+FIRST_TILE_PIXELS = 64 * 1024
 TILE_PIXELS = 512 * 512
 
 
@@ -166,7 +170,7 @@ def render_depsgraph(depsgraph, width: int, height: int, *, rect=None, engine=No
         stats = FrameStats()
         drawn, ty, rows = 0, y0, first
         while ty < y0 + h:
-            tx, tw, th = x0, w, min(rows, y0 + h - ty)
+            th = min(rows, y0 + h - ty)
             if engine is not None:
                 if engine.test_break():
                     raise RenderCancelled()
@@ -174,13 +178,13 @@ def render_depsgraph(depsgraph, width: int, height: int, *, rect=None, engine=No
                                              f"rows {ty - y0 + 1}-{ty - y0 + th} of {h}")
             started = time.perf_counter()
             stats = FrameStats()
-            tile = drawer.render(tf, view.tile(tx, ty, tw, th), mode=volume.original.bivar.mode,
+            tile = drawer.render(tf, view.tile(x0, ty, w, th), mode=volume.original.bivar.mode,
                                  n_parts=volume.original.bivar.segments, model=volume.matrix, stats=stats,
                                  depth_output=depth)
             top = y0 + h - (ty + th)   # rows from the top of the rect
             if depth:
-                tile, weighted[top:top + th, tx - x0:tx - x0 + tw] = tile
-            image[top:top + th, tx - x0:tx - x0 + tw] = tile
+                tile, weighted[top:top + th] = tile
+            image[top:top + th] = tile
             drawn = max(drawn, stats.cells_drawn)
             ty += th
             rows = _next_rows(th, time.perf_counter() - started, w)

@@ -141,7 +141,7 @@ fake = FakeEngine()
 fake.test_break = lambda: False
 engine.render_depsgraph(bpy.context.evaluated_depsgraph_get(), W, H, engine=fake)
 result["tile_progress"] = fake.progress
-engine.TILE_SECONDS, engine.TILE_PIXELS = 0.5, 512 * 512
+engine.TILE_SECONDS, engine.TILE_PIXELS = 1.0, 512 * 512
 
 # Animated widget opacity, rendered as an animation (frames 1-2): each frame its own value.
 gauss = next(n for n in tree.nodes if n.bl_idname == "BivarGaussianNode")
