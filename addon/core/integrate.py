@@ -78,7 +78,7 @@ def integrate_segments(tf: TransferFunction, length, s_front, g_front, s_back, g
     if mode == "1d" and tf.transfer1d is None:
         raise TransferFunctionError("mode 1d needs a 'transfer1d' in the transfer function")
     # Refused here when one segment's arrays or the whole work would not fit (bivar.core.limits).
-    cost = segment_costs(tf, mode, n_parts, sf, sb)
+    cost = segment_costs(tf, mode, n_parts, sf, sb, gf, gb)
     check_segment_cost(tf, mode, n_parts, cost)
     kernel = {"analytic": _analytic, "approx": lambda *a: _approx(*a, int(n_parts)), "1d": _transfer1d}[mode]
     return _chunked(kernel, tf, D, sf, gf, sb, gb, cost, progress)

@@ -124,20 +124,42 @@ def check_image_cost(width: int, height: int, backend: str) -> None:
                  "render a smaller image (--width/--height)")
 
 
-def segment_costs(tf, mode: str, n_parts: int, s_front, s_back) -> np.ndarray:
-    """Per segment, the size of its arrays in "units" (pieces x widgets, parts, knots)."""
+def segment_costs(tf, mode: str, n_parts: int, s_front, s_back, g_front, g_back) -> np.ndarray:
+    """Per segment, the size of its arrays in "units" (pieces x widgets, parts x widgets, knots).
+
+    In analytic mode a segment has two pieces per widget whose support box it
+    meets, plus its band features, and every piece holds one profile per lit
+    widget. The widgets met are bounded by the smaller of the counts whose s
+    and g ranges overlap the segment's (two sorted searches, not a test of
+    every widget against every segment).
+    """
     if mode == "approx":
         return np.full(len(s_front), (float(n_parts) + 1.0) * (len(tf.widgets) + 1.0))
     if mode == "1d":
         return np.full(len(s_front), len(tf.transfer1d.s) + 2.0)
-    lit = max(1, sum(1 for w in tf.widgets if w.opacity > 0))
-    pieces = np.full(len(s_front), 2.0 + 2 * lit)
-    span = np.abs(np.asarray(s_back, float) - np.asarray(s_front, float))
-    for widget in tf.widgets:
-        if widget.is_banded and widget.opacity > 0:
+    widgets = [w for w in tf.widgets if w.opacity > 0]
+    lit = max(1, len(widgets))
+    s_front, s_back = np.asarray(s_front, float), np.asarray(s_back, float)
+    g_front, g_back = np.asarray(g_front, float), np.asarray(g_back, float)
+    pieces = np.full(len(s_front), 2.0)
+    if widgets:
+        boxes = np.array([w.region() for w in widgets])
+        met_s = _overlapping(boxes[:, 0], boxes[:, 1], np.minimum(s_front, s_back), np.maximum(s_front, s_back))
+        met_g = _overlapping(boxes[:, 2], boxes[:, 3], np.minimum(g_front, g_back), np.maximum(g_front, g_back))
+        pieces += 2.0 * np.minimum(met_s, met_g)
+    span = np.abs(s_back - s_front)
+    for widget in widgets:
+        if widget.is_banded:
             with np.errstate(over="ignore"):
                 pieces += len(widget.feature_offsets()) * (span / widget.period + 3)
     return pieces * lit
+
+
+def _overlapping(lo_w, hi_w, lo, hi) -> np.ndarray:
+    """Per interval [lo, hi], how many of the intervals [lo_w, hi_w] it meets."""
+    # Those with lo_w <= hi, less those wholly below (hi_w < lo, so also lo_w <= hi).
+    return (np.searchsorted(np.sort(lo_w), hi, side="right")
+            - np.searchsorted(np.sort(hi_w), lo, side="left")).astype(float)
 
 
 def check_segment_cost(tf, mode: str, n_parts: int, cost: np.ndarray) -> None:

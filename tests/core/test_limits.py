@@ -130,3 +130,12 @@ def test_an_image_with_a_nan_or_inf_pixel_is_never_written(tmp_path, suffix):
     with pytest.raises(NumericRangeError, match=r"not written, the image has 2 pixels with NaN or inf"):
         save_image(path, image)
     assert not path.exists()
+
+
+def test_analytic_cost_counts_only_the_widgets_a_segment_can_meet():
+    """Two pieces per widget whose (s, g) box the segment's meets: 1,000 widgets side by side in g
+    cost a segment that meets one of them 4 pieces, not 2,002 (each with 1,000 profiles)."""
+    widgets = [dict(BOX, s=[0.0, 1.0], g=[k, k + 0.5]) for k in range(1000)]
+    tf = make_tf(widgets)
+    cost = limits.segment_costs(tf, "analytic", 10, [0.2, 0.2], [0.8, 0.8], [3.1, 0.0], [3.3, 999.0])
+    assert cost.tolist() == [4 * 1000, (2 + 2 * 1000) * 1000]
