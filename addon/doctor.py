@@ -11,6 +11,7 @@ pixels), so "will it run, and how fast" has an answer before a real render.
 from __future__ import annotations
 
 import json
+import math
 import os
 import platform
 import subprocess
@@ -238,6 +239,10 @@ def format_table(report: dict) -> str:
 
 
 def cmd_doctor(args) -> int:
+    from .core.errors import BivarError
+
+    if not (math.isfinite(args.timeout) and args.timeout > 0):
+        raise BivarError(f"--timeout {args.timeout}: give the seconds the bpy check may take, a number > 0")
     report = collect(blender=not args.no_blender, timeout=args.timeout)
     if args.json:
         print(json.dumps(report, indent=2, allow_nan=False, default=str))

@@ -46,3 +46,8 @@ def test_a_mode_that_cannot_run_says_why():
                                 "gl": {"egl": False, "context": False, "error": "no EGL"},
                                 "blender": {"bpy": None, "gpu_draws": False, "error": "no bpy"},
                                 "modes": rows}).count("does not run: no GL context") == 3
+
+
+def test_doctor_bad_timeout_is_one_line(capsys):
+    assert main(["doctor", "--timeout", "nan"]) == 2
+    assert capsys.readouterr().err.startswith("bivar: error: --timeout nan")
