@@ -238,9 +238,9 @@ def _cells_of_type(types, offsets, conn, type_id: int, n_nodes: int, take: int, 
 def check_cell_arrays(types, offsets, conn, where: str) -> tuple:
     """types, offsets, conn as int64, checked to describe cells inside `conn`."""
     try:
-        types = np.asarray(types).astype(np.int64, casting="unsafe").ravel()
-        offsets = np.asarray(offsets).astype(np.int64, casting="unsafe").ravel()
-        conn = np.asarray(conn).astype(np.int64, casting="unsafe").ravel()
+        types = np.asarray(types).astype(np.int64, casting="unsafe", copy=False).ravel()
+        offsets = np.asarray(offsets).astype(np.int64, casting="unsafe", copy=False).ravel()
+        conn = np.asarray(conn).astype(np.int64, casting="unsafe", copy=False).ravel()
     except (TypeError, ValueError):
         raise MeshError(f"{where}cell arrays are not integers") from None
     if len(offsets) != len(types) + 1:
