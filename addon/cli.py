@@ -167,7 +167,7 @@ def _frame_count(text: str) -> int:
     try:
         frames = int(text)
     except ValueError:
-        raise BivarError(f"--frames {text!r}: give a whole number of frames, 1 or more") from None
+        raise BivarError(f"--frames {text!r}: give a whole number of frames, 1 to {MAX_FRAMES:,}") from None
     if not 1 <= frames <= MAX_FRAMES:
         raise BivarError(f"--frames {text}: give a whole number of frames, 1 to {MAX_FRAMES:,}")
     return frames
