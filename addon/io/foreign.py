@@ -263,6 +263,11 @@ def _child(argv) -> int:
     except (ImportError, ValueError, OSError):
         pass  # not on this platform: the timeout still holds
     try:
+        try:
+            import pyvista  # noqa: F401 - only to name what is missing
+        except ImportError:
+            raise MeshError("pyvista / VTK is not installed (pip install pyvista), and this format "
+                            "needs it") from None
         grid = vtk_grid(path)
         arrays = {"points": grid.points, "types": grid.types, "offsets": grid.offsets, "conn": grid.conn}
         manifest = {"point_arrays": [], "cell_arrays": [], "active": grid.active, "notes": grid.notes}
