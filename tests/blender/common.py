@@ -9,6 +9,8 @@ import os
 import sys
 import time
 
+import numpy as np
+
 assert os.environ.get("BLENDER_USER_RESOURCES"), "tests must set BLENDER_USER_RESOURCES"
 sys.modules["bivar"] = None  # type: ignore[assignment]  # only the installed copy may be used
 
@@ -47,6 +49,28 @@ def sub(name):
     return importlib.import_module(f"{MODULE}.{name}")
 
 
+def render_exr(scene, path):
+    """Render `scene` (F12's path) into a float EXR at `path`; its pixels, (h, w, 4), row 0 at the top.
+
+    A 32-bit EXR of the Combined pass with the Standard view transform holds
+    the engine's premultiplied linear RGBA bit for bit.
+    """
+    scene.view_settings.view_transform = "Standard"
+    settings = scene.render.image_settings
+    settings.file_format, settings.color_depth, settings.color_mode = "OPEN_EXR", "32", "RGBA"
+    scene.render.filepath = path
+    assert bpy.ops.render.render(write_still=True) == {"FINISHED"}
+    img = bpy.data.images.load(path, check_existing=False)
+    img.alpha_mode = "PREMUL"
+    pixels = np.empty(len(img.pixels), np.float32)
+    img.pixels.foreach_get(pixels)
+    width, height = img.size
+    bpy.data.images.remove(img)
+    return pixels.reshape(height, width, 4)[::-1].copy()  # Blender's rows run bottom-up
+
+
 def report(data, path):
+    """Write the session's results, with the Blender it ran on, as JSON."""
+    data = dict(data, blender_version=bpy.app.version_string, numpy_version=np.__version__)
     with open(path, "w") as handle:
         json.dump(data, handle, indent=1)

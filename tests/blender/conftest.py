@@ -1,8 +1,9 @@
-"""The built extension zip, once per test run (tests/blender/harness.py runs the sessions)."""
+"""The built extension zip, once per test run, and the Blenders to test it on (harness.py)."""
 import sys
 
 import pytest
 
+from harness import selected_blenders
 from support import ROOT
 
 sys.path.insert(0, str(ROOT / "scripts"))
@@ -14,3 +15,9 @@ def built(tmp_path_factory):
     out = tmp_path_factory.mktemp("ext")
     assert build_extension.main(["--out", str(out)]) == 0
     return out / "bivar-0.1.0.zip"
+
+
+@pytest.fixture(scope="session", params=selected_blenders(), ids=lambda label: f"blender{label}")
+def blender(request):
+    """A Blender version label of pyproject.toml's matrix: tests using it run once per Blender."""
+    return request.param

@@ -148,6 +148,21 @@ img.pixels.foreach_get(px1)
 result["histogram"] = {"size": list(img.size), "changed": bool(np.any(px0 != px1)),
                        "preview": histogram.preview(obj) is not None}
 
+# Every property callback (update=, poll=) of the add-on's classes is a function of the
+# package's top-level module: in a sub-package module Blender 4.2 crashes at exit (bivar/__init__.py).
+callbacks = set()
+for cls in sub("blender").classes:
+    for prop in getattr(cls, "__annotations__", {}).values():
+        for key, value in getattr(prop, "keywords", {}).items():
+            if callable(value) and not isinstance(value, type):
+                callbacks.add((key, value.__module__))
+result["property_callbacks"] = sorted(callbacks)
+
 disable()
 result["disabled_3"] = registered()
+# The object keeps its tree over a disable / enable (4.2 detaches the trees while disabling).
+enable()
+result["tree_after_reenable"] = getattr(bpy.data.objects[obj_name].bivar.tree, "name", None)
+result["tree_name"] = tree_name
+disable()
 report(result, os.path.join(out, "session_lifecycle.json"))

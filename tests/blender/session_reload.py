@@ -1,6 +1,7 @@
-"""Session 2 (a fresh process, the source files gone): reopen the .blend and check the tet data.
+"""Session 2 (a fresh process, the source files gone): reopen the .blend, check the tet data, render.
 
-argv: out folder of session 1.
+The extension is enabled before the file is opened (module mode reads no
+saved preferences), so the scene keeps the bivar engine. argv: out folder of session 1.
 """
 import os
 import sys
@@ -9,7 +10,7 @@ import time
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(__file__))
-from common import bpy, enable, report, sub  # noqa: E402
+from common import bpy, enable, render_exr, report, sub  # noqa: E402
 
 out = sys.argv[-1]
 result = {"enable_s": enable()}
@@ -35,4 +36,7 @@ for name in ("lox_vtk", "lox_vtu", "notch", "bluntfin_vtu", "bluntfin"):
 result["objects"] = checks
 result["trees"] = sorted(t.name for t in bpy.data.node_groups)
 result["shared_tree"] = bpy.data.objects["lox_vtu"].bivar.tree == bpy.data.objects["lox_vtk"].bivar.tree
+scene = bpy.context.scene
+result["engine"] = scene.render.engine
+np.save(os.path.join(out, "render_reloaded.npy"), render_exr(scene, os.path.join(out, "render_reloaded.exr")))
 report(result, os.path.join(out, "session_reload.json"))
