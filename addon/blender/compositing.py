@@ -11,7 +11,9 @@ then give the finished picture:
   of the opaque surfaces only, premultiplied;
 - the scene's compositor lays it over the scene's render with an Alpha Over
   node (premultiplied), inserted before the compositor's output, so an
-  existing compositor set-up is kept. Blender renders the companion scene
+  existing compositor set-up is kept. Later edits of the scene (another
+  camera, objects added to its top collection) reach the companion after
+  each depsgraph update (`sync`). Blender renders the companion scene
   itself for the compositor's Render Layers node, at the main render's
   resolution, frame and render region;
 - the volume proxies render as nothing in every engine
@@ -54,17 +56,35 @@ def companion_scene(scene):
         companion = bpy.data.scenes.new(companion_name(scene))
     companion.render.engine = ENGINE_ID
     companion.render.film_transparent = True
-    companion.camera = scene.camera
     companion.world = scene.world
     companion.frame_start, companion.frame_end = scene.frame_start, scene.frame_end
-    # The same content, linked: collections and objects edited in one are edited in both.
+    _link_content(scene, companion)
+    return companion
+
+
+def _link_content(scene, companion) -> bool:
+    """Give `companion` the camera, top-level collections and objects of `scene` (linked); True if it changed."""
+    changed = False
+    if companion.camera != scene.camera:
+        companion.camera = scene.camera
+        changed = True
     for child in scene.collection.children:
         if companion.collection.children.get(child.name) is None:
             companion.collection.children.link(child)
+            changed = True
     for obj in scene.collection.objects:
         if companion.collection.objects.get(obj.name) is None:
             companion.collection.objects.link(obj)
-    return companion
+            changed = True
+    return changed
+
+
+def sync(scene) -> bool:
+    """Keep the companion of `scene`, if it has one, on its camera and content (after every scene edit)."""
+    if scene is None or scene.name.endswith(COMPANION_SUFFIX):
+        return False
+    companion = bpy.data.scenes.get(companion_name(scene))
+    return companion is not None and _link_content(scene, companion)
 
 
 def _tree(scene):

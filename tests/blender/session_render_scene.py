@@ -164,6 +164,17 @@ obj.hide_render = False
 # The composite: the operator, then one F12 gives the volume over the Workbench surfaces.
 result["composite_op"] = list(bpy.ops.bivar.composite_setup())
 render("composite")
+# The companion follows the scene: another camera, an object added to the top collection.
+cam2 = bpy.data.objects.new("cam2", cam.data)
+scene.collection.objects.link(cam2)
+scene.camera = cam2
+extra = bpy.data.objects.new("extra", bpy.data.meshes.new("extra"))
+scene.collection.objects.link(extra)
+bpy.context.view_layer.update()
+companion = bpy.data.scenes[scene.name + " (bivar volumes)"]
+result["companion_follows"] = [companion.camera.name, "extra" in companion.collection.objects]
+scene.camera = cam
+bpy.context.view_layer.update()
 result["scenes"] = [s.name for s in bpy.data.scenes]
 bpy.ops.wm.save_as_mainfile(filepath=os.path.join(out, "composite.blend"))
 report(result, os.path.join(out, "session_render_scene.json"))

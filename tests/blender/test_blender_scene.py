@@ -145,3 +145,4 @@ def test_composite_is_the_volume_over_the_scene_render(scene_renders):
     expected = volume + (1.0 - volume[..., 3:]) * surfaces
     assert image_error(composite, surfaces)["max_abs"] > 0.2          # the volume is there
     assert image_error(composite, expected)["max_abs"] < 1e-5
+    assert info["companion_follows"] == ["cam2", True]
