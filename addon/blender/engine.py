@@ -239,14 +239,13 @@ class BivarRenderEngine(bpy.types.RenderEngine):
             self.end_result(result, cancel=True)
             self.update_stats("bivar", "cancelled")
             return
-        except GPUUnavailableError as error:
+        except BivarError as error:   # GPUUnavailableError's message names bivar itself
             self.end_result(result, cancel=True)
-            self._fail(str(error))
+            self._fail(str(error) if isinstance(error, GPUUnavailableError) else f"bivar: {error}")
             return
-        except BivarError as error:
-            self.end_result(result, cancel=True)
-            self._fail(f"bivar: {error}")
-            return
+        except BaseException:
+            self.end_result(result, cancel=True)   # never leave Blender a result half open
+            raise
         passes = result.layers[0].passes
         if depth:
             image, z = image
