@@ -3,9 +3,12 @@
 `clipped_reference` is `render_cpu`'s pipeline (trace, integrate, shade,
 composite) with every ray's segments cut to [start, end] (distances along
 the ray); `first_hits` gives the exact distance to the nearest of a set of
-triangles along each ray (Moller-Trumbore in float64).
+triangles along each ray (Moller-Trumbore in float64). `lox_folders` sets up
+the folders the LOX render sessions take.
 """
 from __future__ import annotations
+
+import shutil
 
 import numpy as np
 
@@ -14,6 +17,18 @@ from bivar.core.mesh import TetMesh
 from bivar.core.raycast import TetInterpolator, trace_camera
 from bivar.core.render import shade_segments
 from bivar.core.transfer import visible_cells
+
+
+def lox_folders(tmp_path_factory, name):
+    """(samples, out, user) under a new temporary folder, with the LOX sample and its TF in samples."""
+    from support import ROOT
+    base = tmp_path_factory.mktemp(name)
+    samples, out, user = base / "samples", base / "out", base / "user"
+    shutil.copytree(ROOT / "samples" / "lox_post", samples / "lox_post")
+    shutil.copy(ROOT / "samples" / "lox_tf.json", samples / "lox_tf.json")
+    out.mkdir()
+    user.mkdir()
+    return samples, out, user
 
 
 def load_world_mesh(path) -> TetMesh:

@@ -11,7 +11,8 @@ import time
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(__file__))
-from common import bpy, install, report, sub  # noqa: E402
+from common import bpy, install, render_exr, report, sub  # noqa: E402
+from lox_scene import lox_scene  # noqa: E402
 
 import gpu  # noqa: E402
 import mathutils  # noqa: E402
@@ -27,37 +28,7 @@ convert = sub("blender.nodes.convert")
 viewport = sub("blender.viewport")
 gpu_pass = sub("blender.gpu_pass")
 
-for obj in list(bpy.data.objects):
-    bpy.data.objects.remove(obj)
-scene = bpy.context.scene
-assert bpy.ops.import_mesh.bivar_tets(filepath=os.path.join(samples, "lox_post/post_tets.vtu")) == {"FINISHED"}
-obj = bpy.context.active_object
-assert bpy.ops.bivar.tf_import(filepath=os.path.join(samples, "lox_tf.json"), new_tree=True) == {"FINISHED"}
-obj.location = (0.5, -0.3, 0.2)
-obj.rotation_euler = (0.3, -0.2, 0.7)
-obj.scale = (1.3, 0.9, 1.1)
-
-cam_data = bpy.data.cameras.new("cam")
-cam = bpy.data.objects.new("cam", cam_data)
-scene.collection.objects.link(cam)
-scene.camera = cam
-bpy.context.view_layer.update()
-M = obj.matrix_world.copy()
-eye, target = M @ mathutils.Vector((5.5, -6.5, 5.0)), M @ mathutils.Vector((0.0, 0.0, 0.5))
-cam.location = eye
-cam.rotation_euler = (target - eye).to_track_quat("-Z", "Y").to_euler()
-cam_data.lens = 40.0
-cam_data.sensor_fit = "AUTO"
-scene.render.engine = engine.ENGINE_ID
-scene.render.resolution_x, scene.render.resolution_y, scene.render.resolution_percentage = W, H, 100
-scene.render.film_transparent = True
-scene.view_settings.view_transform = "Standard"
-img_settings = scene.render.image_settings
-img_settings.file_format = "OPEN_EXR"
-img_settings.color_depth = "32"
-img_settings.color_mode = "RGBA"
-img_settings.exr_codec = "ZIP"
-bpy.context.view_layer.update()
+scene, obj, cam = lox_scene(samples, W, H, scale=(1.3, 0.9, 1.1), target_local=(0.0, 0.0, 0.5))
 
 
 def read_exr(path):
@@ -71,12 +42,9 @@ def read_exr(path):
 
 
 def render(name):
-    path = os.path.join(out, name + ".exr")
-    scene.render.filepath = path
     clock = time.perf_counter()
-    assert bpy.ops.render.render(write_still=True) == {"FINISHED"}
+    image = render_exr(scene, os.path.join(out, name + ".exr"))
     seconds = time.perf_counter() - clock
-    image = read_exr(path)
     np.save(os.path.join(out, name + ".npy"), image)
     return seconds
 

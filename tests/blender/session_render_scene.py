@@ -12,45 +12,24 @@ import sys
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(__file__))
-from common import bpy, install, report, sub  # noqa: E402
+from common import bpy, install, render_exr, report, sub  # noqa: E402
+from lox_scene import lox_scene  # noqa: E402
 
 import mathutils  # noqa: E402
 
 zip_path, samples, out = sys.argv[-3:]
 W, H = 48, 40
-result = {"install_s": install(zip_path), "blender_version": bpy.app.version_string}
+result = {"install_s": install(zip_path)}
 engine = sub("blender.engine")
 storage = sub("blender.storage")
 volumes = sub("blender.volumes")
 convert = sub("blender.nodes.convert")
 
-for obj in list(bpy.data.objects):
-    bpy.data.objects.remove(obj)
-scene = bpy.context.scene
-assert bpy.ops.import_mesh.bivar_tets(filepath=os.path.join(samples, "lox_post/post_tets.vtu")) == {"FINISHED"}
-obj = bpy.context.active_object
-assert bpy.ops.bivar.tf_import(filepath=os.path.join(samples, "lox_tf.json"), new_tree=True) == {"FINISHED"}
-obj.location = (0.5, -0.3, 0.2)
-obj.rotation_euler = (0.3, -0.2, 0.7)
-bpy.context.view_layer.update()
+scene, obj, cam = lox_scene(samples, W, H)
 result["proxy_modifiers"] = [m.name for m in obj.modifiers]
-
-cam = bpy.data.objects.new("cam", bpy.data.cameras.new("cam"))
-scene.collection.objects.link(cam)
-scene.camera = cam
 M = obj.matrix_world.copy()
-centre_local = mathutils.Vector(storage.load_object(obj).points.mean(axis=0))
-centre = M @ centre_local
-eye = M @ mathutils.Vector((5.5, -6.5, 5.0))
-cam.location = eye
-cam.rotation_euler = (centre - eye).to_track_quat("-Z", "Y").to_euler()
-cam.data.lens = 40.0
-scene.render.engine = engine.ENGINE_ID
-scene.render.resolution_x, scene.render.resolution_y, scene.render.resolution_percentage = W, H, 100
-scene.render.film_transparent = True
-scene.view_settings.view_transform = "Standard"
-settings = scene.render.image_settings
-settings.file_format, settings.color_depth, settings.color_mode = "OPEN_EXR", "32", "RGBA"
+centre = M @ mathutils.Vector(storage.load_object(obj).points.mean(axis=0))
+eye = cam.location.copy()
 
 # Two opaque cubes: one between the camera and the volume, one inside it (both rotated).
 to_eye = (eye - centre).normalized()
@@ -63,21 +42,8 @@ bpy.context.view_layer.objects.active = obj
 bpy.context.view_layer.update()
 
 
-def read_exr(path):
-    img = bpy.data.images.load(path, check_existing=False)
-    img.alpha_mode = "PREMUL"
-    px = np.empty(len(img.pixels), np.float32)
-    img.pixels.foreach_get(px)
-    w, h = img.size
-    bpy.data.images.remove(img)
-    return px.reshape(h, w, 4)[::-1].copy()
-
-
 def render(name):
-    path = os.path.join(out, name + ".exr")
-    scene.render.filepath = path
-    assert bpy.ops.render.render(write_still=True) == {"FINISHED"}
-    image = read_exr(path)
+    image = render_exr(scene, os.path.join(out, name + ".exr"))
     np.save(os.path.join(out, name + ".npy"), image)
     return image
 

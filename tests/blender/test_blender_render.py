@@ -24,9 +24,8 @@ from bivar.core.camera import camera_from_dict
 from bivar.core.render import image_error, render_cpu
 from bivar.core.transfer import parse_transfer_function
 
-from cpu_reference import clipped_reference, load_world_mesh
+from cpu_reference import clipped_reference, load_world_mesh, lox_folders
 from harness import run_session
-from support import ROOT
 
 TOLERANCE = {"analytic": (5e-6, 1e-4), "approx": (5e-6, 1e-4), "1d": (5e-5, 2e-3),
              "silhouette": (5e-6, 1e-4), "anim1": (5e-6, 1e-4), "anim2": (5e-6, 1e-4)}
@@ -34,12 +33,7 @@ TOLERANCE = {"analytic": (5e-6, 1e-4), "approx": (5e-6, 1e-4), "1d": (5e-5, 2e-3
 
 @pytest.fixture(scope="module")
 def rendered(built, tmp_path_factory):
-    base = tmp_path_factory.mktemp("render")
-    samples, out, user = base / "samples", base / "out", base / "user"
-    shutil.copytree(ROOT / "samples" / "lox_post", samples / "lox_post")
-    shutil.copy(ROOT / "samples" / "lox_tf.json", samples / "lox_tf.json")
-    out.mkdir()
-    user.mkdir()
+    samples, out, user = lox_folders(tmp_path_factory, "render")
     run_session("session_render.py", built, samples, out, user=user)
     shutil.rmtree(samples)
     run_session("session_render_reload.py", out, user=user)

@@ -11,7 +11,6 @@ there), and there are few of them.
 from __future__ import annotations
 
 import json
-import shutil
 
 import numpy as np
 import pytest
@@ -20,19 +19,13 @@ from bivar.core.camera import camera_from_dict
 from bivar.core.render import image_error
 from bivar.core.transfer import parse_transfer_function
 
-from cpu_reference import clipped_reference, first_hits, load_world_mesh
+from cpu_reference import clipped_reference, first_hits, load_world_mesh, lox_folders
 from harness import run_session
-from support import ROOT
 
 
 @pytest.fixture(scope="module")
 def scene_renders(built, tmp_path_factory):
-    base = tmp_path_factory.mktemp("scene")
-    samples, out, user = base / "samples", base / "out", base / "user"
-    shutil.copytree(ROOT / "samples" / "lox_post", samples / "lox_post")
-    shutil.copy(ROOT / "samples" / "lox_tf.json", samples / "lox_tf.json")
-    out.mkdir()
-    user.mkdir()
+    samples, out, user = lox_folders(tmp_path_factory, "scene")
     run_session("session_render_scene.py", built, samples, out, user=user)
     return out, json.loads((out / "session_render_scene.json").read_text())
 
