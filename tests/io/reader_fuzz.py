@@ -264,7 +264,10 @@ def m_binary_header(data, rng):
     if inline and rng.random() < 0.5:
         m = rng.choice(inline)
         text = m.group(1)
-        head = base64.b64decode(text[:32] + b"=" * (-len(text[:32]) % 4), validate=False)
+        try:
+            head = base64.b64decode(text[:32] + b"=" * (-len(text[:32]) % 4), validate=False)
+        except ValueError:  # an earlier mutation left no base64 here (binascii.Error is a ValueError)
+            return m_overwrite(data, rng)
         at = rng.randrange(0, max(1, len(head) - 3))
         word = _int_bytes(rng)
         head = head[:at] + word + head[at + len(word):]
