@@ -67,6 +67,12 @@ np.savez(os.path.join(out, "world_mesh.npz"),
 result["cubes"] = {"front": triangles(front), "inside": triangles(inside)}
 
 render("surfaces")
+# The same through an orthographic camera (parallel rays from the camera's plane).
+cam.data.type, cam.data.ortho_scale = "ORTHO", 7.0
+dg = bpy.context.evaluated_depsgraph_get()
+result["camera_ortho"] = engine.camera_view(cam.evaluated_get(dg), dg, W, H).to_camera().to_dict()
+render("surfaces_ortho")
+cam.data.type = "PERSP"
 for cube in (front, inside):
     cube.hide_render = True
 render("free")                      # no surfaces: the volume alone

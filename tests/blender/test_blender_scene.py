@@ -37,13 +37,14 @@ def _scaled(triangles, factor):
     return centre + factor * (tri - centre)
 
 
-def test_opaque_objects_hide_and_cut_the_volume(scene_renders):
+@pytest.mark.parametrize("projection", ["perspective", "ortho"])
+def test_opaque_objects_hide_and_cut_the_volume(scene_renders, projection):
     out, info = scene_renders
     mesh, tf = load_world_mesh(out / "world_mesh.npz"), parse_transfer_function(info["tf"])
-    camera = camera_from_dict(info["camera"])
+    ortho = projection == "ortho"
+    camera = camera_from_dict(info["camera_ortho" if ortho else "camera"])
     origins, directions = camera.rays()
-    cubes = info["cubes"]["front"] + info["cubes"]["inside"]
-    hit = first_hits(origins, directions, cubes)
+    hit = first_hits(origins, directions, info["cubes"]["front"] + info["cubes"]["inside"])
     sure = np.ones(camera.n_rays, bool)
     for key in ("front", "inside"):
         small = first_hits(origins, directions, _scaled(info["cubes"][key], 1 - 1e-4))
@@ -51,15 +52,18 @@ def test_opaque_objects_hide_and_cut_the_volume(scene_renders):
         sure &= np.isinf(small) == np.isinf(large)
     sure = sure.reshape(camera.height, camera.width)
     expected = clipped_reference(mesh, tf, camera, end=hit)
-    image, free = np.load(out / "surfaces.npy"), np.load(out / "free.npy")
+    free = clipped_reference(mesh, tf, camera)
+    image = np.load(out / ("surfaces_ortho.npy" if ortho else "surfaces.npy"))
     assert sure.mean() > 0.9
     # The cubes matter: the front one hides a good part, the inside one cuts rays short.
     hidden = np.isfinite(hit).reshape(camera.height, camera.width)
     assert hidden.mean() > 0.1 and (free[..., 3] - image[..., 3])[hidden & sure].max() > 0.2
     error = image_error(image[sure], expected[sure])
-    print(f"\nsurfaces: rmse {error['rmse']:.2e}, max {error['max_abs']:.2e} ({(~sure).sum()} edge pixels left out)")
+    print(f"\nsurfaces, {projection}: rmse {error['rmse']:.2e}, max {error['max_abs']:.2e} "
+          f"({(~sure).sum()} edge pixels left out)")
     assert error["rmse"] < 5e-6 and error["max_abs"] < 2e-4, error
-    assert image_error(free, clipped_reference(mesh, tf, camera))["max_abs"] < 1e-4
+    if not ortho:
+        assert image_error(np.load(out / "free.npy"), free)["max_abs"] < 1e-4
 
 
 def test_depth_pass_is_the_alpha_weighted_depth(scene_renders):
