@@ -67,6 +67,29 @@ np.savez(os.path.join(out, "world_mesh.npz"),
 result["cubes"] = {"front": triangles(front), "inside": triangles(inside)}
 
 render("surfaces")
+# Timed bands (the default tiling): a first band of 5 rows, then bands that would take
+# TILE_SECONDS = 1 us: one row each. The same pixels; progress after every band.
+class Recorder:
+    progress = []
+
+    def test_break(self):
+        return False
+
+    def update_stats(self, *_):
+        pass
+
+    def update_progress(self, value):
+        self.progress.append(value)
+
+
+saved = engine.TILE_SECONDS, engine.FIRST_TILE_PIXELS
+engine.TILE_SECONDS, engine.FIRST_TILE_PIXELS = 1e-6, 5 * W
+recorder = Recorder()
+np.save(os.path.join(out, "banded.npy"), engine.render_depsgraph(bpy.context.evaluated_depsgraph_get(), W, H,
+                                                                 engine=recorder))
+result["banded_progress"] = recorder.progress
+engine.TILE_SECONDS, engine.FIRST_TILE_PIXELS = saved
+
 # The same through an orthographic camera (parallel rays from the camera's plane).
 cam.data.type, cam.data.ortho_scale = "ORTHO", 7.0
 dg = bpy.context.evaluated_depsgraph_get()

@@ -66,6 +66,12 @@ def test_opaque_objects_hide_and_cut_the_volume(scene_renders, projection):
         assert image_error(np.load(out / "free.npy"), free)["max_abs"] < 1e-4
 
 
+def test_timed_bands_give_the_same_pixels_and_progress_per_band(scene_renders):
+    out, info = scene_renders
+    assert info["banded_progress"] == pytest.approx([rows / 40 for rows in range(5, 41)])   # 5 rows, then 1 by 1
+    assert image_error(np.load(out / "banded.npy"), np.load(out / "surfaces.npy"))["max_abs"] < 1e-6
+
+
 def test_depth_pass_is_the_alpha_weighted_depth(scene_renders):
     """The Depth pass through F12 and the compositor: the volume's alpha-weighted mean view depth
     of its segments' middles (rays ending at the cubes); Blender's 1e10 where alpha < 1/255."""
