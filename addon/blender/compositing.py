@@ -12,8 +12,8 @@ then give the finished picture:
 - the scene's compositor lays it over the scene's render with an Alpha Over
   node (premultiplied), inserted before the compositor's output, so an
   existing compositor set-up is kept. Later edits of the scene (another
-  camera, objects added to its top collection) reach the companion after
-  each depsgraph update (`sync`). Blender renders the companion scene
+  camera, objects added to its top collection, the render size or region)
+  reach the companion after each depsgraph update (`sync`). Blender renders the companion scene
   itself for the compositor's Render Layers node, at the main render's
   resolution, frame and render region;
 - the volume proxies render as nothing in every engine
@@ -62,12 +62,25 @@ def companion_scene(scene):
     return companion
 
 
+#: Render settings the companion copies: the compositor renders it at the main render's size
+#: and region, but the bivar engine reads the region's offset and the pixel aspect from its own scene.
+SHARED_RENDER_SETTINGS = ("resolution_x", "resolution_y", "resolution_percentage", "pixel_aspect_x",
+                          "pixel_aspect_y", "use_border", "use_crop_to_border", "border_min_x", "border_max_x",
+                          "border_min_y", "border_max_y")
+
+
 def _link_content(scene, companion) -> bool:
-    """Give `companion` the camera, top-level collections and objects of `scene` (linked); True if it changed."""
+    """Give `companion` the camera, render size and region, top-level collections and objects of
+    `scene` (linked); True if anything changed."""
     changed = False
     if companion.camera != scene.camera:
         companion.camera = scene.camera
         changed = True
+    for name in SHARED_RENDER_SETTINGS:
+        value = getattr(scene.render, name)
+        if getattr(companion.render, name) != value:
+            setattr(companion.render, name, value)
+            changed = True
     for child in scene.collection.children:
         if companion.collection.children.get(child.name) is None:
             companion.collection.children.link(child)

@@ -72,17 +72,21 @@ def with_surfaces(view, depsgraph, cam_obj):
 def region_rect(render, width: int, height: int, size=None) -> tuple:
     """(x0, y0, w, h), rows from the bottom, of the pixels a render of `width` x `height` draws.
 
-    The whole image, or with Render Region on (Crop or not) the region as
-    Blender computes it (float32 border x size, truncated); `size` is the
-    (w, h) of the result Blender handed out, which wins if they disagree.
+    The whole image, or with a Render Region (Crop or not) the region as
+    Blender computes it (float32 border x size, truncated). `size` is the
+    (w, h) of the result Blender handed out: smaller than the image, it is a
+    region even where this scene's Render Region is off (the compositor
+    renders another scene with the main render's region: `compositing`
+    keeps the companion's border values equal to its scene's).
     """
-    if not render.use_border:
+    region = render.use_border if size is None else tuple(size) != (width, height)
+    if not region:
         return (0, 0, width, height)
     f32 = np.float32
     x0, x1 = int(f32(render.border_min_x) * f32(width)), int(f32(render.border_max_x) * f32(width))
     y0, y1 = int(f32(render.border_min_y) * f32(height)), int(f32(render.border_max_y) * f32(height))
     w, h = (x1 - x0, y1 - y0) if size is None else (int(size[0]), int(size[1]))
-    return (min(x0, width - w), min(y0, height - h), w, h)
+    return (max(0, min(x0, width - w)), max(0, min(y0, height - h)), w, h)
 
 
 def world_background(world):

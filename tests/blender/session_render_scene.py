@@ -159,6 +159,12 @@ obj.hide_render = False
 # The composite: the operator, then one F12 gives the volume over the Workbench surfaces.
 result["composite_op"] = list(bpy.ops.bivar.composite_setup())
 render("composite")
+# With a cropped Render Region the compositor renders the companion for the region too.
+render_settings.use_border = render_settings.use_crop_to_border = True
+bpy.context.view_layer.update()
+render("composite_crop")
+render_settings.use_border = render_settings.use_crop_to_border = False
+bpy.context.view_layer.update()
 # The companion follows the scene: another camera, an object added to the top collection.
 cam2 = bpy.data.objects.new("cam2", cam.data)
 scene.collection.objects.link(cam2)

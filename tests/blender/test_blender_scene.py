@@ -149,3 +149,6 @@ def test_composite_is_the_volume_over_the_scene_render(scene_renders):
     assert image_error(composite, surfaces)["max_abs"] > 0.2          # the volume is there
     assert image_error(composite, expected)["max_abs"] < 1e-5
     assert info["companion_follows"] == ["cam2", True]
+    x0, y0, w, h = info["region"]
+    crop = np.load(out / "composite_crop.npy")
+    assert crop.shape == (h, w, 4) and image_error(crop, composite[40 - y0 - h:40 - y0, x0:x0 + w])["max_abs"] < 1e-5
