@@ -88,8 +88,9 @@ def timed_reference(cache: Path, key: str, mesh, tf, camera, mode: str):
 def reference_peak_mib(out: Path, case: str, size) -> float | None:
     """The process's peak memory when the size's references were computed (None if not recorded)."""
     key = f"table1_{case}" + ("" if tuple(size) == SIZE else f"_{size[0]}x{size[1]}")
-    peaks = [json.loads(p.read_text()).get("peak_mib") for p in out.glob(f"reftime_{key}_*.json")]
-    return max(peaks) if peaks and None not in peaks else None
+    notes = [out / f"reftime_{key}_{mode}.json" for mode in ("analytic", "1d")]
+    peaks = [json.loads(p.read_text()).get("peak_mib") for p in notes if p.exists()]
+    return max(peaks) if len(peaks) == 2 and None not in peaks else None
 
 
 def references(out: Path, case: str, mesh, tf, camera):
@@ -140,7 +141,6 @@ def measure(case: str, frames: int, out: Path) -> dict:
                      "cells_drawn": stats[-1].cells_drawn})
         print(f"  {label:15s} {ms:8.0f} ms  RMSE {error['rmse']:.1e}  max {error['max_abs']:.1e}", flush=True)
     result = {"case": case, "paper": paper_name(case), "n_tets": mesh.n_tets, "import_s": import_s,
-              "reference_peak_mib": reference_peak_mib(out, case, (error_camera.width, error_camera.height)),
               "load_average": [load_before, os.getloadavg()[0]],
               "error_size": [error_camera.width, error_camera.height],
               "import_peak_mib": import_peak, "mesh_mib": arrays / 2**20, "prep_s": renderer.setup_seconds,
@@ -194,7 +194,7 @@ def _load_note(results: dict) -> str:
             f"{max(loads):.1f} during these runs, on 2 cores, so each number may be off by tens of percent.")
 
 
-def markdown(results: dict, failed: dict) -> str:
+def markdown(results: dict, failed: dict, out: Path) -> str:
     lines = ["# Table 1, our way", "",
              "Frame time at 512x512 of the three modes of the paper's Table 1 (`1d`, 2D Gaussian "
              "`analytic`, 2D Gaussian `approx` with N = 10), each mode's error against the exact CPU "
@@ -270,7 +270,7 @@ def markdown(results: dict, failed: dict) -> str:
               "the grid, the split and `build_mesh`'s validation and gradients), the peak memory that step "
               "added, the mesh's arrays, the GL pass's per-mesh preparation, the exact CPU references (at the size "
               "given, computed once, cached in `out/table1/`), the whole process's peak memory and the "
-              "wall time of the size's run (with the references already cached), and the peak memory of the "
+              "wall time of the size's run (with any reference it had to compute), and the peak memory of the "
               "run that computed the references.", "",
               "| data | tets | import + gradients | import peak memory | mesh arrays | GL preparation | "
               "CPU reference analytic / 1d | process peak memory | wall | peak memory with the references |",
@@ -281,7 +281,8 @@ def markdown(results: dict, failed: dict) -> str:
                      f"{r['mesh_mib']:.0f} MiB | {r['prep_s']:.2f} s | {r['reference_s']['analytic']:.1f} s / "
                      f"{r['reference_s']['1d']:.1f} s at {r['error_size'][0]}x{r['error_size'][1]} | "
                      f"{r['peak_mib']:.0f} MiB | {r['wall_s']:.0f} s | "
-                     + (f"{r['reference_peak_mib']:.0f} MiB |" if r.get("reference_peak_mib") else "not recorded |"))
+                     + (f"{peak:.0f} MiB |" if (peak := reference_peak_mib(out, case, r["error_size"]))
+                        else "not recorded |"))
     return "\n".join(lines) + "\n"
 
 
@@ -327,7 +328,7 @@ def main(argv=None) -> int:
         result["wall_s"] = time.perf_counter() - clock
         results[case] = result
         (out / f"{case}_table1.json").write_text(json.dumps(result, indent=1))
-    text = markdown(results, failed)
+    text = markdown(results, failed, out)
     Path(args.md).write_text(text, encoding="utf-8")
     print(text)
     print(f"wrote {args.md}")
