@@ -4,16 +4,16 @@
 sets it up for the active scene, once; F12 and ``blender -b file.blend -f 1``
 then give the finished picture:
 
-- a companion scene ``"<scene> (bivar volumes)"`` holds the same collections
-  and objects (linked, not copied) and the same camera, rendered by the bivar
-  engine with Film > Transparent. Its scene objects are not drawn but end the
+- a companion scene ``"<scene> (bivar volumes)"`` has the scene as its
+  background set (so the same objects, nothing copied or linked) and is
+  rendered by the bivar engine with Film > Transparent, with the scene's
+  camera. Its scene objects are not drawn but end the
   volume's rays (`bivar.blender.surfaces`): its image is the volume in front
   of the opaque surfaces only, premultiplied;
 - the scene's compositor lays it over the scene's render with an Alpha Over
   node (premultiplied), inserted before the compositor's output, so an
   existing compositor set-up is kept. Later edits of the scene (another
-  camera, objects added to its top collection, the render size or region)
-  reach the companion after each depsgraph update (`sync`). Blender renders the companion scene
+  camera, new objects, the render size or region) need no new set-up. Blender renders the companion scene
   itself for the compositor's Render Layers node, at the main render's
   resolution, frame and render region;
 - the volume proxies render as nothing in every engine
@@ -49,55 +49,29 @@ def companion_name(scene) -> str:
 
 
 def companion_scene(scene):
-    """The scene that renders `scene`'s volumes with the bivar engine (made or brought up to date)."""
+    """The scene that renders `scene`'s volumes with the bivar engine (made or brought up to date).
+
+    It holds nothing itself: `scene` is its background set, so its depsgraph
+    has every object of `scene` as it is at render time (objects added later
+    included), and the bivar engine takes the camera, the pixel aspect and
+    the Render Region's offset from `scene` (`source_scene`).
+    """
     from .engine import ENGINE_ID
     companion = bpy.data.scenes.get(companion_name(scene))
     if companion is None:
         companion = bpy.data.scenes.new(companion_name(scene))
+    companion.background_set = scene
+    companion.camera = scene.camera
     companion.render.engine = ENGINE_ID
     companion.render.film_transparent = True
-    companion.world = scene.world
     companion.frame_start, companion.frame_end = scene.frame_start, scene.frame_end
-    _link_content(scene, companion)
     return companion
 
 
-#: Render settings the companion copies: the compositor renders it at the main render's size
-#: and region, but the bivar engine reads the region's offset and the pixel aspect from its own scene.
-SHARED_RENDER_SETTINGS = ("resolution_x", "resolution_y", "resolution_percentage", "pixel_aspect_x",
-                          "pixel_aspect_y", "use_border", "use_crop_to_border", "border_min_x", "border_max_x",
-                          "border_min_y", "border_max_y")
-
-
-def _link_content(scene, companion) -> bool:
-    """Give `companion` the camera, render size and region, top-level collections and objects of
-    `scene` (linked); True if anything changed."""
-    changed = False
-    if companion.camera != scene.camera:
-        companion.camera = scene.camera
-        changed = True
-    for name in SHARED_RENDER_SETTINGS:
-        value = getattr(scene.render, name)
-        if getattr(companion.render, name) != value:
-            setattr(companion.render, name, value)
-            changed = True
-    for child in scene.collection.children:
-        if companion.collection.children.get(child.name) is None:
-            companion.collection.children.link(child)
-            changed = True
-    for obj in scene.collection.objects:
-        if companion.collection.objects.get(obj.name) is None:
-            companion.collection.objects.link(obj)
-            changed = True
-    return changed
-
-
-def sync(scene) -> bool:
-    """Keep the companion of `scene`, if it has one, on its camera and content (after every scene edit)."""
-    if scene is None or scene.name.endswith(COMPANION_SUFFIX):
-        return False
-    companion = bpy.data.scenes.get(companion_name(scene))
-    return companion is not None and _link_content(scene, companion)
+def source_scene(scene):
+    """The scene `scene` is the composite companion of, or None."""
+    source = scene.background_set
+    return source if source is not None and scene.name == companion_name(source) else None
 
 
 def _tree(scene):

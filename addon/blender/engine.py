@@ -37,9 +37,20 @@ from . import volumes
 ENGINE_ID = "BIVAR"
 
 
+def settings_scene(scene):
+    """The scene whose camera, pixel aspect and Render Region a render of `scene` follows.
+
+    `scene` itself, or for a composite's companion scene the scene it
+    composites for (`compositing.source_scene`): Blender renders the
+    companion at that scene's size and region.
+    """
+    from .compositing import source_scene
+    return source_scene(scene) or scene
+
+
 def camera_matrices(cam_obj, depsgraph, width: int, height: int):
     """(view, projection) 4x4 float64 of a Blender camera for a width x height image (pixel aspect included)."""
-    render = depsgraph.scene.render
+    render = settings_scene(depsgraph.scene).render
     P = cam_obj.calc_matrix_camera(depsgraph, x=width, y=height,
                                    scale_x=render.pixel_aspect_x, scale_y=render.pixel_aspect_y)
     V = cam_obj.matrix_world.normalized().inverted()
@@ -76,8 +87,8 @@ def region_rect(render, width: int, height: int, size=None) -> tuple:
     Blender computes it (float32 border x size, truncated). `size` is the
     (w, h) of the result Blender handed out: smaller than the image, it is a
     region even where this scene's Render Region is off (the compositor
-    renders another scene with the main render's region: `compositing`
-    keeps the companion's border values equal to its scene's).
+    renders a composite's companion with the main render's region, whose
+    values are then the other scene's: `settings_scene`).
     """
     region = render.use_border if size is None else tuple(size) != (width, height)
     if not region:
@@ -153,7 +164,7 @@ def render_depsgraph(depsgraph, width: int, height: int, *, rect=None, engine=No
     from .gpu_pass import mean_depth
     from ..plan import FrameStats
     scene = depsgraph.scene
-    cam = scene.camera
+    cam = settings_scene(scene).camera
     if cam is None:
         raise BivarError("the scene has no camera")
     cam_eval = cam.evaluated_get(depsgraph)
@@ -235,7 +246,7 @@ class BivarRenderEngine(bpy.types.RenderEngine):
         clock = time.perf_counter()
         # With a Render Region Blender hands out a result of the region's size (Crop or not).
         result = self.begin_result(0, 0, width, height)
-        rect = region_rect(scene.render, width, height, (result.resolution_x, result.resolution_y))
+        rect = region_rect(settings_scene(scene).render, width, height, (result.resolution_x, result.resolution_y))
         depth = "Depth" in result.layers[0].passes
         try:
             image = render_depsgraph(depsgraph, width, height, rect=rect, engine=self, depth=depth)

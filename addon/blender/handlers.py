@@ -8,8 +8,7 @@ Keyframed node properties change without `update=` callbacks during
 playback, so ``frame_change_post`` does the same for every animated tree.
 New volume objects (imported, duplicated, appended, in a loaded file) get
 their proxy kept out of other engines' renders
-(`bivar.blender.volumes.keep_out_of_renders`), and a composite's companion
-scene follows its scene's camera and content (`bivar.blender.compositing.sync`).
+(`bivar.blender.volumes.keep_out_of_renders`).
 
 Caches are plain dicts keyed by data-block session ids; file loads and undo
 steps clear them (the data-blocks behind them are new).
@@ -91,15 +90,6 @@ def on_depsgraph_update(scene=None, depsgraph=None):
     if depsgraph is not None and any(update.id.bl_rna.identifier == "Object" and update.is_updated_geometry
                                      for update in depsgraph.updates):
         _keep_proxies_out()
-    _sync_composite(scene)
-
-
-def _sync_composite(scene):
-    from . import compositing
-    try:
-        compositing.sync(scene)
-    except (RuntimeError, AttributeError):   # where ID data may not be written
-        pass
 
 
 def _keep_proxies_out():

@@ -165,15 +165,16 @@ bpy.context.view_layer.update()
 render("composite_crop")
 render_settings.use_border = render_settings.use_crop_to_border = False
 bpy.context.view_layer.update()
-# The companion follows the scene: another camera, an object added to the top collection.
+# The companion follows the scene without a new set-up: another camera, an object added.
 cam2 = bpy.data.objects.new("cam2", cam.data)
 scene.collection.objects.link(cam2)
+cam2.matrix_world = cam.matrix_world
 scene.camera = cam2
 extra = bpy.data.objects.new("extra", bpy.data.meshes.new("extra"))
 scene.collection.objects.link(extra)
 bpy.context.view_layer.update()
 companion = bpy.data.scenes[scene.name + " (bivar volumes)"]
-result["companion_follows"] = [companion.camera.name, "extra" in companion.collection.objects]
+result["companion_follows"] = [engine.settings_scene(companion).camera.name, companion.background_set.name]
 scene.camera = cam
 bpy.context.view_layer.update()
 result["scenes"] = [s.name for s in bpy.data.scenes]

@@ -1,7 +1,8 @@
 """The bivar engine inside a scene (bpy module mode, Mesa llvmpipe): surfaces, clip range, render
 region, resolution %, World background, proxies in other engines, the composite.
 
-`session_render_scene.py` renders the LOX sample (moved, rotated) at 48x40 with an opaque cube
+`session_render_scene.py` renders, on every Blender of the matrix (the `blender` fixture), the
+LOX sample (moved, rotated) at 48x40 with an opaque cube
 between the camera and the volume and one inside it. Surfaces and clip planes are checked
 against the exact CPU reference with every ray cut where it meets the nearest cube triangle
 (Moller-Trumbore in float64) or the clip planes; pixels whose ray passes within 1e-4 of a
@@ -24,9 +25,10 @@ from harness import run_session
 
 
 @pytest.fixture(scope="module")
-def scene_renders(built, tmp_path_factory):
-    samples, out, user = lox_folders(tmp_path_factory, "scene")
-    run_session("session_render_scene.py", built, samples, out, user=user)
+def scene_renders(built, blender, tmp_path_factory):
+    """The session's outputs, once per Blender of the matrix (tests/blender/harness.py)."""
+    samples, out, user = lox_folders(tmp_path_factory, f"scene{blender}")
+    run_session("session_render_scene.py", built, samples, out, user=user, blender=blender)
     return out, json.loads((out / "session_render_scene.json").read_text())
 
 
@@ -148,7 +150,7 @@ def test_composite_is_the_volume_over_the_scene_render(scene_renders):
     expected = volume + (1.0 - volume[..., 3:]) * surfaces
     assert image_error(composite, surfaces)["max_abs"] > 0.2          # the volume is there
     assert image_error(composite, expected)["max_abs"] < 1e-5
-    assert info["companion_follows"] == ["cam2", True]
+    assert info["companion_follows"] == ["cam2", "Scene"]   # the scene's camera; the scene as background set
     x0, y0, w, h = info["region"]
     crop = np.load(out / "composite_crop.npy")
     assert crop.shape == (h, w, 4) and image_error(crop, composite[40 - y0 - h:40 - y0, x0:x0 + w])["max_abs"] < 1e-5
