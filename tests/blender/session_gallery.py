@@ -7,7 +7,8 @@ camera the engine derived from the Blender camera. Then one entry is built
 as a ready scene (opaque over the World colour, PNG), saved as a .blend,
 opened again and rendered as ``blender -b file.blend -f 1`` does (frame 1
 of an animation render to the scene's own output path).
-argv: zip, samples folder, scripts folder, out folder, width, height.
+argv: zip, samples folder, scripts folder, out folder, width, height, entries ("all" or names
+separated by commas).
 """
 import importlib
 import os
@@ -19,7 +20,7 @@ import numpy as np
 sys.path.insert(0, os.path.dirname(__file__))
 from common import MODULE, bpy, install, render_exr, report, sub  # noqa: E402
 
-zip_path, samples, scripts, out, width, height = sys.argv[-6:]
+zip_path, samples, scripts, out, width, height, entries = sys.argv[-7:]
 W, H = int(width), int(height)
 sys.path.insert(0, scripts)
 import gallery_scene  # noqa: E402
@@ -31,7 +32,7 @@ engine = sub("blender.engine")
 
 
 cases = {}
-for item in gallery.GALLERY:
+for item in [e for e in gallery.GALLERY if entries == "all" or e.name in entries.split(",")]:
     clock = time.perf_counter()
     obj, cam = gallery_scene.build_scene(package, item.name, samples, width=W, height=H, transparent=True)
     scene = bpy.context.scene

@@ -4,8 +4,8 @@
 installed extension and renders it through the *bivar* engine (F12) at 64x48; each is compared
 with ``bivar render`` of the same entry at that size (the gallery's own command line, GL
 backend), and the camera Blender's engine derived with the entry's camera file. One entry is
-also saved as a ready .blend, opened again and rendered as ``blender -b file.blend -f 1`` does;
-its PNG must be the CLI's PNG to 8-bit rounding.
+also saved as a ready .blend, opened again and rendered as ``blender -b file.blend -f 1`` does,
+on every Blender of the test matrix; its PNG must be the CLI's PNG to 8-bit rounding.
 
 Blender keeps object matrices in float32, so the camera its engine derives from the placed camera
 object differs from the file's in the 7th digit (4e-7 in position on the LOx post), and pixels on
@@ -47,7 +47,21 @@ def scenes(built, tmp_path_factory):
         shutil.copytree(SAMPLES / folder, samples / folder)
     out.mkdir()
     user.mkdir()
-    run_session("session_gallery.py", built, samples, ROOT / "scripts", out, W, H, user=user)
+    run_session("session_gallery.py", built, samples, ROOT / "scripts", out, W, H, "all", user=user)
+    return out, json.loads((out / "session_gallery.json").read_text())
+
+
+@pytest.fixture(scope="module")
+def ready(built, blender, tmp_path_factory):
+    """The ready-scene part alone (one entry) on each Blender of the matrix."""
+    base = tmp_path_factory.mktemp(f"gallery_ready_{blender}")
+    samples, out, user = base / "samples", base / "out", base / "user"
+    for folder in ("notch_stress", "gallery"):
+        shutil.copytree(SAMPLES / folder, samples / folder)
+    out.mkdir()
+    user.mkdir()
+    run_session("session_gallery.py", built, samples, ROOT / "scripts", out, W, H, "notch_sine", user=user,
+                blender=blender)
     return out, json.loads((out / "session_gallery.json").read_text())
 
 
@@ -81,8 +95,12 @@ def test_scene_renders_the_cli_picture(scenes, name, tmp_path):
     assert same["rmse"] < SAME_CAMERA[0] and same["max_abs"] < SAME_CAMERA[1], same
 
 
-def test_ready_blend_renders_like_blender_b_f_1(scenes, tmp_path):
-    out, session = scenes
+def test_ready_blend_renders_like_blender_b_f_1(ready, tmp_path):
+    out, session = ready
+    assert set(session["cases"]) == {"notch_sine"}
+    image = np.load(out / "notch_sine.npy")
+    error = image_error(image, cli_render(gallery.entry("notch_sine"), tmp_path / "cli.npy"))
+    assert error["rmse"] < FILE_CAMERA[0] and error["max_abs"] < FILE_CAMERA[1], error
     ready = session["ready"]
     assert ready["engine"] == "BIVAR" and not ready["transparent"]
     assert ready["world"] == pytest.approx(list(gallery.BACKGROUND))
