@@ -131,9 +131,12 @@ def world_background(world):
 #: TILE_PIXELS pixels (each tile repeats the cells whose outline reaches it).
 #: None: fixed bands of TILE_PIXELS (reproducible tilings, for tests).
 TILE_SECONDS = 1.0
-#: The first band's pixels (no time measured yet), and the largest band's.
+#: The first band's pixels when no earlier band of the volume was timed, and the
+#: largest band's. Once timed, a volume's first band is what its last band's rate
+#: draws in TILE_SECONDS (a 512x512 Blunt Fin frame is then one band, as before bands).
 FIRST_TILE_PIXELS = 64 * 1024
 TILE_PIXELS = 512 * 512
+_RATES: dict = {}   # object name -> pixels per second of its last band
 
 
 def _next_rows(rows: int, seconds: float, width: int) -> int:
@@ -142,6 +145,16 @@ def _next_rows(rows: int, seconds: float, width: int) -> int:
     if TILE_SECONDS is None:
         return cap
     return int(max(1, min(cap, 2 * rows, rows * TILE_SECONDS / max(seconds, 1e-3))))
+
+
+def _first_rows(name: str, width: int) -> int:
+    """Rows of a volume's first band: from its last timed rate, else `FIRST_TILE_PIXELS`."""
+    cap = max(1, TILE_PIXELS // max(width, 1))
+    if TILE_SECONDS is None:
+        return cap
+    rate = _RATES.get(name)
+    pixels = FIRST_TILE_PIXELS if rate is None else TILE_SECONDS * rate
+    return int(max(1, min(cap, pixels // max(width, 1))))
 
 
 class RenderCancelled(Exception):
@@ -174,7 +187,6 @@ def render_depsgraph(depsgraph, width: int, height: int, *, rect=None, engine=No
     found = volumes.far_to_near(volumes.instances(depsgraph), view)
     if found and surfaces:
         view = with_surfaces(view, depsgraph, cam_eval)
-    first = max(1, (FIRST_TILE_PIXELS if TILE_SECONDS is not None else TILE_PIXELS) // max(w, 1))
     images, depths = [], []
     for k, volume in enumerate(found):
         tf = evaluated_tf(volume.evaluated, volume.original)
@@ -183,9 +195,11 @@ def render_depsgraph(depsgraph, width: int, height: int, *, rect=None, engine=No
         weighted = np.zeros((h, w, 4), np.float32) if depth else None
         clock = time.perf_counter()
         stats = FrameStats()
-        drawn, ty, rows = 0, y0, first
+        drawn, ty, rows = 0, y0, _first_rows(volume.name, w)
         while ty < y0 + h:
-            th = min(rows, y0 + h - ty)
+            left = y0 + h - ty
+            # Timed bands: a last bit under half a band joins this one (no tiny last band).
+            th = left if TILE_SECONDS is not None and left <= 1.5 * rows else min(rows, left)
             if engine is not None:
                 if engine.test_break():
                     raise RenderCancelled()
@@ -202,7 +216,9 @@ def render_depsgraph(depsgraph, width: int, height: int, *, rect=None, engine=No
             image[top:top + th] = tile
             drawn = max(drawn, stats.cells_drawn)
             ty += th
-            rows = _next_rows(th, time.perf_counter() - started, w)
+            seconds = time.perf_counter() - started
+            _RATES[volume.name] = th * w / max(seconds, 1e-3)
+            rows = _next_rows(th, seconds, w)
             if engine is not None:
                 engine.update_progress((k + (ty - y0) / h) / len(found))
         volumes.record(volume.original, cells_drawn=drawn, cells_culled=stats.cells_total - drawn,

@@ -68,7 +68,8 @@ result["cubes"] = {"front": triangles(front), "inside": triangles(inside)}
 
 render("surfaces")
 # Timed bands (the default tiling): a first band of 5 rows, then bands that would take
-# TILE_SECONDS = 1 us: one row each. The same pixels; progress after every band.
+# TILE_SECONDS = 1 us: one row each. The same pixels; progress after every band. Then
+# the next render's first band comes from the last band's rate.
 class Recorder:
     progress = []
 
@@ -84,10 +85,17 @@ class Recorder:
 
 saved = engine.TILE_SECONDS, engine.FIRST_TILE_PIXELS
 engine.TILE_SECONDS, engine.FIRST_TILE_PIXELS = 1e-6, 5 * W
+engine._RATES.clear()   # no earlier band timed: the first band is FIRST_TILE_PIXELS
 recorder = Recorder()
 np.save(os.path.join(out, "banded.npy"), engine.render_depsgraph(bpy.context.evaluated_depsgraph_get(), W, H,
                                                                  engine=recorder))
 result["banded_progress"] = recorder.progress
+engine.TILE_SECONDS = 1.0
+engine._RATES[obj.name_full] = 30 * W   # px/s: 30 rows a band; the 10 left (< half a band) join it
+recorder = Recorder()
+recorder.progress = []
+engine.render_depsgraph(bpy.context.evaluated_depsgraph_get(), W, H, engine=recorder)
+result["rate_progress"] = recorder.progress
 engine.TILE_SECONDS, engine.FIRST_TILE_PIXELS = saved
 
 # The same through an orthographic camera (parallel rays from the camera's plane).

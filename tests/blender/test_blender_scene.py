@@ -71,6 +71,7 @@ def test_opaque_objects_hide_and_cut_the_volume(scene_renders, projection):
 def test_timed_bands_give_the_same_pixels_and_progress_per_band(scene_renders):
     out, info = scene_renders
     assert info["banded_progress"] == pytest.approx([rows / 40 for rows in range(5, 41)])   # 5 rows, then 1 by 1
+    assert info["rate_progress"] == pytest.approx([1.0])   # 30 rows from the rate; the 10 left join the band
     assert image_error(np.load(out / "banded.npy"), np.load(out / "surfaces.npy"))["max_abs"] < 1e-6
 
 
