@@ -283,8 +283,11 @@ def _check_widget(index, widget, s_range, g_range, big, backend):
                 "give the phase within one period (the bands repeat)")
         span = max(s_range[1] - s_range[0], abs(s_range[0]), abs(s_range[1]))
         for name, width in (("half_width", widget.h), ("period", widget.period)):
-            with np.errstate(over="ignore"):
+            # A width that underflows to 0 (period 5e-324 times a fraction) is an infinite ratio.
+            try:
                 ratio = span / width
+            except (OverflowError, ZeroDivisionError):
+                ratio = math.inf
             if not ratio <= big:
                 raise NumericRangeError(
                     f"{where}.{name} = {width:.3g} beside data values up to {span:.3g} ({ratio:.3g} times "

@@ -18,7 +18,7 @@ import numpy as np
 from ..core import tables
 from ..core.camera import Camera
 from ..core.errors import BivarError
-from ..core.limits import check_image_cost, check_ranges
+from ..core.limits import check_image_cost
 from ..core.transfer import TransferFunction
 from ..plan import FramePlanner, FrameStats, View, interface
 from ..shaderlib import ShaderError, assemble
@@ -182,8 +182,6 @@ class GLRenderer:
         view = camera if isinstance(camera, View) else View.from_camera(camera)
         if mode in ("analytic", "approx", "1d") and (mode != "1d" or tf.transfer1d is not None):
             self._check_tf_limits(tf, mode)
-            # Input that would overflow float32 in the shaders is refused here, by name, before drawing.
-            check_ranges(self.mesh, tf, mode, "gl", eye=view.position if model is None else None)
         check_image_cost(*view.rect[2:], "gl")
         plan = self.planner.plan(tf, view, mode=mode, n_parts=n_parts, model=model, preview=preview, stats=stats)
         _, _, width, height = plan.rect
@@ -230,7 +228,7 @@ class GLRenderer:
         image = np.frombuffer(raw, dtype=np.float32).reshape(height, width, 4)[::-1].copy()
         stats.seconds["readback"] = time.perf_counter() - clock
         if self.check_finite and not np.all(np.isfinite(image)):
-            # The input's ranges passed check_ranges above, so this one is the GL pass's own.
+            # The input's ranges passed the planner's check_ranges, so this one is the GL pass's own.
             bad = int((~np.isfinite(image)).any(axis=2).sum())
             raise GLRenderError(f"the GL pass produced {bad} non-finite pixels although the input's values fit "
                                 "float32 (a driver or shader fault); use --backend cpu and report this")

@@ -31,6 +31,7 @@ import numpy as np
 from ..core import tables
 from ..core.errors import BivarError
 from ..core.integrate import MODES
+from ..core.limits import check_ranges
 from ..core.transfer import TransferFunction, TransferFunctionError, boxes_visible, widget_hits
 from ..core.visibility import ORDERS, OrderInfo, visibility_order
 from . import interface
@@ -469,6 +470,8 @@ class FramePlanner:
         stats = stats if stats is not None else FrameStats()
         stats.cells_total = self.mesh.n_tets
         A, t, to_local = _affine(model)
+        # Input that would overflow float32 in the shaders is refused here, by name, for both backends.
+        check_ranges(self.mesh, tf, mode, "gl", eye=to_local @ (view.position - t))
         cull_key = self._cull(tf, mode, stats)
         stats.max_pieces = self._pieces
         if self._pieces > MAX_PIECES_LIMIT:

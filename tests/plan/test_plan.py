@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 from bivar.core.camera import Camera, orbit_camera
+from bivar.core.errors import NumericRangeError
 from bivar.plan import FramePlanner, PlanError, View, interface, program_defines
 from support import grid_mesh, make_tf as tf
 
@@ -96,9 +97,10 @@ def test_inputs_the_pass_cannot_draw_exactly(planner):
     view = View.from_camera(CAMERA)
     with pytest.raises(PlanError, match="1 to 1024 parts"):
         planner.plan(tf([BOX]), view, mode="approx", n_parts=2000)
-    for period in (1e-7, 5e-324):                                   # 5e-324: the span / period overflows
-        with pytest.raises(PlanError, match="too dense"):
-            planner.plan(tf([dict(BANDS, period=period)]), view)
+    with pytest.raises(PlanError, match="too dense"):
+        planner.plan(tf([dict(BANDS, period=1e-7)]), view)
+    with pytest.raises(NumericRangeError, match=r"widgets\[0\]\.(half_width|period) = .* overflows"):
+        planner.plan(tf([dict(BANDS, period=5e-324)]), view)        # the span / period overflows float32
     with pytest.raises(PlanError, match="singular"):
         planner.plan(tf([BOX]), view, model=np.diag([1.0, 0.0, 1.0, 1.0]))
     empty = planner.plan(tf([]), view)
