@@ -3,7 +3,7 @@
 Session scripts in ``tests/blender/`` render the LOX sample (8,750 tets) through
 the installed extension's engine at 48x40 (a non-square image, Blender's
 sensor fit), with the object moved, rotated and non-uniformly scaled, and save
-each Combined pass as a float EXR; here each is compared with the exact CPU
+each Combined pass as a float EXR, on every Blender of the matrix; here each is compared with the exact CPU
 reference `render_cpu` for the engine's camera mapped to the spec's camera
 (`View.to_camera`) and the object's mesh in world coordinates.
 
@@ -32,11 +32,11 @@ TOLERANCE = {"analytic": (5e-6, 1e-4), "approx": (5e-6, 1e-4), "1d": (5e-5, 2e-3
 
 
 @pytest.fixture(scope="module")
-def rendered(built, tmp_path_factory):
+def rendered(built, blender, tmp_path_factory):
     samples, out, user = lox_folders(tmp_path_factory, "render")
-    run_session("session_render.py", built, samples, out, user=user)
+    run_session("session_render.py", built, samples, out, user=user, blender=blender)
     shutil.rmtree(samples)
-    run_session("session_render_reload.py", out, user=user)
+    run_session("session_render_reload.py", out, user=user, blender=blender)
     return out, json.loads((out / "session_render.json").read_text()), \
         json.loads((out / "session_render_reload.json").read_text())
 
