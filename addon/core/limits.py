@@ -33,6 +33,8 @@ DEFAULT_TIME_LIMIT = 600.0
 # compositing arrays) and per traced segment (ids, lengths, values, colours).
 CPU_BYTES_PER_PIXEL = 200
 CPU_BYTES_PER_SEGMENT = 400
+# Per segment kept for the whole render: the trace's ray, tet, l_in, l_out, length and four values.
+CPU_BYTES_PER_KEPT_SEGMENT = 72
 # Per (ray, cell) candidate pair, the trace's result arrays at their bound (ray, tet, l_in, l_out).
 TRACE_BYTES_PER_CANDIDATE = 32
 # Bytes per (piece, widget) pair in the analytic integrator's arrays, and
@@ -191,10 +193,11 @@ def check_trace_cost(n_candidates: int) -> None:
                  "render a smaller image, or cull more cells")
 
 
-def check_segments_memory(n_segments: int) -> None:
-    """Memory of the traced segments' values, colours and interpolation (CPU reference)."""
-    check_memory(float(n_segments) * CPU_BYTES_PER_SEGMENT, f"shading {n_segments:,} ray segments",
-                 "render a smaller image")
+def check_segments_memory(n_segments: int, batch: int) -> None:
+    """Memory of the traced segments (kept whole: ids, lengths, entry and exit values) and of one
+    batch of them in shading (positions, gradients, colours) in the CPU reference."""
+    check_memory(float(n_segments) * CPU_BYTES_PER_KEPT_SEGMENT + float(batch) * CPU_BYTES_PER_SEGMENT,
+                 f"shading {n_segments:,} ray segments", "render a smaller image")
 
 
 # ----------------------------------------------------------------------------

@@ -15,7 +15,7 @@ import numpy as np
 from .camera import Camera
 from .errors import NumericRangeError
 from .integrate import MODES, composite_front_to_back, integrate_segments
-from .limits import check_image_cost, check_ranges, check_segments_memory
+from .limits import check_image_cost, check_ranges, check_segment_cost, check_segments_memory, segment_costs
 from .mesh import TetMesh
 from .raycast import TetInterpolator, trace_camera
 from .transfer import TransferFunction, visible_cells
@@ -64,6 +64,25 @@ def shade_segments(tf: TransferFunction, rgb, tau, gradient, directions):
     return rgb, alpha
 
 
+# Segments shaded at once by the reference; each holds about CPU_BYTES_PER_SEGMENT (bivar.core.limits)
+# while its batch is in flight, so this bounds the shading stage to a few hundred MB.
+SEGMENTS_PER_BATCH = 1 << 20
+
+
+def ray_batches(ray: np.ndarray, size: int) -> list:
+    """Slices of the ray-sorted segment list, each of whole rays and about `size` segments
+    (more only where one ray alone has more)."""
+    n = len(ray)
+    cuts = [0]
+    while cuts[-1] < n:
+        stop = min(cuts[-1] + size, n)
+        if stop < n:    # move the cut back to the first segment of its ray, unless the ray fills the batch
+            start_of_ray = int(np.searchsorted(ray, ray[stop], side="left"))
+            stop = start_of_ray if start_of_ray > cuts[-1] else int(np.searchsorted(ray, ray[stop], side="right"))
+        cuts.append(stop)
+    return [slice(a, b) for a, b in zip(cuts[:-1], cuts[1:])]
+
+
 def render_cpu(mesh: TetMesh, tf: TransferFunction, camera: Camera, *, mode: str = "analytic",
                n_parts: int = 10, stats: RenderStats | None = None, progress=None) -> np.ndarray:
     """Render the spec's image with exact ray tracing and integration.
@@ -106,26 +125,47 @@ def render_cpu(mesh: TetMesh, tf: TransferFunction, camera: Camera, *, mode: str
     segments = trace_camera(visible, camera)
     origins, directions = camera.rays()
     stats.segments = len(segments)
-    check_segments_memory(stats.segments)
+    check_segments_memory(stats.segments, min(stats.segments, SEGMENTS_PER_BATCH))
     stats.seconds["trace"] = time.perf_counter() - clock
 
+    # Entry and exit values of every segment first (32 bytes each), so that the
+    # integration's whole cost is checked before any of it starts; then the
+    # heavy per-segment arrays (positions, gradients, colours) a batch of whole
+    # rays at a time, so memory stays bounded however many segments there are.
     clock = time.perf_counter()
-    o, d = origins[segments.ray], directions[segments.ray]
     interpolate = TetInterpolator(visible)
-    s_f, g_f, _ = interpolate(segments.tet, o + segments.l_in[:, None] * d)
-    s_b, g_b, _ = interpolate(segments.tet, o + segments.l_out[:, None] * d)
-    _, _, grad_mid = interpolate(segments.tet, o + (0.5 * (segments.l_in + segments.l_out))[:, None] * d)
-    report("integrate", 0.0)
-    tau, rgb = integrate_segments(tf, segments.length, s_f, g_f, s_b, g_b, mode=mode, n_parts=n_parts,
-                                  progress=lambda fraction: report("integrate", fraction))
-    stats.seconds["integrate"] = time.perf_counter() - clock
+    s_f, g_f, s_b, g_b = (np.empty(len(segments)) for _ in range(4))
+    batches = ray_batches(segments.ray, SEGMENTS_PER_BATCH)
+    for part in batches:
+        o, d = origins[segments.ray[part]], directions[segments.ray[part]]
+        s_f[part], g_f[part], _ = interpolate(segments.tet[part], o + segments.l_in[part, None] * d)
+        s_b[part], g_b[part], _ = interpolate(segments.tet[part], o + segments.l_out[part, None] * d)
+    check_segment_cost(tf, mode, n_parts, segment_costs(tf, mode, n_parts, s_f, s_b, g_f, g_b))
+    stats.seconds["integrate"] = time.perf_counter() - clock     # interpolation counts as integration
+    stats.seconds["composite"] = 0.0
 
-    clock = time.perf_counter()
-    report("composite", 0.0)
-    rgb, alpha = shade_segments(tf, rgb, tau, grad_mid, d)
-    color, through = composite_front_to_back(segments.ray, camera.n_rays, rgb, 1.0 - alpha)
+    color = np.zeros((camera.n_rays, 3))
+    through = np.ones(camera.n_rays)
+    report("integrate", 0.0)
+    for part in batches:
+        clock = time.perf_counter()
+        ray, length = segments.ray[part], segments.length[part]
+        d = directions[ray]
+        middle = origins[ray] + (0.5 * (segments.l_in[part] + segments.l_out[part]))[:, None] * d
+        _, _, grad_mid = interpolate(segments.tet[part], middle)
+        done, total = part.start, max(len(segments), 1)
+        tau, rgb = integrate_segments(
+            tf, length, s_f[part], g_f[part], s_b[part], g_b[part], mode=mode, n_parts=n_parts,
+            progress=lambda fraction: report("integrate", (done + fraction * len(length)) / total))
+        stats.seconds["integrate"] += time.perf_counter() - clock
+        clock = time.perf_counter()
+        rgb, alpha = shade_segments(tf, rgb, tau, grad_mid, d)
+        first, last = int(ray[0]), int(ray[-1]) + 1      # a batch holds whole rays
+        color[first:last], through[first:last] = composite_front_to_back(ray - first, last - first, rgb,
+                                                                         1.0 - alpha)
+        stats.seconds["composite"] += time.perf_counter() - clock
+    report("composite", 1.0)
     image = np.concatenate([color, (1.0 - through)[:, None]], axis=1)
-    stats.seconds["composite"] = time.perf_counter() - clock
     image = image.reshape(camera.height, camera.width, 4).astype(np.float32)
     check_finite_image(image, "the CPU reference")
     return image

@@ -1,13 +1,15 @@
 """The CPU reference renderer on hard cases with known answers, and on real samples."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
-from bivar.core.camera import Camera
+from bivar.core.camera import Camera, load_camera
 from bivar.core.integrate import integrate_segments
 from bivar.core.mesh import build_mesh
 from bivar.core.render import RenderStats, image_error, render_cpu, shade_segments
-from bivar.core.transfer import parse_transfer_function
+from bivar.core.transfer import load_transfer_function, parse_transfer_function
 from bivar.io.readers import read_mesh
 from support import SAMPLES, grid_mesh as shared_grid_mesh, make_tf as tf
 
@@ -146,3 +148,32 @@ def test_modes_on_the_lox_post_sample():
     assert errors[0] > errors[1] > errors[2]
     one_d = render_cpu(mesh, transfer, camera, mode="1d")
     assert one_d[..., 3].max() > 0.05 and image_error(one_d, analytic)["rmse"] > 1e-3
+
+
+def test_ray_batches_hold_whole_rays():
+    from bivar.core.render import ray_batches
+
+    ray = np.array([0, 0, 0, 1, 2, 2, 5, 5, 5, 5, 5, 7])
+    batches = ray_batches(ray, 4)
+    assert [(b.start, b.stop) for b in batches] == [(0, 4), (4, 6), (6, 11), (11, 12)]  # ray 5 alone is 5 long
+    assert ray_batches(np.array([], int), 4) == []
+    for b in batches[:-1]:
+        assert ray[b.stop - 1] != ray[b.stop]
+
+
+def test_shading_in_batches_gives_the_same_image(monkeypatch):
+    """The reference shades a batch of whole rays at a time (bounded memory): the image is the same, bit for bit."""
+    import bivar.core.render as render
+
+    mesh = read_mesh(SAMPLES / "lox_post" / "post_tets.vtu")
+    lox_tf = load_transfer_function(SAMPLES / "lox_tf.json")
+    camera = dataclasses.replace(load_camera(SAMPLES / "lox_camera.json"), width=40, height=30)
+    for mode in ("analytic", "1d"):
+        whole = render_cpu(mesh, lox_tf, camera, mode=mode)
+        monkeypatch.setattr(render, "SEGMENTS_PER_BATCH", 97)
+        stats = RenderStats()
+        batched = render_cpu(mesh, lox_tf, camera, mode=mode, stats=stats)
+        monkeypatch.undo()
+        assert stats.segments > 20 * 97
+        assert whole[..., 3].max() > 0.05
+        np.testing.assert_array_equal(batched, whole)
