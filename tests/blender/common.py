@@ -60,6 +60,11 @@ def render_exr(scene, path):
     settings.file_format, settings.color_depth, settings.color_mode = "OPEN_EXR", "32", "RGBA"
     scene.render.filepath = path
     assert bpy.ops.render.render(write_still=True) == {"FINISHED"}
+    return read_exr(path)
+
+
+def read_exr(path):
+    """A float EXR written by Blender as premultiplied RGBA, row 0 at the top."""
     img = bpy.data.images.load(path, check_existing=False)
     img.alpha_mode = "PREMUL"
     pixels = np.empty(len(img.pixels), np.float32)

@@ -11,7 +11,7 @@ import time
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(__file__))
-from common import bpy, install, render_exr, report, sub  # noqa: E402
+from common import bpy, install, read_exr, render_exr, report, sub  # noqa: E402
 from lox_scene import lox_scene  # noqa: E402
 
 import gpu  # noqa: E402
@@ -29,16 +29,6 @@ viewport = sub("blender.viewport")
 gpu_pass = sub("blender.gpu_pass")
 
 scene, obj, cam = lox_scene(samples, W, H, scale=(1.3, 0.9, 1.1), target_local=(0.0, 0.0, 0.5))
-
-
-def read_exr(path):
-    img = bpy.data.images.load(path, check_existing=False)
-    img.alpha_mode = "PREMUL"
-    px = np.empty(len(img.pixels), np.float32)
-    img.pixels.foreach_get(px)
-    w, h = img.size
-    bpy.data.images.remove(img)
-    return px.reshape(h, w, 4)[::-1].copy()
 
 
 def render(name):
