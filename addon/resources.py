@@ -1,32 +1,41 @@
-"""Where the data folders (``lut/``, ``shaders/``) are, in the repository and in the built extension.
+"""Where the package's data folders (``lut/``, ``shaders/``) are.
 
-In the repository they sit beside the ``addon/`` package; in the extension
-built by ``scripts/build_extension.py`` they are copied inside it. The same
-rule as `bivar.shaderlib`: inside the package first, then next to it.
+They live inside the package (``addon/lut/`` and ``addon/shaders/`` in the
+repository), so one rule serves a checkout, an installed wheel and the Blender
+extension: :func:`importlib.resources.files` of this package. The
+``BIVAR_<NAME>_DIR`` variables point elsewhere, for development.
 """
 from __future__ import annotations
 
 import os
+from importlib.resources import files
 from pathlib import Path
 
 from .core.errors import BivarError
+
+#: The folders the package reads at run time, and the variable that overrides each.
+RESOURCE_ENV = {"lut": "BIVAR_LUT_DIR", "shaders": "BIVAR_SHADER_DIR"}
 
 
 def resource_dir(name: str) -> Path:
     """The folder ``name`` (``"lut"`` or ``"shaders"``) the package should use.
 
-    ``$BIVAR_<NAME>_DIR`` (e.g. ``BIVAR_LUT_DIR``) overrides the search.
+    ``$BIVAR_LUT_DIR`` / ``$BIVAR_SHADER_DIR`` override the package's own folder.
 
     Raises
     ------
     BivarError
-        When neither place holds it.
+        When the folder is missing (a broken install, or a zipped package,
+        which the GL backends cannot read files from).
     """
-    env = os.environ.get(f"BIVAR_{name.upper()}_DIR")
+    variable = RESOURCE_ENV[name]
+    env = os.environ.get(variable)
     if env:
         return Path(env)
-    here = Path(__file__).resolve().parent
-    for candidate in (here / name, here.parent / name):
-        if candidate.is_dir():
-            return candidate
-    raise BivarError(f"no {name}/ folder inside {here} or next to it; set BIVAR_{name.upper()}_DIR")
+    folder = files(__package__) / name
+    # A package installed as plain files gives a pathlib.Path; anything else
+    # (a zip import) has no folder the loaders could open.
+    if not isinstance(folder, Path) or not folder.is_dir():
+        raise BivarError(f"the {__package__} package has no {name}/ folder ({folder}); reinstall it "
+                         f"(pip install bivar) or set {variable}")
+    return folder

@@ -1,6 +1,6 @@
-"""Assemble GLSL sources from the files in ``shaders/`` (no GL needed).
+"""Assemble GLSL sources from the package's ``shaders/`` files (no GL needed).
 
-The integration math lives once, in ``shaders/*.glsl``; each GPU backend
+The integration math lives once, in ``shaders/*.glsl`` (``addon/shaders/``); each GPU backend
 (moderngl here, Blender's ``gpu`` module later) turns those files into a
 program source with :func:`assemble`:
 
@@ -27,7 +27,6 @@ Examples
 """
 from __future__ import annotations
 
-import os
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -48,19 +47,14 @@ class ShaderError(BivarError):
 
 
 def shader_dir() -> Path:
-    """Folder holding the GLSL files.
+    """Folder holding the GLSL files: the package's ``shaders/`` (``addon/shaders/``
+    in the repository), or ``$BIVAR_SHADER_DIR`` if set."""
+    from .resources import resource_dir
 
-    ``$BIVAR_SHADER_DIR`` if set; else ``shaders/`` next to the package (an
-    add-on bundle) or at the repository top (a source checkout).
-    """
-    env = os.environ.get("BIVAR_SHADER_DIR")
-    if env:
-        return Path(env)
-    here = Path(__file__).resolve().parent
-    for candidate in (here / "shaders", here.parent / "shaders"):
-        if candidate.is_dir():
-            return candidate
-    raise ShaderError(f"no shaders/ folder found next to {here} or at {here.parent}; set BIVAR_SHADER_DIR")
+    try:
+        return resource_dir("shaders")
+    except BivarError as exc:
+        raise ShaderError(str(exc)) from None
 
 
 _CACHE: dict = {}

@@ -5,7 +5,7 @@
                          [--local 8x8] [--no-seams] [--no-ert-check]
 
 Design (GLSL in benchmarks/proto_compute/, the integration math is the
-project's shaders/*.glsl, assembled with bivar.shaderlib):
+project's addon/shaders/*.glsl, assembled with bivar.shaderlib):
 
 - per mesh: `bivar.plan.prepare_cells` records split into two std430 buffers,
   ``geo`` (4 inward face planes + 4 neighbour ids, 80 B/cell: all the walk

@@ -5,9 +5,10 @@
     python scripts/build_extension.py --out DIR --no-zip
 
 The extension's Python package root is the repository's ``addon/`` package
-(imported by Blender as ``bl_ext.<repository>.bivar``), next to the manifest;
-``shaders/`` and the ``lut/`` tables are copied into it, where
-`bivar.shaderlib` and `bivar.resources` look first. The zip is built and then
+(imported by Blender as ``bl_ext.<repository>.bivar``), next to the manifest.
+Of its data folders only what the package reads goes in: ``shaders/`` and the
+``lut/`` tables, not the table generators (the same files as the wheel's
+package data, pyproject.toml's ``[tool.setuptools.package-data]``). The zip is built and then
 validated with ``blender_ext.py`` from the bpy wheel (stdlib only, no Blender
 binary needed); ``--blender-ext PATH`` names another copy of that script.
 
@@ -28,10 +29,18 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 #: Modules Blender does not bundle; the add-on may import them only inside functions.
 FORBIDDEN = {"pyvista", "vtk", "vtkmodules", "matplotlib", "scipy", "moderngl", "meshio", "mpmath"}
-#: What goes into the extension besides the addon/ package.
+#: The data folders inside addon/ and the files of each that the package reads.
 DATA_DIRS = {"shaders": ("*.glsl", "*.frag", "*.vert", "README.md"),
              "lut": ("*.npy", "tables.json", "README.md")}
 SKIP = shutil.ignore_patterns("__pycache__", "*.pyc", ".*")
+
+
+def skip_with_data(folder, names):
+    """`SKIP`, and the data folders, copied file by file after."""
+    skipped = SKIP(folder, names)
+    if Path(folder).resolve() == (ROOT / "addon").resolve():
+        skipped |= set(DATA_DIRS) & set(names)
+    return skipped
 
 
 def find_blender_ext() -> Path:
@@ -69,6 +78,8 @@ def check_imports(package: Path) -> list:
     """`(file, module)` for every forbidden module-level import under `package`."""
     bad = []
     for path in sorted(package.rglob("*.py")):
+        if path.relative_to(package).parts[0] in DATA_DIRS:  # tools, not shipped
+            continue
         for name in sorted(module_level_imports(path) & FORBIDDEN):
             bad.append((path.relative_to(package), name))
     return bad
@@ -80,12 +91,12 @@ def assemble(out: Path) -> Path:
     target = out / manifest["id"]
     if target.exists():
         shutil.rmtree(target)
-    shutil.copytree(ROOT / "addon", target, ignore=SKIP)
+    shutil.copytree(ROOT / "addon", target, ignore=skip_with_data)
     shutil.copy2(ROOT / "blender_manifest.toml", target / "blender_manifest.toml")
     for name, patterns in DATA_DIRS.items():
         (target / name).mkdir()
         for pattern in patterns:
-            for f in sorted((ROOT / name).glob(pattern)):
+            for f in sorted((ROOT / "addon" / name).glob(pattern)):
                 shutil.copy2(f, target / name / f.name)
     return target
 

@@ -36,7 +36,7 @@ regimes are used (``c = b - a``):
 In regimes 3 and 4 the only subtraction of similar numbers happens when
 ``exp(-(a + b)/2)`` is close to 1 *and* ``c`` is small, which is exactly what
 regimes 1 and 2 remove.  The tests (tests/core/test_ramp.py) compare with mpmath
-quadrature; the largest relative error found is stated in lut/README.md.
+quadrature; the largest relative error found is stated in addon/lut/README.md.
 """
 from __future__ import annotations
 

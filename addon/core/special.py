@@ -16,7 +16,7 @@ only the precision that range has.
 Method
 ------
 On ``x >= 0`` each function is a short piecewise Chebyshev expansion of a
-smooth, nearly constant function of a mapped variable (``lut/fit_special.py``
+smooth, nearly constant function of a mapped variable (``addon/lut/fit_special.py``
 derives the coefficients with mpmath and documents the maps).  Negative
 arguments follow from symmetry relations in which no cancellation occurs.
 Where ``exp(+-x^2)`` multiplies a scaled function, ``x^2`` is split into an
@@ -35,8 +35,8 @@ _HALF_INV_SQRT_PI = 0.28209479177387814347  # 1/(2 sqrt(pi))
 # asymptotic term; the next term is below 1e-32 in relative size there.
 _BIG = 1e16
 
-# BEGIN GENERATED CHEBYSHEV COEFFICIENTS (lut/fit_special.py)
-# (kind, lo, hi, coefficients); see lut/fit_special.py for the maps.
+# BEGIN GENERATED CHEBYSHEV COEFFICIENTS (addon/lut/fit_special.py)
+# (kind, lo, hi, coefficients); see addon/lut/fit_special.py for the maps.
 _PIECES = {
     'erf': (
         ('y', 0.0, 0.5, (

@@ -4,7 +4,7 @@ The GPU renderers read pre-integrated quantities from float32 textures with
 bilinear filtering.  This module holds, for every table,
 
 * the exact function it samples (float64, numpy only: ``special``, ``ramp``
-  and Gauss-Legendre quadrature), used by ``lut/generate.py`` to build the
+  and Gauss-Legendre quadrature), used by ``addon/lut/generate.py`` to build the
   shipped ``.npy`` files and by the tests as the reference;
 * the index mapping from physical arguments to texture coordinates;
 * an evaluator that reproduces the GPU lookup (texel centres, clamp to edge,
@@ -12,7 +12,7 @@ bilinear filtering.  This module holds, for every table,
   the arithmetic a shader does around it, so that the CPU can measure the
   error the GPU will make.
 
-Tables (``lut/README.md`` gives resolutions and measured errors):
+Tables (``addon/lut/README.md`` gives resolutions and measured errors):
 
 ``special``  1D, 4 channels: scaled ``erfcx``, ``ierfcx``, ``dawson``,
              ``dawson1`` on ``x >= 0``; gives the shader every error-function
@@ -158,7 +158,7 @@ def sample_3d(tex, u, v, w, weight_bits=None):
 
 @dataclass(frozen=True)
 class TableSpec:
-    """Layout of one shipped table; ``lut/tables.json`` repeats it."""
+    """Layout of one shipped table; ``addon/lut/tables.json`` repeats it."""
 
     name: str
     file: str
@@ -175,14 +175,14 @@ SINE = TableSpec("sine", "sine.npy", (512, 1024, 1),
 
 
 def load_table(spec: TableSpec) -> np.ndarray:
-    """A shipped table from ``lut/`` (cached): what the GPU passes upload."""
+    """A shipped table from ``addon/lut/`` (cached): what the GPU passes upload."""
     if spec.name not in _LOADED:
         from ..resources import resource_dir
 
         table = np.load(resource_dir("lut") / spec.file)
         if table.shape != spec.shape or table.dtype != np.float32:
-            raise ValueError(f"lut/{spec.file}: expected float32 {spec.shape}, found {table.dtype} {table.shape};"
-                             " rebuild it with python lut/generate.py")
+            raise ValueError(f"addon/lut/{spec.file}: expected float32 {spec.shape}, found {table.dtype} {table.shape};"
+                             " rebuild it with python addon/lut/generate.py")
         _LOADED[spec.name] = table
     return _LOADED[spec.name]
 

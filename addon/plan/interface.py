@@ -1,6 +1,6 @@
 """The projected-tetrahedra pass's interface, declared once.
 
-Every name the shared GLSL (``shaders/``) reads from outside is in one of the
+Every name the shared GLSL (``addon/shaders/``) reads from outside is in one of the
 tables below; both GPU backends are generated from them:
 
 - moderngl: :func:`glsl_declarations` writes the declarations (a std140
@@ -27,7 +27,7 @@ import numpy as np
 CELLS_PER_ROW = 1024
 CELL_TEXELS = 13
 FLOATS_PER_CELL = 48   # what `bivar.plan.cells` stores per cell (texels 0..11)
-VERTICES_PER_CELL = 6  # one triangle strip per instance (shaders/pt_vertex.glsl)
+VERTICES_PER_CELL = 6  # one triangle strip per instance (addon/shaders/pt_vertex.glsl)
 
 #: The uniform block, row by row: (member, GLSL type, rows, present when).
 #: ``rows`` is an int or the name of the define holding the array length.

@@ -38,7 +38,7 @@ from . import interface
 from .cells import CellTable, prepare_cells
 from .view import View
 
-#: Widget type -> code in ``WIDGET_TYPES``, and the name of the code's define in shaders/widgets.glsl.
+#: Widget type -> code in ``WIDGET_TYPES``, and the name of the code's define in addon/shaders/widgets.glsl.
 WIDGET_CODE = {"box": 0, "gaussian": 1, "triangle_bands": 2, "sine_bands": 3}
 WIDGET_CODE_NAME = {"box": "W_BOX", "gaussian": "W_GAUSSIAN", "triangle_bands": "W_TRIANGLE", "sine_bands": "W_SINE"}
 MAX_MASK_WIDGETS = 24            # the mask travels as a float texel: exact below 2^24

@@ -12,7 +12,7 @@ from support import ROOT
 
 EPS = np.finfo(np.float64).eps  # 2.22e-16
 # The documented bound: a few ulps of relative error (the sweep in
-# lut/README.md found at most ~4.1 ulps).
+# addon/lut/README.md found at most ~4.1 ulps).
 REL_TOL = 6 * EPS
 TINY = np.finfo(np.float64).tiny
 FMAX = np.finfo(np.float64).max
@@ -167,9 +167,9 @@ def test_identities():
 
 
 def test_coefficients_match_a_fresh_fit():
-    spec = importlib.util.spec_from_file_location("fit_special", ROOT / "lut" / "fit_special.py")
+    spec = importlib.util.spec_from_file_location("fit_special", ROOT / "addon" / "lut" / "fit_special.py")
     fit = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(fit)
     text = (ROOT / "addon" / "core" / "special.py").read_text()
     block = fit.generate_block()
-    assert block in text, "special.py coefficients differ from lut/fit_special.py; rerun it"
+    assert block in text, "special.py coefficients differ from addon/lut/fit_special.py; rerun it"

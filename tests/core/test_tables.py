@@ -13,7 +13,7 @@ from bivar.core import tables as T
 from bivar.core.ramp import ramp_weights
 from support import ROOT
 
-LUT = ROOT / "lut"
+LUT = ROOT / "addon" / "lut"
 META = json.loads((LUT / "tables.json").read_text())
 
 
@@ -45,7 +45,7 @@ def bound(table, mode, *keys):
 def test_shipped_table_matches_generator(shipped, name):
     fresh = GEN.BUILDERS[name]()
     assert fresh.dtype == np.float32
-    assert GEN.same_table(shipped[name], fresh), f"lut/{GEN.SPECS[name].file} is stale: run lut/generate.py"
+    assert GEN.same_table(shipped[name], fresh), f"addon/lut/{GEN.SPECS[name].file} is stale: run addon/lut/generate.py"
 
 
 def test_tables_json_describes_the_files(shipped):

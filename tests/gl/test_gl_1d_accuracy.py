@@ -9,7 +9,7 @@ the end of one piece and skip the rest, so the next piece started from the
 value *before* the step: a whole step of opacity lost or gained per segment
 (measured max abs 0.20-0.37 below). Ties now end the piece at the first knot
 crossed and start the next at the last one, and the segment's ends take the
-transfer function's limit from inside the segment (shaders/integrate.glsl,
+transfer function's limit from inside the segment (addon/shaders/integrate.glsl,
 MODE_1D).
 
 The LOx views lie in the plane y = 0 of the post's non-conforming seam (the

@@ -27,7 +27,7 @@ The fix writes each pixel ray from its point on the plane through the mesh
 centre normal to the view axis, computed by the planner in float64
 (``u_ray_c0 + x u_ray_a + y u_ray_b``), and keeps the planes and fields in
 the cell frame, so the error is eps times a cell's distance from that plane
-(bivar/plan/planner.py, interface.py, shaders/pt_vertex.glsl,
+(bivar/plan/planner.py, interface.py, addon/shaders/pt_vertex.glsl,
 pt_fragment.glsl). Measured on llvmpipe, 512^2: LOx 2.08e-4 -> 1.15e-5 max
 abs (RMSE 6.4e-7 -> 1.8e-7), Blunt Fin 2.27e-4 -> 8.0e-5 (9.3e-7 -> 2.9e-7);
 the ball and the wall below at most 1.5e-5.

@@ -6,7 +6,7 @@ values are in the comments. The GL pass computes the same segments and the
 same closed forms as the CPU reference in float32, so its error is float32
 rounding (1e-7 relative) amplified by the steepest profile: a triangle or
 sine band of opacity 20 over 0.02 in s turns a 1e-7 error in s into ~1e-5 in
-colour; plus the F/B table (5e-6 relative, shaders/ramp.glsl) and, in the
+colour; plus the F/B table (5e-6 relative, addon/shaders/ramp.glsl) and, in the
 analytic mode's general case, 4-point composite Gauss-Legendre quadrature.
 """
 from __future__ import annotations

@@ -2,7 +2,7 @@
 // (bivar/core/ramp.py):
 //     F(a, b) = int_0^1 (1 - x) exp(-phi(x)) dx,  B(a, b) = int_0^1 x exp(-phi(x)) dx,
 //     phi(x) = a x + (b - a) x^2 / 2,   a, b >= 0 (optical thickness at the ends).
-// Looked up in a 2D float table (lut/ramp.npy, built by bivar.core.tables.build_ramp) with one bilinear
+// Looked up in a 2D float table (addon/lut/ramp.npy, built by bivar.core.tables.build_ramp) with one bilinear
 // fetch, or (FB_MANUAL_LERP) interpolated by hand from texelFetch so that the
 // result does not depend on the GPU's fixed-point filtering weights.
 //

@@ -1,6 +1,6 @@
 """Derive the Chebyshev coefficients that ``bivar.core.special`` evaluates.
 
-Run ``python lut/fit_special.py`` to recompute every expansion with mpmath and
+Run ``python addon/lut/fit_special.py`` to recompute every expansion with mpmath and
 rewrite the generated block of ``addon/core/special.py``; run it with
 ``--check`` to recompute and only compare (exit status 1 on any difference).
 
@@ -30,7 +30,7 @@ import mpmath as mp
 
 ROOT = Path(__file__).resolve().parents[1]
 TARGET = ROOT / "addon" / "core" / "special.py"
-BEGIN = "# BEGIN GENERATED CHEBYSHEV COEFFICIENTS (lut/fit_special.py)\n"
+BEGIN = "# BEGIN GENERATED CHEBYSHEV COEFFICIENTS (addon/lut/fit_special.py)\n"
 END = "# END GENERATED CHEBYSHEV COEFFICIENTS\n"
 
 NODES = 64
@@ -123,7 +123,7 @@ def generate_block():
     """Source text of the generated block (deterministic)."""
     mp.mp.dps = 60
     lines = [BEGIN,
-             "# (kind, lo, hi, coefficients); see lut/fit_special.py for the maps.\n",
+             "# (kind, lo, hi, coefficients); see addon/lut/fit_special.py for the maps.\n",
              "_PIECES = {\n"]
     for name, pieces in PIECES.items():
         lines.append(f"    {name!r}: (\n")

@@ -2,8 +2,8 @@
 
 Usage::
 
-    python lut/generate.py            # rebuild lut/*.npy and lut/tables.json
-    python lut/generate.py --check    # rebuild in memory, compare with the shipped files
+    python addon/lut/generate.py            # rebuild addon/lut/*.npy and addon/lut/tables.json
+    python addon/lut/generate.py --check    # rebuild in memory, compare with the shipped files
 
 Every value comes from the numpy-only core (``bivar.core.special``,
 ``bivar.core.ramp`` and the Gauss-Legendre quadrature in
@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 HERE = Path(__file__).resolve().parent
-ROOT = HERE.parent
+ROOT = HERE.parents[1]  # addon/lut/ -> the repository
 
 try:
     import bivar  # noqa: F401  (installed, e.g. pip install -e .)
@@ -314,7 +314,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description="Build or check bivar's look-up tables.")
     ap.add_argument("--check", action="store_true",
                     help="rebuild in memory and compare with the shipped files; exit 1 on mismatch")
-    ap.add_argument("--out", type=Path, default=HERE, help="directory to write (default: lut/)")
+    ap.add_argument("--out", type=Path, default=HERE, help="directory to write (default: addon/lut/)")
     args = ap.parse_args(argv)
 
     tabs = build_all()
@@ -350,7 +350,7 @@ def main(argv=None):
         desc[name]["error_bound"] = bounds[name]
     meta = {
         "format": "bivar-lut/1",
-        "generator": "lut/generate.py",
+        "generator": "addon/lut/generate.py",
         "texcoord": TEXCOORD,
         "tables": desc,
         "preintegrate_1d": {"shipped": False, "built_by": "bivar.core.tables.preintegrate_1d",
