@@ -14,6 +14,10 @@ function of a module in a sub-package (``bivar.blender.props``); the same
 functions defined here do not crash it. 4.5 and later do not crash either way.
 """
 
+#: The package's one version: pyproject.toml reads it (dynamic version), so do
+#: the Blender manifest (scripts/build_extension.py), ``bivar --version`` and the stats JSON.
+__version__ = "0.1.0"
+
 #: ``bl_idname`` of the transfer-function node tree (`bivar.blender.nodes.base.BivarTransferTree`).
 TREE_IDNAME = "BivarTransferTree"
 

@@ -22,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
+from . import __version__
 from .core.camera import MAX_IMAGE_SIDE
 from .core.errors import BivarError, NumericRangeError
 
@@ -344,7 +345,8 @@ def cmd_render(args) -> int:
               f"backend {args.backend}; render {total_seconds:.2f} s ({1e3 * total_seconds / n_frames:.1f} ms "
               f"a frame){setup}; import {load_seconds:.2f} s")
     if stats_json is not None:
-        report = {"backend": args.backend, "mode": args.mode, "width": camera.width, "height": camera.height,
+        report = {"bivar_version": __version__, "backend": args.backend, "mode": args.mode,
+                  "width": camera.width, "height": camera.height,
                   "orbit_degrees": degrees, "import_ms": 1e3 * load_seconds, "setup_ms": 1e3 * setup_seconds,
                   "frames": records}
         stats_json.write_text(json.dumps(report, indent=1, allow_nan=False) + "\n", encoding="utf-8")
@@ -364,6 +366,7 @@ class _Parser(argparse.ArgumentParser):
 
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="bivar", description=__doc__.split("\n")[0])
+    parser.add_argument("--version", action="version", version=f"bivar {__version__}")
     commands = parser.add_subparsers(dest="command", required=True)
 
     info = commands.add_parser("info", help="print a mesh's size, ranges and band-frequency limit")

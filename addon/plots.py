@@ -55,6 +55,9 @@ def histogram_figure(counts, s_edges, g_edges, footprints, path, *, title=None,
     Path
         `path`.
     """
+    from .extras import require
+
+    require("matplotlib", "the histogram picture")
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
     from matplotlib.lines import Line2D

@@ -29,9 +29,21 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 #: Modules Blender does not bundle; the add-on may import them only inside functions.
 FORBIDDEN = {"pyvista", "vtk", "vtkmodules", "matplotlib", "scipy", "moderngl", "meshio", "mpmath"}
+
+
+def package_data() -> dict:
+    """`{folder: (pattern, ...)}`: the data files inside addon/ that the package reads, from
+    pyproject.toml's ``[tool.setuptools.package-data]`` (the wheel's list, so both carry the same)."""
+    listed = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]["package-data"]["bivar"]
+    folders: dict = {}
+    for entry in listed:
+        folder, pattern = entry.split("/", 1)
+        folders.setdefault(folder, []).append(pattern)
+    return {folder: tuple(patterns) for folder, patterns in folders.items()}
+
+
 #: The data folders inside addon/ and the files of each that the package reads.
-DATA_DIRS = {"shaders": ("*.glsl", "*.frag", "*.vert", "README.md"),
-             "lut": ("*.npy", "tables.json", "README.md")}
+DATA_DIRS = package_data()
 SKIP = shutil.ignore_patterns("__pycache__", "*.pyc", ".*")
 
 
@@ -41,6 +53,26 @@ def skip_with_data(folder, names):
     if Path(folder).resolve() == (ROOT / "addon").resolve():
         skipped |= set(DATA_DIRS) & set(names)
     return skipped
+
+
+def package_version() -> str:
+    """``bivar.__version__``, read from addon/__init__.py without importing it."""
+    tree = ast.parse((ROOT / "addon" / "__init__.py").read_text())
+    for node in tree.body:
+        if isinstance(node, ast.Assign) and [getattr(t, "id", None) for t in node.targets] == ["__version__"]:
+            return ast.literal_eval(node.value)
+    raise SystemExit("build_extension: addon/__init__.py defines no __version__")
+
+
+def manifest_text() -> str:
+    """blender_manifest.toml with ``version = bivar.__version__`` after its ``id`` line."""
+    text = (ROOT / "blender_manifest.toml").read_text()
+    if "version" in tomllib.loads(text):
+        raise SystemExit("build_extension: blender_manifest.toml must not set version (it is bivar.__version__)")
+    lines = text.splitlines(keepends=True)
+    at = next(i for i, line in enumerate(lines) if line.startswith("id ="))
+    lines.insert(at + 1, f'version = "{package_version()}"\n')
+    return "".join(lines)
 
 
 def find_blender_ext() -> Path:
@@ -87,12 +119,12 @@ def check_imports(package: Path) -> list:
 
 def assemble(out: Path) -> Path:
     """Copy manifest, package and data into ``out/bivar``; return that folder."""
-    manifest = tomllib.loads((ROOT / "blender_manifest.toml").read_text())
-    target = out / manifest["id"]
+    text = manifest_text()
+    target = out / tomllib.loads(text)["id"]
     if target.exists():
         shutil.rmtree(target)
     shutil.copytree(ROOT / "addon", target, ignore=skip_with_data)
-    shutil.copy2(ROOT / "blender_manifest.toml", target / "blender_manifest.toml")
+    (target / "blender_manifest.toml").write_text(text)
     for name, patterns in DATA_DIRS.items():
         (target / name).mkdir()
         for pattern in patterns:
@@ -125,7 +157,7 @@ def main(argv=None) -> int:
     if args.no_zip:
         return 0
     tool = args.blender_ext or find_blender_ext()
-    manifest = tomllib.loads((ROOT / "blender_manifest.toml").read_text())
+    manifest = tomllib.loads((folder / "blender_manifest.toml").read_text())
     zip_path = args.out / f"{manifest['id']}-{manifest['version']}.zip"
     if zip_path.exists():
         zip_path.unlink()

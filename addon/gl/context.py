@@ -109,7 +109,10 @@ def create_context():
     try:
         import moderngl
     except ImportError as error:
-        raise GLUnavailableError(f"moderngl is not installed ({error}); pip install moderngl, or use --backend cpu") from None
+        from ..extras import install_hint
+
+        raise GLUnavailableError(f"moderngl is not installed ({error}); {install_hint('moderngl')}, "
+                                 "or use --backend cpu") from None
     if not egl_available():
         raise GLUnavailableError(f"libEGL not found: {_HINT}")
     saved = _SavedEGL()

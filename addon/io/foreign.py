@@ -30,6 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from ..core.errors import MeshError
+from ..extras import install_hint
 from .grid import RawGrid
 
 #: Seconds the child may take before it is killed (plus 1 s per 10 MB of file).
@@ -215,7 +216,7 @@ def vtk_grid(path) -> RawGrid:
             reason = str(exc).strip().splitlines()[0].rstrip(".") if str(exc).strip() else type(exc).__name__
             hint = ""
             if path.suffix.lower() == ".msh" and importlib.util.find_spec("meshio") is None:
-                hint = " (Gmsh .msh files are read through the optional 'meshio' package: pip install meshio)"
+                hint = f" (Gmsh .msh files are read through the optional meshio: {install_hint('meshio')})"
             errors = _vtk_errors(catcher)
             detail = f"; VTK said: {errors[0]}" if errors else ""
             raise MeshError(f"{where}{reason}{hint}{detail}") from None
@@ -266,7 +267,7 @@ def _child(argv) -> int:
         try:
             import pyvista  # noqa: F401 - only to name what is missing
         except ImportError:
-            raise MeshError("pyvista / VTK is not installed (pip install pyvista), and this format "
+            raise MeshError(f"pyvista / VTK is not installed ({install_hint('pyvista')}), and this format "
                             "needs it") from None
         grid = vtk_grid(path)
         arrays = {"points": grid.points, "types": grid.types, "offsets": grid.offsets, "conn": grid.conn}

@@ -14,7 +14,7 @@ import build_extension  # noqa: E402
 def built(tmp_path_factory):
     out = tmp_path_factory.mktemp("ext")
     assert build_extension.main(["--out", str(out)]) == 0
-    return out / "bivar-0.1.0.zip"
+    return out / f"bivar-{build_extension.package_version()}.zip"
 
 
 @pytest.fixture(scope="session", params=selected_blenders(), ids=lambda label: f"blender{label}")

@@ -248,7 +248,7 @@ def test_module_mode_readme_example(sessions, built, blender, tmp_path):
     script.write_text(readme_module_mode_example())
     work.mkdir()
     user.mkdir()
-    shutil.copy(built, work / "bivar-0.1.0.zip")
+    shutil.copy(built, work / built.name)  # the README example's name (bivar-<version>.zip)
     shutil.copy(out / "scene.blend", work / "scene.blend")
     engine_alpha = np.load(out / "render.npy")[..., 3]
     for attempt in ("first use: installs", "installed: enables only"):
