@@ -81,6 +81,52 @@ print("BIVAR_DOCTOR " + json.dumps(result))
 '''
 
 
+def _numpy_umath():
+    try:
+        from numpy._core import _multiarray_umath as umath   # numpy 2
+    except ImportError:
+        from numpy.core import _multiarray_umath as umath    # numpy 1.26
+    return umath
+
+
+def avx512_off() -> str:
+    """The NPY_DISABLE_CPU_FEATURES value that keeps numpy off its AVX-512 kernels (numpy 1.26 and 2).
+
+    How the suite simulates a CPU without AVX-512 on one with it.
+    """
+    return " ".join(name for name in _numpy_umath().__cpu_dispatch__ if "AVX512" in name or name == "X86_V4")
+
+
+def cpu_report() -> dict:
+    """The CPU and the numerical libraries numpy runs on here: what a cross-machine difference is read from.
+
+    numpy picks its SIMD kernels (exp, log, sin, ... differ in the last bits
+    between AVX2 and AVX-512) at import, from ``__cpu_dispatch__`` less what
+    NPY_DISABLE_CPU_FEATURES switches off; OpenBLAS picks its kernels by core
+    type (OPENBLAS_CORETYPE overrides).
+    """
+    umath = _numpy_umath()
+    model = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo", encoding="ascii", errors="replace") as cpuinfo:
+            model = next((line.split(":", 1)[1].strip() for line in cpuinfo
+                          if line.startswith("model name")), model)
+    except OSError:
+        pass
+    features = umath.__cpu_features__
+    try:
+        blas = np.show_config(mode="dicts")["Build Dependencies"]["blas"]
+        blas = f"{blas.get('name')} {blas.get('version')}"
+    except Exception:   # numpy builds differ in what show_config knows; the BLAS is informative only
+        blas = "unknown"
+    return {"model": model, "numpy_baseline": list(umath.__cpu_baseline__),
+            "numpy_dispatch": [name for name in umath.__cpu_dispatch__ if features.get(name)],
+            "numpy_dispatch_off": [name for name in umath.__cpu_dispatch__ if not features.get(name)],
+            "avx512": bool(features.get("AVX512F")),
+            "disabled": os.environ.get("NPY_DISABLE_CPU_FEATURES", ""),
+            "blas": blas, "blas_coretype": os.environ.get("OPENBLAS_CORETYPE", "")}
+
+
 def gl_report() -> dict:
     """The gl backend's context: vendor, renderer, version, limits; or why there is none."""
     from .core.errors import BivarError
@@ -193,6 +239,7 @@ def collect(blender: bool = True, timeout: float = BLENDER_TIMEOUT) -> dict:
     report = {"python": platform.python_version(), "numpy": np.__version__, "platform": platform.platform(),
               "cpus": os.cpu_count(), "memory_available": limits.available_memory(),
               "memory_limit": limits.memory_limit(), "time_limit_s": limits.time_limit_seconds()}
+    report["cpu"] = cpu_report()
     report["gl"] = gl_report()
     report["blender"] = blender_report(timeout) if blender else {"skipped": True}
     report["modes"] = mode_report(report["gl"]["context"])
@@ -201,9 +248,14 @@ def collect(blender: bool = True, timeout: float = BLENDER_TIMEOUT) -> dict:
 
 def format_table(report: dict) -> str:
     """The report as one two-column table (and the per-mode rows)."""
-    gl, bl = report["gl"], report["blender"]
+    gl, bl, cpu = report["gl"], report["blender"], report["cpu"]
     lines = [
         ("python / numpy", f"{report['python']} / {report['numpy']} on {report['platform']}, {report['cpus']} CPUs"),
+        ("CPU", f"{cpu['model']}; AVX-512 {'on' if cpu['avx512'] else 'off'}"
+                + (f" (NPY_DISABLE_CPU_FEATURES={cpu['disabled']})" if cpu["disabled"] else "")),
+        ("numpy SIMD", " ".join(cpu["numpy_baseline"] + cpu["numpy_dispatch"])
+                       + (f"; not used: {' '.join(cpu['numpy_dispatch_off'])}" if cpu["numpy_dispatch_off"] else "")),
+        ("BLAS", cpu["blas"] + (f" (OPENBLAS_CORETYPE={cpu['blas_coretype']})" if cpu["blas_coretype"] else "")),
         ("memory", f"{report['memory_available'] / 1e9:.3g} GB available; a step may take {report['memory_limit'] / 1e9:.3g} GB"),
         ("time limit", f"{report['time_limit_s']:.0f} s estimated per render (BIVAR_MAX_SECONDS)"),
         ("EGL", "libEGL found" if gl["egl"] else "libEGL not found"),

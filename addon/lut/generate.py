@@ -17,9 +17,14 @@ measured maximum, rounded up, and is what the tests hold the evaluators to.
 from __future__ import annotations
 
 import argparse
+import ast
+import hashlib
+import inspect
 import json
 import math
 import sys
+import textwrap
+import types
 from pathlib import Path
 
 import numpy as np
@@ -295,19 +300,95 @@ def _bounds(meas):
 
 BUILDERS = {"special": T.build_special, "ramp": T.build_ramp, "gauss": T.build_gauss, "sine": T.build_sine}
 SPECS = {"special": T.SPECIAL, "ramp": T.RAMP, "gauss": T.GAUSS, "sine": T.SINE}
+# The entries of tables.json that a build measures or derives, beside the description.
+MEASURED_KEYS = ("max_error", "error_bound", "recipe_sha256")
 
 
 def build_all():
     return {name: build() for name, build in BUILDERS.items()}
 
 
-def same_table(a, b):
-    """Equal, or equal to float32 rounding (for other CPUs / numpy builds)."""
-    if a.shape != b.shape or a.dtype != b.dtype:
+# What a shipped table is compared with when it is rebuilt: numpy's exp, log and
+# sin round differently with AVX2 and AVX-512 kernels (and between numpy
+# versions), which moves tiny entries by their whole size (1e-8 with a relative
+# difference of 1.5) yet leaves every entry within ~4e-12 of the other build.
+# So the values are compared in absolute terms, against the table's scale and
+# the error the table promises, and a real change of the generator is caught
+# by its recipe digest instead.
+REBUILD_FRACTION = 1e-3
+
+
+def rebuild_tolerance(name, reference, meta_tables):
+    """Per-entry absolute tolerance for a rebuild of table ``name`` on another CPU or numpy.
+
+    One float32 ulp of the entry (the float64 value may round either way) plus
+    ``REBUILD_FRACTION`` of the table's smallest positive error bound (exact
+    filter weights) times its largest entry. Every table stores O(1) values,
+    scaled channels or logs of a relative correction, so an absolute change
+    ``d`` is a relative change of about ``d`` (at most ``2 d``) in what the
+    shaders reconstruct: a thousandth of the documented error bound.
+    """
+    def leaves(node):
+        return [v for x in node.values() for v in leaves(x)] if isinstance(node, dict) else [node]
+
+    positive = [b for b in leaves(meta_tables[name]["error_bound"]["exact_weights"]) if b > 0]
+    scale = float(np.max(np.abs(reference)))
+    return np.spacing(np.abs(reference).astype(np.float32)).astype(np.float64) + \
+        REBUILD_FRACTION * min(positive) * scale
+
+
+def same_table(shipped, fresh, name, meta_tables):
+    """Whether ``fresh`` (rebuilt here) is ``shipped`` up to rounding noise; see `rebuild_tolerance`."""
+    if shipped.shape != fresh.shape or shipped.dtype != fresh.dtype:
         return False
-    a64, b64 = a.astype(np.float64), b.astype(np.float64)
-    tol = 2.0 ** -22 * np.maximum(np.abs(a64), np.abs(b64)) + 1e-30
-    return bool(np.all((a64 == b64) | (np.abs(a64 - b64) <= tol)))
+    a, b = shipped.astype(np.float64), fresh.astype(np.float64)
+    tol = np.maximum(rebuild_tolerance(name, shipped, meta_tables), rebuild_tolerance(name, fresh, meta_tables))
+    return bool(np.all((a == b) | (np.abs(a - b) <= tol)))
+
+
+def _code_names(code):
+    names = set(code.co_names)
+    for const in code.co_consts:
+        if isinstance(const, types.CodeType):   # comprehensions, lambdas, nested functions
+            names |= _code_names(const)
+    return names
+
+
+def recipe_digest(name):
+    """SHA-256 of everything table ``name`` is computed from, independent of the CPU.
+
+    The table's description (shape, parameters, mappings), the syntax tree of
+    its builder and of every ``bivar.core`` function it reaches (comments and
+    layout do not count), whole ``bivar.core`` modules it uses as modules
+    (``special``'s coefficients), and the plain constants it reads (floats
+    to 12 digits, since numpy computes some of them). Arrays
+    computed at import (quadrature nodes from LAPACK) are left out: their bits
+    depend on the BLAS; their definitions are part of the module source.
+    """
+    parts, seen = [json.dumps(describe()[name], sort_keys=True)], set()
+
+    def source_tree(obj):   # the code as ast.unparse writes it: the same on Python 3.11 and 3.13
+        return ast.unparse(ast.parse(textwrap.dedent(inspect.getsource(obj))))
+
+    def visit(func):
+        if func in seen:
+            return
+        seen.add(func)
+        parts.append(source_tree(func))
+        for ref in sorted(_code_names(func.__code__)):
+            obj = func.__globals__.get(ref)
+            if isinstance(obj, types.FunctionType) and obj.__module__.startswith("bivar.core"):
+                visit(obj)
+            elif isinstance(obj, types.ModuleType) and obj.__name__.startswith("bivar.core") and obj not in seen:
+                seen.add(obj)
+                parts.append(source_tree(obj))
+            elif isinstance(obj, float):   # some are computed by numpy: 12 digits, not its last bit
+                parts.append(f"{ref}={obj:.12g}")
+            elif isinstance(obj, (bool, int, str, tuple, T.TableSpec)):
+                parts.append(f"{ref}={obj!r}")
+
+    visit(BUILDERS[name])
+    return hashlib.sha256("\n".join(parts).encode()).hexdigest()
 
 
 def main(argv=None):
@@ -320,23 +401,24 @@ def main(argv=None):
     tabs = build_all()
     desc = describe()
     if args.check:
+        meta_path = HERE / "tables.json"
+        if not meta_path.exists():
+            print("mismatch: tables.json is missing", file=sys.stderr)
+            return 1
+        meta = json.loads(meta_path.read_text())
         bad = []
         for name, tab in tabs.items():
             path = HERE / SPECS[name].file
-            if not path.exists() or not same_table(np.load(path), tab):
-                bad.append(SPECS[name].file)
-        meta_path = HERE / "tables.json"
-        if meta_path.exists():
-            meta = json.loads(meta_path.read_text())
-            for name, d in desc.items():
-                shipped = {k: v for k, v in meta.get("tables", {}).get(name, {}).items()
-                           if k not in ("max_error", "error_bound")}
-                if shipped != json.loads(json.dumps(d)):
-                    bad.append(f"tables.json[{name}]")
-        else:
-            bad.append("tables.json")
+            entry = meta.get("tables", {}).get(name, {})
+            if entry.get("recipe_sha256") != recipe_digest(name):
+                bad.append(f"{SPECS[name].file} (its generator changed)")
+            elif not path.exists() or not same_table(np.load(path), tab, name, meta["tables"]):
+                bad.append(f"{SPECS[name].file} (its values differ by more than rounding)")
+            shipped = {k: v for k, v in entry.items() if k not in MEASURED_KEYS}
+            if shipped != json.loads(json.dumps(desc[name])):
+                bad.append(f"tables.json[{name}]")
         if bad:
-            print("mismatch: " + ", ".join(bad), file=sys.stderr)
+            print("stale: " + ", ".join(bad) + "; run python addon/lut/generate.py", file=sys.stderr)
             return 1
         print("shipped tables match the generator")
         return 0
@@ -348,6 +430,7 @@ def main(argv=None):
         np.save(args.out / SPECS[name].file, tab)
         desc[name]["max_error"] = meas[name]
         desc[name]["error_bound"] = bounds[name]
+        desc[name]["recipe_sha256"] = recipe_digest(name)
     meta = {
         "format": "bivar-lut/1",
         "generator": "addon/lut/generate.py",

@@ -27,7 +27,7 @@ def test_doctor_table_has_one_row_per_fact(capsys):
     assert main(["doctor", "--no-blender"]) == 0
     out = capsys.readouterr().out
     for key in ("GL vendor", "GL renderer", "GL version", "max texture size", "max uniform block", "EGL",
-                "Blender gpu", "cpu analytic", "gl 1d", "memory", "time limit"):
+                "Blender gpu", "cpu analytic", "gl 1d", "memory", "time limit", "CPU", "numpy SIMD", "BLAS"):
         assert any(line.startswith(key) for line in out.splitlines()), key
     assert "not checked (--no-blender)" in out
 
@@ -42,7 +42,7 @@ def test_a_mode_that_cannot_run_says_why():
     gl = [r for r in rows if r["backend"] == "gl"]
     assert gl and all(not r["runs"] and "no GL context" in r["error"] for r in gl)
     assert doctor.format_table({"python": "3", "numpy": "1", "platform": "x", "cpus": 1, "memory_available": 1e9,
-                                "memory_limit": 5e8, "time_limit_s": 600,
+                                "memory_limit": 5e8, "time_limit_s": 600, "cpu": doctor.cpu_report(),
                                 "gl": {"egl": False, "context": False, "error": "no EGL"},
                                 "blender": {"bpy": None, "gpu_draws": False, "error": "no bpy"},
                                 "modes": rows}).count("does not run: no GL context") == 3
@@ -51,3 +51,15 @@ def test_a_mode_that_cannot_run_says_why():
 def test_doctor_bad_timeout_is_one_line(capsys):
     assert main(["doctor", "--timeout", "nan"]) == 2
     assert capsys.readouterr().err.startswith("bivar: error: --timeout nan")
+
+
+def test_cpu_report_names_what_changes_float_results(monkeypatch):
+    """The CPU, numpy's SIMD kernels and the BLAS: what a failure on another machine is read against."""
+    cpu = doctor.cpu_report()
+    assert cpu["model"] and cpu["numpy_baseline"] and cpu["blas"]
+    assert cpu["avx512"] == ("AVX512F" in cpu["numpy_dispatch"] or "X86_V4" in cpu["numpy_dispatch"])
+    # the switch that simulates a CPU without AVX-512 names only kernels numpy can dispatch to
+    off = doctor.avx512_off().split()
+    assert off and set(off) <= set(cpu["numpy_dispatch"] + cpu["numpy_dispatch_off"])
+    monkeypatch.setenv("NPY_DISABLE_CPU_FEATURES", " ".join(off))
+    assert doctor.cpu_report()["disabled"] == " ".join(off)

@@ -3,6 +3,9 @@ from __future__ import annotations
 
 import importlib.util
 import json
+import os
+import subprocess
+import sys
 
 import mpmath as mp
 import numpy as np
@@ -11,6 +14,7 @@ import pytest
 from bivar.core import special as S
 from bivar.core import tables as T
 from bivar.core.ramp import ramp_weights
+from bivar.doctor import avx512_off
 from support import ROOT
 
 LUT = ROOT / "addon" / "lut"
@@ -43,9 +47,52 @@ def bound(table, mode, *keys):
 
 @pytest.mark.parametrize("name", ["special", "ramp", "gauss", "sine"])
 def test_shipped_table_matches_generator(shipped, name):
+    # The recipe (description, builder code, constants) is unchanged ...
+    assert META["tables"][name]["recipe_sha256"] == GEN.recipe_digest(name), \
+        f"the generator of lut/{GEN.SPECS[name].file} changed: run python addon/lut/generate.py"
+    # ... and the values agree up to this CPU's rounding (see GEN.rebuild_tolerance).
     fresh = GEN.BUILDERS[name]()
     assert fresh.dtype == np.float32
-    assert GEN.same_table(shipped[name], fresh), f"addon/lut/{GEN.SPECS[name].file} is stale: run addon/lut/generate.py"
+    assert GEN.same_table(shipped[name], fresh, name, META["tables"]), \
+        f"lut/{GEN.SPECS[name].file} is stale: run python addon/lut/generate.py"
+
+
+def test_rebuild_check_passes_without_avx512():
+    """The machine kind this suite runs on comes with and without AVX-512: the check must not care.
+
+    numpy's AVX-512 exp/log round differently from its AVX2 ones (the issue's
+    machine: 24k gauss entries differ, by at most 3.6e-12); the child process
+    rebuilds every table with AVX-512 switched off and runs the shipped check.
+    """
+    env = dict(os.environ, NPY_DISABLE_CPU_FEATURES=avx512_off())
+    done = subprocess.run([sys.executable, str(LUT / "generate.py"), "--check"], env=env,
+                          capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr
+    assert "match the generator" in done.stdout
+
+
+def test_check_still_catches_real_changes(shipped, monkeypatch):
+    gauss = shipped["gauss"]
+    tol = GEN.rebuild_tolerance("gauss", gauss, META["tables"])
+    # rounding noise of the size seen across CPUs passes; one entry moved by a
+    # hundredth of the table's error bound does not
+    assert GEN.same_table(gauss, (gauss.astype(np.float64) + 4e-12).astype(np.float32), "gauss", META["tables"])
+    moved = gauss.copy()
+    moved[300, 100, 0] += 1e-2 * bound("gauss", "exact_weights", "Q")
+    assert not GEN.same_table(gauss, moved, "gauss", META["tables"])
+    assert np.max(tol) < 1e-2 * bound("gauss", "exact_weights", "Q")
+    # the recipe digest follows parameters, constants and helper functions
+    before = {name: GEN.recipe_digest(name) for name in GEN.BUILDERS}
+    monkeypatch.setattr(T, "_TWO_PI", 6.3)
+    assert GEN.recipe_digest("sine") != before["sine"]
+    monkeypatch.undo()
+    monkeypatch.setattr(T, "_gauss_blend", T._sine_ln_blend)
+    assert GEN.recipe_digest("gauss") != before["gauss"]
+    assert GEN.recipe_digest("ramp") == before["ramp"]
+    monkeypatch.undo()
+    monkeypatch.setattr(T, "SPECIAL", T.TableSpec("special", "special.npy", (4096, 4), {"K": 5.0}))
+    monkeypatch.setattr(GEN, "SPECS", dict(GEN.SPECS, special=T.SPECIAL))
+    assert GEN.recipe_digest("special") != before["special"]
 
 
 def test_tables_json_describes_the_files(shipped):
@@ -54,7 +101,7 @@ def test_tables_json_describes_the_files(shipped):
         entry = META["tables"][name]
         assert entry["shape"] == list(tab.shape) == list(GEN.SPECS[name].shape)
         assert entry["params"] == GEN.SPECS[name].params
-        assert {k: v for k, v in entry.items() if k not in ("max_error", "error_bound")} == \
+        assert {k: v for k, v in entry.items() if k not in GEN.MEASURED_KEYS} == \
             json.loads(json.dumps(desc[name]))
         # Small tables; the F/B ramp, which the GPU passes read most, gets
         # 1024^2 texels (8 MB) for a relative error of a few 1e-6.
