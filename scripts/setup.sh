@@ -5,6 +5,9 @@
 #
 #   bash scripts/setup.sh                    # everything (what CI does)
 #   BIVAR_BLENDERS=5.0 bash scripts/setup.sh # only .venv: see tests/blender/README.md
+#
+# Without BIVAR_BLENDERS it also makes .venv-py3.13: bivar on Python 3.13 with numpy 2 (bpy 5.2
+# brings it), where .ci/run runs the core and CLI tests a second time.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -59,3 +62,13 @@ while read -r label version venv requires; do
     "$venv/bin/python" -m pip install --quiet $requires
     echo "setup: $venv ready (Blender $label: $($venv/bin/python --version), $requires)"
 done <<< "$entries"
+
+if [ -z "${BIVAR_BLENDERS:-}" ]; then
+    python=$(find_python 3.13) || {
+        echo "setup: the Python 3.13 test venv needs Python 3.13; none found on PATH or under pyenv" >&2
+        exit 1
+    }
+    make_venv "$python" .venv-py3.13
+    .venv-py3.13/bin/python -m pip install --quiet -e '.[test]'
+    echo "setup: .venv-py3.13 ready ($(.venv-py3.13/bin/python --version), numpy $(.venv-py3.13/bin/python -c 'import numpy; print(numpy.__version__)'))"
+fi

@@ -163,10 +163,18 @@ def test_core_only_install_renders_on_the_cpu(dist, checkout_images, python, tmp
         cwd=empty)
     assert (empty / "small.png").read_bytes() == checkout_images["cpu"], \
         f"Python {python}: the core-only CPU render differs from the checkout's"
-    # The gl backend without its extra: one line naming the install.
-    done = subprocess.run([bin_dir / "bivar", "render", *readme_render_args(), "--out", "gl.png"], cwd=empty,
-                          env=clean_env(), capture_output=True, text=True, timeout=300)
-    assert done.returncode != 0 and "pip install 'bivar[gl]'" in done.stderr, done.stderr
-    assert len(done.stderr.strip().splitlines()) == 1, done.stderr
+    # Each front end without its extra: one error line naming the install, nothing written.
+    (empty / "polydata.vtp").write_text('<?xml version="1.0"?>\n<VTKFile type="PolyData" version="0.1"><PolyData>'
+                                        '<Piece NumberOfPoints="0" NumberOfPolys="0"/></PolyData></VTKFile>\n')
+    lox = [str(ROOT / "samples" / "lox_post" / "post_tets.vtu"), "--tf", str(ROOT / "samples" / "lox_tf.json")]
+    for args, extra in ((["render", *readme_render_args(), "--out", "gl.png"], "gl"),
+                        (["histogram", *lox, "--out", "histogram.png"], "plot"),
+                        (["info", "polydata.vtp"], "vtk")):
+        done = subprocess.run([bin_dir / "bivar", *args], cwd=empty, env=clean_env(), capture_output=True,
+                              text=True, timeout=300)
+        errors = [line for line in done.stderr.splitlines() if line.startswith("bivar: error:")]
+        assert done.returncode == 2 and len(errors) == 1 and f"pip install 'bivar[{extra}]'" in errors[0], \
+            done.stderr
+    assert sorted(p.name for p in empty.iterdir()) == ["polydata.vtp", "small.png"]
     doctor = run([bin_dir / "bivar", "doctor", "--no-blender"], cwd=empty)
     assert "pip install 'bivar[gl]'" in doctor.stdout, doctor.stdout
