@@ -315,8 +315,9 @@ def cmd_render(args) -> int:
             clock = time.perf_counter()
             if renderer is not None:
                 stats = GLStats()
-                image = renderer.render(tf, view, mode=args.mode, n_parts=n_parts, stats=stats)
-                extra = f"order {stats.order}"
+                image = renderer.render(tf, view, mode=args.mode, n_parts=n_parts, stats=stats, method=args.method)
+                extra = f"method {stats.method} ({stats.method_reason})" + (
+                    f", order {stats.order}" if stats.method == "pt" else f", {stats.ray_layers} entry layers")
             else:
                 stats = RenderStats()
                 image = render_cpu(mesh, tf, view, mode=args.mode, n_parts=n_parts, stats=stats,
@@ -326,7 +327,8 @@ def cmd_render(args) -> int:
             total_seconds += seconds
             save_image(path, image, background)
             records.append({"frame": frame, "file": str(path), "degrees": angle, "total_ms": 1e3 * seconds,
-                            **_frame_split_ms(args.backend, stats.seconds)})
+                            **_frame_split_ms(args.backend, stats.seconds),
+                            **({"method": stats.method, "method_reason": stats.method_reason} if renderer else {})})
             steps = ", ".join(f"{name} {v:.2f} s" for name, v in stats.seconds.items())
             if n_frames == 1:
                 setup = f"; GL setup {setup_seconds:.2f} s" if renderer is not None else ""
@@ -391,6 +393,9 @@ def build_parser() -> argparse.ArgumentParser:
                         help="gl: the GPU projected-tetrahedra pass (OpenGL 3.3 on EGL, headless; default); "
                              "cpu: the exact reference renderer")
     render.add_argument("--mode", choices=("analytic", "approx", "1d"), default="analytic")
+    render.add_argument("--method", choices=("pt", "rays", "auto"), default="pt",
+                        help="gl backend: projected tetrahedra (default: the paper's figures), ray casting through "
+                             "the cells (OpenGL 4.3), or auto (the planner's cost model); the stats say which ran")
     render.add_argument("--segments", default="10", metavar="N",
                         help=f"parts per segment in approx mode (1 to {MAX_SEGMENTS:,}; the gl backend takes "
                              "up to 1024)")

@@ -37,3 +37,16 @@ def make_tf(widgets, **extra):
     from bivar.core.transfer import parse_transfer_function
 
     return parse_transfer_function({"format": "bivar-tf/1", "widgets": widgets, **extra})
+
+
+#: One widget of each type and a 1D table, with values that reach the `grid_mesh` field's range
+#: (the GL tests' transfer functions: steep bands, overlapping supports).
+WIDGETS = {
+    "box": {"type": "box", "s": [0.2, 0.9], "g": [0.0, 5.0], "color": [1, 0.5, 0.1], "opacity": 2.0},
+    "gaussian": {"type": "gaussian", "center": [0.6, 1.3], "sigma": [0.1, 0.3], "color": [0.2, 0.6, 1], "opacity": 8.0},
+    "triangle_bands": {"type": "triangle_bands", "s": [0.0, 1.5], "g": [0.0, 9.0], "period": 0.1, "phase": 0.05,
+                       "half_width": 0.02, "color": [1, 1, 1], "opacity": 20.0},
+    "sine_bands": {"type": "sine_bands", "s": [0.0, 1.5], "g": [0.0, 9.0], "period": 0.1, "phase": 0.0,
+                   "half_width": 0.05, "color": [0.9, 0.2, 0.2], "opacity": 5.0},
+}
+T1D = {"s": [0.0, 0.5, 1.0], "rgba": [[0, 0, 0, 0], [1, 0.4, 0, 4], [1, 1, 1, 0]]}

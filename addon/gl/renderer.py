@@ -23,6 +23,7 @@ from ..core.transfer import TransferFunction
 from ..plan import FramePlanner, FrameStats, View, interface
 from ..shaderlib import ShaderError, assemble
 from .context import Active, shared_context
+from .raycast import GLRayCaster
 
 PREAMBLE = "#version 330 core"
 GLStats = FrameStats   # the name this backend's callers know
@@ -75,6 +76,7 @@ class GLRenderer:
         self._vao = {}
         self.check_finite = True
         self._check_limits()
+        self.rays = GLRayCaster(self)
 
     @property
     def setup_seconds(self) -> float:
@@ -150,6 +152,16 @@ class GLRenderer:
                 self._fbo_size = (width, height)
         return self._fbo
 
+    def _upload_uniforms(self, uniforms):
+        data = uniforms.tobytes()
+        with self._active:
+            if self._ubo is None or self._ubo.size != len(data):
+                if self._ubo is not None:
+                    self._ubo.release()
+                self._ubo = self.ctx.buffer(reserve=len(data))
+            self._ubo.write(data)
+        return self._ubo
+
     def _upload(self, plan, stats):
         clock = time.perf_counter()
         with self._active:
@@ -161,28 +173,34 @@ class GLRenderer:
                     self._cell_tex = self.ctx.texture((floats // 4, rows), 4, dtype="f4")
                     self._cell_tex.filter = (0x2600, 0x2600)  # NEAREST (texelFetch ignores it anyway)
                 self._cell_tex.write(plan.cell_texture.tobytes())
-            data = plan.uniforms.tobytes()
-            if self._ubo is None or self._ubo.size != len(data):
-                if self._ubo is not None:
-                    self._ubo.release()
-                self._ubo = self.ctx.buffer(reserve=len(data))
-            self._ubo.write(data)
+        self._upload_uniforms(plan.uniforms)
         stats.seconds["upload"] = time.perf_counter() - clock
 
     # ------------------------------------------------------------------ frame
     def render(self, tf: TransferFunction, camera: Camera | View, *, mode: str = "analytic", n_parts: int = 10,
-               model=None, preview: bool = False, stats: FrameStats | None = None) -> np.ndarray:
+               model=None, preview: bool = False, stats: FrameStats | None = None, method: str = "pt") -> np.ndarray:
         """Render one frame; same arguments and result as :func:`bivar.core.render.render_cpu`.
 
         `camera` may also be a `bivar.plan.View` (a region of an image is
         drawn at the region's size); `model` places the mesh (4x4, default identity);
         `preview` lets the planner keep the last order for a slightly turned view.
+        `method`: "pt" (projected tetrahedra), "rays" (the ray caster, OpenGL 4.3) or "auto"
+        (the planner's cost model, `bivar.plan.rays.choose_method`); ``stats.method`` and
+        ``stats.method_reason`` say which ran and why.
         """
         stats = stats if stats is not None else FrameStats()
         view = camera if isinstance(camera, View) else View.from_camera(camera)
         if mode in ("analytic", "approx", "1d") and (mode != "1d" or tf.transfer1d is not None):
             self._check_tf_limits(tf, mode)
         check_image_cost(*view.rect[2:], "gl")
+        available = self.rays.available
+        stats.method, stats.method_reason = self.planner.choose(tf, view, method=method, mode=mode, model=model,
+                                                                rays_available=available)
+        if stats.method == "rays":
+            if not available:
+                raise GLRenderError("the ray path needs OpenGL 4.3 (compute shaders), which this context lacks; "
+                                    "use --method pt")
+            return self._render_rays(tf, view, mode, n_parts, model, stats)
         plan = self.planner.plan(tf, view, mode=mode, n_parts=n_parts, model=model, preview=preview, stats=stats)
         _, _, width, height = plan.rect
         fbo = self._framebuffer(width, height)
@@ -234,8 +252,22 @@ class GLRenderer:
                                 "float32 (a driver or shader fault); use --backend cpu and report this")
         return image
 
+    def _render_rays(self, tf, view, mode, n_parts, model, stats):
+        plan = self.planner.plan_rays(tf, view, mode=mode, n_parts=n_parts, model=model, stats=stats)
+        ubo = fb_table = None
+        if not plan.empty:
+            ubo = self._upload_uniforms(plan.uniforms)
+            fb_table = self._table() if plan.needs_fb_table else None
+        image = self.rays.render(plan, fb_table, ubo)
+        if self.check_finite and not np.all(np.isfinite(image)):
+            bad = int((~np.isfinite(image)).any(axis=2).sum())
+            raise GLRenderError(f"the ray path produced {bad} non-finite pixels although the input's values fit "
+                                "float32 (a driver or shader fault); use --method pt and report this")
+        return image
+
     def release(self):
         """Free the GL objects (the context stays)."""
+        self.rays.release()
         with self._active:
             for obj in [self._cell_tex, self._fbo, self._color, self._fb_tex, self._ubo, *self._programs.values()]:
                 if obj is not None:
@@ -249,7 +281,7 @@ _RENDERERS: dict = {}
 
 
 def render_gl(mesh, tf: TransferFunction, camera: Camera, *, mode: str = "analytic", n_parts: int = 10,
-              stats: FrameStats | None = None, order: str = "mpvo") -> np.ndarray:
+              stats: FrameStats | None = None, order: str = "mpvo", method: str = "pt") -> np.ndarray:
     """Render with the GL pass; a renderer per mesh is kept for the next call.
 
     Parameters
@@ -263,6 +295,8 @@ def render_gl(mesh, tf: TransferFunction, camera: Camera, *, mode: str = "analyt
     stats : FrameStats, optional
         Filled with cell counts and the time split (cull, sort, pack, upload, draw, readback).
     order : {"mpvo", "centroid"}
+    method : {"pt", "rays", "auto"}
+        Projected tetrahedra, the ray caster, or the planner's choice (`GLRenderer.render`).
 
     Returns
     -------
@@ -283,4 +317,4 @@ def render_gl(mesh, tf: TransferFunction, camera: Camera, *, mode: str = "analyt
                 old.release()
             _RENDERERS.clear()
         entry = _RENDERERS[key] = GLRenderer(mesh, order=order)
-    return entry.render(tf, camera, mode=mode, n_parts=n_parts, stats=stats)
+    return entry.render(tf, camera, mode=mode, n_parts=n_parts, stats=stats, method=method)

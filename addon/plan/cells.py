@@ -42,6 +42,7 @@ class CellTable:
     centroids : (m, 3) float64, mesh frame
     boxes : (s_min, s_max, g_min, g_max), each (m,)
     adjacency : CellAdjacency over the drawable cells
+    arc_faces : (arcs, 2) int8, the local face (opposite local vertex f) of each arc's cells a and b
     diagonal : float, the bounding box's diagonal (mesh frame)
     seconds : float, preparation time
     """
@@ -53,6 +54,7 @@ class CellTable:
     boxes: tuple
     adjacency: CellAdjacency
     diagonal: float
+    arc_faces: np.ndarray | None = None
     seconds: float = 0.0
 
     @property
@@ -145,13 +147,18 @@ def prepare_cells(mesh) -> CellTable:
     drawable = good & np.isfinite(records).all(axis=1)
 
     centroids = pos.mean(axis=1) + origin
-    adjacency = _adjacency(sorted_tets, planes_sorted, points, origin, drawable)
+    adjacency, arc_sorted = _adjacency(sorted_tets, planes_sorted, points, origin, drawable)
+    # Sorted face positions -> local faces (face f is opposite local vertex f).
+    arc_faces = np.stack([perm[adjacency.a, arc_sorted[:, 0]], perm[adjacency.b, arc_sorted[:, 1]]], axis=1)
     return CellTable(records, origin, drawable, centroids, (*s_box, *g_box), adjacency,
-                     float(np.linalg.norm(hi - lo)) or 1.0, time.perf_counter() - clock)
+                     float(np.linalg.norm(hi - lo)) or 1.0, arc_faces.astype(np.int8), time.perf_counter() - clock)
 
 
-def _adjacency(sorted_tets, planes_sorted, points, origin, active) -> CellAdjacency:
-    """Interior faces between two active cells (equal face keys from the sorted point indices), and seams."""
+def _adjacency(sorted_tets, planes_sorted, points, origin, active) -> tuple:
+    """Interior faces between two active cells (equal face keys from the sorted point indices), and seams.
+
+    Returns the `CellAdjacency` and (arcs, 2) the sorted face position of each arc's face in a and in b.
+    """
     m, n_points = len(sorted_tets), len(points)
     cells = np.nonzero(active)[0]
     t = sorted_tets[cells]
@@ -174,17 +181,20 @@ def _adjacency(sorted_tets, planes_sorted, points, origin, active) -> CellAdjace
     boundary = order[~shared]
     a, b = cells[i // 4], cells[j // 4]
     plane = planes_sorted[a, i % 4]          # a's inward plane of the face, relative to the origin
-    seam_a, seam_b, seam_plane = _seam_pairs(boundary, cells, t, planes_sorted, points, origin)
+    seam_a, seam_b, seam_plane, seam_k = _seam_pairs(boundary, cells, t, planes_sorted, points, origin)
     a, b, plane = np.concatenate([a, seam_a]), np.concatenate([b, seam_b]), np.concatenate([plane, seam_plane])
+    sorted_k = np.concatenate([np.stack([i % 4, j % 4], axis=1), seam_k])
     # The normal from a into b is minus a's inward normal; the foot of the origin is on the face's plane.
-    return CellAdjacency(a, b, -plane[:, :3], origin - plane[:, 3:] * plane[:, :3], m, int(len(boundary)))
+    return (CellAdjacency(a, b, -plane[:, :3], origin - plane[:, 3:] * plane[:, :3], m, int(len(boundary))),
+            sorted_k)
 
 
 _OTHERS = np.array([[1, 2, 3], [0, 2, 3], [0, 1, 3], [0, 1, 2]])
 
 
 def _seam_pairs(boundary, cells, t, planes_sorted, points, origin):
-    """Cells facing each other across a non-conforming seam: (a, b, a's inward plane of its face).
+    """Cells facing each other across a non-conforming seam: (a, b, a's inward plane of its face, (q, 2) the
+    sorted face positions of the two faces).
 
     Two boundary faces of different cells that share an edge (by position:
     seams often duplicate their points), lie in one plane with opposite
@@ -194,7 +204,7 @@ def _seam_pairs(boundary, cells, t, planes_sorted, points, origin):
     needs an arc between them, or the order across the seam falls back to
     centroid distance (LOx post: 1.2e-4 max abs in 1d mode at 512x512).
     """
-    empty = (np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros((0, 4)))
+    empty = (np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros((0, 4)), np.zeros((0, 2), np.int64))
     if len(boundary) < 2:
         return empty
     owner = cells[boundary // 4]
@@ -241,4 +251,4 @@ def _seam_pairs(boundary, cells, t, planes_sorted, points, origin):
     # Face i's outward normal points into j's cell: the arc's plane is i's inward plane.
     pairs = np.unique(np.stack([owner[fi[ok]], owner[fj[ok]]], axis=1), axis=0, return_index=True)[1]
     sel = np.nonzero(ok)[0][pairs]
-    return owner[fi[sel]], owner[fj[sel]], pi[sel]
+    return owner[fi[sel]], owner[fj[sel]], pi[sel], np.stack([k[fi[sel]], k[fj[sel]]], axis=1)

@@ -59,6 +59,10 @@ BLOCK = (
     ("wparam", "vec4", "N_WIDGETS", "N_WIDGETS"),
     ("knot_s", "float", "N_KNOTS", "N_KNOTS"),   # std140: a float array's stride is a vec4 row
     ("knot_rgba", "vec4", "N_KNOTS", "N_KNOTS"),
+    # The ray caster: x: view depth scale of the entry layers' depth test; y: how far (cell frame) a
+    # boundary face's crossing may lie outside its cell's other planes; z: how far (z) behind the exit
+    # point a re-entry may start; w: exits this close (z) are a tie.
+    ("rays", "vec4", 1, "RAY_CAST"),
 )
 
 #: Names the shader files use -> block expressions.
@@ -74,6 +78,8 @@ NAMES = {
     "u_ray_c0": "bv.ray_c0.xyz", "u_ray_depth": "bv.ray_c0.w", "u_ray_a": "bv.ray_a.xyz", "u_ray_b": "bv.ray_b.xyz",
     "u_wcolor": "bv.wcolor", "u_wregion": "bv.wregion", "u_wparam": "bv.wparam",
     "u_knot_s": "bv.knot_s", "u_knot_rgba": "bv.knot_rgba",
+    "u_ray_lmax": "bv.rays.x", "u_entry_slack": "bv.rays.y", "u_reentry_slack": "bv.rays.z",
+    "u_exit_tie": "bv.rays.w",
 }
 
 #: Samplers: (name, binding, present when).
@@ -91,6 +97,63 @@ VARYINGS = (
 OUTPUTS = (("frag_color", "vec4", None), ("frag_depth", "vec4", "DEPTH_OUTPUT"))
 BLOCK_TYPE, BLOCK_NAME = "BivarParams", "bv"
 GLSL_BLOCK = "BivarBlock"   # the uniform block's name in the plain-GLSL declarations (moderngl)
+
+
+# ---------------------------------------------------------------------------
+# The ray caster (`bivar.plan.rays`, addon/shaders/rays_*): an entry program (the boundary faces,
+# depth-peeled into layers) and a compute program (the walk), GLSL 4.3.
+
+#: Per-cell records (`bivar.plan.rays.GEO_FLOATS`, `FIELD_FLOATS`): planes and ``4 * neighbour + face``
+#: across each face; P0 and the five linear fields.
+RAY_STRUCTS = ("struct CellGeo { vec4 plane[4]; ivec4 next; };\n"
+               "struct CellField { vec4 anchor; vec4 lin[5]; };\n")
+#: Storage buffers: (binding, member declaration, access, programs that read them).
+RAY_BUFFERS = (
+    (0, "CellGeo geo[];", "readonly", ("entry_fragment", "walk")),
+    (1, "CellField fld[];", "readonly", ("walk",)),
+    (2, "int cell_mask[];", "readonly", ("walk",)),     # 0: culled; else the widget mask (or 1)
+    (3, "float entry_z[];", "readonly", ("walk",)),     # layer-major: z of each pixel's k-th entry
+    (4, "int entry_face[];", "readonly", ("walk",)),    # 4 * cell + face; -1: no k-th entry
+    (5, "uint ray_report[];", "", ("walk",)),           # [0] rays lost, [1] cells visited
+)
+RAY_BUFFER_BINDING = {"cell_geo": 0, "cell_field": 1, "cell_mask": 2, "entry_z": 3, "entry_face": 4,
+                      "ray_report": 5}
+#: Plain uniforms: (name, type, programs).
+RAY_UNIFORMS = (("u_peel", "int", ("entry_fragment",)), ("u_layers", "int", ("walk",)),
+                ("u_eye_cell", "int", ("walk",)))
+RAY_PREV_LAYER = ("prev_z", 3)   # sampler of the last entry layer's z (entry fragment program)
+RAY_IMAGE = ("out_color", 0)     # rgba32f, the region drawn
+#: Entry program: vertex attributes (name, GLSL type, moderngl format), varying, outputs (name, type).
+RAY_ENTRY_ATTRIBUTES = (("in_pos", "vec3", "3f"), ("in_q", "vec3", "3f"), ("in_r", "vec3", "3f"),
+                        ("in_face", "int", "1i"))
+RAY_ENTRY_OUTPUTS = (("entry_out_z", "float"), ("entry_out_face", "int"))
+RAY_LOCAL_SIZE = (8, 8)
+
+
+def ray_declarations(program: str, defines: dict) -> str:
+    """Declarations (GLSL 4.3) in front of a ray-caster stage: ``entry_vertex``, ``entry_fragment`` or ``walk``."""
+    lines = [struct_source(defines), RAY_STRUCTS,
+             f"layout(std140, binding = 0) uniform {GLSL_BLOCK} {{ {BLOCK_TYPE} {BLOCK_NAME}; }};"]
+    lines += [f"#define {name} {expr}" for name, expr in NAMES.items()]
+    lines += [f"layout(binding = {binding}) uniform sampler2D {name};" for name, binding in samplers(defines)
+              if name != "cell_table"]
+    for binding, member, access, users in RAY_BUFFERS:
+        if program in users:
+            lines.append(f"layout(std430, binding = {binding}) {access} buffer RayBuffer{binding} {{ {member} }};")
+    lines += [f"uniform {kind} {name};" for name, kind, users in RAY_UNIFORMS if program in users]
+    if program == "entry_vertex":
+        lines += [f"in {kind} {name};" for name, kind, _ in RAY_ENTRY_ATTRIBUTES]
+        lines.append("flat out int v_face;")
+    elif program == "entry_fragment":
+        lines.append("flat in int v_face;")
+        lines.append(f"layout(binding = {RAY_PREV_LAYER[1]}) uniform sampler2D {RAY_PREV_LAYER[0]};")
+        lines += [f"layout(location = {slot}) out {kind} {name};" for slot, (name, kind) in enumerate(RAY_ENTRY_OUTPUTS)]
+    elif program == "walk":
+        lines.append(f"layout(rgba32f, binding = {RAY_IMAGE[1]}) writeonly uniform image2D {RAY_IMAGE[0]};")
+        lines.append(f"layout(local_size_x = {RAY_LOCAL_SIZE[0]}, local_size_y = {RAY_LOCAL_SIZE[1]}) in;")
+    else:
+        raise ValueError(f"unknown ray-caster program {program!r}")
+    return "\n".join(lines)
 
 
 def _present(when, defines: dict) -> bool:

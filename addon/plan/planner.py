@@ -36,6 +36,7 @@ from ..core.transfer import TransferFunction, TransferFunctionError, boxes_visib
 from ..core.visibility import ORDERS, OrderInfo, visibility_order
 from . import interface
 from .cells import CellTable, prepare_cells
+from .rays import RayTables, build_ray_tables, choose_method, covered_pixels
 from .view import View
 
 #: Widget type -> code in ``WIDGET_TYPES``, and the name of the code's define in addon/shaders/widgets.glsl.
@@ -65,6 +66,10 @@ class FrameStats:
     max_pieces: int = 0
     instances: int = 0          # cells drawn for this region (all visible cells for the whole image)
     order_stale: bool = False   # a preview drawn with the last view's order
+    method: str = "pt"          # the path that drew the frame: "pt" (projected tetrahedra) or "rays"
+    method_reason: str = ""     # why that one ("asked for", or auto's cost model)
+    ray_layers: int = 0         # rays: entry layers peeled
+    cells_visited: int = 0      # rays: cell visits of all rays together
     seconds: dict = field(default_factory=dict)
 
     @property
@@ -76,8 +81,10 @@ class FrameStats:
         return sum(self.seconds.values())
 
     def as_ms(self) -> dict:
-        """``{"total_ms", "cull_ms", "sort_ms", "upload_ms", "draw_ms", "readback_ms"}``."""
+        """``{"total_ms", "cull_ms", "sort_ms", "upload_ms", "draw_ms", "readback_ms"}`` (the rays' entry
+        layers count as draw, as their walk does)."""
         out = {f"{k}_ms": 1e3 * self.seconds.get(k, 0.0) for k in ("cull", "sort", "upload", "draw", "readback")}
+        out["draw_ms"] += 1e3 * (self.seconds.get("entry", 0.0) + self.seconds.get("walk", 0.0))
         out["upload_ms"] += 1e3 * self.seconds.get("pack", 0.0)
         out["total_ms"] = 1e3 * self.frame
         return out
@@ -112,6 +119,42 @@ class FramePlan:
     @property
     def empty(self) -> bool:
         return not self.defines or self.n_instances == 0
+
+    @property
+    def needs_fb_table(self) -> bool:
+        return "NEEDS_FB_TABLE" in self.defines
+
+
+@dataclass
+class RayPlan:
+    """Everything the ray caster needs for one frame.
+
+    Attributes
+    ----------
+    defines : dict
+        The program variant (`program_defines` plus ``RAY_CAST``); ``{}`` when nothing is drawn.
+    tables : RayTables
+        The per-mesh tables (uploaded once; the planner keeps them).
+    mask : (m,) int32 or None
+        Per cell 0 (culled) or its widget mask (1 without one), or None when the last one is still right.
+    uniforms : (rows, 4) float32
+    eye_cell : int
+        The cell holding a perspective eye (every ray starts there), or -1.
+    rect : (x0, y0, w, h)
+    stats : FrameStats
+    """
+
+    defines: dict
+    tables: RayTables
+    mask: np.ndarray | None
+    uniforms: np.ndarray
+    eye_cell: int
+    rect: tuple
+    stats: FrameStats
+
+    @property
+    def empty(self) -> bool:
+        return not self.defines
 
     @property
     def needs_fb_table(self) -> bool:
@@ -265,6 +308,17 @@ class FramePlanner:
         self._texture_key = None     # what the backend holds now
         self._n_instances = 0
         self._bbox_key = self._bbox = None
+        self._rays = None
+        self._ray_mask_key = None    # the mask the ray backend holds now
+        self._eye_key = self._eye_cell = None
+        self._bounds = None
+
+    @property
+    def rays(self) -> RayTables:
+        """The ray caster's per-mesh tables, built on first use and kept (views, widget edits, frames)."""
+        if self._rays is None:
+            self._rays = build_ray_tables(self.cells)
+        return self._rays
 
     @property
     def setup_seconds(self) -> float:
@@ -279,8 +333,9 @@ class FramePlanner:
             self._order_key = None
 
     def invalidate(self):
-        """Forget what the backend holds (it lost its cell texture)."""
+        """Forget what the backend holds (it lost its cell texture and ray buffers)."""
         self._texture_key = None
+        self._ray_mask_key = None
 
     # ------------------------------------------------------------------ steps
     def _cull(self, tf, mode, stats):
@@ -393,7 +448,7 @@ class FramePlanner:
         stats.seconds["pack"] = time.perf_counter() - clock
         return table
 
-    def _uniforms(self, tf, view: View, mode, n_parts, defines, A, t, to_local) -> np.ndarray:
+    def _uniforms(self, tf, view: View, mode, n_parts, defines, A, t, to_local, rays=None) -> np.ndarray:
         forward, right, up = view.basis()
         eye_cell = to_local @ (np.asarray(view.position, float) - t) - self.cells.origin
         sx, sy = view.proj
@@ -439,12 +494,36 @@ class FramePlanner:
             values["wparam"] = [(*w.center, *w.sigma) if w.kind == "gaussian" else
                                 (w.period, w.phase, w.h, 0.0) if w.is_banded else (0.0, 0.0, 1.0, 1.0)
                                 for w in tf.widgets]
+        if rays is not None:
+            values["rays"] = rays
         if "N_KNOTS" in defines:
             values["knot_s"] = np.asarray(tf.transfer1d.s, float)
             values["knot_rgba"] = np.asarray(tf.transfer1d.rgba, float)
         return interface.pack_uniforms(values, defines)
 
     # ------------------------------------------------------------------ the plan
+    def _prepare(self, tf, view, mode, n_parts, model, stats):
+        """What both paths check and derive first: (A, t, A^-1, culling key, defines ({}: nothing to draw))."""
+        if mode not in MODES:
+            raise ValueError(f"unknown mode {mode!r}; expected one of {', '.join(MODES)}")
+        if mode == "1d" and tf.transfer1d is None:
+            raise TransferFunctionError("mode 1d needs a 'transfer1d' in the transfer function")
+        if mode == "approx" and not 1 <= int(n_parts) <= 1024:
+            raise PlanError(f"approx mode takes 1 to 1024 parts per segment, got {n_parts}")
+        stats.cells_total = self.mesh.n_tets
+        A, t, to_local = _affine(model)
+        # Input that would overflow float32 in the shaders is refused here, by name, for both backends.
+        check_ranges(self.mesh, tf, mode, "gl", eye=to_local @ (view.position - t))
+        cull_key = self._cull(tf, mode, stats)
+        stats.max_pieces = self._pieces
+        if self._pieces > MAX_PIECES_LIMIT:
+            raise PlanError(f"the bands are too dense for the GPU pass: a segment may have up to {self._pieces:,} "
+                            f"pieces, over the {MAX_PIECES_LIMIT:,} one fragment integrates; widen the band "
+                            "period or use --backend cpu")
+        defines = program_defines(tf, mode, view, max_pieces=self._pieces, n_parts=int(n_parts))
+        stats.cells_drawn = int(self._keep.sum()) if defines else 0
+        return A, t, to_local, cull_key, defines if stats.cells_drawn else {}
+
     def plan(self, tf: TransferFunction, view: View, *, mode: str = "analytic", n_parts: int = 10,
              model=None, preview: bool = False, stats: FrameStats | None = None) -> FramePlan:
         """Plan one frame of `tf` seen by `view`, the mesh placed by `model` (4x4, default identity).
@@ -461,25 +540,8 @@ class FramePlanner:
             Input the pass cannot draw exactly (too many approx parts, a
             singular transform, more pieces per segment than a fragment may take).
         """
-        if mode not in MODES:
-            raise ValueError(f"unknown mode {mode!r}; expected one of {', '.join(MODES)}")
-        if mode == "1d" and tf.transfer1d is None:
-            raise TransferFunctionError("mode 1d needs a 'transfer1d' in the transfer function")
-        if mode == "approx" and not 1 <= int(n_parts) <= 1024:
-            raise PlanError(f"approx mode takes 1 to 1024 parts per segment, got {n_parts}")
         stats = stats if stats is not None else FrameStats()
-        stats.cells_total = self.mesh.n_tets
-        A, t, to_local = _affine(model)
-        # Input that would overflow float32 in the shaders is refused here, by name, for both backends.
-        check_ranges(self.mesh, tf, mode, "gl", eye=to_local @ (view.position - t))
-        cull_key = self._cull(tf, mode, stats)
-        stats.max_pieces = self._pieces
-        if self._pieces > MAX_PIECES_LIMIT:
-            raise PlanError(f"the bands are too dense for the GPU pass: a segment may have up to {self._pieces:,} "
-                            f"pieces, over the {MAX_PIECES_LIMIT:,} one fragment integrates; widen the band "
-                            "period or use --backend cpu")
-        defines = program_defines(tf, mode, view, max_pieces=self._pieces, n_parts=int(n_parts))
-        stats.cells_drawn = int(self._keep.sum()) if defines else 0
+        A, t, to_local, cull_key, defines = self._prepare(tf, view, mode, n_parts, model, stats)
         if not defines or not stats.cells_drawn:
             return FramePlan({}, 0, None, np.zeros((0, 4), np.float32), view.rect, stats)
         order_key = self._sort(view, to_local, t, stats, preview)
@@ -492,3 +554,55 @@ class FramePlanner:
         uniforms = self._uniforms(tf, view, mode, int(n_parts), defines, A, t, to_local)
         stats.instances = self._n_instances
         return FramePlan(defines, self._n_instances, texture, uniforms, view.rect, stats)
+
+    # ------------------------------------------------------------------ the ray path
+    def choose(self, tf, view: View, *, method: str = "pt", mode: str = "analytic", model=None,
+               rays_available: bool = True) -> tuple:
+        """(method, why) for a frame: "pt" or "rays" (`bivar.plan.rays.choose_method`'s cost model for auto)."""
+        if method != "auto":
+            return choose_method(method, 0, 0.0, rays_available)
+        stats = FrameStats()
+        if mode == "1d" and tf.transfer1d is None:
+            return "pt", "auto: mode 1d without a 1D transfer function"
+        self._cull(tf, mode, stats)
+        A, t, _ = _affine(model)
+        if self._bounds is None:
+            points = np.asarray(self.mesh.points, float)
+            self._bounds = (points.min(axis=0), points.max(axis=0)) if len(points) else (np.zeros(3), np.zeros(3))
+        return choose_method(method, int(self._keep.sum()), covered_pixels(*self._bounds, view, A, t),
+                             rays_available)
+
+    def plan_rays(self, tf: TransferFunction, view: View, *, mode: str = "analytic", n_parts: int = 10,
+                  model=None, stats: FrameStats | None = None) -> RayPlan:
+        """Plan one frame of the ray caster; the same checks and errors as `plan`. No sort, no per-view pack."""
+        stats = stats if stats is not None else FrameStats()
+        A, t, to_local, cull_key, defines = self._prepare(tf, view, mode, n_parts, model, stats)
+        tables = self.rays
+        if not defines:
+            return RayPlan({}, tables, None, np.zeros((0, 4), np.float32), -1, view.rect, stats)
+        defines = dict(defines, RAY_CAST=True)
+        clock = time.perf_counter()
+        mask_key = (cull_key, "WIDGET_MASK" in defines)
+        mask = None
+        if mask_key != self._ray_mask_key:
+            keep = self._keep.astype(np.int32)
+            mask = keep * self._mask.astype(np.int32) if "WIDGET_MASK" in defines else keep
+            self._ray_mask_key = mask_key
+        stats.seconds["pack"] = time.perf_counter() - clock
+        eye = to_local @ (np.asarray(view.position, float) - t) - self.cells.origin
+        eye_cell = -1
+        if not view.is_ortho:
+            key = tuple(np.round(eye, 12))
+            if key != self._eye_key:
+                self._eye_key, self._eye_cell = key, tables.locate(eye, 1e-6 * self.cells.diagonal)
+            eye_cell = self._eye_cell
+        # The entry layers' depth range: the farthest view depth of the mesh; the slacks (a few float32
+        # ulps of the mesh's size): a boundary crossing's distance outside its cell, a re-entry behind
+        # the exit point, and exits that tie (z is a world distance along the view axis).
+        scale = float(np.linalg.norm(A, 2))
+        reach = float(np.linalg.norm(A @ self.cells.origin + t - np.asarray(view.position, float))) \
+            + 0.5 * self.cells.diagonal * scale
+        rays = (1.01 * reach, 4e-6 * self.cells.diagonal, 1e-5 * self.cells.diagonal * scale,
+                1e-7 * self.cells.diagonal * scale)
+        uniforms = self._uniforms(tf, view, mode, int(n_parts), defines, A, t, to_local, rays=rays)
+        return RayPlan(defines, tables, mask, uniforms, eye_cell, view.rect, stats)

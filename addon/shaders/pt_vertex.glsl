@@ -29,17 +29,8 @@ const int STRIP_CORNER[6] = int[6](0, 1, 3, 2, 0, 1);
 #define COVER_PX 0.03125   // outline margin in pixels (> the rasterizer's 1/256 px snapping)
 #endif
 
-vec4 clip_position(vec3 p)
-{
-    vec3 v = u_to_world * (p - u_eye);
-    float depth = dot(v, u_forward);
-#ifdef ORTHO
-    return vec4(dot(v, u_right) * u_proj.x, dot(v, u_up) * u_proj.y, 0.0, 1.0);
-#else
-    // z = depth - 2 near: clipped exactly where depth < near, never at the far side.
-    return vec4(dot(v, u_right) * u_proj.x, dot(v, u_up) * u_proj.y, depth - 2.0 * u_near, depth);
-#endif
-}
+// clip_position: camera_ray.glsl
+#include "camera_ray.glsl"
 
 float cross2(vec2 a, vec2 b)
 {

@@ -23,7 +23,7 @@ from bivar.core.camera import Camera, load_camera
 from bivar.core.errors import BivarError
 from bivar.core.render import image_error, render_cpu
 from bivar.core.transfer import load_transfer_function
-from support import SAMPLES, grid_mesh, make_tf as tf
+from support import SAMPLES, T1D, WIDGETS, grid_mesh, make_tf as tf
 
 @pytest.fixture(scope="module")
 def grid(gl):
@@ -31,15 +31,6 @@ def grid(gl):
     return mesh, gl.GLRenderer(mesh)
 
 
-WIDGETS = {
-    "box": {"type": "box", "s": [0.2, 0.9], "g": [0.0, 5.0], "color": [1, 0.5, 0.1], "opacity": 2.0},
-    "gaussian": {"type": "gaussian", "center": [0.6, 1.3], "sigma": [0.1, 0.3], "color": [0.2, 0.6, 1], "opacity": 8.0},
-    "triangle_bands": {"type": "triangle_bands", "s": [0.0, 1.5], "g": [0.0, 9.0], "period": 0.1, "phase": 0.05,
-                       "half_width": 0.02, "color": [1, 1, 1], "opacity": 20.0},
-    "sine_bands": {"type": "sine_bands", "s": [0.0, 1.5], "g": [0.0, 9.0], "period": 0.1, "phase": 0.0,
-                   "half_width": 0.05, "color": [0.9, 0.2, 0.2], "opacity": 5.0},
-}
-T1D = {"s": [0.0, 0.5, 1.0], "rgba": [[0, 0, 0, 0], [1, 0.4, 0, 4], [1, 1, 1, 0]]}
 PERSP = Camera([2.5, -1.7, 1.9], [0.5, 0.5, 0.5], [0, 0, 1], fov_y=40.0, width=48, height=40)
 INSIDE = Camera([0.45, 0.4, 0.42], [1.0, 0.9, 0.6], [0, 0, 1], fov_y=70.0, width=40, height=40)
 # Rays in the grid's diagonal face planes and along its edges (exact tie rules).
@@ -340,15 +331,23 @@ def test_cli_gl_backend(gl, tmp_path):
     subprocess.run(args + ["--backend", "cpu", "--out", str(tmp_path / "cpu.npy")], check=True, capture_output=True)
     run = subprocess.run(args + ["--out", str(tmp_path / "gl.npy"), "--reference", str(tmp_path / "cpu.npy")],
                          check=True, capture_output=True, text=True)
-    assert "backend gl" in run.stdout and "order mpvo" in run.stdout
+    assert "backend gl" in run.stdout and "method pt (asked for), order mpvo" in run.stdout
     check(np.load(tmp_path / "gl.npy"), np.load(tmp_path / "cpu.npy"), 2e-6, 1e-4)
+    run = subprocess.run(args + ["--method", "rays", "--out", str(tmp_path / "rays.npy"),
+                                 "--stats-json", str(tmp_path / "stats.json")], check=True, capture_output=True, text=True)
+    assert "method rays (asked for)" in run.stdout
+    frames = json.loads((tmp_path / "stats.json").read_text())["frames"]
+    assert [(f["method"], f["method_reason"]) for f in frames] == [("rays", "asked for")]
+    check(np.load(tmp_path / "rays.npy"), np.load(tmp_path / "cpu.npy"), 2e-6, 1e-4)
 
 
 # ---------------------------------------------------------------------------
 # Dense bands: no segment is cut short
 
-def test_dense_bands_are_integrated_exactly(gl, grid):
-    """Bands 1/50 of a cell's value range: every segment has far more than 64 pieces, all integrated.
+@pytest.mark.parametrize("method", ["pt", "rays"])
+def test_dense_bands_are_integrated_exactly(gl, grid, method):
+    """Bands 1/50 of a cell's value range: every segment has far more than 64 pieces, all integrated,
+    by either path (they share the integration GLSL).
 
     Before the planner bounded the pieces per segment, the pass cut every
     segment at 64 pieces (max abs error 0.10 on such a case).
@@ -362,8 +361,8 @@ def test_dense_bands_are_integrated_exactly(gl, grid):
              "half_width": 0.3 * period, "color": [0.3, 1.0, 0.6], "opacity": 0.4}
     t = tf([bands, WIDGETS["gaussian"]])
     stats = gl.GLStats()
-    image = renderer.render(t, PERSP, stats=stats)
-    assert stats.max_pieces >= 256                     # the bound the program was compiled for
+    image = renderer.render(t, PERSP, stats=stats, method=method)
+    assert stats.method == method and stats.max_pieces >= 256                     # the bound the program was compiled for
     ref = render_cpu(mesh, t, PERSP)
     assert ref[..., 3].max() > 0.3
     err = check(image, ref, 2e-5, 2e-4)

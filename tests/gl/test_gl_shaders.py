@@ -92,7 +92,7 @@ def test_explain_maps_file_numbers():
 
 def test_shader_files_declare_no_interface():
     """No shader file declares uniforms, samplers or varyings: bivar.plan.interface declares them once."""
-    for path in [*shader_dir().glob("*.glsl"), *shader_dir().glob("pt.*")]:
+    for path in [*shader_dir().glob("*.glsl"), *shader_dir().glob("pt.*"), *shader_dir().glob("rays_*.*")]:
         code = "\n".join(l.split("//")[0] for l in path.read_text().splitlines())
         assert not re.search(r"^\s*(uniform|in|out|flat)\s", code, re.M), path.name
         assert "#version" not in code, path.name
@@ -172,7 +172,7 @@ def test_compile_error_names_the_file(ctx):
 
     vert, frag = build_sources({"MODE_1D": True, "N_KNOTS": 2, "NEEDS_FB_TABLE": True, "FB_N": 16, "FB_K": 2.0,
                                 "CELLS_PER_ROW": 1024, "CELL_TEXELS": 13})
-    frag.text = frag.text.replace("float field_at(vec4 f, vec3 x)\n{", "float field_at(vec4 f, vec3 x)\n{ undefined_name;")
+    frag.text = frag.text.replace("inout float l_in, inout float l_out)\n{", "inout float l_in, inout float l_out)\n{ undefined_name;")
     with ctx, pytest.raises(ShaderError, match=r"pt_fragment\.glsl:\d+"):
         _compile(ctx, vert, frag)
 

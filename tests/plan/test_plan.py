@@ -122,3 +122,58 @@ def test_more_widgets_than_mask_bits_still_cull_conservatively(planner):
     plan = planner.plan(tf([far] * 70 + [BOX]), view)      # the only visible widget is the 71st
     alone = planner.plan(tf([BOX]), view)
     assert "WIDGET_MASK" not in plan.defines and plan.n_instances == alone.n_instances > 0
+
+
+# ---------------------------------------------------------------------------
+# The ray path's tables and the choice between the paths
+
+def test_ray_tables_neighbours_are_mutual_and_share_their_plane(planner):
+    """Across every face with a neighbour, the neighbour's slot points back and holds the exactly
+    negated plane (both cells compute the same crossing, bit for bit); the faces without one are the
+    mesh's boundary."""
+    tables = planner.rays
+    nb = tables.geo[:, 16:].view(np.int32)
+    has = nb >= 0
+    cell, face = np.divmod(nb[has], 4)
+    assert np.array_equal(nb[cell, face], np.nonzero(has.ravel())[0])
+    planes = tables.geo[:, :16].reshape(-1, 4, 4)
+    here = np.nonzero(has.ravel())[0]
+    assert np.array_equal(planes.reshape(-1, 4)[here], -planes[cell, face])
+    assert tables.n_faces == planner.cells.adjacency.n_boundary_faces == 6 * 2 * 4 * 4   # a 4^3 grid's surface
+    assert len(tables.faces) == 3 * tables.n_faces
+    assert planner.rays is tables                 # built once
+
+
+def test_locate_finds_the_cell_around_a_point(planner):
+    tables = planner.rays
+    origin = planner.cells.origin
+    rng = np.random.default_rng(3)
+    for point in rng.uniform(0.01, 0.99, (20, 3)):
+        cell = tables.locate(point - origin, 1e-9)
+        assert cell >= 0
+        planes = tables.planes[cell].astype(np.float64)
+        assert (planes[:, :3] @ (point - origin) + planes[:, 3]).min() >= -1e-6
+    assert tables.locate(np.array([2.0, 0.5, 0.5]) - origin, 1e-9) == -1
+
+
+def test_choose_method_cost_model():
+    from bivar.plan.rays import RAYS_CELLS_PER_PIXEL, choose_method
+
+    assert choose_method("pt", 10 ** 6, 10.0, True) == ("pt", "asked for")
+    assert choose_method("rays", 1, 1e6, True) == ("rays", "asked for")
+    assert choose_method("auto", int(2 * RAYS_CELLS_PER_PIXEL * 1000), 1000.0, True)[0] == "rays"
+    assert choose_method("auto", int(0.5 * RAYS_CELLS_PER_PIXEL * 1000), 1000.0, True)[0] == "pt"
+    method, why = choose_method("auto", 10 ** 6, 1000.0, False)
+    assert method == "pt" and "compute shaders" in why
+    with pytest.raises(ValueError, match="unknown method"):
+        choose_method("fast", 1, 1.0, True)
+
+
+def test_ray_plan_mask_only_when_the_culling_changes(planner):
+    view = View.from_camera(CAMERA)
+    first = planner.plan_rays(tf([BOX]), view)
+    assert first.defines["RAY_CAST"] and first.mask is not None and first.eye_cell == -1
+    assert planner.plan_rays(tf([dict(BOX, color=[0, 1, 0])]), view).mask is None   # colour only
+    assert planner.plan_rays(tf([dict(BOX, s=[0.3, 0.9])]), view).mask is not None   # a new range
+    inside = View.from_camera(Camera([0.45, 0.4, 0.42], [1.0, 0.9, 0.6], [0, 0, 1], fov_y=70.0, width=8, height=8))
+    assert planner.plan_rays(tf([BOX]), inside).eye_cell >= 0

@@ -1,0 +1,221 @@
+"""The ray-casting path on moderngl (OpenGL 4.3: compute shaders and storage buffers).
+
+What to draw comes from `bivar.plan.FramePlanner.plan_rays` (the per-mesh
+`bivar.plan.rays.RayTables`, the culling mask, the uniform block, the
+program variant); the shaders are addon/shaders/rays_*, declared by
+`bivar.plan.interface.ray_declarations`. Per frame:
+
+1. entry layers: the mesh's boundary faces are rasterized into an R32F (z)
+   + R32I (face) target with a depth test, once per layer; layer k keeps each
+   pixel's nearest entry beyond layer k-1's. Peeling stops at the first
+   empty layer (an occlusion query); each layer is copied into two storage
+   buffers (GPU to GPU);
+2. the walk: one compute invocation per pixel (``rays_walk.glsl``) writes
+   the premultiplied RGBA into an RGBA32F image, and counts in a small
+   buffer the rays it lost (refused here, never drawn silently wrong) and
+   the cells visited.
+
+A context without OpenGL 4.3 has no ray path (`available` is False).
+"""
+from __future__ import annotations
+
+import json
+import time
+
+import numpy as np
+
+from ..plan import interface
+from ..shaderlib import ShaderError, assemble
+
+PREAMBLE = "#version 430 core"
+#: Entry layers peeled at most per frame: each is one raster pass over the boundary faces; a ray
+#: re-entering the mesh more often than this is not drawn (the frame is refused, by name).
+MAX_LAYERS = 64
+
+
+def build_ray_sources(defines: dict) -> tuple:
+    """(entry vertex, entry fragment, walk) `ShaderSource` of a program variant for GLSL 4.3."""
+    return tuple(assemble(name, preamble=PREAMBLE, defines=defines,
+                          declarations=interface.ray_declarations(program, defines))
+                 for name, program in (("rays_entry.vert", "entry_vertex"), ("rays_entry.frag", "entry_fragment"),
+                                       ("rays_walk.comp", "walk")))
+
+
+class GLRayCaster:
+    """The ray path for one `GLRenderer` (its context, its planner)."""
+
+    def __init__(self, renderer):
+        self.renderer = renderer
+        self.ctx = renderer.ctx
+        self._active = renderer._active
+        self._programs = {}
+        self._buffers = None
+        self._size = None
+        self._targets = ()
+
+    @property
+    def available(self) -> bool:
+        with self._active:
+            return self.ctx.version_code >= 430
+
+    def _program(self, defines):
+        key = json.dumps(defines, sort_keys=True)
+        if key not in self._programs:
+            vert, frag, comp = build_ray_sources(defines)
+            with self._active:
+                try:
+                    entry = self.ctx.program(vertex_shader=vert.text, fragment_shader=frag.text)
+                except Exception as error:   # moderngl.Error: the compiler log
+                    raise ShaderError("ray entry program: compile/link failed:\n"
+                                      + frag.explain(vert.explain(str(error)))) from None
+                try:
+                    walk = self.ctx.compute_shader(comp.text)
+                except Exception as error:
+                    raise ShaderError("ray walk program: compile failed:\n" + comp.explain(str(error))) from None
+                self._programs[key] = (entry, walk)
+        return self._programs[key]
+
+    def _upload_tables(self, tables):
+        if self._buffers is None or self._buffers["tables"] is not tables:
+            self._release_buffers()
+            ctx = self.ctx
+            faces = tables.faces if tables.n_faces else np.zeros(3, tables.faces.dtype)
+            self._buffers = {"tables": tables, "geo": ctx.buffer(tables.geo.tobytes()),
+                             "fld": ctx.buffer(tables.fields.tobytes()),
+                             "mask": ctx.buffer(reserve=4 * max(tables.n_cells, 1)),
+                             "faces": ctx.buffer(faces.tobytes()), "report": ctx.buffer(reserve=8),
+                             "vao": {}}
+            self.renderer.planner._ray_mask_key = None   # a new mask buffer: the next plan sends the mask
+
+    def _release_buffers(self):
+        if self._buffers is not None:
+            for vao in self._buffers["vao"].values():
+                vao.release()
+            for name in ("geo", "fld", "mask", "faces", "report"):
+                self._buffers[name].release()
+            self._buffers = None
+
+    def _layer_targets(self, width, height):
+        if self._size != (width, height):
+            old = self._targets   # released after the new ones exist: moderngl re-binds the last framebuffer
+            ctx = self.ctx
+            z = [ctx.texture((width, height), 1, dtype="f4") for _ in range(2)]
+            face = [ctx.texture((width, height), 1, dtype="i4") for _ in range(2)]
+            for tex in z + face:
+                tex.filter = (0x2600, 0x2600)   # NEAREST (texelFetch)
+            depth = ctx.depth_renderbuffer((width, height))
+            fbos = [ctx.framebuffer(color_attachments=[z[k], face[k]], depth_attachment=depth) for k in range(2)]
+            image = ctx.texture((width, height), 4, dtype="f4")
+            self._layer = {"z": z, "fbo": fbos, "image": image, "query": ctx.query(samples=True),
+                           "entry_z": ctx.buffer(reserve=4 * MAX_LAYERS * width * height),
+                           "entry_face": ctx.buffer(reserve=4 * MAX_LAYERS * width * height)}
+            self._targets = (*z, *face, depth, *fbos, image, self._layer["entry_z"], self._layer["entry_face"])
+            self._size = (width, height)
+            fbos[0].use()
+            for obj in old:
+                obj.release()
+            _ = ctx.error   # a re-bind of a released framebuffer is not this frame's error
+        return self._layer
+
+    def render(self, plan, fb_table, ubo) -> np.ndarray:
+        """Draw a `RayPlan` whose uniforms are in `ubo`; (h, w, 4) float32, row 0 at the top."""
+        import moderngl
+
+        from .renderer import GLRenderError
+
+        stats = plan.stats
+        _, _, width, height = plan.rect
+        if plan.empty:
+            return np.zeros((height, width, 4), np.float32)
+        entry, walk = self._program(plan.defines)
+        clock = time.perf_counter()
+        with self._active:
+            ctx = self.ctx
+            _ = ctx.error   # errors of earlier GL users of this context are not ours
+            self._upload_tables(plan.tables)
+            buffers = self._buffers
+            if plan.mask is not None:
+                buffers["mask"].write(np.ascontiguousarray(plan.mask, np.int32).tobytes())
+            buffers["report"].write(np.zeros(2, np.uint32).tobytes())
+            layer = self._layer_targets(width, height)
+            stats.seconds["upload"] = time.perf_counter() - clock
+
+            clock = time.perf_counter()
+            ubo.bind_to_uniform_block(0)
+            buffers["geo"].bind_to_storage_buffer(interface.RAY_BUFFER_BINDING["cell_geo"])
+            key = id(entry)
+            if key not in buffers["vao"]:
+                fmt = " ".join(f for _, _, f in interface.RAY_ENTRY_ATTRIBUTES)
+                names = [n for n, _, _ in interface.RAY_ENTRY_ATTRIBUTES]
+                buffers["vao"][key] = ctx.vertex_array(entry, [(buffers["faces"], fmt, *names)])
+            vao = buffers["vao"][key]
+            ctx.enable(moderngl.DEPTH_TEST)
+            ctx.disable(moderngl.BLEND | moderngl.CULL_FACE)
+            ctx.depth_func = "<"
+            pixels = width * height
+            no_face = np.full(pixels, -1, np.int32).tobytes()
+            layers = 0
+            if plan.tables.n_faces:
+                for k in range(MAX_LAYERS + 1):
+                    fbo = layer["fbo"][k % 2]
+                    fbo.use()
+                    fbo.viewport = (0, 0, width, height)
+                    # z beyond every entry (a pixel without one this layer stays without one), face -1.
+                    fbo.clear(3.0e38, 0.0, 0.0, 0.0, depth=1.0)
+                    fbo.color_attachments[1].write(no_face)
+                    entry["u_peel"].value = int(k > 0)
+                    if k > 0:
+                        layer["z"][(k - 1) % 2].use(location=interface.RAY_PREV_LAYER[1])
+                    with layer["query"]:
+                        vao.render(moderngl.TRIANGLES)
+                    if layer["query"].samples == 0:
+                        break
+                    if k == MAX_LAYERS:
+                        raise GLRenderError(f"the ray path peels at most {MAX_LAYERS} entry layers and a ray here "
+                                            "enters the mesh more often; use --method pt")
+                    fbo.read_into(layer["entry_z"], components=1, attachment=0, dtype="f4", write_offset=4 * k * pixels)
+                    fbo.read_into(layer["entry_face"], components=1, attachment=1, dtype="i4",
+                                  write_offset=4 * k * pixels)
+                    layers += 1
+            ctx.disable(moderngl.DEPTH_TEST)
+            ctx.finish()
+            stats.seconds["entry"] = time.perf_counter() - clock
+
+            clock = time.perf_counter()
+            for name, buf in (("cell_field", buffers["fld"]), ("cell_mask", buffers["mask"]),
+                              ("entry_z", layer["entry_z"]), ("entry_face", layer["entry_face"]),
+                              ("ray_report", buffers["report"])):
+                buf.bind_to_storage_buffer(interface.RAY_BUFFER_BINDING[name])
+            layer["image"].bind_to_image(interface.RAY_IMAGE[1], read=False, write=True)
+            if plan.needs_fb_table:
+                fb_table.use(location=interface.SAMPLER_BINDING["fb_table"])
+            walk["u_layers"].value = layers
+            walk["u_eye_cell"].value = int(plan.eye_cell)
+            ctx.memory_barrier()
+            walk.run(-(-width // interface.RAY_LOCAL_SIZE[0]), -(-height // interface.RAY_LOCAL_SIZE[1]))
+            ctx.memory_barrier()
+            ctx.finish()
+            stats.seconds["walk"] = time.perf_counter() - clock
+            clock = time.perf_counter()
+            raw = layer["image"].read()
+            lost, visited = np.frombuffer(buffers["report"].read(), np.uint32)
+            gl_error = ctx.error
+        stats.ray_layers, stats.cells_visited = layers, int(visited)
+        if gl_error != "GL_NO_ERROR":
+            raise GLRenderError(f"OpenGL reported {gl_error} during the ray path's frame; use --method pt")
+        if lost:
+            raise GLRenderError(f"the ray path lost {int(lost)} rays (a walk that made no progress); "
+                                "this image is not exact: use --method pt and report this")
+        image = np.frombuffer(raw, np.float32).reshape(height, width, 4)[::-1].copy()
+        stats.seconds["readback"] = time.perf_counter() - clock
+        return image
+
+    def release(self):
+        with self._active:
+            self._release_buffers()
+            for obj in self._targets:
+                obj.release()
+            for entry, walk in self._programs.values():
+                entry.release()
+                walk.release()
+        self._targets, self._size, self._programs = (), None, {}

@@ -1,0 +1,165 @@
+"""Per-mesh tables of the ray-casting path, the eye's cell, and the choice between the two paths.
+
+The ray caster (addon/shaders/rays_*.glsl) walks each pixel's ray through
+the cells by their face neighbours. What it reads per cell is built here
+once per mesh, vectorized, from the `CellTable` the projected-tetrahedra
+pass uses (the same planes, the same fields), and cached on the planner:
+
+- ``geo`` (m, 20) float32: the 4 inward face planes (as the cell records) and
+  4 int32 (stored as their bits) ``4 * neighbour + neighbour's face`` across
+  each face, -1 where there is none (the mesh's boundary, a degenerate cell,
+  or a seam face with more than one partner): all the walk reads per visited
+  cell;
+- ``fields`` (m, 24) float32: P0 and the 5 linear fields (read only for the
+  cells that integrate);
+- ``faces``: the boundary faces as triangles (3 vertices: this corner, the
+  other two, and ``4 * cell + face``), rasterized per frame to find where
+  rays enter the mesh;
+- cell bounding boxes, for locating the eye.
+
+`choose_method` is the cost model of ``method="auto"``.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from .cells import CellTable
+
+#: Per cell: 4 planes + 4 neighbour slots (the walk), P0 + 5 fields (the integration).
+GEO_FLOATS, FIELD_FLOATS = 20, 24
+FACE_VERTEX = np.dtype([("p", "f4", 3), ("q", "f4", 3), ("r", "f4", 3), ("face", "i4")])
+_OTHERS = np.array([[1, 2, 3], [0, 2, 3], [0, 1, 3], [0, 1, 2]])
+
+METHODS = ("pt", "rays", "auto")
+#: auto picks rays when the visible cells exceed this many per covered pixel (see `choose_method`).
+RAYS_CELLS_PER_PIXEL = 0.5
+
+
+@dataclass
+class RayTables:
+    """What the ray caster uploads once per mesh (module docstring)."""
+
+    geo: np.ndarray
+    fields: np.ndarray
+    faces: np.ndarray          # (3 * n_faces,) FACE_VERTEX
+    n_faces: int
+    lo: np.ndarray             # (m, 3) float32 cell bounding boxes (cell frame)
+    hi: np.ndarray
+    planes: np.ndarray         # (m, 4, 4) float32 view of the records' planes
+    drawable: np.ndarray
+    seconds: float
+
+    @property
+    def n_cells(self) -> int:
+        return len(self.geo)
+
+    def locate(self, point, tolerance: float) -> int:
+        """A drawable cell containing `point` (cell frame) within `tolerance` (a distance), or -1.
+
+        The cell whose nearest face is farthest from the point wins (the point
+        is on a face or an edge: any of its cells starts the walk as well).
+        """
+        p = np.asarray(point, np.float32)
+        near = np.nonzero(self.drawable & (self.lo <= p + tolerance).all(axis=1)
+                          & (self.hi >= p - tolerance).all(axis=1))[0]
+        if len(near) == 0:
+            return -1
+        pl = self.planes[near].astype(np.float64)
+        depth = (pl[:, :, :3] @ np.asarray(point, np.float64) + pl[:, :, 3]).min(axis=1)
+        best = int(np.argmax(depth))
+        return int(near[best]) if depth[best] >= -tolerance else -1
+
+
+def neighbour_slots(cells: CellTable) -> np.ndarray:
+    """(m, 4) int32 ``4 * neighbour + its face`` across each face (-1: none).
+
+    From the adjacency's arcs (shared faces and seam pairs) and their local
+    faces (`CellTable.arc_faces`). A face slot claimed by more than one arc
+    (a seam face with several partners) stays -1: the walk goes on there at
+    the next entry into the mesh, as at the boundary.
+    """
+    m = cells.n_cells
+    adj = cells.adjacency
+    a, b = np.asarray(adj.a, np.int64), np.asarray(adj.b, np.int64)
+    ka, kb = (cells.arc_faces[:, k].astype(np.int64) for k in (0, 1))
+    slot = np.concatenate([a * 4 + ka, b * 4 + kb])
+    other = np.concatenate([b * 4 + kb, a * 4 + ka])
+    count = np.bincount(slot, minlength=4 * m)
+    unique = count[slot] == 1
+    nb = np.full(4 * m, -1, np.int32)
+    nb[slot[unique]] = other[unique]
+    return nb.reshape(m, 4)
+
+
+def build_ray_tables(cells: CellTable) -> RayTables:
+    clock = time.perf_counter()
+    rec = cells.records
+    m = cells.n_cells
+    nb = neighbour_slots(cells)
+    geo = np.empty((m, GEO_FLOATS), np.float32)
+    geo[:, :16] = rec[:, 12:28]
+    geo[:, 16:] = nb.view(np.float32)
+    fields = np.empty((m, FIELD_FLOATS), np.float32)
+    fields[:, :3] = rec[:, :3]
+    fields[:, 3] = 0.0
+    fields[:, 4:] = rec[:, 28:48]
+    pos = rec[:, :12].reshape(m, 4, 3)
+    lo = np.minimum(np.minimum(pos[:, 0], pos[:, 1]), np.minimum(pos[:, 2], pos[:, 3]))
+    hi = np.maximum(np.maximum(pos[:, 0], pos[:, 1]), np.maximum(pos[:, 2], pos[:, 3]))
+    cell, k = np.nonzero((nb < 0) & cells.drawable[:, None])
+    tri = pos[cell[:, None], _OTHERS[k]]                                   # (f, 3, 3)
+    faces = np.empty((len(cell), 3), FACE_VERTEX)
+    for corner in range(3):
+        faces["p"][:, corner] = tri[:, corner]
+        faces["q"][:, corner] = tri[:, (corner + 1) % 3]
+        faces["r"][:, corner] = tri[:, (corner + 2) % 3]
+    faces["face"] = (4 * cell + k).astype(np.int32)[:, None]
+    return RayTables(geo, fields, faces.reshape(-1), len(cell), lo, hi, rec[:, 12:28].reshape(m, 4, 4),
+                     cells.drawable, time.perf_counter() - clock)
+
+
+def covered_pixels(lo, hi, view, A, t) -> float:
+    """Pixels of the view's region that the box [lo, hi] (mesh frame) can cover (its projected corners' box)."""
+    corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+    world = corners @ np.asarray(A, float).T + t - np.asarray(view.position, float)
+    forward, right, up = view.basis()
+    depth, x, y = world @ forward, world @ right, world @ up
+    x0, y0, w, h = view.rect
+    if not view.is_ortho:
+        if (depth <= 0).any():       # the eye inside the box, or beside it: the whole region
+            return float(w * h)
+        x, y = x / depth, y / depth
+    sx, sy = view.proj
+    px = (x * sx + 1.0) * 0.5 * view.width
+    py = (y * sy + 1.0) * 0.5 * view.height
+    cw = max(0.0, min(px.max(), x0 + w) - max(px.min(), x0))
+    ch = max(0.0, min(py.max(), y0 + h) - max(py.min(), y0))
+    return cw * ch
+
+
+def choose_method(method: str, cells_drawn: int, pixels: float, rays_available: bool) -> tuple:
+    """(method that runs, why): the cost model of ``auto``.
+
+    Projected tetrahedra cost a sort and a vertex stage per visible cell
+    every view, plus their fragments; the ray caster costs the pixels times
+    the cells each ray crosses, and nothing per cell that no ray reaches. On
+    llvmpipe (the prototype, 512x512: Blunt Fin 225k cells over ~1.5e5
+    covered pixels, rays 0.9x of PT's time; a 1M-cell grid, rays 0.29x) they
+    break even near one visible cell per two covered pixels, so auto takes
+    rays when cells_drawn > RAYS_CELLS_PER_PIXEL * covered pixels.
+    """
+    if method not in METHODS:
+        raise ValueError(f"unknown method {method!r}; expected one of {', '.join(METHODS)}")
+    if method == "pt":
+        return "pt", "asked for"
+    if method == "rays":
+        return "rays", "asked for"
+    ratio = cells_drawn / max(pixels, 1.0)
+    if not rays_available:
+        return "pt", "auto: this context has no compute shaders (OpenGL 4.3) for the ray path"
+    if ratio > RAYS_CELLS_PER_PIXEL:
+        return "rays", f"auto: {cells_drawn:,} visible cells over {pixels:,.0f} covered pixels ({ratio:.2f} per pixel > {RAYS_CELLS_PER_PIXEL})"
+    return "pt", f"auto: {cells_drawn:,} visible cells over {pixels:,.0f} covered pixels ({ratio:.2f} per pixel <= {RAYS_CELLS_PER_PIXEL})"

@@ -1,0 +1,2 @@
+// Ray caster, entry faces, vertex program (declarations: bivar/plan/interface.py).
+#include "rays_entry_vertex.glsl"

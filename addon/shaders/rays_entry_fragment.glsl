@@ -1,0 +1,44 @@
+// Ray caster, entry faces, fragment stage: keeps a boundary face where the
+// pixel's exact ray (camera_ray.glsl) enters its cell by it: the face's
+// plane is crossed inwards, at a point within u_entry_slack of the cell's
+// other three planes (a ray through an edge or a corner of the boundary
+// reaches both faces there, in float32), and, for a plane the ray runs in
+// (parallel), on its inner side by the exact tie rule of the PT pass and the
+// CPU reference (a ray in a boundary face's plane is inside only where the
+// inward normal is lexicographically positive). Writes the crossing's z and the
+// face (4 * cell + face). Layer k of a depth peel keeps the nearest entry
+// beyond layer k-1's (the depth test picks the nearest; the comparison with
+// the previous layer is exact, the same float from the same plane).
+// Depth: the view depth (u_ray_depth + z) over [-u_ray_lmax, u_ray_lmax]:
+// orthographic rays start on the eye's plane, and enter the mesh behind it
+// when the eye is inside (the walk then integrates only from l = 0).
+// Expects: flat in int v_face, the geo[] records, sampler2D prev_z,
+// int u_peel, outputs entry_out_z, entry_out_face; u_origin and what
+// camera_ray.glsl needs.
+#include "camera_ray.glsl"
+
+void main()
+{
+    vec2 pixel = gl_FragCoord.xy + u_origin;
+    CameraRay r = camera_ray(pixel);
+    int cell = v_face >> 2, face = v_face & 3;
+    vec4 pf = geo[cell].plane[face];
+    float slope = dot(pf.xyz, r.w);
+    if (!(slope > 0.0)) discard;    // the ray does not enter the cell by this face
+    float z = -(pf.w + dot(pf.xyz, r.Q)) / slope;
+    vec3 x = r.Q + z * r.w;
+    for (int k = 0; k < 4; ++k) {
+        vec4 p = geo[cell].plane[k];
+        if (k == face) continue;
+        if (dot(p.xyz, r.w) == 0.0) {
+            float h0 = p.w + dot(p.xyz, r.Q);
+            if (h0 < 0.0 || (h0 == 0.0 && !lex_positive(p.xyz))) discard;
+        } else if (dot(p.xyz, x) + p.w < -u_entry_slack) {
+            discard;
+        }
+    }
+    if (u_peel != 0 && z <= texelFetch(prev_z, ivec2(gl_FragCoord.xy), 0).x) discard;
+    entry_out_z = z;
+    entry_out_face = v_face;
+    gl_FragDepth = clamp(0.5 + 0.5 * (u_ray_depth + z) / u_ray_lmax, 0.0, 1.0);
+}

@@ -1,0 +1,121 @@
+// Ray caster, the walk (compute, one invocation per pixel of the region):
+// the pixel's ray (camera_ray.glsl) from its first cell (the eye's, or the
+// first entry layer's) through the face neighbours, front to back, each
+// cell's segment integrated and shaded by segment.glsl (the PT pass's).
+//
+// Watertight by construction: each step's segment starts where the last one
+// ended (z_cur) and ends at the cell's nearest exit crossing, so the ray's
+// length through the mesh is covered once, whatever rounding does at faces,
+// edges and vertices. The two cells of a face hold exactly negated planes
+// (bivar.plan.cells), so both compute the same crossing, bit for bit. Near a
+// vertex or an edge, several exits tie within rounding; the walk takes the
+// one the ray leaves fastest (most negative slope), which moves it to the
+// cell the ray occupies just past the tie point; should it pick a cell the
+// ray only grazes, that cell's segment has length ~0 and the fields (linear
+// per cell, continuous across faces) err by rounding only. A face without a
+// neighbour (the boundary, a hole, an ambiguous seam) goes on at the first
+// entry layer beyond the exit point (non-convex meshes re-enter).
+// A ray that exceeds MAX_STEPS, or stalls for MAX_STALLED steps at one point,
+// is counted in ray_report[0] (the backend refuses the image then).
+//
+// Expects: geo[], fld[], cell_mask[], entry_z[], entry_face[], ray_report[],
+// image out_color (the region), u_layers, u_eye_cell (-1: none; perspective
+// only), u_origin, u_reentry_slack, u_exit_tie; and what segment.glsl needs.
+int v_mask = 0;   // the cell's widget mask (what pt_vertex.glsl passes as a flat varying)
+#ifdef WIDGET_MASK
+bool widget_on(int i) { return ((v_mask >> i) & 1) != 0; }
+#else
+bool widget_on(int i) { return true; }
+#endif
+
+#include "segment.glsl"
+
+#ifndef MAX_STEPS
+#define MAX_STEPS 1048576
+#endif
+#ifndef MAX_STALLED
+#define MAX_STALLED 512     // cells in a row without progress (a vertex has a few dozen)
+#endif
+#ifndef RAY_T_MIN
+#define RAY_T_MIN 1e-7      // early termination: what is left can change the pixel by less
+#endif
+
+void main()
+{
+    ivec2 px = ivec2(gl_GlobalInvocationID.xy);
+    ivec2 size = imageSize(out_color);
+    if (px.x >= size.x || px.y >= size.y) return;
+    vec2 pixel = vec2(px) + 0.5 + u_origin;
+    CameraRay r = camera_ray(pixel);
+    float z_start, z_end;
+    ray_limits(r, pixel, z_start, z_end);
+    int npix = size.x * size.y, idx = px.y * size.x + px.x;
+
+    vec3 C = vec3(0.0);
+    float T = 1.0;
+    int cell = -1, k_in = -1, layer = -1;
+    float z_cur = -BV_INF;
+    if (u_eye_cell >= 0) {
+        cell = u_eye_cell;
+        z_cur = -u_ray_depth;   // l = 0, the eye
+    }
+    int steps = 0, stalled = 0;
+    bool lost = false;
+    for (;;) {
+        if (cell < 0) {
+            // The next entry into the mesh beyond z_cur (layers are sorted by z and dense).
+            for (int j = layer + 1; j < u_layers; ++j) {
+                int f = entry_face[j * npix + idx];
+                if (f < 0) break;
+                float z = entry_z[j * npix + idx];
+                if (z > z_cur - u_reentry_slack) {
+                    cell = f >> 2;
+                    k_in = f & 3;
+                    z_cur = max(z_cur, z);
+                    layer = j;
+                    break;
+                }
+            }
+            if (cell < 0) break;
+        }
+        if (++steps > MAX_STEPS) { lost = true; break; }
+        CellGeo c = geo[cell];
+        float t_exit = BV_INF, slope_exit = 0.0;
+        int k_exit = -1;
+        for (int k = 0; k < 4; ++k) {
+            if (k == k_in) continue;
+            float slope = dot(c.plane[k].xyz, r.w);
+            if (slope < 0.0) {
+                float t = -(c.plane[k].w + dot(c.plane[k].xyz, r.Q)) / slope;
+                if (t < t_exit - u_exit_tie || (t <= t_exit + u_exit_tie && slope < slope_exit)) {
+                    t_exit = t; slope_exit = slope; k_exit = k;
+                }
+            }
+        }
+        if (k_exit < 0) { lost = true; break; }   // no exit: not a tetrahedron (its normals span space)
+        float z_exit = max(t_exit, z_cur);
+        float a = max(z_cur, z_start), b = min(z_exit, z_end);
+        if (b > a) {
+            v_mask = cell_mask[cell];
+            if (v_mask != 0) {
+                CellField f = fld[cell];
+                vec3 rgb;
+                float alpha;
+                segment_color(r, f.anchor.xyz, f.lin[0], f.lin[1], f.lin[2], f.lin[3], f.lin[4], a, b, rgb, alpha);
+                C += T * rgb;
+                T *= 1.0 - alpha;
+                if (T < RAY_T_MIN) break;
+            }
+        }
+        if (z_exit >= z_end) break;
+        stalled = z_exit > z_cur ? 0 : stalled + 1;
+        if (stalled > MAX_STALLED) { lost = true; break; }
+        z_cur = z_exit;
+        int next = c.next[k_exit];
+        cell = next >= 0 ? next >> 2 : -1;
+        k_in = next >= 0 ? next & 3 : -1;
+    }
+    imageStore(out_color, px, vec4(C, 1.0 - T));
+    if (lost) atomicAdd(ray_report[0], 1u);
+    atomicAdd(ray_report[1], uint(steps));
+}

@@ -1,0 +1,215 @@
+"""The ray-casting path (method="rays") against the exact CPU reference, on the hard cases.
+
+Tolerances: the issue's accuracy target for the ray path, 1e-4 max abs in
+analytic and 1d, 1e-3 in approx (its parts approximate the integral by
+design; the CPU reference uses the same parts, so what is left is float32);
+measured values on llvmpipe are in the comments (1e-7..3e-5: float32
+rounding amplified by the steepest profile, as for the PT pass). The
+watertight checks compare a ray through a vertex, an edge or a face with
+rays 1e-6 beside it: the image changes by the field's gradient times 1e-6
+there (the test fields vary by O(1) per unit), so 1e-5 separates rounding
+from a cell counted twice or skipped (a whole cell: 0.05..0.6 here).
+"""
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from bivar.core.camera import Camera
+from bivar.core.mesh import build_mesh
+from bivar.core.render import image_error, render_cpu
+from support import T1D, WIDGETS, curved_field, grid_mesh, make_tf as tf
+
+EVERYWHERE = {"type": "box", "s": [-10, 10], "g": [-10, 100], "color": [1.0, 0.5, 0.25], "opacity": 1.0}
+TOL = {"analytic": 1e-4, "1d": 1e-4, "approx": 1e-3}
+PERSP = Camera([2.5, -1.7, 1.9], [0.5, 0.5, 0.5], [0, 0, 1], fov_y=40.0, width=48, height=40)
+INSIDE = Camera([0.45, 0.4, 0.42], [1.0, 0.9, 0.6], [0, 0, 1], fov_y=70.0, width=40, height=40)
+ORTHO_INSIDE = Camera([0.45, 0.4, 0.42], [1.0, 0.9, 0.6], [0, 0, 1], ortho_height=0.6, width=32, height=32)
+ORTHO_DIAG = Camera([3.0, 3.0, 3.0], [0.0, 0.0, 0.0], [0, 0, 1], ortho_height=1.6, width=32, height=32)
+
+
+def vertex_views(n: int) -> dict:
+    """Axis-aligned orthographic views of the n^3 grid whose 19 x 19 pixel centres are grid vertices
+    k/n (k = (n - 18)/2 ... (n + 18)/2): every ray runs along grid edges, through vertices, in face
+    planes, and the view lies inside the mesh (n > 18)."""
+    h = 19.0 / n
+    return {"z": Camera([0.5, 0.5, 3.0], [0.5, 0.5, 0.0], [0, 1, 0], ortho_height=h, width=19, height=19),
+            "x": Camera([3.0, 0.5, 0.5], [0.0, 0.5, 0.5], [0, 0, 1], ortho_height=h, width=19, height=19),
+            "y": Camera([0.5, -3.0, 0.5], [0.5, 0.0, 0.5], [0, 0, 1], ortho_height=h, width=19, height=19)}
+
+
+def beside(camera: Camera, distance: float = 1e-6) -> Camera:
+    """The same camera moved `distance` along a generic direction: every ray 1e-6 beside the original."""
+    step = distance * np.array([0.31, 0.74, 0.6]) / np.linalg.norm([0.31, 0.74, 0.6])
+    return dataclasses.replace(camera, position=np.asarray(camera.position) + step,
+                               target=np.asarray(camera.target) + step)
+
+
+@pytest.fixture(scope="module")
+def grid(gl):
+    mesh = grid_mesh()
+    return mesh, gl.GLRenderer(mesh)
+
+
+def rays(renderer, t, camera, **kwargs):
+    from bivar.plan import FrameStats
+
+    stats = FrameStats()
+    image = renderer.render(t, camera, method="rays", stats=stats, **kwargs)
+    assert stats.method == "rays" and stats.method_reason == "asked for"
+    return image, stats
+
+
+def check(image, ref, max_abs):
+    err = image_error(image, ref)
+    assert image.shape == ref.shape and image.dtype == np.float32
+    assert err["max_abs"] <= max_abs, err
+    return err
+
+
+@pytest.mark.parametrize("mode", ["analytic", "approx", "1d"])
+@pytest.mark.parametrize("camera", [PERSP, INSIDE, ORTHO_INSIDE, ORTHO_DIAG],
+                         ids=["perspective", "inside", "ortho-inside", "ortho-diagonal"])
+def test_all_widgets_every_camera(grid, mode, camera):
+    """Every widget type overlapping (F/B ramp and quadrature pieces), shading and silhouette; cameras
+    outside, inside (the eye's cell located on the CPU; orthographic rays entering behind the eye),
+    orthographic along face diagonals. measured: 2e-6..3e-5."""
+    mesh, renderer = grid
+    t = tf(list(WIDGETS.values()), transfer1d=T1D, shading={"ambient": 0.3, "diffuse": 0.5, "specular": 0.4,
+                                                            "shininess": 8.0}, silhouette={"power": 1.5})
+    ref = render_cpu(mesh, t, camera, mode=mode, n_parts=4)
+    assert ref[..., 3].max() > 0.1     # the case shows something
+    image, _ = rays(renderer, t, camera, mode=mode, n_parts=4)
+    check(image, ref, TOL[mode])
+
+
+@pytest.mark.parametrize("kind", list(WIDGETS))
+@pytest.mark.parametrize("emission", ["weighted", "paper"])
+def test_each_widget_type(grid, kind, emission):
+    mesh, renderer = grid
+    t = tf([WIDGETS[kind]], emission=emission)
+    ref = render_cpu(mesh, t, PERSP)
+    check(rays(renderer, t, PERSP)[0], ref, TOL["analytic"])   # measured <= 2.5e-5
+
+
+@pytest.mark.parametrize("axis", ["x", "y", "z"])
+@pytest.mark.parametrize("mode", ["analytic", "1d"])
+def test_rays_along_edges_through_vertices(gl, axis, mode):
+    """The issue's case: PT counts cells twice along rays through vertices there (0.32 in alpha at 35
+    of 361 pixels when this was written); the walk covers each ray's length once. measured: 1.4e-6."""
+    mesh = grid_mesh(20)
+    renderer = gl.GLRenderer(mesh)
+    camera = vertex_views(20)[axis]
+    t = tf([EVERYWHERE, WIDGETS["gaussian"]], transfer1d=T1D)
+    ref = render_cpu(mesh, t, camera, mode=mode)
+    assert ref[..., 3].max() > 0.5
+    check(rays(renderer, t, camera, mode=mode)[0], ref, TOL[mode])
+    renderer.release()
+
+
+@pytest.mark.parametrize("camera", [*vertex_views(20).values(), ORTHO_DIAG, PERSP],
+                         ids=["axis-x", "axis-y", "axis-z", "ortho-diagonal", "perspective"])
+def test_watertight(gl, camera):
+    """Rays through vertices, along edges and in shared faces give what rays 1e-6 beside them give."""
+    mesh = grid_mesh(20)
+    renderer = gl.GLRenderer(mesh)
+    t = tf([EVERYWHERE])
+    on, _ = rays(renderer, t, camera)
+    off, _ = rays(renderer, t, beside(camera))
+    assert on[..., 3].max() > 0.5
+    err = image_error(on, off)
+    assert err["max_abs"] <= 1e-5, err   # measured: 3e-7..1.7e-6
+    renderer.release()
+
+
+def test_slivers(gl):
+    """A layer of cells 1e-4 thick (slivers, nearly flat faces) between two ordinary ones."""
+    mesh = grid_mesh(4, z_axis=[0.0, 0.25, 0.5, 0.5001, 0.75, 1.0])
+    renderer = gl.GLRenderer(mesh)
+    t = tf(list(WIDGETS.values()), transfer1d=T1D)
+    for camera in (PERSP, ORTHO_DIAG):
+        for mode in ("analytic", "1d"):
+            ref = render_cpu(mesh, t, camera, mode=mode)
+            check(rays(renderer, t, camera, mode=mode)[0], ref, TOL[mode])   # measured <= 3e-5
+    renderer.release()
+
+
+def test_non_convex_mesh_with_holes(gl):
+    """Cells taken out of the grid (a tunnel through it and a pocket inside): rays leave and re-enter, the
+    walk goes on at the next entry layer; a perspective eye in the pocket starts from the entry layers."""
+    full = grid_mesh(6)
+    centroids = full.points[full.tets].mean(axis=1)
+    tunnel = (np.abs(centroids[:, 0] - 0.5) < 0.2) & (np.abs(centroids[:, 2] - 0.5) < 0.2)
+    pocket = np.linalg.norm(centroids - [0.3, 0.75, 0.7], axis=1) < 0.15
+    keep = ~(tunnel | pocket)
+    mesh = build_mesh(full.points, full.tets[keep], curved_field(full.points), scalar_name="f")
+    renderer = gl.GLRenderer(mesh)
+    t = tf(list(WIDGETS.values()), transfer1d=T1D)
+    across = Camera([0.5, -2.0, 0.5], [0.5, 0.5, 0.5], [0, 0, 1], fov_y=30.0, width=40, height=40)
+    in_pocket = Camera([0.3, 0.75, 0.7], [0.9, 0.2, 0.4], [0, 0, 1], fov_y=80.0, width=32, height=32)
+    ortho = Camera([0.5, 3.0, 0.5], [0.5, 0.0, 0.5], [0, 0, 1], ortho_height=1.2, width=32, height=32)
+    for camera in (across, in_pocket, ortho, PERSP):
+        for mode in ("analytic", "1d"):
+            ref = render_cpu(mesh, t, camera, mode=mode)
+            image, stats = rays(renderer, t, camera, mode=mode)
+            check(image, ref, TOL[mode])                 # measured <= 2e-5
+            assert stats.ray_layers >= 2                 # some rays re-entered
+    assert renderer.planner._eye_cell == -1              # the pocket's eye is in no cell
+    renderer.release()
+
+
+def test_opaque_segments_stop_early(grid):
+    """Opacity 1e3 per unit: rays saturate in their first cells and stop (fewer cell visits than rays
+    that see through), and the image is still the exact one."""
+    mesh, renderer = grid
+    clear = tf([dict(EVERYWHERE, opacity=0.01)])
+    opaque = tf([dict(EVERYWHERE, opacity=1000.0)])
+    _, seen_through = rays(renderer, clear, PERSP)
+    image, stopped = rays(renderer, opaque, PERSP)
+    check(image, render_cpu(mesh, opaque, PERSP), TOL["analytic"])
+    assert stopped.cells_visited < 0.5 * seen_through.cells_visited
+
+
+def test_view_range_and_regions(grid):
+    """A view range (clip start inside the mesh) and a region of the image, as the PT pass draws them."""
+    from bivar.plan import View
+
+    mesh, renderer = grid
+    t = tf(list(WIDGETS.values()))
+    view = View.from_camera(PERSP)
+    full, _ = rays(renderer, t, view)
+    x0, y0, w, h = 10, 5, 20, 17
+    tile, _ = rays(renderer, t, view.tile(x0, y0, w, h))
+    rows = slice(PERSP.height - y0 - h, PERSP.height - y0)
+    assert np.array_equal(tile, full[rows, x0:x0 + w])
+    pt = renderer.render(t, dataclasses.replace(view, view_range=(3.4, 3.9)))
+    ranged, _ = rays(renderer, t, dataclasses.replace(view, view_range=(3.4, 3.9)))
+    assert 0 < ranged[..., 3].max() < full[..., 3].max()
+    check(ranged, pt, TOL["analytic"])
+
+
+def test_tables_built_once_and_kept(grid):
+    """The per-mesh tables are the planner's, reused across views, widget edits and modes."""
+    mesh, renderer = grid
+    rays(renderer, tf([WIDGETS["box"]]), PERSP)
+    tables = renderer.planner.rays
+    rays(renderer, tf([WIDGETS["gaussian"]]), ORTHO_DIAG)
+    rays(renderer, tf([WIDGETS["box"]], transfer1d=T1D), INSIDE, mode="1d")
+    assert renderer.planner.rays is tables
+
+
+def test_auto_method_records_its_choice(grid):
+    from bivar.plan import FrameStats
+
+    mesh, renderer = grid
+    t = tf([WIDGETS["box"]])
+    stats = FrameStats()
+    small = renderer.render(t, PERSP, method="auto", stats=stats)
+    # 384 cells over ~1.9e3 covered pixels: the cost model takes PT.
+    assert stats.method == "pt" and stats.method_reason.startswith("auto:")
+    big = dataclasses.replace(PERSP, width=8, height=6)
+    renderer.render(t, big, method="auto", stats=stats)
+    assert stats.method == "rays" and "per pixel >" in stats.method_reason
+    assert small.shape == (PERSP.height, PERSP.width, 4)
