@@ -7,7 +7,7 @@
 #   BIVAR_BLENDERS=5.0 bash scripts/setup.sh # only .venv: see tests/blender/README.md
 #
 # Without BIVAR_BLENDERS it also makes .venv-py3.13: bivar on Python 3.13 with numpy 2 (bpy 5.2
-# brings it), where .ci/run runs the core and CLI tests a second time.
+# brings it), where scripts/check_numerics.sh (run by .ci/run) runs the numerical tests again.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
