@@ -54,6 +54,51 @@ _SMALL_MESH_BYTES = 256 << 20
 _TETS_PER_CELL = {VTK_TETRA: 1, VTK_WEDGE: 3, VTK_PYRAMID: 2}
 # VTK bookkeeping arrays that are never a useful default scalar.
 INTERNAL_ARRAYS = {"vtkGhostType", "vtkOriginalPointIds", "vtkOriginalCellIds", "vtkValidPointMask"}
+# Names of numbering arrays (GlobalNodeId, PointId, ObjectId, ElementIds, cell_index, ...), lower-cased
+# without separators: meaningless to render, so a default scalar is only one of them when nothing else is.
+_NUMBERING_SUFFIXES = ("id", "ids", "index", "indices", "idx", "number", "rank")
+
+
+def is_numbering(name: str) -> bool:
+    """Whether an array's name says it numbers points or cells rather than measuring something."""
+    flat = "".join(c for c in name.lower() if c.isalnum())
+    return flat.endswith(_NUMBERING_SUFFIXES) or name in INTERNAL_ARRAYS
+
+
+def default_scalar(point_arrays: dict, cell_arrays: dict, active, where: str = "") -> tuple:
+    """(name, why) of the array to render when the user names none.
+
+    The active scalars, then the physical fields: floating-point point arrays,
+    then cell arrays, then integer ones; numbering arrays (`is_numbering`) only
+    when there is nothing else. A default is one number per point or cell;
+    with only vectors on offer the first is returned, and picking it explains
+    how to choose a component.
+    """
+    def scalar_like(name):
+        v = np.asarray(point_arrays.get(name, cell_arrays.get(name)))
+        return v.dtype.kind in "fiub" and (v.ndim == 1 or (v.ndim == 2 and v.shape[1] == 1))
+
+    def floating(name):
+        return np.asarray(point_arrays.get(name, cell_arrays.get(name))).dtype.kind == "f"
+
+    names = [a for a in (active,) if a and (a in point_arrays or a in cell_arrays)] + \
+        [k for k in point_arrays if k != active] + [k for k in cell_arrays if k != active and k not in point_arrays]
+    names = [k for k in names if k not in INTERNAL_ARRAYS]
+    if not names:
+        raise MeshError(f"{where}the file has no point or cell array to use as the scalar")
+    fields = [k for k in names if scalar_like(k) and not is_numbering(k)]
+    ranked = sorted(fields, key=lambda k: (k != active, not floating(k), k not in point_arrays))
+    if ranked:
+        name = ranked[0]
+        why = "the active scalars" if name == active else "the first physical field"
+    else:
+        numbering = [k for k in names if scalar_like(k)]
+        name = numbering[0] if numbering else names[0]
+        why = "the active scalars" if name == active else "the first array"
+    skipped = [k for k in names if is_numbering(k) and k != name]
+    if skipped:
+        why += "; skipped numbering arrays " + ", ".join(skipped[:4]) + (" ..." if len(skipped) > 4 else "")
+    return name, why
 
 
 def progress_stub(_fraction: float) -> None:
@@ -460,21 +505,8 @@ def grid_to_mesh(grid: RawGrid, *, scalar: str | None = None, gmag: str | None =
 
     active = grid.active
     if scalar is None:
-        def scalar_like(name):
-            v = np.asarray(point_arrays.get(name, cell_arrays.get(name)))
-            return v.dtype.kind in "fiub" and (v.ndim == 1 or (v.ndim == 2 and v.shape[1] == 1))
-
-        names = [a for a in (active,) if a and (a in point_arrays or a in cell_arrays)] + \
-            [k for k in point_arrays if k not in INTERNAL_ARRAYS] + \
-            [k for k in cell_arrays if k not in INTERNAL_ARRAYS]
-        if not names:
-            raise MeshError(f"{where}the file has no point or cell array to use as the scalar")
-        # A default must be one number per point; with only vectors on offer,
-        # let pick() explain how to choose a component.
-        candidates = [k for k in names if scalar_like(k)]
-        scalar = candidates[0] if candidates else names[0]
-        notes.append(f"scalar {scalar!r} chosen by default "
-                     f"({'the active scalars' if scalar == active else 'the first array'})")
+        scalar, why = default_scalar(point_arrays, cell_arrays, active, where)
+        notes.append(f"scalar {scalar!r} chosen by default ({why}); --scalar picks another")
     s, s_name = pick(scalar, "scalar")
     g, g_name = (None, None) if gmag is None else pick(gmag, "gradient magnitude")
     if grid.dims is None:

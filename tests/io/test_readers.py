@@ -400,3 +400,45 @@ def test_default_scalar_skips_vectors_and_no_arrays_is_an_error(tmp_path):
     bare.save(path)
     with pytest.raises(MeshError, match="no point or cell array"):
         read_mesh(path)
+
+
+# --------------------------------------------------------------------------
+# The default scalar
+# --------------------------------------------------------------------------
+
+def _grid_with_arrays(path, point_arrays, active=None, cell_arrays=()):
+    grid = pv.ImageData(dimensions=(3, 3, 3)).cast_to_unstructured_grid()
+    for name, kind in point_arrays:
+        values = np.arange(grid.n_points) if kind == "int" else np.sin(grid.points[:, 0] + 2 * grid.points[:, 1])
+        grid.point_data[name] = values
+    for name, kind in cell_arrays:
+        grid.cell_data[name] = np.arange(grid.n_cells) if kind == "int" else np.cos(np.arange(grid.n_cells, dtype=float))
+    grid.point_data.active_scalars_name = active   # pyvista makes the first array active otherwise
+    grid.save(path)
+    return path
+
+
+@pytest.mark.parametrize("arrays,active,expected", [
+    # VTK's can.vtu and AngularSector.vtk put a numbering array first: never the default then
+    ([("GlobalNodeId", "int"), ("PointId", "int"), ("DISPL", "float")], None, "DISPL"),
+    ([("PointId", "int"), ("ObjectId", "int"), ("pressure", "float")], "PointId", "pressure"),
+    ([("element_index", "int"), ("temperature", "float"), ("Velocity Mag", "float")], None, "temperature"),
+    # the active scalars win among physical fields; integer fields come after floating ones
+    ([("count", "int"), ("a", "float"), ("b", "float")], "b", "b"),
+    ([("count", "int"), ("a", "float")], None, "a"),
+    # only numbering arrays: one of them rather than nothing
+    ([("GlobalNodeId", "int"), ("PointId", "int")], None, "GlobalNodeId"),
+])
+def test_default_scalar_skips_numbering_arrays(tmp_path, arrays, active, expected):
+    mesh = read_mesh(_grid_with_arrays(tmp_path / "m.vtu", arrays, active))
+    assert mesh.scalar_name == expected
+    note = next(n for n in mesh.notes if "chosen by default" in n)
+    assert expected in note and "--scalar" in note
+    skipped = [name for name, _ in arrays if name != expected and any(k in name.lower() for k in ("id", "index"))]
+    assert all(name in note for name in skipped), note
+
+
+def test_default_scalar_prefers_point_fields_to_cell_fields(tmp_path):
+    path = _grid_with_arrays(tmp_path / "m.vtu", [("PointId", "int")], cell_arrays=[("stress", "float")])
+    mesh = read_mesh(path)
+    assert mesh.scalar_name == "stress"     # a physical cell field over a point numbering
