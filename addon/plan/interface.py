@@ -45,8 +45,10 @@ BLOCK = (
     ("to_world", "vec4", 3, None),     # rows of A: cell frame -> world directions
     ("shading", "vec4", 1, None),      # ambient, diffuse, specular, shininess
     ("misc", "vec4", 1, None),         # near, unit distance, silhouette power, approx parts
-    # The pixel rays near the mesh (cell frame): ray (x, y) passes through ray_c0 + x ray_a + y ray_b,
-    # on the plane through the mesh centre normal to the view axis; ray_c0.w is that plane's depth.
+    # The pixel rays near the mesh (cell frame): the ray through pixel coordinates (px, py) passes
+    # through ray_c0 + (2 px - width) ray_a + (2 py - height) ray_b (half-pixel steps, see
+    # camera_ray.glsl), on the plane through the mesh centre normal to the view axis; ray_c0.w is
+    # that plane's depth.
     ("ray_c0", "vec4", 1, None),
     ("ray_a", "vec4", 1, None),
     ("ray_b", "vec4", 1, None),

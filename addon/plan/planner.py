@@ -478,8 +478,9 @@ class FramePlanner:
         depth = float(fwd @ (A @ self.cells.origin + t - eye_w))
         kx, ky = (1.0 / sx, 1.0 / sy) if view.is_ortho else (depth / sx, depth / sy)
         values["ray_c0"] = (*(to_local @ (eye_w + depth * fwd - t) - self.cells.origin), depth)
-        values["ray_a"] = kx * (to_local @ np.asarray(right, float))
-        values["ray_b"] = ky * (to_local @ np.asarray(up, float))
+        # Per half pixel (camera_ray.glsl): x = (2 px - width) / width exactly.
+        values["ray_a"] = kx / view.width * (to_local @ np.asarray(right, float))
+        values["ray_b"] = ky / view.height * (to_local @ np.asarray(up, float))
         if "SCENE_DEPTH_CLIP" in defines:
             rows = np.asarray(view.clip_rows, float)
             # For world points relative to the eye, as the fragment stage has them.

@@ -5,8 +5,13 @@
 // in a face plane.
 //
 // The ray is written from near the mesh, in the cell frame: X(z) = Q + z w,
-// Q = u_ray_c0 + x u_ray_a + y u_ray_b its point on the plane through the mesh
-// centre normal to the view axis (the planner computes those in float64), w
+// Q = u_ray_c0 + (2 px - width) u_ray_a + (2 py - height) u_ray_b its point on
+// the plane through the mesh centre normal to the view axis (the planner
+// computes those in float64; u_ray_a, u_ray_b per half pixel, so that the
+// integer half-pixel counts multiply them exactly: a view whose pixel rays
+// lie exactly in a mesh's face planes, e.g. an axis-aligned orthographic view
+// of a grid, gives them exactly in float32 too, and the tie rule below sees
+// the ties the CPU reference sees), w
 // the spec's direction scaled to w . forward = 1 (world, taken into the cell
 // frame by u_to_local), z the depth past that plane, so the world distance
 // from the eye is l = (u_ray_depth + z) |w|. In float32 a ray from the eye
@@ -47,6 +52,14 @@ bool lex_positive(vec3 n)
     return n.x != 0.0 ? n.x > 0.0 : (n.y != 0.0 ? n.y > 0.0 : n.z > 0.0);
 }
 
+// A ray parallel to a cell's face plane (inward normal n, offset h0 = the
+// plane at the ray's point Q) is outside the cell along its whole length:
+// beyond the plane, or in it where the tie rule gives the ray to the neighbour.
+bool parallel_outside(float h0, vec3 n)
+{
+    return h0 < 0.0 || (h0 == 0.0 && !lex_positive(n));
+}
+
 // A cell's linear field at P0 + x: value at P0 + grad . x.
 float field_at(vec4 f, vec3 x)
 {
@@ -67,7 +80,8 @@ CameraRay camera_ray(vec2 pixel)
 {
     CameraRay r;
     r.ndc = 2.0 * pixel / u_viewport - 1.0;
-    r.Q = u_ray_c0 + r.ndc.x * u_ray_a + r.ndc.y * u_ray_b;
+    vec2 half_steps = 2.0 * pixel - u_viewport;   // exact: integers
+    r.Q = u_ray_c0 + half_steps.x * u_ray_a + half_steps.y * u_ray_b;
 #ifdef ORTHO
     r.w_w = u_forward;
     r.dir_w = r.w_w;

@@ -37,7 +37,7 @@ void clip_plane(vec4 p, vec3 off, vec3 dir, inout float l_in, inout float l_out)
         l_in = max(l_in, -h0 / slope);
     } else if (slope < 0.0) {
         l_out = min(l_out, -h0 / slope);
-    } else if (h0 < 0.0 || (h0 == 0.0 && !lex_positive(p.xyz))) {
+    } else if (parallel_outside(h0, p.xyz)) {
         l_out = -BV_INF;   // parallel and outside
     }
 }

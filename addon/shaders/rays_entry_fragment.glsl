@@ -31,8 +31,7 @@ void main()
         vec4 p = geo[cell].plane[k];
         if (k == face) continue;
         if (dot(p.xyz, r.w) == 0.0) {
-            float h0 = p.w + dot(p.xyz, r.Q);
-            if (h0 < 0.0 || (h0 == 0.0 && !lex_positive(p.xyz))) discard;
+            if (parallel_outside(p.w + dot(p.xyz, r.Q), p.xyz)) discard;
         } else if (dot(p.xyz, x) + p.w < -u_entry_slack) {
             discard;
         }

@@ -15,6 +15,10 @@
 // per cell, continuous across faces) err by rounding only. A face without a
 // neighbour (the boundary, a hole, an ambiguous seam) goes on at the first
 // entry layer beyond the exit point (non-convex meshes re-enter).
+// A ray lying in a face plane follows the CPU reference's tie rule
+// (camera_ray.glsl's parallel_outside): a cell it is outside of by such a
+// plane is passed over, so a ray in a boundary face's plane is outside the
+// mesh unless that face's inward normal is lexicographically positive.
 // A ray that exceeds MAX_STEPS, or stalls for MAX_STALLED steps at one point,
 // is counted in ray_report[0] (the backend refuses the image then).
 //
@@ -80,6 +84,25 @@ void main()
         }
         if (++steps > MAX_STEPS) { lost = true; break; }
         CellGeo c = geo[cell];
+        // A face plane the ray runs parallel to, outside it by the tie rule: the
+        // ray is not in this cell at all (it got here by a tie at a vertex or an
+        // edge it passes through). It is in the neighbour across that face, if
+        // any, from the same point (the shared face holds it); a boundary face
+        // there means the ray is outside the mesh until its next entry. Faces
+        // with a neighbour go first: their cells are where the ray may still be.
+        int k_off = -1;
+        for (int k = 0; k < 4; ++k) {
+            if (k != k_in && dot(c.plane[k].xyz, r.w) == 0.0
+                && parallel_outside(c.plane[k].w + dot(c.plane[k].xyz, r.Q), c.plane[k].xyz)
+                && (k_off < 0 || (c.next[k_off] < 0 && c.next[k] >= 0))) k_off = k;
+        }
+        if (k_off >= 0) {
+            if (++stalled > MAX_STALLED) { lost = true; break; }
+            int next = c.next[k_off];
+            cell = next >= 0 ? next >> 2 : -1;
+            k_in = next >= 0 ? next & 3 : -1;
+            continue;
+        }
         float t_exit = BV_INF, slope_exit = 0.0;
         int k_exit = -1;
         for (int k = 0; k < 4; ++k) {

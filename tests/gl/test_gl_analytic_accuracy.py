@@ -25,7 +25,7 @@ integration (with only the ray changed as below, the same frames are within
 
 The fix writes each pixel ray from its point on the plane through the mesh
 centre normal to the view axis, computed by the planner in float64
-(``u_ray_c0 + x u_ray_a + y u_ray_b``), and keeps the planes and fields in
+(``u_ray_c0`` plus half-pixel steps ``u_ray_a``, ``u_ray_b``), and keeps the planes and fields in
 the cell frame, so the error is eps times a cell's distance from that plane
 (bivar/plan/planner.py, interface.py, addon/shaders/pt_vertex.glsl,
 pt_fragment.glsl). Measured on llvmpipe, 512^2: LOx 2.08e-4 -> 1.15e-5 max

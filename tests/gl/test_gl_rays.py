@@ -124,6 +124,47 @@ def test_watertight(gl, camera):
     renderer.release()
 
 
+def boundary_plane_views(n: int = 4) -> dict:
+    """Views larger than the n^3 grid whose pixel rays lie exactly in its boundary planes, all six sides.
+
+    Orthographic, along each axis both ways: 2n + 1 pixel centres 1/n apart from -1/2 to 3/2, so the
+    rays run in the planes x, y, z = 0 and 1 (and along the boundary edges). Perspective: eyes on the
+    lines where two boundary planes meet, looking along them; the middle row and column (ndc 0,
+    exact) are the rays in those two planes (z = 1 and x = 1, z = 0 and x = 0, and so on)."""
+    h, size = (2 * n + 1) / n, 2 * n + 1
+    views = {}
+    for axis in range(3):
+        for sign in (1, -1):
+            eye = np.full(3, 0.5)
+            eye[axis] += 2.5 * sign
+            target = np.full(3, 0.5)
+            target[axis] = 0.0
+            up = [0, 1, 0] if axis == 2 else [0, 0, 1]
+            views[f"ortho{'+-'[sign < 0]}{'xyz'[axis]}"] = Camera(eye, target, up, ortho_height=h,
+                                                               width=size, height=size)
+    for name, eye, target in (("persp-x1z1", [1, -3, 1], [1, 0.5, 1]), ("persp-x0z0", [0, -3, 0], [0, 0.5, 0]),
+                              ("persp-y1z0", [-3, 1, 0], [0.5, 1, 0]), ("persp-y0z1", [4, 0, 1], [0.5, 0, 1])):
+        views[name] = Camera(eye, target, [0, 0, 1], fov_y=40.0, width=33, height=33)
+    return views
+
+
+@pytest.mark.parametrize("name", list(boundary_plane_views()))
+def test_rays_in_boundary_planes_follow_the_tie_rule(grid, name):
+    """A ray lying in a boundary face's plane is inside only where the face's inward normal is
+    lexicographically positive (x = 0, y = 0, z = 0 here; raycast.py's rule). It was counted inside on
+    x, y, z = 1 too when the walk ignored the planes it ran parallel to after a tie at a vertex had led
+    it into a cell it only touched (0.63 in alpha in the orthographic views, 0.96 in persp-y0z1), and
+    the pixel rays' float32 offset from the plane (1e-8, from rounding the ndc) made the tie a coin
+    toss (that hit PT too). measured: 6e-8..2.4e-6, float32 rounding of a fully inside ray."""
+    mesh, renderer = grid
+    camera = boundary_plane_views()[name]
+    t = tf([EVERYWHERE, WIDGETS["gaussian"]])
+    ref = render_cpu(mesh, t, camera)
+    assert ref[..., 3].max() > 0.5   # the case shows something
+    check(rays(renderer, t, camera)[0], ref, TOL["analytic"])
+    check(renderer.render(t, camera, method="pt"), ref, TOL["analytic"])
+
+
 def test_slivers(gl):
     """A layer of cells 1e-4 thick (slivers, nearly flat faces) between two ordinary ones."""
     mesh = grid_mesh(4, z_axis=[0.0, 0.25, 0.5, 0.5001, 0.75, 1.0])
