@@ -18,6 +18,7 @@ import math
 import re
 import sys
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -51,6 +52,17 @@ def _load_mesh(args):
     if not args.mesh:
         raise BivarError("no mesh given: pass a mesh file, or --xyz and --q for PLOT3D")
     return read_mesh(args.mesh, scalar=args.scalar, gmag=args.gmag, drop_nonfinite=args.drop_nonfinite)
+
+
+# The files a command reads, as messages name them: an output may be none of them.
+_INPUT_OPTIONS = (("mesh", "the mesh"), ("xyz", "the --xyz grid"), ("q", "the --q solution"),
+                  ("tf", "the --tf transfer function"), ("camera", "the --camera file"),
+                  ("reference", "the --reference image"))
+
+
+def _command_inputs(args) -> dict:
+    """``{label: path}`` of the input files given to this command (`bivar.io.output.check_output`)."""
+    return {label: getattr(args, name) for name, label in _INPUT_OPTIONS if getattr(args, name, None)}
 
 
 def _timed_load(args):
@@ -112,23 +124,33 @@ def _check_finite_report(report, where: str = "") -> None:
 def cmd_histogram(args) -> int:
     from .core.analysis import histogram2d
     from .core.transfer import load_transfer_function
+    from .io.output import check_output
     from .plots import histogram_figure
 
     bins = _whole_number("--bins", args.bins, 2, 8192)
+    out = check_output(args.out, option="--out", suffixes=(".png",), inputs=_command_inputs(args))
     tf = load_transfer_function(args.tf) if args.tf else None
     mesh, _ = _timed_load(args)
     _check_finite_report({"s range": [float(mesh.scalar.min()), float(mesh.scalar.max())],
                           "g range": [float(mesh.gmag.min()), float(mesh.gmag.max())]})
     # Gradient magnitudes have long tails (the Blunt Fin's 99th percentile is
     # 26, its maximum 168): by default the g axis ends at the 99.5th percentile.
-    g_max = float(np.percentile(mesh.gmag, 99.5)) if args.g_max is None else _real_option("--g-max", args.g_max)
-    if not g_max > float(mesh.gmag.min()):
-        raise BivarError(f"--g-max {args.g_max}: the g axis must end above the smallest g, {mesh.gmag.min():.6g}")
+    if mesh.degenerate.all():
+        raise BivarError(f"{args.mesh or args.q}: all {mesh.n_tets:,} tetrahedra have zero volume: the "
+                         "histogram counts the points of cells that are rendered, and there are none")
+    g_min = float(mesh.gmag.min())
+    if args.g_max is None:
+        # A constant |grad| (a linear field) makes the default equal the minimum: histogram2d widens it.
+        g_max = float(np.percentile(mesh.gmag, 99.5))
+    else:
+        g_max = _real_option("--g-max", args.g_max)
+        if not g_max > g_min:
+            raise BivarError(f"--g-max {args.g_max}: the g axis must end above the smallest g, {g_min:.6g}")
     counts, s_edges, g_edges = histogram2d(mesh, bins=(bins, max(1, bins // 2)),
-                                           g_range=(float(mesh.gmag.min()), g_max))
+                                           g_range=(g_min, g_max))
     footprints = [] if tf is None else [w.footprint(k, float(s_edges[0]), float(s_edges[-1]))
                                         for k, w in enumerate(tf.widgets)]
-    histogram_figure(counts, s_edges, g_edges, footprints, args.out,
+    histogram_figure(counts, s_edges, g_edges, footprints, out,
                      title=f"{Path(args.mesh or args.q).name}: {mesh.scalar_name} x |grad|")
     print(f"wrote {args.out}")
     return 0
@@ -223,15 +245,17 @@ def _background(text: str) -> list:
 
 def _reference_image(path: str, camera) -> np.ndarray:
     """The ``--reference`` image: a float RGBA .npy of the camera's size, finite (checked before rendering)."""
-    try:
-        with open(path, "rb") as handle:
-            magic = handle.read(6)
-    except OSError as error:
-        raise BivarError(f"--reference {path}: cannot read it ({error.strerror})") from None
-    if magic != b"\x93NUMPY":
+    import io
+
+    from .io.inputs import read_input_bytes
+
+    # A float64 RGBA array of the camera's size and a header of at most 64 KiB: no larger file is one.
+    limit = (1 << 16) + 8 * 4 * camera.width * camera.height
+    raw = read_input_bytes(path, BivarError, "--reference image", limit, "a float64 RGBA .npy of the camera's size")
+    if not raw.startswith(b"\x93NUMPY"):
         raise BivarError(f"--reference {path}: not a .npy file (no NumPy header)")
     try:
-        reference = np.load(path, allow_pickle=False)
+        reference = np.load(io.BytesIO(raw), allow_pickle=False)
     except (ValueError, OSError, EOFError) as error:
         raise BivarError(f"--reference {path}: not a .npy array ({str(error).splitlines()[0][:80]})") from None
     if not isinstance(reference, np.ndarray):
@@ -269,6 +293,7 @@ def cmd_render(args) -> int:
     from .core.image import save_image
     from .core.render import RenderStats, image_error, render_cpu
     from .core.transfer import load_transfer_function
+    from .io.output import check_output, write_output
 
     n_frames = _frame_count(args.frames)
     degrees = _orbit_degrees(args.orbit)
@@ -278,11 +303,14 @@ def cmd_render(args) -> int:
                          "frame number, e.g. frame_####.png")
     if n_frames > 1 and args.reference:
         raise BivarError("--reference compares one image: use it without --frames, or with --frames 1")
+    # Every output is checked before the inputs are read and the frames rendered.
+    inputs = _command_inputs(args)
+    for frame in range(1, n_frames + 1):
+        check_output(frame_path(out, frame), option="--out", suffixes=(".npy", ".png"), inputs=inputs)
     stats_json = Path(args.stats_json) if args.stats_json else None
-    if stats_json is not None and not stats_json.parent.is_dir():
-        raise BivarError(f"--stats-json {stats_json}: folder {stats_json.parent} does not exist")
-    if frame_path(out, 1).suffix.lower() not in (".npy", ".png"):
-        raise BivarError(f"--out {out}: use a .npy (float32 RGBA) or .png file name")
+    if stats_json is not None:
+        frames = {f"the --out image of frame {k}": frame_path(out, k) for k in range(1, n_frames + 1)}
+        check_output(stats_json, option="--stats-json", inputs={**inputs, **frames})
     n_parts = _whole_number("--segments", args.segments, 1, MAX_SEGMENTS)
     width = None if args.width is None else _whole_number("--width", args.width, 1, MAX_IMAGE_SIDE)
     height = None if args.height is None else _whole_number("--height", args.height, 1, MAX_IMAGE_SIDE)
@@ -351,7 +379,7 @@ def cmd_render(args) -> int:
                   "width": camera.width, "height": camera.height,
                   "orbit_degrees": degrees, "import_ms": 1e3 * load_seconds, "setup_ms": 1e3 * setup_seconds,
                   "frames": records}
-        stats_json.write_text(json.dumps(report, indent=1, allow_nan=False) + "\n", encoding="utf-8")
+        write_output(stats_json, json.dumps(report, indent=1, allow_nan=False) + "\n", option="--stats-json")
         print(f"wrote {stats_json}")
     if reference is not None:
         error = image_error(image, reference)
@@ -430,6 +458,18 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
+    # Warnings are held until the command ends: after an error the one line says what went wrong, so the
+    # numpy warnings on the way there are dropped; after a success they are shown.
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("default")
+        status = _run(args)
+    if status == 0:
+        for warning in caught:
+            warnings.showwarning(warning.message, warning.category, warning.filename, warning.lineno)
+    return status
+
+
+def _run(args) -> int:
     try:
         return args.run(args)
     except BivarError as error:

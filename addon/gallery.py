@@ -25,6 +25,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from .core.errors import BivarError
+from .io.output import check_output, write_output
 
 GALLERY_DIR = "gallery"   # under samples/ (inputs) and under the output folder (pictures)
 
@@ -216,7 +217,7 @@ def render_strip(strip: Strip, samples: Path, out: Path, work: Path) -> dict:
         else:
             _set_field(tf, strip.path, value)
         tf_path = work / f"{strip.name}_{k}_tf.json"
-        tf_path.write_text(json.dumps(tf), encoding="utf-8")
+        write_output(tf_path, json.dumps(tf))
         npy = work / f"{strip.name}_{k}.npy"
         argv = render_arguments(variant, samples, npy, width=STRIP_SIZE[0], height=STRIP_SIZE[1], tf_path=tf_path)
         if cli.main(argv) != 0:
@@ -259,7 +260,13 @@ def render_gallery(out_dir, *, samples=None, backend: str = "gl", names=None, hi
             if not path.is_file():
                 raise BivarError(f"gallery entry {item.name}: {path} not found")
     pictures = out_dir / GALLERY_DIR
-    pictures.mkdir(parents=True, exist_ok=True)
+    try:
+        pictures.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise BivarError(f"{pictures}: cannot make the folder ({error.strerror or error})") from None
+    # The files written at the end are checked before the first (slow) render, the pictures by bivar render.
+    for path in (out_dir / "gallery.md", pictures / "timings.json"):
+        check_output(path)
     records = []
     for item in items:
         clock = time.perf_counter()
@@ -321,7 +328,7 @@ def write_index(records: list, strip_records: list, path: Path) -> None:
             note = f" (max abs from the first: {diffs})" if record["compare"] else ""
             lines += [f"**{record['name']}** ({record['entry']}): {record['caption']}{note}.", "",
                       f"![{record['name']}]({record['picture']})", ""]
-    path.write_text("\n".join(lines), encoding="utf-8")
+    write_output(path, "\n".join(lines))
 
 
 def _default_samples() -> Path:
@@ -340,9 +347,9 @@ def cmd_gallery(args) -> int:
     if not args.only:
         write_index(records, strip_records, out_dir / "gallery.md")
         print(f"wrote {out_dir / 'gallery.md'}")
-    (out_dir / GALLERY_DIR / "timings.json").write_text(json.dumps(
+    write_output(out_dir / GALLERY_DIR / "timings.json", json.dumps(
         {"backend": args.backend, "total_seconds": seconds,
-         "entries": {r["name"]: r["seconds"] for r in records + strip_records}}, indent=1) + "\n", encoding="utf-8")
+         "entries": {r["name"]: r["seconds"] for r in records + strip_records}}, indent=1) + "\n")
     print(f"gallery: {len(records)} pictures and {len(strip_records)} parameter strips in "
           f"{out_dir / GALLERY_DIR}, {seconds:.1f} s "
           f"(backend {args.backend})")

@@ -10,15 +10,37 @@ from pathlib import Path
 
 import numpy as np
 
+from .core.errors import CostError
 from .core.image import linear_to_srgb
+from .io.output import open_output
 
 _KINDS = ("box", "gaussian", "triangle_bands", "sine_bands")
+# The legend lists this many widgets, then how many more there are.
+MAX_LEGEND_ENTRIES = 12
+# Marks a histogram draws at most (boxes, ellipses, band peaks): far above any transfer function drawn by
+# hand (tens of widgets, hundreds of peaks), a few seconds of drawing.
+MAX_FOOTPRINT_MARKS = 2_000_000
+
+
+def check_footprint_cost(footprints) -> None:
+    """Refuse, before drawing, footprints with more marks than `MAX_FOOTPRINT_MARKS`, naming the count."""
+    marks = sum(2 + len(fp.get("peaks", ())) for fp in footprints)
+    if marks > MAX_FOOTPRINT_MARKS:
+        raise CostError(f"the histogram would draw {marks:,} footprint marks ({len(footprints):,} widgets and "
+                        f"their band peaks), over the limit of {MAX_FOOTPRINT_MARKS:,}; draw fewer widgets")
 
 
 def _display_color(rgb):
     """Footprint colours are linear RGB; matplotlib expects sRGB-encoded values."""
     c = np.clip(np.asarray(rgb, dtype=np.float64)[:3], 0.0, 1.0)
     return tuple(float(x) for x in linear_to_srgb(c))
+
+
+def _outlined(ax, collection, arguments, options, colors, width, halo_width, style) -> None:
+    """Add a collection of outlines in ``colors`` over the same outlines in translucent black, wider."""
+    for edge, line_width, zorder in (((0, 0, 0, 0.75), halo_width, 2.9), (colors, width, 3.0)):
+        ax.add_collection(collection(*arguments, edgecolors=edge, linewidths=line_width, linestyles=style,
+                                     zorder=zorder, rasterized=True, **options))
 
 
 def histogram_figure(counts, s_edges, g_edges, footprints, path, *, title=None,
@@ -45,7 +67,7 @@ def histogram_figure(counts, s_edges, g_edges, footprints, path, *, title=None,
         ``"center"`` ((s0, g0)) and ``"sigma"`` ((ss, sg)); for bands an
         optional ``"peaks"`` (list of s values).
     path : str or path-like
-        Output PNG.
+        Output PNG (written whole or not at all: `bivar.io.output`).
     title : str, optional
         Default: "(s, g) histogram and transfer-function footprints".
     dpi : int
@@ -59,10 +81,9 @@ def histogram_figure(counts, s_edges, g_edges, footprints, path, *, title=None,
 
     require("matplotlib", "the histogram picture")
     from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.collections import EllipseCollection, LineCollection, PolyCollection
     from matplotlib.figure import Figure
     from matplotlib.lines import Line2D
-    from matplotlib.patches import Ellipse, Rectangle
-    import matplotlib.patheffects as pe
 
     counts = np.asarray(counts, dtype=np.float64)
     s_edges = np.asarray(s_edges, dtype=np.float64)
@@ -70,6 +91,7 @@ def histogram_figure(counts, s_edges, g_edges, footprints, path, *, title=None,
     if counts.shape != (len(s_edges) - 1, len(g_edges) - 1):
         raise ValueError(f"counts shape {counts.shape} does not match {len(s_edges) - 1} s bins "
                          f"x {len(g_edges) - 1} g bins")
+    check_footprint_cost(footprints)
 
     fig = Figure(figsize=(8.0, 5.5), dpi=dpi)
     FigureCanvasAgg(fig)
@@ -77,9 +99,12 @@ def histogram_figure(counts, s_edges, g_edges, footprints, path, *, title=None,
     mesh = ax.pcolormesh(s_edges, g_edges, np.log1p(counts).T, cmap="viridis", shading="flat")
     cbar = fig.colorbar(mesh, ax=ax, pad=0.02)
     cbar.set_label("log(1 + vertex count)")
-    halo = [pe.withStroke(linewidth=3.0, foreground=(0, 0, 0, 0.8))]
-    thin_halo = [pe.withStroke(linewidth=2.2, foreground=(0, 0, 0, 0.7))]
 
+    # Each kind of mark is one collection (one artist, rasterized), however many widgets: 10,000
+    # footprints draw in about a second where one patch per widget took minutes.
+    boxes, box_colors = [], []
+    ellipses, ellipse_colors, centres = [], [], []
+    peak_lines, peak_colors = [], []
     handles = []
     for i, fp in enumerate(footprints):
         kind = fp.get("kind", "box")
@@ -88,22 +113,40 @@ def histogram_figure(counts, s_edges, g_edges, footprints, path, *, title=None,
         color = _display_color(fp.get("color", (1, 1, 1)))
         s_lo, s_hi, g_lo, g_hi = (float(x) for x in fp["box"])
         label = str(fp.get("label", f"{kind} {i}"))
-        ax.add_patch(Rectangle((s_lo, g_lo), s_hi - s_lo, g_hi - g_lo, fill=False,
-                               edgecolor=color, linewidth=1.6, path_effects=halo, zorder=3))
+        boxes.append([(s_lo, g_lo), (s_hi, g_lo), (s_hi, g_hi), (s_lo, g_hi)])
+        box_colors.append(color)
         if kind == "gaussian" and "center" in fp and "sigma" in fp:
             (s0, g0), (ss, sg) = fp["center"], fp["sigma"]
-            ax.add_patch(Ellipse((s0, g0), 2 * ss, 2 * sg, fill=False, edgecolor=color,
-                                 linewidth=1.4, linestyle="--", path_effects=halo, zorder=3))
-            ax.plot([s0], [g0], marker="+", color=color, markersize=9, zorder=4,
-                    path_effects=halo)
+            ellipses.append((s0, g0, 2 * ss, 2 * sg))
+            ellipse_colors.append(color)
+            centres.append((s0, g0))
         if kind in ("triangle_bands", "sine_bands"):
-            peaks = [p for p in fp.get("peaks", ()) if s_lo <= p <= s_hi]
-            if peaks:
-                ax.vlines(peaks, g_lo, g_hi, colors=[color], linewidths=0.8, zorder=3,
-                          path_effects=thin_halo)
-        handles.append(Line2D([], [], color=color, linewidth=2.0,
-                              linestyle="--" if kind == "gaussian" else "-",
-                              label=f"{label} ({kind.replace('_', ' ')})"))
+            for p in fp.get("peaks", ()):
+                if s_lo <= p <= s_hi:
+                    peak_lines.append([(p, g_lo), (p, g_hi)])
+                    peak_colors.append(color)
+        if len(handles) < MAX_LEGEND_ENTRIES:
+            handles.append(Line2D([], [], color=color, linewidth=2.0,
+                                  linestyle="--" if kind == "gaussian" else "-",
+                                  label=f"{label} ({kind.replace('_', ' ')})"))
+    if len(footprints) > MAX_LEGEND_ENTRIES:
+        handles.append(Line2D([], [], color=(0, 0, 0, 0),
+                              label=f"... and {len(footprints) - MAX_LEGEND_ENTRIES:,} more widgets"))
+    # The dark halo under each outline is the same collection drawn wider in black first (a path
+    # effect would make matplotlib draw the collection's paths one by one).
+    if boxes:
+        _outlined(ax, PolyCollection, (boxes,), dict(facecolors="none"), box_colors, 1.6, 3.0, "-")
+    if ellipses:
+        e = np.asarray(ellipses, dtype=np.float64)
+        _outlined(ax, EllipseCollection, (e[:, 2], e[:, 3], np.zeros(len(e))),
+                  dict(units="xy", offsets=e[:, :2], offset_transform=ax.transData, facecolors="none"),
+                  ellipse_colors, 1.4, 2.8, "--")
+        c = np.asarray(centres, dtype=np.float64)
+        ax.scatter(c[:, 0], c[:, 1], marker="+", c="black", s=81, linewidths=3.0, zorder=4, rasterized=True)
+        ax.scatter(c[:, 0], c[:, 1], marker="+", c=ellipse_colors, s=81, linewidths=1.4, zorder=4,
+                   rasterized=True)
+    if peak_lines:
+        _outlined(ax, LineCollection, (peak_lines,), {}, peak_colors, 0.8, 2.2, "-")
 
     ax.set_xlim(s_edges[0], s_edges[-1])
     ax.set_ylim(g_edges[0], g_edges[-1])
@@ -116,5 +159,6 @@ def histogram_figure(counts, s_edges, g_edges, footprints, path, *, title=None,
         leg.set_zorder(5)
     fig.tight_layout()
     path = Path(path)
-    fig.savefig(path, format="png")
+    with open_output(path) as handle:
+        fig.savefig(handle, format="png")
     return path

@@ -23,9 +23,10 @@ def context_tree(context):
 def read_tf_document(path: str) -> dict:
     """A `bivar-tf/1` file as a dict, validated by the core (errors name the file and field)."""
     from ..core.transfer import load_transfer_function
+    from ..core.documents import read_json_document
+    from ..core.errors import TransferFunctionError
     load_transfer_function(path)  # raises TransferFunctionError with the file name
-    with open(path) as handle:
-        return json.load(handle)
+    return read_json_document(path, TransferFunctionError, "transfer function")
 
 
 class BIVAR_OT_tf_import(bpy.types.Operator, ImportHelper):
@@ -96,12 +97,11 @@ class BIVAR_OT_tf_export(bpy.types.Operator, ExportHelper):
         except BivarError as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
-        try:
-            with open(self.filepath, "w") as handle:
-                json.dump(doc, handle, indent=2)
-                handle.write("\n")
-        except OSError as exc:
-            self.report({"ERROR"}, f"{self.filepath}: {exc.strerror}")
+        from ..io.output import check_output, write_output
+        try:   # whole or not at all, never over a file that is not a regular one (bivar.io.output)
+            write_output(check_output(self.filepath, suffixes=(".json",)), json.dumps(doc, indent=2) + "\n")
+        except BivarError as exc:
+            self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
         self.report({"INFO"}, f"wrote {self.filepath}")
         return {"FINISHED"}

@@ -24,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..io.output import check_output, write_output
 from .documents import is_number, read_json_document, real, shown
 from .errors import CameraError
 
@@ -42,6 +43,12 @@ _PARALLEL_TOL = 1e-9
 # (|target - position|^2); image sides beyond this are not an image.
 MAX_COORDINATE = 1e150
 MAX_IMAGE_SIDE = 1 << 20
+# The narrowest views: a perspective angle in degrees, and an orthographic height, absolute and per unit of the
+# position's largest coordinate. Below them neighbouring pixels' rays (1 / MAX_IMAGE_SIDE of the view apart)
+# round to one ray and squares of the pixel offsets underflow: a blank image and numpy warnings.
+MIN_FOV_Y = 1e-6
+MIN_ORTHO_HEIGHT = 1e-100
+ORTHO_HEIGHT_PER_COORDINATE = 1e-9
 
 
 def _vector3(value, name: str) -> np.ndarray:
@@ -116,6 +123,10 @@ class Camera:
             self.fov_y = _number(self.fov_y, "fov_y")
             if not 0.0 < self.fov_y < 180.0:
                 raise CameraError(f"camera field 'fov_y' must be in (0, 180) degrees, got {self.fov_y}")
+            if not MIN_FOV_Y <= self.fov_y <= 180.0 - MIN_FOV_Y:
+                raise CameraError(f"camera field 'fov_y' is {self.fov_y} degrees: give {MIN_FOV_Y:g} to "
+                                  f"{180.0 - MIN_FOV_Y:.10g} (nearer 0 every pixel's ray rounds to one, nearer "
+                                  "180 the view's width overflows)")
         if self.ortho_height is not None:
             self.ortho_height = _number(self.ortho_height, "ortho_height")
             if not self.ortho_height > 0.0:
@@ -130,6 +141,14 @@ class Camera:
                               "there is no view direction")
         if self.ortho_height is not None and self.ortho_height > MAX_COORDINATE:
             raise CameraError(f"camera field 'ortho_height' is {self.ortho_height:.3g}, over {MAX_COORDINATE:.0e}")
+        if self.ortho_height is not None:
+            # Pixel centres ortho_height / height apart must stay apart once added to the position.
+            scale = float(np.abs(self.position).max())
+            smallest = max(MIN_ORTHO_HEIGHT, ORTHO_HEIGHT_PER_COORDINATE * scale)
+            if self.ortho_height < smallest:
+                raise CameraError(f"camera field 'ortho_height' is {self.ortho_height:.3g}: give {smallest:.3g} to "
+                                  f"{MAX_COORDINATE:.0e} for a camera at coordinates up to {scale:.3g} (below, "
+                                  "every pixel's ray rounds to one)")
         forward = _normalize(view)
         up_len = math.sqrt(float(np.dot(self.up, self.up)))
         if not up_len > 0.0:
@@ -298,8 +317,8 @@ def load_camera(path_or_dict) -> Camera:
 
 
 def save_camera(camera: Camera, path) -> None:
-    """Write ``camera`` to ``path`` as ``bivar-camera/1`` JSON."""
-    Path(path).write_text(json.dumps(camera.to_dict(), indent=2) + "\n", encoding="utf-8")
+    """Write ``camera`` to ``path`` as ``bivar-camera/1`` JSON (whole or not at all: `bivar.io.output`)."""
+    write_output(check_output(path, suffixes=(".json",)), json.dumps(camera.to_dict(), indent=2) + "\n")
 
 
 def orbit_camera(camera: Camera, degrees: float) -> Camera:

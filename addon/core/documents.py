@@ -21,6 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..io.inputs import read_input_bytes
+
 # Far beyond any transfer function or camera written by hand or by the add-on
 # (the samples are < 4 KB); a larger file is not one of ours.
 MAX_DOCUMENT_BYTES = 4 << 20
@@ -85,14 +87,7 @@ def parse_json_bytes(raw: bytes, error: type, source: str):
 def read_json_document(path, error: type, what: str):
     """Read and parse a JSON file; ``what`` names the document in the message ("camera file")."""
     path = Path(path)
-    try:
-        size = path.stat().st_size
-        if size > MAX_DOCUMENT_BYTES:
-            raise error(f"{path}: {size:,} bytes, over the {MAX_DOCUMENT_BYTES:,}-byte limit of a {what}")
-        with path.open("rb") as handle:
-            raw = handle.read(MAX_DOCUMENT_BYTES + 1)
-    except OSError as exc:
-        raise error(f"{path}: cannot read {what} ({exc.strerror or exc})") from None
+    raw = read_input_bytes(path, error, what, MAX_DOCUMENT_BYTES)   # a regular file: never a FIFO or device
     return parse_json_bytes(raw, error, str(path))
 
 

@@ -27,3 +27,7 @@ class CostError(BivarError):
 
 class NumericRangeError(BivarError):
     """Input whose sizes would overflow the floats of the pipeline (inf or NaN pixels, a blank image)."""
+
+
+class OutputError(BivarError):
+    """An output file that cannot be written, or whose writing would destroy an input (`bivar.io.output`)."""

@@ -1,6 +1,7 @@
 """Image files: the spec's float32 .npy and 8-bit sRGB .png (section 6).
 
-The PNG encoder is written on zlib so that the core needs nothing but numpy.
+The PNG encoder is written on zlib so that the core needs nothing but numpy; files are
+written through `bivar.io.output` (checked, atomic).
 """
 from __future__ import annotations
 
@@ -10,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..io.output import open_output, write_output
 from .errors import BivarError, NumericRangeError
 
 
@@ -36,8 +38,8 @@ def premultiplied_to_png_rgba(image: np.ndarray, background=None) -> np.ndarray:
     return np.round(out * 255.0).astype(np.uint8)
 
 
-def write_png(path, pixels: np.ndarray) -> None:
-    """Write an (h, w, 3|4) uint8 array as a PNG, row 0 at the top."""
+def encode_png(pixels: np.ndarray) -> bytes:
+    """An (h, w, 3|4) uint8 array as the bytes of a PNG file, row 0 at the top."""
     pixels = np.ascontiguousarray(pixels, dtype=np.uint8)
     height, width, channels = pixels.shape
     color_type = {3: 2, 4: 6}[channels]
@@ -47,19 +49,24 @@ def write_png(path, pixels: np.ndarray) -> None:
         return struct.pack(">I", len(data)) + tag + data + struct.pack(">I", zlib.crc32(tag + data))
 
     header = struct.pack(">IIBBBBB", width, height, 8, color_type, 0, 0, 0)
-    payload = (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", header)
-               + chunk(b"IDAT", zlib.compress(rows.tobytes(), 6)) + chunk(b"IEND", b""))
-    Path(path).write_bytes(payload)
+    return (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", header)
+            + chunk(b"IDAT", zlib.compress(rows.tobytes(), 6)) + chunk(b"IEND", b""))
+
+
+def write_png(path, pixels: np.ndarray) -> None:
+    """Write an (h, w, 3|4) uint8 array as a PNG file (whole or not at all: `bivar.io.output`)."""
+    write_output(path, encode_png(pixels))
 
 
 def save_image(path, image: np.ndarray, background=None) -> None:
-    """Save a premultiplied linear RGBA float image as .npy (float32) or .png."""
+    """Save a premultiplied linear RGBA float image as .npy (float32) or .png (`bivar.io.output`)."""
     path = Path(path)
     bad = int((~np.isfinite(image)).any(axis=-1).sum())
     if bad:
         raise NumericRangeError(f"{path}: not written, the image has {bad:,} pixels with NaN or inf values")
     if path.suffix.lower() == ".npy":
-        np.save(path, image.astype(np.float32))
+        with open_output(path) as handle:
+            np.save(handle, image.astype(np.float32))
     elif path.suffix.lower() == ".png":
         write_png(path, premultiplied_to_png_rgba(image, background))
     else:

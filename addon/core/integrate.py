@@ -28,7 +28,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .limits import check_segment_cost, segment_costs
+from .errors import NumericRangeError
+from .limits import check_memory, check_segment_cost, segment_costs
 from .ramp import ramp_weights
 from .transfer import TransferFunction, TransferFunctionError
 
@@ -37,6 +38,8 @@ OPAQUE_DEPTH = 40.0
 # Segments are integrated in runs of at most this many (piece x widget) units
 # (bivar.core.limits.segment_costs): about 640 MB of arrays.
 _MAX_UNITS_PER_CHUNK = 8_000_000
+# A band feature's owner, first, peak index and parameter, each of the widget's feature offsets.
+BYTES_PER_BAND_FEATURE = 64
 # Intervals one quadrature batch may refine into (with 24 nodes each: ~25 MB per temporary array).
 _QUADRATURE_INTERVALS = 1 << 17
 
@@ -163,7 +166,17 @@ def _band_features(widget, sf, ds, lo, hi):
     if len(candidates) == 0:
         return np.zeros(0, int), np.zeros(0)
     k0, k1 = _band_peak_range(widget, sf[candidates], ds[candidates], lo[candidates], hi[candidates])
-    count = (k1 - k0 + 1).astype(np.int64)
+    with np.errstate(invalid="ignore", over="ignore"):
+        spans = k1 - k0 + 1
+    # A period tiny beside the values (the range checks of a render refuse it first) is refused here too, by
+    # name, rather than as numpy's "negative repeats" or an allocation of every peak.
+    if not np.all(np.isfinite(spans)):
+        raise NumericRangeError(f"{widget.kind} widget with period {widget.period:.3g} and phase "
+                                f"{widget.phase:.3g}: its peak numbers overflow beside the data's values; "
+                                "widen the period")
+    check_memory(BYTES_PER_BAND_FEATURE * float(spans.sum()), f"the {widget.kind} widget's band crossings",
+                 "widen the period")
+    count = spans.astype(np.int64)
     owner = np.repeat(candidates, count)
     first = np.repeat(np.cumsum(count) - count, count)
     k = np.repeat(k0, count) + (np.arange(count.sum()) - first)

@@ -403,12 +403,13 @@ def build_mesh(points, tets, scalar, *, scalar_name: str, gmag=None,
     n_degen = int(np.count_nonzero(degen))
     notes.append(f"{n_degen} of {len(t)} tetrahedra are degenerate (|V| <= 1e-12 L^3) "
                  "and are ignored for rendering and gradients")
-    grad_t = cell_gradients(pts, t, s, degenerate=degen)
-    grad_v = vertex_gradients(n, t, grad_t, vol, degenerate=degen)
-    if g_in is None:
-        g = np.linalg.norm(grad_v, axis=1)
-    else:
-        g = g_in
+    # Scalars near 1e307 overflow the gradients to inf: no warning here, the callers' range checks
+    # (`bivar.core.limits`, the CLI's reports) refuse such a mesh by name.
+    with np.errstate(over="ignore", invalid="ignore"):
+        grad_t = cell_gradients(pts, t, s, degenerate=degen)
+        grad_v = vertex_gradients(n, t, grad_t, vol, degenerate=degen)
+        g = np.linalg.norm(grad_v, axis=1) if g_in is None else g_in
+    if g_in is not None:
         notes.append(f"gradient magnitude g taken from point array {gname!r}")
     return TetMesh(points=pts, tets=t, scalar=s, scalar_name=str(scalar_name),
                    gradient=grad_v, gmag=g, degenerate=degen, notes=notes)

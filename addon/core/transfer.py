@@ -20,12 +20,16 @@ from pathlib import Path
 
 import numpy as np
 
+from ..io.output import check_output, write_output
 from .documents import read_json_document, real, shown
 from .errors import TransferFunctionError
+from .limits import PHASE_PERIODS
 from .profiles import ConstantProfile, CosineProfile, GaussianProfile, LinearProfile
 
 FORMAT = "bivar-tf/1"
 EMISSION_MODELS = ("weighted", "paper")
+#: A band's phase may be at most this many periods from 0 on any backend (the CPU's bound).
+MAX_PHASE_PERIODS = PHASE_PERIODS["cpu"]
 
 
 # ----------------------------------------------------------------------------
@@ -50,6 +54,8 @@ def _non_negative(where: str, value) -> float:
 
 
 def _vector(where: str, value, length: int) -> tuple:
+    if isinstance(value, np.ndarray) and value.ndim == 1:
+        value = value.tolist()
     if not isinstance(value, (list, tuple)) or len(value) != length:
         raise TransferFunctionError(f"{where}: must be a list of {length} numbers, got {shown(value)}")
     return tuple(_finite(f"{where}[{k}]", v) for k, v in enumerate(value))
@@ -87,13 +93,31 @@ def _check_keys(where: str, data: dict, allowed: set) -> None:
 
 @dataclass(frozen=True)
 class Widget:
-    """Common part of every widget: colour, peak opacity, support box."""
+    """Common part of every widget: colour, peak opacity, support box.
+
+    A widget checks its values when it is made, from a file or in Python
+    alike: a bad one raises `TransferFunctionError` naming the field
+    (``TriangleBandsWidget.phase: ...``; read from a file, ``widgets[2].phase``),
+    so no value the parser refuses reaches the integrator through the API.
+    """
 
     color: tuple
     opacity: float
 
     kind = "widget"
     is_banded = False
+
+    def __post_init__(self):
+        where = type(self).__name__
+        self._set("color", _color(f"{where}.color", self.color))
+        self._set("opacity", _non_negative(f"{where}.opacity", self.opacity))
+        self._check_fields(where)
+
+    def _set(self, name: str, value) -> None:
+        object.__setattr__(self, name, value)   # the dataclass is frozen: values are set once, here
+
+    def _check_fields(self, where: str) -> None:
+        """Check and normalize the subclass's own fields (``where`` starts each message)."""
 
     def region(self) -> tuple:
         """Support box ``(s_lo, s_hi, g_lo, g_hi)``, ends inclusive."""
@@ -152,6 +176,10 @@ class BoxWidget(Widget):
     g: tuple = (0.0, 1.0)
     kind = "box"
 
+    def _check_fields(self, where):
+        self._set("s", _range(f"{where}.s", self.s))
+        self._set("g", _range(f"{where}.g", self.g))
+
     def region(self):
         return (*self.s, *self.g)
 
@@ -174,6 +202,15 @@ class GaussianWidget(Widget):
     sigma: tuple = (0.1, 0.1)
     support: float = 3.0
     kind = "gaussian"
+
+    def _check_fields(self, where):
+        self._set("center", _vector(f"{where}.center", self.center, 2))
+        sigma = _vector(f"{where}.sigma", self.sigma, 2)
+        for k, value in enumerate(sigma):
+            if value <= 0:
+                raise TransferFunctionError(f"{where}.sigma[{k}]: must be > 0, got {value}")
+        self._set("sigma", sigma)
+        self._set("support", _positive(f"{where}.support", self.support))
 
     def region(self):
         (s0, g0), (ss, sg), k = self.center, self.sigma, self.support
@@ -203,6 +240,23 @@ class BandWidget(Widget):
     phase: float = 0.0
     half_width: float | None = None
     is_banded = True
+
+    def _check_fields(self, where):
+        self._set("s", _range(f"{where}.s", self.s))
+        self._set("g", _range(f"{where}.g", self.g))
+        period = _positive(f"{where}.period", self.period)
+        phase = _finite(f"{where}.phase", self.phase)
+        self._set("period", period)
+        self._set("phase", phase)
+        if self.half_width is not None:
+            self._set("half_width", _positive(f"{where}.half_width", self.half_width))
+        # Peak k sits at phase + k period: beyond this many periods from 0 the peaks are lost to rounding
+        # on every backend (the render's range check holds the GPU to a tighter bound).
+        periods = abs(phase) / period
+        if not periods <= MAX_PHASE_PERIODS:
+            raise TransferFunctionError(
+                f"{where}.phase: {phase:.3g} is more than {MAX_PHASE_PERIODS:.0e} periods ({period:.3g}) from 0, "
+                "where the peaks are lost to rounding: give the phase within one period (the bands repeat)")
 
     @property
     def h(self) -> float:
@@ -299,22 +353,15 @@ def _parse_widget(index: int, data) -> Widget:
     for name in required:
         if name not in data:
             raise TransferFunctionError(f"{where} ({kind}): missing field {name!r}")
-    color = _color(f"{where}.color", data["color"])
-    opacity = _non_negative(f"{where}.opacity", data["opacity"])
-    if kind == "box":
-        return BoxWidget(color, opacity, s=_range(f"{where}.s", data["s"]), g=_range(f"{where}.g", data["g"]))
-    if kind == "gaussian":
-        sigma = _vector(f"{where}.sigma", data["sigma"], 2)
-        for k, value in enumerate(sigma):
-            if value <= 0:
-                raise TransferFunctionError(f"{where}.sigma[{k}]: must be > 0, got {value}")
-        return GaussianWidget(color, opacity, center=_vector(f"{where}.center", data["center"], 2),
-                              sigma=sigma, support=_positive(f"{where}.support", data.get("support", 3.0)))
-    half_width = data.get("half_width")
-    return WIDGET_TYPES[kind](
-        color, opacity, s=_range(f"{where}.s", data["s"]), g=_range(f"{where}.g", data["g"]),
-        period=_positive(f"{where}.period", data["period"]), phase=_finite(f"{where}.phase", data.get("phase", 0.0)),
-        half_width=None if half_width is None else _positive(f"{where}.half_width", half_width))
+    cls = WIDGET_TYPES[kind]
+    values = {name: value for name, value in data.items() if name != "type"}
+    try:
+        return cls(**values)   # the widget checks its values (Widget.__post_init__)
+    except TransferFunctionError as error:
+        # Name the field as the file has it: "widgets[2].phase", not "TriangleBandsWidget.phase".
+        message = str(error)
+        raise TransferFunctionError(where + message[len(cls.__name__):] if message.startswith(cls.__name__)
+                                    else message) from None
 
 
 # ----------------------------------------------------------------------------
@@ -454,7 +501,8 @@ def load_transfer_function(source) -> TransferFunction:
 
 
 def save_transfer_function(tf: TransferFunction, path) -> None:
-    Path(path).write_text(json.dumps(tf.to_dict(), indent=2) + "\n")
+    """Write ``tf`` to ``path`` as ``bivar-tf/1`` JSON (whole or not at all: `bivar.io.output`)."""
+    write_output(check_output(path, suffixes=(".json",)), json.dumps(tf.to_dict(), indent=2) + "\n")
 
 
 # ----------------------------------------------------------------------------

@@ -4,13 +4,14 @@ Blender has no VTK, so files only VTK reads (Exodus, Gmsh .msh, multi-block
 .vtm, LZ4-compressed .vtu, ...) are refused there with this command in the
 message. It reads IN as the command line does (`bivar.io.readers.read_grid`:
 bivar's own reader, else VTK in a child process) and writes every cell and
-numeric array to OUT (`bivar.io.write_vtu`).
+numeric array to OUT (`bivar.io.write_vtu`). OUT is checked before IN is read and
+written whole or not at all (`bivar.io.output`): it may not be IN, by any name or link.
 """
 from __future__ import annotations
 
 from pathlib import Path
 
-from ..core.errors import MeshError
+from .output import check_output
 from .write_vtu import write_vtu
 
 
@@ -21,10 +22,7 @@ def convert_to_vtu(source, target) -> str:
     """
     from .readers import read_grid
     target = Path(target)
-    if target.suffix.lower() != ".vtu":
-        raise MeshError(f"{target}: the converted file must end in .vtu")
-    if Path(source).resolve() == target.resolve():
-        raise MeshError(f"{target}: the converted file must not replace its source")
+    check_output(target, suffixes=(".vtu",), inputs={"the source": source})   # before the (slow) read
     grid = read_grid(source)
     write_vtu(grid, target)
     return (f"wrote {target}: {grid.n_points} points, {grid.n_cells} cells, "

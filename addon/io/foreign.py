@@ -32,6 +32,7 @@ import numpy as np
 from ..core.errors import MeshError
 from ..extras import install_hint
 from .grid import RawGrid
+from .inputs import MESH_LIMIT_REASON, check_input_file, file_identity, mesh_file_limit, read_input_bytes
 
 #: Seconds the child may take before it is killed (plus 1 s per 10 MB of file).
 TIMEOUT_S = 120.0
@@ -77,11 +78,9 @@ def read_foreign(path, *, timeout: float | None = None, memory: int | None = Non
         needed more than the memory limit.
     """
     path = Path(path)
-    if not path.exists():
-        raise MeshError(f"{path}: file not found")
-    if path.is_dir():
-        raise MeshError(f"{path}: is a directory, not a mesh file")
-    size = path.stat().st_size
+    # The checks of bivar's own readers (a regular file, its size), before a child process opens it.
+    size = check_input_file(path, MeshError, "mesh file", mesh_file_limit(), MESH_LIMIT_REASON).st_size
+    check_collection(path)
     timeout = TIMEOUT_S + size / 1e7 if timeout is None else timeout
     memory = memory_limit(size) if memory is None else int(memory)
     with tempfile.TemporaryDirectory(prefix="bivar-vtk-") as out:
@@ -97,6 +96,54 @@ def read_foreign(path, *, timeout: float | None = None, memory: int | None = Non
         except OSError as exc:
             raise MeshError(f"{path}: could not start the VTK reader process ({exc})") from None
         return _collect(path, Path(out), done, memory)
+
+
+#: Collection files and the XML elements whose attribute names one of their entries (another file).
+COLLECTION_ENTRIES = {".pvd": ("DataSet", "file"), ".vtm": ("DataSet", "file"), ".vtmb": ("DataSet", "file"),
+                      ".pvtu": ("Piece", "Source"), ".pvts": ("Piece", "Source"), ".pvtr": ("Piece", "Source"),
+                      ".pvti": ("Piece", "Source"), ".pvtp": ("Piece", "Source")}
+#: Collections inside collections, at most this deep.
+MAX_COLLECTION_DEPTH = 16
+
+
+def check_collection(path, _chain: tuple = ()) -> None:
+    """Refuse a collection (.pvd, .vtm, .pvtu, ...) with an entry that is missing, special or leads back to it.
+
+    VTK reads a collection with a missing piece as an empty mesh and one that
+    lists itself until Python's recursion limit; this names the entry
+    instead, before the child process starts. Other files pass unread.
+    """
+    import xml.etree.ElementTree as ET
+
+    from ..core.documents import MAX_DOCUMENT_BYTES
+
+    path = Path(path)
+    entry = COLLECTION_ENTRIES.get(path.suffix.lower())
+    if entry is None:
+        return
+    identity = file_identity(path)
+    chain = _chain + (identity,)
+    if len(chain) > MAX_COLLECTION_DEPTH:
+        raise MeshError(f"{path}: collections nested more than {MAX_COLLECTION_DEPTH} deep")
+    raw = read_input_bytes(path, MeshError, "collection file", MAX_DOCUMENT_BYTES)
+    try:
+        root = ET.fromstring(raw)
+    except ET.ParseError as exc:
+        raise MeshError(f"{path}: not a valid XML collection file ({exc})") from None
+    tag, attribute = entry
+    names = [node.get(attribute) for node in root.iter(tag)]
+    names = [name for name in names if name]   # a multi-block's empty block names no file
+    for k, name in enumerate(names, 1):
+        where = f"{path}: {tag.lower()} {k} of {len(names)} ({name!r})"
+        target = path.parent / name
+        try:
+            check_input_file(target, MeshError, "mesh file")
+        except MeshError as exc:
+            raise MeshError(f"{where}: {exc}") from None
+        if file_identity(target) in chain:
+            raise MeshError(f"{where} leads back to a collection that contains it: a collection cannot "
+                            "list itself")
+        check_collection(target, chain)
 
 
 def _collect(path: Path, out: Path, done, memory: int) -> RawGrid:

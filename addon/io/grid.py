@@ -186,7 +186,8 @@ def _component(values: np.ndarray, name: str, spec: str, where: str) -> np.ndarr
     """Pick component `spec` ("k" or "magnitude") of a multi-component array."""
     ncomp = values.shape[1]
     if spec.lower() in ("magnitude", "mag"):
-        return np.linalg.norm(values, axis=1)
+        with np.errstate(over="ignore", invalid="ignore"):   # an inf magnitude is refused by name later
+            return np.linalg.norm(values, axis=1)
     try:
         k = int(spec)
     except ValueError:

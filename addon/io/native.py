@@ -28,6 +28,7 @@ from pathlib import Path
 from ..core.errors import MeshError
 from ..core.mesh import TetMesh
 from .grid import NotNative, RawGrid, array_choices, grid_to_mesh, progress_stub
+from .inputs import check_input_file, read_input_bytes, read_mesh_bytes
 from .legacy_vtk import parse_legacy
 from .plot3d import PLOT3D_SCALARS, read_plot3d
 from .xml_vtk import parse_xml
@@ -45,21 +46,6 @@ _FOREIGN_NAMES = {".e": "an Exodus II", ".exo": "an Exodus II", ".ex2": "an Exod
                   ".vtmb": "a VTK multi-block", ".pvtu": "a parallel VTK", ".pvts": "a parallel VTK",
                   ".vtp": "a VTK PolyData", ".stl": "an STL surface", ".obj": "an OBJ surface",
                   ".ply": "a PLY surface", ".cgns": "a CGNS", ".case": "an EnSight"}
-
-
-def _check_file(path: Path) -> None:
-    if not path.exists():
-        raise MeshError(f"{path}: file not found")
-    if path.is_dir():
-        raise MeshError(f"{path}: is a directory, not a mesh file")
-
-
-def _read_bytes(path: Path) -> bytes:
-    _check_file(path)
-    try:
-        return path.read_bytes()
-    except OSError as exc:
-        raise MeshError(f"{path}: cannot read the file ({exc.strerror or exc})") from None
 
 
 def _kind(start: bytes) -> str | None:
@@ -84,7 +70,7 @@ def parse_grid(path, progress=progress_stub) -> RawGrid:
         A file of a format read here that is malformed, truncated or lies about its sizes.
     """
     path = Path(path)
-    raw = _read_bytes(path)
+    raw = read_mesh_bytes(path)
     kind = _kind(raw[:256])
     try:
         if kind == "xml":
@@ -124,9 +110,8 @@ def _is_plot3d(path: Path, q) -> bool:
     if path.suffix.lower() not in PLOT3D_SUFFIXES:
         return False
     try:
-        with open(path, "rb") as handle:
-            return _kind(handle.read(256)) is None
-    except OSError:
+        return _kind(read_input_bytes(path, MeshError, "mesh file", count=256)) is None
+    except MeshError:
         return False
 
 
@@ -172,7 +157,7 @@ def read_native(path, *, scalar: str | None = None, gmag: str | None = None, q=N
     progress = progress or progress_stub
     try:
         if _is_plot3d(path, q):
-            _check_file(path)
+            check_input_file(path, MeshError, "PLOT3D grid file")
             q_path = Path(q) if q is not None else guess_plot3d_solution(path)
             if q_path is None:
                 raise MeshError(f"{path}: looks like a PLOT3D grid, but no solution (q) file was given "

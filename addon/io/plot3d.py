@@ -16,6 +16,7 @@ import numpy as np
 from ..core.errors import MeshError
 from ..core.mesh import TetMesh
 from .grid import RawGrid, grid_to_mesh
+from .inputs import read_mesh_bytes
 
 #: Names `read_plot3d` offers; "Momentum" also takes ":k" or ":magnitude".
 PLOT3D_SCALARS = ("Density", "Momentum", "MomentumMagnitude", "StagnationEnergy", "Pressure",
@@ -77,14 +78,7 @@ def _record_ok(buf: bytes, endian: str, pos: int, length: int) -> bool:
 
 
 def _read_bytes(path: Path, what: str) -> bytes:
-    if not path.exists():
-        raise MeshError(f"{path}: PLOT3D {what} file not found")
-    if path.is_dir():
-        raise MeshError(f"{path}: is a directory, not a PLOT3D {what} file")
-    try:
-        buf = path.read_bytes()
-    except OSError as exc:
-        raise MeshError(f"{path}: cannot read the PLOT3D {what} file ({exc.strerror or exc})") from None
+    buf = read_mesh_bytes(path, f"PLOT3D {what} file")
     if len(buf) < 12:
         raise MeshError(f"{path}: PLOT3D {what} file is too short ({len(buf)} bytes) to hold a header")
     return buf

@@ -14,8 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..core.errors import MeshError
 from .grid import VTK_HEXAHEDRON, RawGrid, structured_hexahedra
+from .output import open_output
 
 _XML_NAMES = {"i1": "Int8", "u1": "UInt8", "i2": "Int16", "u2": "UInt16", "i4": "Int32", "u4": "UInt32",
               "i8": "Int64", "u8": "UInt64", "f4": "Float32", "f8": "Float64"}
@@ -41,7 +41,8 @@ def _data_array(parent, name: str | None, values: np.ndarray) -> None:
 
 
 def write_vtu(grid: RawGrid, path) -> None:
-    """Write `grid` (points, cells, point and cell arrays, active scalars) to `path`."""
+    """Write `grid` (points, cells, point and cell arrays, active scalars) to `path`, whole or not at all
+    (`bivar.io.output`)."""
     path = Path(path)
     points = np.asarray(grid.coordinates(), dtype=np.float64)
     if grid.dims is not None:
@@ -69,7 +70,5 @@ def write_vtu(grid: RawGrid, path) -> None:
     _data_array(cells_node, "connectivity", np.asarray(conn, dtype=np.int64))
     _data_array(cells_node, "offsets", np.asarray(offsets, dtype=np.int64))
     _data_array(cells_node, "types", np.asarray(types, dtype=np.uint8))
-    try:
-        ET.ElementTree(root).write(path, encoding="utf-8", xml_declaration=True)
-    except OSError as exc:
-        raise MeshError(f"{path}: cannot write ({exc.strerror or exc})") from None
+    with open_output(path) as handle:
+        ET.ElementTree(root).write(handle, encoding="utf-8", xml_declaration=True)

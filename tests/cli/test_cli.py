@@ -135,7 +135,7 @@ def test_reference_of_the_wrong_kind_is_refused_before_rendering(tmp_path, capsy
     np.save(nan, np.full((8, 8, 4), np.nan, np.float32))
     for path, message in [(wrong_shape, "a float64 array of shape (3, 3), expected float RGBA of shape (8, 8, 4)"),
                           (text, "not a .npy file (no NumPy header)"), (pickled, "not a .npy array"),
-                          (nan, "holds NaN or inf values"), (tmp_path / "none.npy", "cannot read it")]:
+                          (nan, "holds NaN or inf values"), (tmp_path / "none.npy", "--reference image not found")]:
         assert main(_render(tmp_path, "--reference", str(path))) == 2
         assert message in error_line(capsys.readouterr().err)
         assert not (tmp_path / "x.npy").exists()

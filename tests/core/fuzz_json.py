@@ -11,6 +11,10 @@ spliced in). Every input goes through the same path as a file
 parser accepts goes on through the pipeline's checks and a few segments /
 rays, which must come out finite.
 
+The ``api`` kind feeds the same mutated widgets to the widget classes directly
+(`exercise_api`): the Python API must refuse what the parser refuses, with
+the project's own errors.
+
 Outcomes: ``accepted``, ``project_error`` (a `BivarError`: fine), ``other``
 (any other exception, or a non-finite result: a bug; the input is kept).
 
@@ -157,9 +161,10 @@ def mutate_bytes(rng: random.Random, raw: bytes) -> bytes:
 
 
 def generate(kind: str, count: int, seed: int):
-    """``count`` mutated inputs (bytes) for ``kind`` ("tf" or "camera"), the same for the same seed."""
+    """``count`` mutated inputs (bytes) for ``kind`` ("tf", "camera", or "api": transfer functions whose
+    widgets are made in Python), the same for the same seed."""
     rng = random.Random(f"{kind}-{seed}")
-    docs = seeds(kind)
+    docs = seeds("tf" if kind == "api" else kind)   # the API is fed the transfer functions' widgets
     for _ in range(count):
         doc = rng.choice(docs)
         for _ in range(rng.choice([1, 1, 1, 2, 3])):
@@ -228,7 +233,44 @@ def exercise_camera(raw: bytes) -> str:
     return "accepted"
 
 
-EXERCISE = {"tf": exercise_tf, "camera": exercise_camera}
+def exercise_api(raw: bytes) -> str:
+    """The Python API's way in: a mutated document's widgets made with the widget classes themselves (no
+    parser, no range check of a render) and integrated; only the project's errors may come out."""
+    import dataclasses
+
+    from bivar.core.documents import parse_json_bytes
+    from bivar.core.errors import BivarError, TransferFunctionError
+    from bivar.core.integrate import integrate_segments
+    from bivar.core.transfer import WIDGET_TYPES, TransferFunction
+
+    try:
+        doc = parse_json_bytes(raw, TransferFunctionError, "fuzz")
+    except BivarError:
+        return "project_error"
+    specs = doc.get("widgets") if isinstance(doc, dict) else None
+    if not isinstance(specs, list):
+        return "project_error"
+    widgets = []
+    try:
+        for spec in specs:
+            kind = spec.get("type") if isinstance(spec, dict) else None
+            cls = WIDGET_TYPES.get(kind) if isinstance(kind, str) else None
+            if cls is None or not {"color", "opacity"} <= set(spec):
+                return "project_error"
+            names = {f.name for f in dataclasses.fields(cls)}
+            widgets.append(cls(**{k: v for k, v in spec.items() if k in names}))
+        tf = TransferFunction(widgets=tuple(widgets))
+        rng = np.random.default_rng(len(raw))
+        D, sf, gf, sb, gb = rng.uniform(0, 1.5, 6), *(rng.uniform(-0.2, 2.0, (4, 6)))
+        for mode in ("analytic", "approx"):
+            with np.errstate(all="ignore"):   # without a render's range checks, huge values may overflow
+                integrate_segments(tf, D, sf, gf, sb, gb, mode=mode, n_parts=3)
+    except BivarError:
+        return "project_error"
+    return "accepted"
+
+
+EXERCISE = {"tf": exercise_tf, "camera": exercise_camera, "api": exercise_api}
 
 
 def campaign(kind: str, count: int, seed: int, keep=None) -> dict:
@@ -267,7 +309,7 @@ def main(argv=None) -> int:
 
     print(f"| parser | inputs | accepted | project errors | anything else | seconds |")
     print(f"| --- | ---: | ---: | ---: | ---: | ---: |")
-    for kind in ("tf", "camera"):
+    for kind in ("tf", "camera", "api"):
         clock = time.perf_counter()
         counts = campaign(kind, args.count, args.seed, keep)
         print(f"| {kind} | {counts['inputs']:,} | {counts['accepted']:,} | {counts['project_error']:,} | "

@@ -8,7 +8,7 @@ import pytest
 import fuzz_json
 
 # Fixed counts: about 15 s (tf, each accepted one integrated in every mode) and 5 s (camera) here.
-COUNTS = {"tf": 6000, "camera": 20000}
+COUNTS = {"tf": 6000, "camera": 20000, "api": 3000}
 
 
 @pytest.mark.parametrize("path", fuzz_json.corpus_files("tf") + fuzz_json.corpus_files("camera"),
@@ -26,7 +26,7 @@ def test_corpus_holds_the_issues_examples():
             "issue-string-opacity", "issue-position-1e308"} <= names
 
 
-@pytest.mark.parametrize("kind", ["tf", "camera"])
+@pytest.mark.parametrize("kind", ["tf", "camera", "api"])
 def test_fuzz_campaign_raises_only_project_errors(kind):
     counts = fuzz_json.campaign(kind, COUNTS[kind], seed=0)
     assert counts["inputs"] == COUNTS[kind]

@@ -105,7 +105,7 @@ def test_bad_input_names_the_widget_and_field(patch, message):
 
 
 def test_bad_files(tmp_path):
-    with pytest.raises(TransferFunctionError, match="cannot read"):
+    with pytest.raises(TransferFunctionError, match="transfer function not found"):
         load_transfer_function(tmp_path / "missing.json")
     broken = tmp_path / "broken.json"
     broken.write_text("{not json")
