@@ -29,13 +29,24 @@ def mesh():
     ([dict(GAUSS, sigma=[5e-324, 0.5])], {}, r"widgets\[0\]\.sigma\[0\] = 4\.94e-324 .* overflows the cpu"),
     ([dict(BANDS, half_width=5e-324)], {}, r"widgets\[0\]\.half_width = 4\.94e-324 .* overflows the cpu"),
     ([BOX, GAUSS], {"unit_distance": 5e-324}, r"unit_distance 4\.94e-324 .* optical depths of inf"),
-    ([dict(BANDS, phase=1e300)], {}, r"widgets\[0\]\.phase = 1e\+300 is 5e\+300 periods from 0"),
     ([dict(BOX, color=[1e20, 1, 1])], {"emission": "paper", "unit_distance": 1e-15},
      r"paper emission over .* unit distances"),
 ])
 def test_input_that_overflows_is_refused_by_name(mesh, widgets, extra, message):
     with pytest.raises(NumericRangeError, match=message):
         render_cpu(mesh, make_tf(widgets, **extra), CAMERA)
+
+
+def test_a_phase_far_from_0_is_refused_when_made_and_tighter_on_the_gpu(mesh):
+    from bivar.core.errors import TransferFunctionError
+    # Beyond the CPU's 1e12 periods, no backend can place the peaks: the widget itself refuses it.
+    with pytest.raises(TransferFunctionError, match=r"widgets\[0\]\.phase: 1e\+300 is more than 1e\+12 periods"):
+        make_tf([dict(BANDS, phase=1e300)])
+    # 1e7 periods: fine in float64, lost to float32's rounding in the shader.
+    tf = make_tf([dict(BANDS, phase=2e6)])
+    limits.check_ranges(mesh, tf, "analytic", "cpu")
+    with pytest.raises(NumericRangeError, match=r"widgets\[0\]\.phase = 2e\+06 is 1e\+07 periods from 0"):
+        limits.check_ranges(mesh, tf, "analytic", "gl")
 
 
 def test_gl_limits_are_float32(mesh):
