@@ -15,10 +15,17 @@
 // per cell, continuous across faces) err by rounding only. A face without a
 // neighbour (the boundary, a hole, an ambiguous seam) goes on at the first
 // entry layer beyond the exit point (non-convex meshes re-enter).
-// A ray lying in a face plane follows the CPU reference's tie rule
-// (camera_ray.glsl's parallel_outside): a cell it is outside of by such a
-// plane is passed over, so a ray in a boundary face's plane is outside the
-// mesh unless that face's inward normal is lexicographically positive.
+// A cell the ray is not in just past z_cur (another of its entering planes
+// lies beyond, by more than rounding: the walk got there by a tie, or by an
+// entry face crossed just beside its triangle) is passed over, to the
+// neighbour beyond that plane, or out of the mesh at a boundary face: a walk
+// towards the ray's point, so no length is counted in a cell the ray misses
+// (5e-3 in alpha on the Blunt Fin at 512^2 before) and none is dropped. A ray
+// lying in a face plane follows the CPU reference's tie rule
+// (camera_ray.glsl's parallel_outside) the same way: a parallel plane it is
+// outside of is an entering plane at infinity, so a ray in a boundary face's
+// plane is outside the mesh unless that face's inward normal is
+// lexicographically positive.
 // A ray that exceeds MAX_STEPS, or stalls for MAX_STALLED steps at one point,
 // is counted in ray_report[0] (the backend refuses the image then).
 //
@@ -84,36 +91,38 @@ void main()
         }
         if (++steps > MAX_STEPS) { lost = true; break; }
         CellGeo c = geo[cell];
-        // A face plane the ray runs parallel to, outside it by the tie rule: the
-        // ray is not in this cell at all (it got here by a tie at a vertex or an
-        // edge it passes through). It is in the neighbour across that face, if
-        // any, from the same point (the shared face holds it); a boundary face
-        // there means the ray is outside the mesh until its next entry. Faces
-        // with a neighbour go first: their cells are where the ray may still be.
-        int k_off = -1;
-        for (int k = 0; k < 4; ++k) {
-            if (k != k_in && dot(c.plane[k].xyz, r.w) == 0.0
-                && parallel_outside(c.plane[k].w + dot(c.plane[k].xyz, r.Q), c.plane[k].xyz)
-                && (k_off < 0 || (c.next[k_off] < 0 && c.next[k] >= 0))) k_off = k;
-        }
-        if (k_off >= 0) {
-            if (++stalled > MAX_STALLED) { lost = true; break; }
-            int next = c.next[k_off];
-            cell = next >= 0 ? next >> 2 : -1;
-            k_in = next >= 0 ? next & 3 : -1;
-            continue;
-        }
-        float t_exit = BV_INF, slope_exit = 0.0;
-        int k_exit = -1;
+        // The nearest exit, and the last of the other entering planes (+inf for a
+        // plane the ray runs parallel to and outside of, by the tie rule).
+        float t_exit = BV_INF, slope_exit = 0.0, t_enter = -BV_INF;
+        int k_exit = -1, k_enter = -1;
         for (int k = 0; k < 4; ++k) {
             if (k == k_in) continue;
-            float slope = dot(c.plane[k].xyz, r.w);
-            if (slope < 0.0) {
-                float t = -(c.plane[k].w + dot(c.plane[k].xyz, r.Q)) / slope;
+            float slope = dot(c.plane[k].xyz, r.w), h0 = c.plane[k].w + dot(c.plane[k].xyz, r.Q);
+            if (slope > 0.0) {
+                float t = -h0 / slope;
+                if (t > t_enter) { t_enter = t; k_enter = k; }
+            } else if (slope < 0.0) {
+                float t = -h0 / slope;
                 if (t < t_exit - u_exit_tie || (t <= t_exit + u_exit_tie && slope < slope_exit)) {
                     t_exit = t; slope_exit = slope; k_exit = k;
                 }
+            } else if (parallel_outside(h0, c.plane[k].xyz)
+                       && (t_enter < BV_INF || (c.next[k] >= 0 && c.next[k_enter] < 0))) {
+                t_enter = BV_INF; k_enter = k;   // one with a neighbour first: the ray may be there
             }
+        }
+        if (t_enter > z_cur + u_exit_tie) {
+            // Just past z_cur the ray is outside this cell, beyond plane k_enter: in the
+            // neighbour across it (the shared plane's crossing is the same number there,
+            // an exit beyond z_cur), or, at a boundary face, outside the mesh until its
+            // next entry. The walk got here by a tie at a vertex or an edge, or by an
+            // entry face crossed just beside its triangle (the entry layers' slack).
+            // (There that plane is an exit, not the way in: k_in -1.)
+            if (++stalled > MAX_STALLED) { lost = true; break; }
+            int next = c.next[k_enter];
+            cell = next >= 0 ? next >> 2 : -1;
+            k_in = -1;
+            continue;
         }
         if (k_exit < 0) { lost = true; break; }   // no exit: not a tetrahedron (its normals span space)
         float z_exit = max(t_exit, z_cur);

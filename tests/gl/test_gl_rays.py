@@ -20,7 +20,7 @@ import pytest
 from bivar.core.camera import Camera
 from bivar.core.mesh import build_mesh
 from bivar.core.render import image_error, render_cpu
-from support import T1D, WIDGETS, curved_field, grid_mesh, make_tf as tf
+from support import SAMPLES, T1D, WIDGETS, curved_field, grid_mesh, make_tf as tf
 
 EVERYWHERE = {"type": "box", "s": [-10, 10], "g": [-10, 100], "color": [1.0, 0.5, 0.25], "opacity": 1.0}
 TOL = {"analytic": 1e-4, "1d": 1e-4, "approx": 1e-3}
@@ -254,3 +254,45 @@ def test_auto_method_records_its_choice(grid):
     renderer.render(t, big, method="auto", stats=stats)
     assert stats.method == "rays" and "per pixel >" in stats.method_reason
     assert small.shape == (PERSP.height, PERSP.width, 4)
+
+
+@pytest.fixture(scope="module")
+def bluntfin(gl):
+    from bivar.core.camera import load_camera
+    from bivar.core.transfer import load_transfer_function
+    from bivar.io.readers import read_mesh
+
+    mesh = read_mesh(SAMPLES / "bluntfin" / "bluntfin_tets.vtu")
+    return (mesh, load_transfer_function(SAMPLES / "bluntfin_tf.json"), load_camera(SAMPLES / "bluntfin_camera.json"),
+            gl.GLRenderer(mesh))
+
+
+@pytest.mark.parametrize("mode", ["analytic", "approx", "1d"])
+def test_bluntfin_sample(bluntfin, mode):
+    """A real mesh (224,874 cells, 213 of them flat, a curved non-convex boundary): the sample's view at
+    64x48. measured: analytic 2.8e-6, 1d 4.8e-6, approx 7.3e-4 (PT's too, to the digit: the shared
+    approx integration's float32, not the walk)."""
+    mesh, t, camera, renderer = bluntfin
+    camera = dataclasses.replace(camera, width=64, height=48)
+    ref = render_cpu(mesh, t, camera, mode=mode)
+    assert ref[..., 3].max() > 0.3
+    check(rays(renderer, t, camera, mode=mode)[0], ref, TOL[mode])
+
+
+@pytest.mark.parametrize("pixel", [(307, 135), (239, 129)])
+def test_bluntfin_rays_just_beside_the_boundary(bluntfin, pixel):
+    """33x33 pixels of the 512x512 sample view (the same pixel size), centred on one of two rays of it
+    that pass beside a boundary edge within the entry faces' cover (1/32 pixel) and slack: they were
+    taken in by a boundary face crossed just beside its triangle (or by the wrong one of two faces at
+    an edge), and the walk counted the length from there through cells the ray misses: 5.4e-3 and
+    1.6e-3 here (PT: 1e-5). measured: 1.1e-5 and 3.7e-6, as PT."""
+    mesh, t, camera, renderer = bluntfin
+    big = dataclasses.replace(camera, width=512, height=512)
+    origins, directions = big.rays()
+    ray = pixel[0] * big.width + pixel[1]
+    reach = np.linalg.norm(np.asarray(camera.target) - camera.position)
+    zoom = dataclasses.replace(big, target=origins[ray] + reach * directions[ray], fov_y=camera.fov_y * 33 / 512,
+                               width=33, height=33)
+    ref = render_cpu(mesh, t, zoom)
+    assert ref[..., 3].max() > 0.1
+    check(rays(renderer, t, zoom)[0], ref, TOL["analytic"])
