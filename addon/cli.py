@@ -2,7 +2,7 @@
 
     bivar info MESH
     bivar histogram MESH [--tf TF.json] --out hist.png
-    bivar render MESH --tf TF.json --camera CAM.json --out OUT.npy|OUT.png
+    bivar render MESH [--tf TF.json] [--camera CAM.json] --out OUT.npy|OUT.png
                  [--backend gl|cpu] [--mode analytic|approx|1d] [--segments N]
                  [--frames N --orbit DEGREES] [--stats-json stats.json]
 
@@ -28,6 +28,8 @@ from .core.camera import MAX_IMAGE_SIDE
 from .core.errors import BivarError, NumericRangeError
 
 BACKENDS = ("gl", "cpu")
+#: The image size of a camera fitted to the mesh (no --camera).
+FIT_SIZE = (1024, 768)
 
 
 def _mesh_arguments(parser: argparse.ArgumentParser) -> None:
@@ -315,17 +317,39 @@ def cmd_render(args) -> int:
     width = None if args.width is None else _whole_number("--width", args.width, 1, MAX_IMAGE_SIDE)
     height = None if args.height is None else _whole_number("--height", args.height, 1, MAX_IMAGE_SIDE)
     background = None if args.background is None else _background(args.background)
-    tf = load_transfer_function(args.tf)
-    camera = load_camera(args.camera)
-    if width is not None or height is not None:
+    # What the user did not give is made from the mesh and written beside the image, to edit.
+    made = {name: out.with_name(f"{out.name.split('#')[0].removesuffix(out.suffix).rstrip('_-.') or 'bivar'}"
+                                f"_{name}.json")
+            for name in ("tf", "camera") if getattr(args, name) is None}
+    for name, path in made.items():
+        check_output(path, option=f"the starter --{name} file", suffixes=(".json",), inputs=inputs)
+    tf = None if args.tf is None else load_transfer_function(args.tf)
+    camera = None if args.camera is None else load_camera(args.camera)
+    if camera is not None and (width is not None or height is not None):
         camera = dataclasses.replace(camera, width=width or camera.width, height=height or camera.height)
-    reference = None if args.reference is None else _reference_image(args.reference, camera)
-    check_image_cost(camera.width, camera.height, args.backend)   # before the mesh is read
+    size = (camera.width, camera.height) if camera is not None else (width or FIT_SIZE[0], height or FIT_SIZE[1])
+    reference = None if args.reference is None or camera is None else _reference_image(args.reference, camera)
+    check_image_cost(*size, args.backend)   # before the mesh is read
     if args.backend == "gl":
         # Fail early (before the import) when there is no EGL / GL 3.3.
         from .gl.context import shared_context
         shared_context()
     mesh, load_seconds = _timed_load(args)
+    if camera is None:
+        from .core.framing import fit_camera
+        camera = fit_camera(mesh.points, *size)
+        write_output(made["camera"], json.dumps(camera.to_dict(), indent=1) + "\n", option="the starter camera")
+        print(f"camera: framing the whole mesh, {size[0]}x{size[1]}; wrote {made['camera']}", file=sys.stderr)
+        reference = None if args.reference is None else _reference_image(args.reference, camera)
+    if tf is None:
+        from .core.starter import starter_transfer_function
+        from .core.transfer import parse_transfer_function
+        document = starter_transfer_function(mesh)
+        tf = parse_transfer_function(document)
+        where = ", ".join(f"s = {w['center'][0]:.4g}" for w in document["widgets"])
+        write_output(made["tf"], json.dumps(document, indent=1) + "\n", option="the starter transfer function")
+        print(f"transfer function: starter, {len(tf.widgets)} widgets on {mesh.scalar_name!r} at {where}; "
+              f"wrote {made['tf']}", file=sys.stderr)
 
     renderer, setup_seconds = None, 0.0
     if args.backend == "gl":
@@ -414,8 +438,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     render = commands.add_parser("render", help="render a mesh, a transfer function and a camera to an image")
     _mesh_arguments(render)
-    render.add_argument("--tf", required=True, help="bivar-tf/1 JSON file")
-    render.add_argument("--camera", required=True, help="bivar-camera/1 JSON file")
+    render.add_argument("--tf", help="bivar-tf/1 JSON file (default: a starter transfer function from the "
+                                      "mesh's histogram, written beside --out as OUT_tf.json)")
+    render.add_argument("--camera", help="bivar-camera/1 JSON file (default: a camera that frames the whole "
+                                          "mesh, 1024x768, written beside --out as OUT_camera.json)")
     render.add_argument("--out", required=True, help="output image: .npy (float32 RGBA) or .png (8-bit sRGB)")
     render.add_argument("--backend", choices=BACKENDS, default="gl",
                         help="gl: the GPU projected-tetrahedra pass (OpenGL 3.3 on EGL, headless; default); "

@@ -8,7 +8,9 @@ at any value, are what hides them. So the starter function:
 1. histograms (s, g) over the mesh's volume (what a ray crosses, not how
    finely the mesh is cut there), from points spread over every cell;
 2. follows the mean gradient as a function of s and takes its highest
-   separated peaks, those clearly above the typical gradient: the boundaries;
+   separated peaks, those clearly above the typical gradient: the boundaries
+   (a smooth field with fewer than two gets thin shells at the quartiles of
+   s as well, like iso-surfaces);
 3. puts a Gaussian widget on each peak, as wide in s as the peak and centred on
    the gradient found there, narrow enough in g that g = 0 (the homogeneous
    regions) stays nearly transparent;
@@ -124,12 +126,23 @@ def starter_transfer_function(mesh: TetMesh, *, max_widgets: int = MAX_WIDGETS) 
     mean_g = _smooth(np.divide(counts @ g_mid, per_s, out=np.zeros_like(per_s), where=per_s > 0))
     typical = float(np.median(mean_g[populated]))
     peaks = _peaks(mean_g, populated, max_widgets, max(2, int(MIN_SEPARATION * BINS[0])))
-    strong = [k for k in peaks if mean_g[k] >= PEAK_RATIO * typical]
-    peaks = sorted(strong or peaks[:1])
-
     total = float(volume.sum())
     widgets, knots = [], []
-    for k in peaks:
+
+    def add(k, sigma_s, g0, sigma_g):
+        # The volume share the widget covers, weighted by its profile: its optical depth
+        # along a ray of half the diagonal is opacity x share (unit_distance = that length).
+        along_s = np.exp(-0.5 * ((s_mid - s_mid[k]) / sigma_s) ** 2)
+        share = float(np.sum(counts * along_s[:, None] * np.exp(-0.5 * ((g_mid - g0) / sigma_g) ** 2))) / total
+        opacity = float(np.clip(TARGET_DEPTH / max(share, 1e-6), 0.5, 1e3))
+        colour = ramp_colour((s_mid[k] - s_lo) / (s_hi - s_lo))
+        widgets.append({"type": "gaussian", "center": [float(s_mid[k]), g0], "sigma": [sigma_s, sigma_g],
+                        "support": 3.0, "color": colour, "opacity": round(opacity, 4)})
+        in_s = float(np.sum(counts * along_s[:, None])) / total
+        knots.append((float(s_mid[k]), sigma_s, colour, opacity * share / max(in_s, 1e-12)))
+
+    strong = sorted(k for k in peaks if mean_g[k] >= PEAK_RATIO * typical)
+    for k in strong:
         # Width in s: where the mean gradient falls to halfway between the peak and typical.
         half = 0.5 * (mean_g[k] + typical)
         lo = k
@@ -144,18 +157,20 @@ def starter_transfer_function(mesh: TetMesh, *, max_widgets: int = MAX_WIDGETS) 
         row = counts[max(lo, k - 1):min(hi, k + 1) + 1].sum(axis=0)
         g0 = float(mean_g[k])
         spread = float(np.sqrt(np.sum(row * (g_mid - g0) ** 2) / max(row.sum(), 1e-300)))
-        sigma_g = float(np.clip(spread, 0.1 * g0, g0 / 2.5)) if g0 > 0 else 0.1 * g_hi
-        # The volume share the widget covers, weighted by its profile: its optical depth
-        # along a ray of half the diagonal is opacity x share (unit_distance = that length).
-        weight = np.exp(-0.5 * ((s_mid[:, None] - s_mid[k]) / sigma_s) ** 2
-                        - 0.5 * ((g_mid[None, :] - g0) / sigma_g) ** 2)
-        share = float(np.sum(counts * weight)) / total
-        opacity = float(np.clip(TARGET_DEPTH / max(share, 1e-6), 0.5, 1e3))
-        colour = ramp_colour((s_mid[k] - s_lo) / (s_hi - s_lo))
-        widgets.append({"type": "gaussian", "center": [float(s_mid[k]), g0], "sigma": [sigma_s, sigma_g],
-                        "support": 3.0, "color": colour, "opacity": round(opacity, 4)})
-        in_s = float(np.sum(counts * np.exp(-0.5 * ((s_mid[:, None] - s_mid[k]) / sigma_s) ** 2))) / total
-        knots.append((float(s_mid[k]), sigma_s, colour, opacity * share / max(in_s, 1e-12)))
+        add(k, sigma_s, g0, float(np.clip(spread, 0.1 * g0, g0 / 2.5)) if g0 > 0 else 0.1 * g_hi)
+    if len(strong) < 2:
+        # A smooth field with at most one boundary to pick out: thin shells at the
+        # quartiles of the volume's values too, like iso-surfaces, whatever the gradient;
+        # not where the field is homogeneous (mean gradient under a tenth of the top).
+        cumulative = np.cumsum(per_s) / per_s.sum()
+        gap = MIN_SEPARATION * BINS[0]
+        for q in np.linspace(0, 1, max_widgets + 2)[1:-1]:
+            k = min(int(np.searchsorted(cumulative, q)), BINS[0] - 1)
+            if len(widgets) < max_widgets and all(abs(k - j) >= gap for j in strong) and \
+                    mean_g[k] >= 0.1 * g_hi:
+                add(k, 3.0 * ds, 0.5 * g_hi, 2.0 * g_hi)
+    if not widgets:   # homogeneous throughout (a constant field): one shell at the highest peak
+        add(peaks[0] if peaks else BINS[0] // 2, 3.0 * ds, 0.5 * g_hi, 2.0 * g_hi)
     doc = {"format": FORMAT, "unit_distance": 0.5 * mesh.bbox_diagonal,
            "widgets": widgets, "transfer1d": _transfer1d(knots, s_lo, s_hi),
            "shading": {"ambient": 0.45, "diffuse": 0.55}}

@@ -69,14 +69,17 @@ def default_scalar(point_arrays: dict, cell_arrays: dict, active, where: str = "
     """(name, why) of the array to render when the user names none.
 
     The active scalars, then the physical fields: floating-point point arrays,
-    then cell arrays, then integer ones; numbering arrays (`is_numbering`) only
-    when there is nothing else. A default is one number per point or cell;
-    with only vectors on offer the first is returned, and picking it explains
-    how to choose a component.
+    then cell arrays, then integer ones; with only vectors on offer, the
+    length of the first (``Name:magnitude``); numbering arrays
+    (`is_numbering`) only when there is nothing else.
     """
     def scalar_like(name):
         v = np.asarray(point_arrays.get(name, cell_arrays.get(name)))
         return v.dtype.kind in "fiub" and (v.ndim == 1 or (v.ndim == 2 and v.shape[1] == 1))
+
+    def vector_like(name):
+        v = np.asarray(point_arrays.get(name, cell_arrays.get(name)))
+        return v.dtype.kind in "fiu" and v.ndim == 2 and v.shape[1] > 1
 
     def floating(name):
         return np.asarray(point_arrays.get(name, cell_arrays.get(name))).dtype.kind == "f"
@@ -91,6 +94,10 @@ def default_scalar(point_arrays: dict, cell_arrays: dict, active, where: str = "
     if ranked:
         name = ranked[0]
         why = "the active scalars" if name == active else "the first physical field"
+    elif any(vector_like(k) and not is_numbering(k) for k in names):
+        name = next(k for k in names if vector_like(k) and not is_numbering(k))
+        why = f"the length of {'the active vectors' if name == active else 'the first vector field'}"
+        name += ":magnitude"
     else:
         numbering = [k for k in names if scalar_like(k)]
         name = numbering[0] if numbering else names[0]

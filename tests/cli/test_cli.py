@@ -192,3 +192,36 @@ def test_an_infinite_gradient_is_one_line_not_infinity(tmp_path, capsys, command
     assert main(args) == 2
     line = error_line(capsys.readouterr().err)
     assert "Infinity" not in line and ("overflow" in line or "not finite" in line), line
+
+
+def test_render_with_no_tf_and_no_camera_makes_both_and_writes_them(tmp_path, capsys):
+    """A new user's first command: a mesh and an output, nothing else."""
+    out = tmp_path / "first.npy"
+    assert main(["render", LOX, "--out", str(out), "--backend", "cpu", "--width", "48", "--height", "36"]) == 0
+    image = np.load(out)
+    assert image.shape == (36, 48, 4) and image[..., 3].max() > 0.3   # something to see
+    err = capsys.readouterr().err
+    assert "starter" in err and "framing the whole mesh" in err and "chosen by default" in err
+    tf_path, camera_path = tmp_path / "first_tf.json", tmp_path / "first_camera.json"
+    # what was written renders the same image when given back
+    again = tmp_path / "again.npy"
+    assert main(["render", LOX, "--tf", str(tf_path), "--camera", str(camera_path), "--out", str(again),
+                 "--backend", "cpu"]) == 0
+    np.testing.assert_array_equal(np.load(again), image)   # same process, same inputs: the same bits
+
+
+def test_render_with_a_camera_but_no_tf_writes_only_the_tf(tmp_path):
+    out = tmp_path / "frame_##.npy"
+    assert main(["render", LOX, "--camera", small_camera(tmp_path, 16), "--out", str(out), "--backend", "cpu",
+                 "--frames", "2", "--orbit", "90"]) == 0
+    assert (tmp_path / "frame_tf.json").is_file() and not (tmp_path / "frame_camera.json").exists()
+    assert (tmp_path / "frame_01.npy").is_file() and (tmp_path / "frame_02.npy").is_file()
+
+
+def test_starter_files_never_replace_an_input(tmp_path, capsys):
+    mesh = tmp_path / "m_tf.json"     # a mesh whose name is what the starter TF of m.png would take
+    mesh.write_bytes((SAMPLES / "lox_post" / "post_tets.vtu").read_bytes())
+    before = mesh.read_bytes()
+    assert main(["render", str(mesh), "--out", str(tmp_path / "m.png"), "--backend", "cpu",
+                 "--width", "8", "--height", "8"]) == 2
+    assert "m_tf.json" in capsys.readouterr().err and mesh.read_bytes() == before
