@@ -410,7 +410,7 @@ def _grid_with_arrays(path, point_arrays, active=None, cell_arrays=()):
     grid = pv.ImageData(dimensions=(3, 3, 3)).cast_to_unstructured_grid()
     for name, kind in point_arrays:
         values = np.arange(grid.n_points) if kind == "int" else np.sin(grid.points[:, 0] + 2 * grid.points[:, 1])
-        grid.point_data[name] = values
+        grid.point_data[name] = np.stack([values, 2 * values, values + 1], axis=1) if kind == "vector" else values
     for name, kind in cell_arrays:
         grid.cell_data[name] = np.arange(grid.n_cells) if kind == "int" else np.cos(np.arange(grid.n_cells, dtype=float))
     grid.point_data.active_scalars_name = active   # pyvista makes the first array active otherwise
@@ -428,6 +428,8 @@ def _grid_with_arrays(path, point_arrays, active=None, cell_arrays=()):
     ([("count", "int"), ("a", "float")], None, "a"),
     # only numbering arrays: one of them rather than nothing
     ([("GlobalNodeId", "int"), ("PointId", "int")], None, "GlobalNodeId"),
+    # only vectors (VTK's notch_disp.vtu): the length of the first
+    ([("PointId", "int"), ("Nodal Displacement", "vector")], None, "Nodal Displacement:magnitude"),
 ])
 def test_default_scalar_skips_numbering_arrays(tmp_path, arrays, active, expected):
     mesh = read_mesh(_grid_with_arrays(tmp_path / "m.vtu", arrays, active))
@@ -435,6 +437,10 @@ def test_default_scalar_skips_numbering_arrays(tmp_path, arrays, active, expecte
     note = next(n for n in mesh.notes if "chosen by default" in n)
     assert expected in note and "--scalar" in note
     skipped = [name for name, _ in arrays if name != expected and any(k in name.lower() for k in ("id", "index"))]
+    if expected.endswith(":magnitude"):
+        np.testing.assert_allclose(mesh.scalar, np.sqrt(6 * np.sin(mesh.points[:, 0] + 2 * mesh.points[:, 1]) ** 2
+                                                        + 2 * np.sin(mesh.points[:, 0] + 2 * mesh.points[:, 1]) + 1),
+                                   rtol=1e-6)
     assert all(name in note for name in skipped), note
 
 
