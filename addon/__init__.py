@@ -21,6 +21,10 @@ __version__ = "0.1.0"
 #: ``bl_idname`` of the transfer-function node tree (`bivar.blender.nodes.base.BivarTransferTree`).
 TREE_IDNAME = "BivarTransferTree"
 
+#: ``bl_idname`` of the render engine (`bivar.blender.engine.BivarRenderEngine`): here, below both the
+#: engine and the compositing companion that name it, so neither imports the other for it.
+ENGINE_ID = "BIVAR"
+
 
 def register():
     """Blender entry point: register every class, menu and handler of the add-on."""

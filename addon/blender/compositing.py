@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import bpy
 
+from .. import ENGINE_ID
 from ..core.errors import BivarError
 from . import volumes
 
@@ -56,7 +57,6 @@ def companion_scene(scene):
     included), and the bivar engine takes the camera, the pixel aspect and
     the Render Region's offset from `scene` (`source_scene`).
     """
-    from .engine import ENGINE_ID
     companion = bpy.data.scenes.get(companion_name(scene))
     if companion is None:
         companion = bpy.data.scenes.new(companion_name(scene))
@@ -111,7 +111,6 @@ def set_up(scene):
     BivarError
         The scene renders with the bivar engine itself, or has no camera.
     """
-    from .engine import ENGINE_ID
     if scene.render.engine == ENGINE_ID:
         raise BivarError("the scene renders with bivar itself: choose Cycles, Eevee or Workbench for the "
                          "scene's surfaces, then composite the volumes over them")
@@ -177,7 +176,6 @@ class RENDER_PT_bivar_composite(bpy.types.Panel):
 
     @classmethod
     def poll(cls, context):
-        from .engine import ENGINE_ID
         return context.scene is not None and context.scene.render.engine != ENGINE_ID
 
     def draw(self, context):

@@ -32,9 +32,8 @@ import bpy
 import numpy as np
 
 from ..core.errors import BivarError
+from .. import ENGINE_ID
 from . import volumes
-
-ENGINE_ID = "BIVAR"
 
 
 def settings_scene(scene):
