@@ -32,7 +32,11 @@ FORMAT = "bivar-camera/1"
 
 # The fields a bivar-camera/1 file may hold. Anything else is rejected, so a
 # misspelt "ortho_heigth" is reported instead of silently giving a perspective view.
-_FIELDS = ("format", "position", "target", "up", "fov_y", "ortho_height", "width", "height")
+_FIELDS = ("format", "position", "target", "up", "fov_y", "ortho_height", "width", "height", "shift")
+
+# A lens shift beyond this many image sizes is no longer a view of the scene in front of the camera
+# (and the pixel rays' NDC would lose their half-pixel exactness).
+MAX_SHIFT = 1e3
 
 # |forward x up| / |up| below this means `up` gives no usable "right" vector:
 # the basis would be dominated by rounding.
@@ -97,6 +101,14 @@ class Camera:
         camera is orthographic even if ``fov_y`` is given too.
     width, height : int
         Image size in pixels (> 0).
+    shift : pair of floats or None
+        A lens shift (bivar's extension of the spec's camera, for hosts such
+        as Blender): the image frame moves across the image plane by
+        ``shift[0]`` image widths to the right and ``shift[1]`` image heights
+        up, the eye and the view direction staying where they are. Pixel
+        ``(i, j)`` then takes the spec's ray of NDC ``(x + 2 shift[0], y + 2
+        shift[1])``. None or (0, 0): the spec's centred camera. (Blender's
+        ``shift_x``/``shift_y`` are in units of the image's larger side.)
 
     Raises
     ------
@@ -112,6 +124,7 @@ class Camera:
     ortho_height: float | None = None
     width: int = 512
     height: int = 512
+    shift: tuple | None = None
 
     def __post_init__(self):
         self.position = _vector3(self.position, "position")
@@ -134,6 +147,13 @@ class Camera:
                     f"camera field 'ortho_height' must be positive, got {self.ortho_height}")
         self.width = _size(self.width, "width")
         self.height = _size(self.height, "height")
+        if self.shift is not None:
+            if not isinstance(self.shift, (list, tuple, np.ndarray)) or len(self.shift) != 2:
+                raise CameraError(f"camera field 'shift' must be a list of 2 numbers, got {shown(self.shift)}")
+            shift = tuple(real(v, CameraError, f"camera field 'shift' (item {k})") for k, v in enumerate(self.shift))
+            if max(abs(v) for v in shift) > MAX_SHIFT:
+                raise CameraError(f"camera field 'shift' is {list(shift)}: give at most {MAX_SHIFT:g} image sizes")
+            self.shift = shift if any(shift) else None
 
         view = self.target - self.position
         if not np.sum(view * view) > 0.0:
@@ -215,6 +235,11 @@ class Camera:
         y = 1.0 - 2.0 * (j + 0.5) / self.height
         return np.tile(x, self.height), np.repeat(y, self.width)
 
+    @property
+    def ndc_shift(self) -> tuple:
+        """What the lens shift adds to a pixel's NDC to give its ray's: ``2 shift`` ((0, 0) unshifted)."""
+        return (0.0, 0.0) if self.shift is None else (2.0 * self.shift[0], 2.0 * self.shift[1])
+
     def rays(self) -> tuple[np.ndarray, np.ndarray]:
         """One ray per pixel, exactly as spec section 3 defines them.
 
@@ -230,6 +255,8 @@ class Camera:
         """
         forward, right, up_ = self.basis()
         x, y = self.pixel_ndc()
+        if self.shift is not None:
+            x, y = x + self.ndc_shift[0], y + self.ndc_shift[1]
         n = self.n_rays
         if self.is_ortho:
             half_h = self.ortho_height / 2.0
@@ -257,6 +284,8 @@ class Camera:
             out["ortho_height"] = self.ortho_height
         out["width"] = self.width
         out["height"] = self.height
+        if self.shift is not None:
+            out["shift"] = list(self.shift)
         return out
 
 
@@ -288,7 +317,7 @@ def camera_from_dict(data: dict, source: str = "camera") -> Camera:
     try:
         return Camera(position=data["position"], target=data["target"], up=data["up"],
                       fov_y=data.get("fov_y"), ortho_height=data.get("ortho_height"),
-                      width=data["width"], height=data["height"])
+                      width=data["width"], height=data["height"], shift=data.get("shift"))
     except CameraError as exc:
         raise CameraError(f"{source}: {exc}") from None
 

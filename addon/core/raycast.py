@@ -433,12 +433,13 @@ def _project_cells(mesh: TetMesh, camera, cells: np.ndarray):
     cy = rel @ up_
     scale = _mesh_scale(points)
     n = len(cells)
+    ndc_x, ndc_y = camera.ndc_shift   # a lens shift: pixel NDC = the ray's NDC - this
     if camera.is_ortho:
         # Orthographic rays start on the camera plane and go forward: a cell
         # wholly behind that plane cannot be hit. The projection is affine, so
         # the hull of the projected vertices holds the whole cell's image.
-        x = cx / (camera.ortho_height * camera.aspect / 2.0)
-        y = cy / (camera.ortho_height / 2.0)
+        x = cx / (camera.ortho_height * camera.aspect / 2.0) - ndc_x
+        y = cy / (camera.ortho_height / 2.0) - ndc_y
         behind = depth.max(axis=1) < -1e-9 * scale
         polygon = ~behind
         everywhere = np.zeros(n, dtype=bool)
@@ -453,20 +454,21 @@ def _project_cells(mesh: TetMesh, camera, cells: np.ndarray):
         t = camera.tan_half_fov()
         ta = t * camera.aspect
         z_near = 1e-6 * scale
-        r_near = z_near * np.sqrt(1.0 + ta * ta + t * t)
+        reach_x, reach_y = ta * (1.0 + abs(ndc_x)), t * (1.0 + abs(ndc_y))   # the widest on-screen ray
+        r_near = z_near * np.sqrt(1.0 + reach_x * reach_x + reach_y * reach_y)
         reach = 1.01 * r_near + 1e-9 * scale
         everywhere = np.all((rel.min(axis=1) - reach <= 0.0) & (rel.max(axis=1) + reach >= 0.0), axis=1)
         front = depth >= z_near                                # (c, 4)
         with np.errstate(divide="ignore", invalid="ignore"):
-            x = np.where(front, cx / (depth * ta), np.nan)
-            y = np.where(front, cy / (depth * t), np.nan)
+            x = np.where(front, cx / (depth * ta) - ndc_x, np.nan)
+            y = np.where(front, cy / (depth * t) - ndc_y, np.nan)
             za, zb = depth[:, _EDGES[:, 0]], depth[:, _EDGES[:, 1]]
             crosses = front[:, _EDGES[:, 0]] != front[:, _EDGES[:, 1]]
             w = (za - z_near) / (za - zb)
             ex = cx[:, _EDGES[:, 0]] + w * (cx[:, _EDGES[:, 1]] - cx[:, _EDGES[:, 0]])
             ey = cy[:, _EDGES[:, 0]] + w * (cy[:, _EDGES[:, 1]] - cy[:, _EDGES[:, 0]])
-            ex = np.where(crosses, ex / (z_near * ta), np.nan)
-            ey = np.where(crosses, ey / (z_near * t), np.nan)
+            ex = np.where(crosses, ex / (z_near * ta) - ndc_x, np.nan)
+            ey = np.where(crosses, ey / (z_near * t) - ndc_y, np.nan)
         behind = ~np.any(front, axis=1)
         polygon = np.all(front, axis=1) & ~everywhere
         # Rows that are all NaN (cells wholly behind) get a dummy 0 so the

@@ -40,7 +40,7 @@ BLOCK = (
     ("proj", "vec4", 1, None),         # x, y scale to clip space; z, w their inverses
     ("viewport", "vec4", 1, None),     # full image width, height; depth-texture scale; 0
     ("tile", "vec4", 1, None),         # clip-space scale (x, y) and offset (z, w) of the drawn region
-    ("origin", "vec4", 1, None),       # xy: pixel offset of the drawn region in the full image
+    ("origin", "vec4", 1, None),       # xy: pixel offset of the drawn region; zw: lens shift (View.ndc_shift)
     ("to_local", "vec4", 3, None),     # rows of A^-1: world directions -> cell frame
     ("to_world", "vec4", 3, None),     # rows of A: cell frame -> world directions
     ("shading", "vec4", 1, None),      # ambient, diffuse, specular, shininess
@@ -71,7 +71,7 @@ BLOCK = (
 NAMES = {
     "u_eye": "bv.eye.xyz", "u_forward": "bv.forward.xyz", "u_right": "bv.right.xyz", "u_up": "bv.up.xyz",
     "u_proj": "bv.proj", "u_viewport": "bv.viewport.xy", "u_depth_scale": "bv.viewport.z",
-    "u_tile": "bv.tile", "u_origin": "bv.origin.xy",
+    "u_tile": "bv.tile", "u_origin": "bv.origin.xy", "u_shift": "bv.origin.zw",
     "u_to_local": "mat3(bv.to_local[0].xyz, bv.to_local[1].xyz, bv.to_local[2].xyz)",
     "u_to_world": "mat3(bv.to_world[0].xyz, bv.to_world[1].xyz, bv.to_world[2].xyz)",
     "u_shading": "bv.shading", "u_near": "bv.misc.x", "u_unit": "bv.misc.y", "u_silhouette": "bv.misc.z",

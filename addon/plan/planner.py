@@ -403,7 +403,7 @@ class FramePlanner:
         x0, y0, w, h = view.rect
         if (x0, y0, w, h) == (0, 0, view.width, view.height):
             return None
-        key = (order_key, A.tobytes(), t.tobytes(), view.proj, view.width, view.height)
+        key = (order_key, A.tobytes(), t.tobytes(), view.proj, view.shift, view.width, view.height)
         if key != self._bbox_key:
             m = self.cells.n_cells
             forward, right, up = (np.asarray(v, np.float32) for v in view.basis())
@@ -420,7 +420,8 @@ class FramePlanner:
                 behind = (depth <= near).any(axis=1)
                 safe = np.where(depth > near, depth, 1.0)
                 px, py = x * sx / safe, y * sy / safe
-            px, py = (px + 1.0) * (0.5 * view.width), (py + 1.0) * (0.5 * view.height)
+            cx, cy = view.ndc_shift   # pixel NDC = the centred view's - 2 shift
+            px, py = (px - cx + 1.0) * (0.5 * view.width), (py - cy + 1.0) * (0.5 * view.height)
             lo_x, hi_x, lo_y, hi_y = px.min(axis=1), px.max(axis=1), py.min(axis=1), py.max(axis=1)
             inf = np.float32(np.inf)
             lo_x[behind], lo_y[behind], hi_x[behind], hi_y[behind] = -inf, -inf, inf, inf
@@ -461,7 +462,7 @@ class FramePlanner:
             # clip x of the full image -> of the region: x' = x W/w + (W - 2 x0)/w - 1 (times clip w)
             "tile": (view.width / w, view.height / h, (view.width - 2.0 * x0) / w - 1.0,
                      (view.height - 2.0 * y0) / h - 1.0),
-            "origin": (x0, y0, 0.0, 0.0),
+            "origin": (x0, y0, *view.ndc_shift),
             # Packed by columns: the shader's mat3(c0, c1, c2) is then the matrix itself.
             "to_local": np.pad(to_local.T, ((0, 0), (0, 1))), "to_world": np.pad(A.T, ((0, 0), (0, 1))),
             "shading": (sh.ambient, sh.diffuse, sh.specular, sh.shininess),
@@ -477,7 +478,10 @@ class FramePlanner:
         eye_w, fwd = np.asarray(view.position, float), np.asarray(forward, float)
         depth = float(fwd @ (A @ self.cells.origin + t - eye_w))
         kx, ky = (1.0 / sx, 1.0 / sy) if view.is_ortho else (depth / sx, depth / sy)
-        values["ray_c0"] = (*(to_local @ (eye_w + depth * fwd - t) - self.cells.origin), depth)
+        # A lens shift moves the pixel grid's centre to NDC (cx, cy) of the centred view.
+        cx, cy = view.ndc_shift
+        centre = eye_w + depth * fwd + cx * kx * np.asarray(right, float) + cy * ky * np.asarray(up, float)
+        values["ray_c0"] = (*(to_local @ (centre - t) - self.cells.origin), depth)
         # Per half pixel (camera_ray.glsl): x = (2 px - width) / width exactly.
         values["ray_a"] = kx / view.width * (to_local @ np.asarray(right, float))
         values["ray_b"] = ky / view.height * (to_local @ np.asarray(up, float))

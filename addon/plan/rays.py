@@ -133,8 +133,9 @@ def covered_pixels(lo, hi, view, A, t) -> float:
             return float(w * h)
         x, y = x / depth, y / depth
     sx, sy = view.proj
-    px = (x * sx + 1.0) * 0.5 * view.width
-    py = (y * sy + 1.0) * 0.5 * view.height
+    cx, cy = view.ndc_shift
+    px = (x * sx - cx + 1.0) * 0.5 * view.width
+    py = (y * sy - cy + 1.0) * 0.5 * view.height
     cw = max(0.0, min(px.max(), x0 + w) - max(px.min(), x0))
     ch = max(0.0, min(py.max(), y0 + h) - max(py.min(), y0))
     return cw * ch

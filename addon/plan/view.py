@@ -37,7 +37,9 @@ class View:
     keeps its relative precision at every distance. With both, each ray ends
     at the scene's surface. ``view_range`` (start, end) keeps only what lies
     between two view depths (a camera's clip start and end): rays start and
-    end on those planes.
+    end on those planes. ``shift`` is a lens shift (`bivar.core.camera.Camera`'s
+    extension): the frame moved by that many image widths and heights, so
+    a pixel's ray is the centred view's ray of NDC pixel NDC + 2 shift.
     """
 
     position: np.ndarray
@@ -54,6 +56,12 @@ class View:
     depth_scale: float = 1.0
     depth_map: tuple = (2.0, -1.0)
     view_range: tuple | None = None
+    shift: tuple = (0.0, 0.0)
+
+    @property
+    def ndc_shift(self) -> tuple:
+        """What the lens shift adds to a pixel's NDC to give its ray's (2 shift)."""
+        return (2.0 * self.shift[0], 2.0 * self.shift[1])
 
     def basis(self):
         return self.forward, self.right, self.up
@@ -92,22 +100,26 @@ class View:
             t = camera.tan_half_fov()
             proj = (1.0 / (t * camera.aspect), 1.0 / t)
         return cls(np.array(camera.position, float), forward, right, up, proj, camera.is_ortho,
-                   camera.width, camera.height)
+                   camera.width, camera.height, shift=tuple(camera.shift or (0.0, 0.0)))
 
     @classmethod
     def from_matrices(cls, view_matrix, projection, width: int, height: int, *, depth: bool = False) -> "View":
         """From a host's view matrix (world to view) and projection (OpenGL conventions).
 
+        An off-centre projection (a lens shift, a zoomed or panned camera view in
+        a viewport) becomes the view's ``shift``: perspective NDC x = P00 x / d
+        - P02, orthographic P00 x + P03, so the frame's shift is P02 / 2,
+        respectively -P03 / 2 (and the same for y).
+
         Raises
         ------
         BivarError
-            An off-centre projection (lens shift, a zoomed camera view), which
-            the spec's pixel rays cannot express.
+            A skewed projection (P01 or P10 not 0), which no pinhole gives.
         """
         V = np.array(view_matrix, float).reshape(4, 4)
         P = np.array(projection, float).reshape(4, 4)
-        if abs(P[0, 2]) > 1e-9 or abs(P[1, 2]) > 1e-9 or abs(P[0, 1]) > 1e-12 or abs(P[1, 0]) > 1e-12:
-            raise BivarError("bivar draws centred projections only: set the camera's shift to 0")
+        if abs(P[0, 1]) > 1e-12 or abs(P[1, 0]) > 1e-12:
+            raise BivarError("bivar draws unskewed projections only (the projection's P01 and P10 are not 0)")
         rot = V[:3, :3]
         scale = np.linalg.norm(rot, axis=1)
         rot = rot / scale[:, None]
@@ -119,8 +131,10 @@ class View:
             near = (P[2, 3] + 1.0) / P[2, 2]   # z_view = -near maps to ndc -1
             if near < 0:
                 eye = eye + near * forward
+        shift = (-0.5 * P[0, 3], -0.5 * P[1, 3]) if ortho else (0.5 * P[0, 2], 0.5 * P[1, 2])
         return cls(eye, forward, right, up, (float(P[0, 0]), float(P[1, 1])), bool(ortho), int(width), int(height),
-                   clip_rows=(P @ V)[2:4].copy() if depth else None)
+                   clip_rows=(P @ V)[2:4].copy() if depth else None,
+                   shift=(float(shift[0]) + 0.0, float(shift[1]) + 0.0))
 
     def to_camera(self) -> Camera:
         """The ``bivar-camera/1`` camera of this view (its pixels must be square)."""
@@ -130,7 +144,7 @@ class View:
         if abs(sx * aspect - sy) > 1e-5 * abs(sy):
             raise BivarError("the spec's camera has square pixels: set the pixel aspect to 1")
         common = dict(position=self.position, target=self.position + self.forward, up=self.up,
-                      width=self.width, height=self.height)
+                      width=self.width, height=self.height, shift=self.shift if any(self.shift) else None)
         if self.is_ortho:
             return Camera(ortho_height=2.0 / sy, **common)
         return Camera(fov_y=math.degrees(2.0 * math.atan(1.0 / sy)), **common)

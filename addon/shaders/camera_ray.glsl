@@ -25,7 +25,8 @@
 //
 // Expects: u_viewport (full image width, height), u_forward, u_right, u_up,
 // u_proj (.xy: scale to clip space; .zw: perspective tan(fov/2) aspect,
-// tan(fov/2); ortho half width, half height), u_eye, u_to_world, u_near,
+// tan(fov/2); ortho half width, half height), u_shift (a lens shift: what
+// it adds to a pixel's NDC to give its ray's NDC in the centred view), u_eye, u_to_world, u_near,
 // u_ray_c0, u_ray_a, u_ray_b, u_ray_depth, u_to_local; with VIEW_RANGE
 // u_view_range; with SCENE_DEPTH_CLIP sampler2D scene_depth (u_depth_scale
 // texels per pixel), u_clip_z, u_clip_w, u_depth_map.
@@ -36,10 +37,11 @@ vec4 clip_position(vec3 p)
     vec3 v = u_to_world * (p - u_eye);
     float depth = dot(v, u_forward);
 #ifdef ORTHO
-    return vec4(dot(v, u_right) * u_proj.x, dot(v, u_up) * u_proj.y, 0.0, 1.0);
+    return vec4(dot(v, u_right) * u_proj.x - u_shift.x, dot(v, u_up) * u_proj.y - u_shift.y, 0.0, 1.0);
 #else
     // z = depth - 2 near: clipped exactly where depth < near, never at the far side.
-    return vec4(dot(v, u_right) * u_proj.x, dot(v, u_up) * u_proj.y, depth - 2.0 * u_near, depth);
+    return vec4(dot(v, u_right) * u_proj.x - u_shift.x * depth, dot(v, u_up) * u_proj.y - u_shift.y * depth,
+                depth - 2.0 * u_near, depth);
 #endif
 }
 
@@ -67,7 +69,7 @@ float field_at(vec4 f, vec3 x)
 }
 
 struct CameraRay {
-    vec2 ndc;
+    vec2 ndc;     // of the centred view (the pixel's NDC + u_shift)
     vec3 Q;       // cell frame, on the plane through the mesh centre normal to the view axis
     vec3 w;       // cell frame, w . forward = 1 in the world
     vec3 w_w;     // w in the world
@@ -79,7 +81,7 @@ struct CameraRay {
 CameraRay camera_ray(vec2 pixel)
 {
     CameraRay r;
-    r.ndc = 2.0 * pixel / u_viewport - 1.0;
+    r.ndc = 2.0 * pixel / u_viewport - 1.0 + u_shift;
     vec2 half_steps = 2.0 * pixel - u_viewport;   // exact: integers
     r.Q = u_ray_c0 + half_steps.x * u_ray_a + half_steps.y * u_ray_b;
 #ifdef ORTHO
