@@ -32,7 +32,8 @@ import numpy as np
 from ..core.errors import MeshError
 from ..extras import install_hint
 from .grid import RawGrid
-from .inputs import MESH_LIMIT_REASON, check_input_file, file_identity, mesh_file_limit, read_input_bytes
+from .collection import check_collection
+from .inputs import MESH_LIMIT_REASON, check_input_file, mesh_file_limit
 
 #: Seconds the child may take before it is killed (plus 1 s per 10 MB of file).
 TIMEOUT_S = 120.0
@@ -61,8 +62,13 @@ def memory_limit(file_size: int) -> int:
 # Parent
 # ==========================================================================
 
-def read_foreign(path, *, timeout: float | None = None, memory: int | None = None) -> RawGrid:
+def read_foreign(path, *, timeout: float | None = None, memory: int | None = None,
+                 time_index: int | None = None) -> RawGrid:
     """Read `path` with VTK / pyvista in a child process; the file's cells and arrays.
+
+    The grid's ``times`` are the file's time values (an Exodus file's steps;
+    empty for a file without time), and `time_index` picks the step read
+    (default: the reader's first).
 
     Parameters
     ----------
@@ -86,7 +92,7 @@ def read_foreign(path, *, timeout: float | None = None, memory: int | None = Non
     with tempfile.TemporaryDirectory(prefix="bivar-vtk-") as out:
         env = dict(os.environ, OMP_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1")
         command = [sys.executable, "-m", "bivar.io.foreign", "--memory", str(memory),
-                   str(path.resolve()), out]
+                   str(path.resolve()), out] + ([] if time_index is None else [str(int(time_index))])
         try:
             done = subprocess.run(command, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
                                   stderr=subprocess.PIPE, timeout=timeout, env=env)
@@ -96,54 +102,6 @@ def read_foreign(path, *, timeout: float | None = None, memory: int | None = Non
         except OSError as exc:
             raise MeshError(f"{path}: could not start the VTK reader process ({exc})") from None
         return _collect(path, Path(out), done, memory)
-
-
-#: Collection files and the XML elements whose attribute names one of their entries (another file).
-COLLECTION_ENTRIES = {".pvd": ("DataSet", "file"), ".vtm": ("DataSet", "file"), ".vtmb": ("DataSet", "file"),
-                      ".pvtu": ("Piece", "Source"), ".pvts": ("Piece", "Source"), ".pvtr": ("Piece", "Source"),
-                      ".pvti": ("Piece", "Source"), ".pvtp": ("Piece", "Source")}
-#: Collections inside collections, at most this deep.
-MAX_COLLECTION_DEPTH = 16
-
-
-def check_collection(path, _chain: tuple = ()) -> None:
-    """Refuse a collection (.pvd, .vtm, .pvtu, ...) with an entry that is missing, special or leads back to it.
-
-    VTK reads a collection with a missing piece as an empty mesh and one that
-    lists itself until Python's recursion limit; this names the entry
-    instead, before the child process starts. Other files pass unread.
-    """
-    import xml.etree.ElementTree as ET
-
-    from ..core.documents import MAX_DOCUMENT_BYTES
-
-    path = Path(path)
-    entry = COLLECTION_ENTRIES.get(path.suffix.lower())
-    if entry is None:
-        return
-    identity = file_identity(path)
-    chain = _chain + (identity,)
-    if len(chain) > MAX_COLLECTION_DEPTH:
-        raise MeshError(f"{path}: collections nested more than {MAX_COLLECTION_DEPTH} deep")
-    raw = read_input_bytes(path, MeshError, "collection file", MAX_DOCUMENT_BYTES)
-    try:
-        root = ET.fromstring(raw)
-    except ET.ParseError as exc:
-        raise MeshError(f"{path}: not a valid XML collection file ({exc})") from None
-    tag, attribute = entry
-    names = [node.get(attribute) for node in root.iter(tag)]
-    names = [name for name in names if name]   # a multi-block's empty block names no file
-    for k, name in enumerate(names, 1):
-        where = f"{path}: {tag.lower()} {k} of {len(names)} ({name!r})"
-        target = path.parent / name
-        try:
-            check_input_file(target, MeshError, "mesh file")
-        except MeshError as exc:
-            raise MeshError(f"{where}: {exc}") from None
-        if file_identity(target) in chain:
-            raise MeshError(f"{where} leads back to a collection that contains it: a collection cannot "
-                            "list itself")
-        check_collection(target, chain)
 
 
 def _collect(path: Path, out: Path, done, memory: int) -> RawGrid:
@@ -180,6 +138,7 @@ def _collect(path: Path, out: Path, done, memory: int) -> RawGrid:
                            {name: take(key) for name, key in manifest["point_arrays"]},
                            {name: take(key) for name, key in manifest["cell_arrays"]},
                            manifest["active"], [str(n) for n in manifest["notes"]])
+            grid.times = [float(t) for t in manifest.get("times", [])]
     except (OSError, ValueError, KeyError, TypeError) as exc:
         raise MeshError(f"{where}the VTK reader process gave unreadable output ({exc})") from None
     grid.notes.append("read through VTK in a child process")
@@ -243,7 +202,26 @@ def _flatten_blocks(data):
     return out
 
 
-def vtk_grid(path) -> RawGrid:
+#: Files whose time steps the child reads (through pyvista's reader, which lists them).
+TIMED_SUFFIXES = (".e", ".exo", ".ex2", ".exii")
+
+
+def _read_dataset(path: Path, time_index: int | None):
+    """pyvista's data set of `path` (step `time_index` of a file with time steps) and the file's times."""
+    import pyvista as pv
+    if time_index is None and path.suffix.lower() not in TIMED_SUFFIXES:
+        return pv.read(str(path)), []
+    reader = pv.get_reader(str(path))
+    times = [float(t) for t in (getattr(reader, "time_values", None) or [])]
+    if time_index is not None:
+        if not 0 <= time_index < max(len(times), 1):
+            raise MeshError(f"{path}: time step {time_index} is not in the file (it has {len(times)} steps)")
+        if times:
+            reader.set_active_time_point(time_index)
+    return reader.read(), times
+
+
+def vtk_grid(path, time_index: int | None = None) -> RawGrid:
     """Read `path` with pyvista in this process (the child's work; call it only on trusted files).
 
     Raises
@@ -258,7 +236,9 @@ def vtk_grid(path) -> RawGrid:
     where = f"{path}: "
     with _quiet_vtk() as catcher:
         try:
-            data = pv.read(str(path))
+            data, times = _read_dataset(path, time_index)
+        except MeshError:
+            raise
         except Exception as exc:  # pyvista raises OSError/ValueError/RuntimeError/...
             reason = str(exc).strip().splitlines()[0].rstrip(".") if str(exc).strip() else type(exc).__name__
             hint = ""
@@ -297,14 +277,17 @@ def vtk_grid(path) -> RawGrid:
         return out
 
     offsets = grid.cell_offsets if hasattr(grid, "cell_offsets") else grid.offset
+    if time_index is not None and times:
+        notes.append(f"time step {time_index} of {len(times)} (t = {times[time_index]:g})")
     return RawGrid(np.asarray(grid.points, dtype=np.float64), np.asarray(grid.celltypes).astype(np.int64),
                    np.asarray(offsets, dtype=np.int64), np.asarray(grid.cell_connectivity, dtype=np.int64),
-                   numeric(grid.point_data), numeric(grid.cell_data), active, notes)
+                   numeric(grid.point_data), numeric(grid.cell_data), active, notes, times=times)
 
 
 def _child(argv) -> int:
-    """``python -m bivar.io.foreign --memory BYTES PATH OUTDIR``: read PATH, write OUTDIR/grid.npz + grid.json."""
+    """``python -m bivar.io.foreign --memory BYTES PATH OUTDIR [STEP]``: read PATH, write OUTDIR/grid.npz + grid.json."""
     memory, path, out = int(argv[1]), Path(argv[2]), Path(argv[3])
+    time_index = int(argv[4]) if len(argv) > 4 else None
     try:
         import resource
         resource.setrlimit(resource.RLIMIT_AS, (memory, memory))
@@ -316,9 +299,10 @@ def _child(argv) -> int:
         except ImportError:
             raise MeshError(f"pyvista / VTK is not installed ({install_hint('pyvista')}), and this format "
                             "needs it") from None
-        grid = vtk_grid(path)
+        grid = vtk_grid(path, time_index)
         arrays = {"points": grid.points, "types": grid.types, "offsets": grid.offsets, "conn": grid.conn}
-        manifest = {"point_arrays": [], "cell_arrays": [], "active": grid.active, "notes": grid.notes}
+        manifest = {"point_arrays": [], "cell_arrays": [], "active": grid.active, "notes": grid.notes,
+                    "times": grid.times}
         for kind, store in (("point_arrays", grid.point_arrays), ("cell_arrays", grid.cell_arrays)):
             for k, (name, values) in enumerate(store.items()):
                 key = f"{kind}_{k}"
@@ -338,7 +322,7 @@ def _child(argv) -> int:
 
 
 if __name__ == "__main__":
-    if len(sys.argv) != 5 or sys.argv[1] != "--memory":
+    if len(sys.argv) not in (5, 6) or sys.argv[1] != "--memory":
         print(_child.__doc__, file=sys.stderr)
         sys.exit(2)
     sys.exit(_child(sys.argv[1:]))

@@ -154,6 +154,7 @@ class RawGrid:
         coordinates the file does not store (rectilinear, image data); called
         by `coordinates` only once the arrays have been read, so that a header
         alone cannot make the reader allocate
+    times : the time values of a file that holds several steps (Exodus), else empty
     """
 
     points: np.ndarray | None
@@ -166,6 +167,7 @@ class RawGrid:
     notes: list = field(default_factory=list)
     dims: tuple | None = None
     make_points: Callable | None = None
+    times: list = field(default_factory=list)
 
     @property
     def n_points(self) -> int:

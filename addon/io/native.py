@@ -27,6 +27,7 @@ from pathlib import Path
 
 from ..core.errors import MeshError
 from ..core.mesh import TetMesh
+from .collection import NATIVE_COLLECTIONS, read_collection
 from .grid import NotNative, RawGrid, array_choices, grid_to_mesh, progress_stub
 from .inputs import check_input_file, read_input_bytes, read_mesh_bytes
 from .legacy_vtk import parse_legacy
@@ -42,8 +43,7 @@ PLOT3D_SUFFIXES = (".bin", ".xyz", ".x", ".g", ".grd", ".p3d")
 NATIVE_SUFFIXES = (".vtu", ".vts", ".vtr", ".vti", ".vtk")
 # What to call the files of other formats in a message.
 _FOREIGN_NAMES = {".e": "an Exodus II", ".exo": "an Exodus II", ".ex2": "an Exodus II",
-                  ".msh": "a Gmsh", ".vtm": "a VTK multi-block",
-                  ".vtmb": "a VTK multi-block", ".pvtu": "a parallel VTK", ".pvts": "a parallel VTK",
+                  ".msh": "a Gmsh", ".pvtr": "a parallel VTK", ".pvti": "a parallel VTK",
                   ".vtp": "a VTK PolyData", ".stl": "an STL surface", ".obj": "an OBJ surface",
                   ".ply": "a PLY surface", ".cgns": "a CGNS", ".case": "an EnSight"}
 
@@ -59,8 +59,12 @@ def _kind(start: bytes) -> str | None:
     return None
 
 
-def parse_grid(path, progress=progress_stub) -> RawGrid:
+def parse_grid(path, progress=progress_stub, *, blocks=None) -> RawGrid:
     """The `RawGrid` of a VTK XML or legacy file (found from its first bytes, not its name).
+
+    A collection (.pvtu, .pvts, .vtm, a single-step .pvd) is read entry by
+    entry with this reader and merged (`bivar.io.collection`); `blocks`
+    picks the blocks of a multi-block.
 
     Raises
     ------
@@ -69,6 +73,16 @@ def parse_grid(path, progress=progress_stub) -> RawGrid:
     MeshError
         A file of a format read here that is malformed, truncated or lies about its sizes.
     """
+    path = Path(path)
+    if path.suffix.lower() in NATIVE_COLLECTIONS:
+        return read_collection(path, parse_file, blocks=blocks)
+    if blocks:
+        raise MeshError(f"{path}: blocks are chosen in a multi-block (.vtm), not a {path.suffix or 'file'}")
+    return parse_file(path, progress)
+
+
+def parse_file(path, progress=progress_stub) -> RawGrid:
+    """The `RawGrid` of one VTK XML or legacy file, no collection (`parse_grid`'s leaf reader)."""
     path = Path(path)
     raw = read_mesh_bytes(path)
     kind = _kind(raw[:256])

@@ -10,7 +10,8 @@ A file in a native format that is malformed is refused by the numpy
 reader and never handed to VTK.
 
 `read_plot3d` (PLOT3D grid + solution, numpy only) lives in
-`bivar.io.plot3d` and is re-exported here.
+`bivar.io.plot3d` and is re-exported here; `read_series` opens a time series
+(`bivar.io.series`).
 """
 from __future__ import annotations
 
@@ -18,31 +19,53 @@ from pathlib import Path
 
 from ..core.errors import MeshError
 from ..core.mesh import TetMesh
+from .collection import NATIVE_COLLECTIONS, read_collection
 from .grid import NotNative, grid_to_mesh
 from .native import parse_grid
 from .plot3d import PLOT3D_SCALARS, read_plot3d
 
-__all__ = ["read_mesh", "read_grid", "read_plot3d", "PLOT3D_SCALARS"]
+__all__ = ["read_mesh", "read_grid", "read_series", "read_plot3d", "PLOT3D_SCALARS"]
 
 
-def read_grid(path):
-    """The `RawGrid` of any mesh file: bivar's own reader, else VTK in a child process."""
+def read_grid(path, *, blocks=None):
+    """The `RawGrid` of any mesh file: bivar's own reader, else VTK in a child process.
+
+    A collection (.pvtu, .pvts, .vtm, single-step .pvd) is merged by
+    `bivar.io.collection`, each entry read this way (an entry only VTK reads
+    goes to the child alone); `blocks` picks a multi-block's blocks by name.
+    """
+    path = Path(path)
+    if path.suffix.lower() in NATIVE_COLLECTIONS:
+        return read_collection(path, read_grid, blocks=blocks)
     try:
-        return parse_grid(path)
+        return parse_grid(path, blocks=blocks)
     except NotNative:
         from .foreign import read_foreign
         return read_foreign(path)
 
 
+def read_series(source, **options):
+    """The `bivar.core.series.TimeSeries` of a .pvd, a numbered sequence (``flow_*.vtu``, ``flow_%04d.vtu``),
+    an Exodus file's time steps, or one mesh file (one step): `bivar.io.series.open_series`.
+
+    `options` are `read_mesh`'s (``scalar``, ``gmag``, ``drop_nonfinite``, ``hex_tets``, ``blocks``), applied
+    to every step, and ``cache_size`` (steps kept in memory).
+    """
+    from .series import open_series
+    return open_series(source, **options)
+
+
 def read_mesh(path, *, scalar: str | None = None, gmag: str | None = None,
-              drop_nonfinite: bool = False, hex_tets: int = 6) -> TetMesh:
+              drop_nonfinite: bool = False, hex_tets: int = 6, blocks=None) -> TetMesh:
     """Read a mesh file into a `TetMesh`: `read_grid`, then `bivar.io.grid.grid_to_mesh`.
 
     `path` is a .vtu, .vts, .vtr, .vti or legacy .vtk file (bivar's numpy
     reader), or anything else VTK / meshio read (.exo/.e, .msh, .vtm, .vtp,
-    ..., read in a child process; a multi-block file is merged, coincident
-    points joined). `scalar`, `gmag`, `drop_nonfinite` and `hex_tets` are
-    those of `grid_to_mesh`.
+    ..., read in a child process), or a collection of them: .pvtu / .pvts
+    pieces, a .vtm multi-block (`blocks`: the names of the blocks to read,
+    default all with 3D cells) or a .pvd of one time step, merged exactly
+    (`bivar.io.collection`). A series of several steps is `read_series`'s.
+    `scalar`, `gmag`, `drop_nonfinite` and `hex_tets` are those of `grid_to_mesh`.
 
     Raises
     ------
@@ -53,7 +76,7 @@ def read_mesh(path, *, scalar: str | None = None, gmag: str | None = None,
     """
     path = Path(path)
     try:
-        grid = read_grid(path)
+        grid = read_grid(path, blocks=blocks)
         return grid_to_mesh(grid, scalar=scalar, gmag=gmag, drop_nonfinite=drop_nonfinite,
                             hex_tets=hex_tets, source=str(path))
     except MemoryError:

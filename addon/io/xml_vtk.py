@@ -80,7 +80,7 @@ def _numbers_attr(node, name: str, count: int, where: str, kind=float, default=N
     return values
 
 
-def _extent(node, name: str, where: str) -> tuple:
+def extent_attribute(node, name: str, where: str) -> tuple:
     e = _numbers_attr(node, name, 6, where, kind=int)
     if any(e[2 * a + 1] < e[2 * a] for a in range(3)):
         raise MeshError(f"{where}<{node.tag}> {name}={node.get(name)!r}: an upper bound is below its "
@@ -88,7 +88,7 @@ def _extent(node, name: str, where: str) -> tuple:
     return tuple(e)
 
 
-def _extent_dims(e) -> tuple:
+def extent_dims(e) -> tuple:
     return tuple(e[2 * a + 1] - e[2 * a] + 1 for a in range(3))
 
 
@@ -325,8 +325,8 @@ def _split_appended(raw: bytes, where: str):
     return xml, payload, encoding
 
 
-def _root(raw: bytes, path: Path, where: str):
-    xml, appended, encoding = _split_appended(raw, where)
+def vtk_xml_root(xml: bytes, where: str):
+    """The ``<VTKFile>`` element of an XML VTK file (data set or collection), or a `MeshError` after `where`."""
     if b"<!DOCTYPE" in xml or b"<!ENTITY" in xml:
         # VTK never writes them; refusing them rules out entity expansion.
         raise MeshError(f"{where}XML with a DOCTYPE or ENTITY declaration is not a VTK file")
@@ -336,6 +336,12 @@ def _root(raw: bytes, path: Path, where: str):
         raise MeshError(f"{where}not a valid XML VTK file ({str(exc)[:100]})") from None
     if root.tag != "VTKFile":
         raise MeshError(f"{where}not a VTK XML file (root element {root.tag[:40]!r})")
+    return root
+
+
+def _root(raw: bytes, path: Path, where: str):
+    xml, appended, encoding = _split_appended(raw, where)
+    root = vtk_xml_root(xml, where)
     kind = root.get("type")
     if kind not in GRID_KINDS:
         raise NotNative(path, f"a VTK XML {str(kind)[:40]} file")
@@ -422,15 +428,15 @@ def _unstructured(data: _XmlData, pieces, where: str, progress) -> RawGrid:
 
 
 def _structured(kind: str, data: _XmlData, grid, pieces, where: str, progress) -> RawGrid:
-    whole = _extent(grid, "WholeExtent", where)
-    nx, ny, nz = dims = check_dims(_extent_dims(whole), where)
+    whole = extent_attribute(grid, "WholeExtent", where)
+    nx, ny, nz = dims = check_dims(extent_dims(whole), where)
     parrays, carrays, coords = {}, {}, {"points": [], "x": [], "y": [], "z": []}
     extents, active = [], None
     for index, piece in enumerate(pieces):
-        e = _extent(piece, "Extent", where) if len(pieces) > 1 or piece.get("Extent") else whole
+        e = extent_attribute(piece, "Extent", where) if len(pieces) > 1 or piece.get("Extent") else whole
         if any(e[2 * a] < whole[2 * a] or e[2 * a + 1] > whole[2 * a + 1] for a in range(3)):
             raise MeshError(f"{where}piece {index}: Extent {e} is outside the WholeExtent {whole}")
-        pd = _extent_dims(e)
+        pd = extent_dims(e)
         n = pd[0] * pd[1] * pd[2]
         c = max(pd[0] - 1, 0) * max(pd[1] - 1, 0) * max(pd[2] - 1, 0)
         if kind == "StructuredGrid":
@@ -449,11 +455,11 @@ def _structured(kind: str, data: _XmlData, grid, pieces, where: str, progress) -
         active = active or point_active or cell_active
         extents.append(e)
         progress(0.8 * (index + 1) / len(pieces))
-    parrays, carrays = _merge_pieces(parrays, whole, extents, False, where), \
-        _merge_pieces(carrays, whole, extents, True, where)
+    parrays, carrays = scatter_pieces(parrays, whole, extents, False, where), \
+        scatter_pieces(carrays, whole, extents, True, where)
     notes = []
     if kind == "StructuredGrid":
-        points = _merge_pieces({"points": coords["points"]}, whole, extents, False, where)["points"]
+        points = scatter_pieces({"points": coords["points"]}, whole, extents, False, where)["points"]
         make = None
     else:
         points = None
@@ -481,12 +487,12 @@ def _flat_index(e, whole, cells: bool) -> np.ndarray:
     return (i[None, None, :] + size[0] * (j[None, :, None] + size[1] * k[:, None, None])).ravel()
 
 
-def _merge_pieces(store: dict, whole, extents, cells: bool, where: str) -> dict:
+def scatter_pieces(store: dict, whole, extents, cells: bool, where: str) -> dict:
     """Arrays present in every piece, scattered into the whole extent (which they must cover)."""
     out = {}
     if len(extents) == 1 and tuple(extents[0]) == tuple(whole):
         return {k: v[0] for k, v in store.items() if len(v) == 1}
-    dims = _extent_dims(whole)
+    dims = extent_dims(whole)
     total = int(np.prod([max(d - 1, 0) if cells else d for d in dims]))
     for name, parts in store.items():
         if len(parts) != len(extents):

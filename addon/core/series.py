@@ -1,0 +1,190 @@
+"""A time series of meshes: the steps' times, each step loaded when asked, and ranges over all steps.
+
+numpy only; the readers (`bivar.io.series.open_series`) give a `TimeSeries`
+a loader, one call per step, and nothing is read before a step is asked
+for. The last few steps asked for stay in memory (`cache_size`), so going
+back and forth between neighbouring steps, or rendering several views of
+one, reads each file once.
+
+A transfer function is written in the units of s and g, so the same one
+means the same thing at every step: `ranges` gives the ranges of s and g
+over all steps (read once, one step at a time, then kept), which is what a
+histogram axis or a starter transfer function for the whole series is made
+from. ``mesh(k, ranges="per-step")`` instead maps step k's own ranges of
+s and g onto the global ones, so a transfer function follows a field whose
+level changes over time (a decaying wave stays visible); the mapping is
+affine, exact to float64 rounding.
+"""
+from __future__ import annotations
+
+import bisect
+from collections import OrderedDict
+from dataclasses import dataclass, replace
+from typing import Callable
+
+import numpy as np
+
+from .errors import MeshError
+from .mesh import TetMesh
+
+__all__ = ["TimeSeries", "SeriesRanges", "RANGE_MODES", "mesh_ranges"]
+
+#: How ``mesh(k, ranges=...)`` relates step k's values to the transfer function's.
+RANGE_MODES = ("global", "per-step")
+#: Steps kept in memory by default.
+CACHE_SIZE = 3
+
+
+def mesh_ranges(mesh: TetMesh) -> tuple:
+    """``((s_min, s_max), (g_min, g_max))`` over the points of the rendered (non-degenerate) cells."""
+    used = np.zeros(mesh.n_points, dtype=bool)
+    used[mesh.tets[~mesh.degenerate].ravel()] = True
+    if not used.any():
+        used[:] = True
+    s, g = mesh.scalar[used], mesh.gmag[used]
+    return (float(s.min()), float(s.max())), (float(g.min()), float(g.max()))
+
+
+@dataclass(frozen=True)
+class SeriesRanges:
+    """The ranges of s and g: over all steps (``s``, ``g``) and each step's own (``steps``)."""
+
+    s: tuple
+    g: tuple
+    steps: tuple   # ((s_min, s_max), (g_min, g_max)) per step
+
+    def to_dict(self) -> dict:
+        return {"s_range": list(self.s), "g_range": list(self.g),
+                "steps": [{"s_range": list(s), "g_range": list(g)} for s, g in self.steps]}
+
+    @classmethod
+    def from_dict(cls, data: dict, n_steps: int) -> "SeriesRanges":
+        """Ranges stored by `to_dict` (a saved .blend's); a `MeshError` if they do not fit `n_steps`."""
+        try:
+            steps = tuple((tuple(map(float, d["s_range"])), tuple(map(float, d["g_range"])))
+                          for d in data["steps"])
+            out = cls(tuple(map(float, data["s_range"])), tuple(map(float, data["g_range"])), steps)
+        except (KeyError, TypeError, ValueError):
+            raise MeshError("stored series ranges are malformed") from None
+        if len(steps) != n_steps:
+            raise MeshError(f"stored series ranges cover {len(steps)} steps, the series has {n_steps}")
+        return out
+
+
+def _affine(values: np.ndarray, source: tuple, target: tuple) -> tuple:
+    """``values`` mapped from `source` onto `target` (a constant range onto the target's middle), and the factor."""
+    span = source[1] - source[0]
+    if span <= 0:
+        return np.full_like(values, 0.5 * (target[0] + target[1])), 0.0
+    factor = (target[1] - target[0]) / span
+    return target[0] + (values - source[0]) * factor, factor
+
+
+class TimeSeries:
+    """The steps of a time series, loaded lazily (an LRU cache of `cache_size` meshes).
+
+    Parameters
+    ----------
+    times : sequence of float, strictly increasing
+    load : callable(k) -> TetMesh, reads step k (0-based)
+    labels : the file (or entry) of each step, for messages and listings
+    source : what the series was opened from
+    ranges : SeriesRanges, optional, when already known (kept, not recomputed)
+    """
+
+    def __init__(self, times, load: Callable[[int], TetMesh], *, labels=None, source: str = "",
+                 cache_size: int = CACHE_SIZE, ranges: SeriesRanges | None = None):
+        times = [float(t) for t in times]
+        if not times:
+            raise MeshError(f"{source}: a time series needs at least one step")
+        if not all(np.isfinite(times)):
+            raise MeshError(f"{source}: a step's time is NaN or infinite")
+        if any(b <= a for a, b in zip(times, times[1:])):
+            k = next(k for k, (a, b) in enumerate(zip(times, times[1:])) if b <= a)
+            raise MeshError(f"{source}: step times must increase; step {k + 1} has t = {times[k + 1]:g} after "
+                            f"t = {times[k]:g}")
+        self.times = times
+        self.labels = list(labels) if labels is not None else [f"step {k}" for k in range(len(times))]
+        self.source = source
+        self.cache_size = max(1, int(cache_size))
+        self._load = load
+        self._cache: OrderedDict = OrderedDict()
+        self._ranges = ranges
+        self.loads = 0   # how many times a step was read (the cache's misses)
+
+    def __len__(self) -> int:
+        return len(self.times)
+
+    @property
+    def n_steps(self) -> int:
+        return len(self.times)
+
+    def check_step(self, step: int) -> int:
+        """`step` if it is a step of this series, else a `MeshError` with the range."""
+        if not isinstance(step, (int, np.integer)) or not 0 <= step < len(self.times):
+            raise MeshError(f"{self.source}: step {step} is not a step of this series (0 to {len(self.times) - 1})")
+        return int(step)
+
+    def step_at(self, time: float) -> int:
+        """The step nearest to `time` (the earlier one of two equally near); times outside hold the end step."""
+        time = float(time)
+        if not np.isfinite(time):
+            raise MeshError(f"{self.source}: time {time} is not a finite number")
+        k = bisect.bisect_left(self.times, time)
+        if k == 0:
+            return 0
+        if k == len(self.times):
+            return k - 1
+        return k - 1 if time - self.times[k - 1] <= self.times[k] - time else k
+
+    def _step_mesh(self, step: int) -> TetMesh:
+        step = self.check_step(step)
+        if step in self._cache:
+            self._cache.move_to_end(step)
+            return self._cache[step]
+        mesh = self._load(step)
+        self.loads += 1
+        self._cache[step] = mesh
+        while len(self._cache) > self.cache_size:
+            self._cache.popitem(last=False)
+        return mesh
+
+    def is_cached(self, step: int) -> bool:
+        return step in self._cache
+
+    def mesh(self, step: int, ranges: str = "global") -> TetMesh:
+        """The mesh of `step`; with ``ranges="per-step"`` its s and g mapped onto the global ranges."""
+        if ranges not in RANGE_MODES:
+            raise MeshError(f"ranges {ranges!r}: one of {', '.join(RANGE_MODES)}")
+        mesh = self._step_mesh(step)
+        if ranges == "global":
+            return mesh
+        whole = self.ranges
+        s_step, g_step = whole.steps[step]
+        scalar, factor = _affine(mesh.scalar, s_step, whole.s)
+        gmag, _ = _affine(mesh.gmag, g_step, whole.g)
+        note = (f"per-step ranges: s [{s_step[0]:.6g}, {s_step[1]:.6g}] -> [{whole.s[0]:.6g}, {whole.s[1]:.6g}], "
+                f"g [{g_step[0]:.6g}, {g_step[1]:.6g}] -> [{whole.g[0]:.6g}, {whole.g[1]:.6g}]")
+        return replace(mesh, scalar=scalar, gmag=gmag, gradient=mesh.gradient * factor,
+                       notes=list(mesh.notes) + [note])
+
+    @property
+    def ranges(self) -> SeriesRanges:
+        """s and g ranges over all steps, read once (each step loaded in turn, the cache kept small), then kept."""
+        if self._ranges is None:
+            per_step = []
+            for k in range(len(self.times)):
+                cached = self._cache.get(k)
+                mesh = cached if cached is not None else self._load(k)
+                if cached is None:
+                    self.loads += 1
+                per_step.append(mesh_ranges(mesh))
+                del mesh
+            s = (min(r[0][0] for r in per_step), max(r[0][1] for r in per_step))
+            g = (min(r[1][0] for r in per_step), max(r[1][1] for r in per_step))
+            self._ranges = SeriesRanges(s, g, tuple(per_step))
+        return self._ranges
+
+    @property
+    def ranges_known(self) -> bool:
+        return self._ranges is not None
