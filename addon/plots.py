@@ -14,7 +14,7 @@ from .core.errors import CostError
 from .core.image import linear_to_srgb
 from .io.output import open_output
 
-_KINDS = ("box", "gaussian", "triangle_bands", "sine_bands")
+_KINDS = ("box", "gaussian", "triangle_bands", "sine_bands", "trapezoid", "tent", "ramp")
 # The legend lists this many widgets, then how many more there are.
 MAX_LEGEND_ENTRIES = 12
 # Marks a histogram draws at most (boxes, ellipses, band peaks): far above any transfer function drawn by

@@ -48,5 +48,10 @@ WIDGETS = {
                        "half_width": 0.02, "color": [1, 1, 1], "opacity": 20.0},
     "sine_bands": {"type": "sine_bands", "s": [0.0, 1.5], "g": [0.0, 9.0], "period": 0.1, "phase": 0.0,
                    "half_width": 0.05, "color": [0.9, 0.2, 0.2], "opacity": 5.0},
+    "trapezoid": {"type": "trapezoid", "s": [0.1, 1.2], "top": [0.45, 0.6], "g": [0.0, 9.0], "color": [0.3, 1, 0.4],
+                  "opacity": 4.0},
+    "tent": {"type": "tent", "s": [0.3, 0.9], "peak": 0.5, "g": [0.5, 9.0], "color": [1, 0.8, 0.1], "opacity": 6.0},
+    "ramp": {"type": "ramp", "s": [0.0, 1.5], "g": [0.2, 2.5], "axis": "g", "ends": [1.0, 0.1],
+             "color": [0.6, 0.1, 1], "opacity": 3.0},
 }
 T1D = {"s": [0.0, 0.5, 1.0], "rgba": [[0, 0, 0, 0], [1, 0.4, 0, 4], [1, 1, 1, 0]]}

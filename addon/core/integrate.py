@@ -9,12 +9,13 @@ A segment has length ``D`` and linear ``s`` and ``g`` between its entry values
 
 with ``w_i = a_i`` ("weighted" emission) or ``[a_i > 0]`` ("paper" emission).
 
-``analytic`` splits each segment at every region crossing and band feature, so
+``analytic`` splits each segment at every region crossing, band feature and
+kink of a piecewise-linear profile (trapezoid, tent), so
 that on each piece every widget's profile is one closed form (``profiles.py``);
 ``tau`` is then exact, and so is ``C`` wherever a closed form exists:
 
 - one widget on the piece with weighted emission: ``C = c (1 - exp(-tau))``;
-- only box and triangle-band widgets (linear extinction): the linear-ramp
+- only box, triangle-band, trapezoid, tent and ramp widgets (linear extinction): the linear-ramp
   weights ``F, B`` of ``ramp.py``;
 - otherwise (Gaussian or sine profiles with paper emission, or several widgets
   of different colours overlapping): adaptive Gauss-Legendre quadrature of the
@@ -190,6 +191,15 @@ def _band_features(widget, sf, ds, lo, hi):
     return np.concatenate(ids), np.concatenate(ts)
 
 
+def _kink_crossings(kink, sf, ds, lo, hi):
+    """Segment ids and parameters where ``s`` crosses the value ``kink`` inside ``(lo, hi)``."""
+    moving = np.nonzero((hi > lo) & (ds != 0))[0]
+    with np.errstate(over="ignore"):
+        t = (kink - sf[moving]) / ds[moving]
+    keep = (t > lo[moving]) & (t < hi[moving])
+    return moving[keep], t[keep]
+
+
 def _analytic(tf, D, sf, gf, sb, gb):
     n = len(D)
     ds, dg = sb - sf, gb - gf
@@ -208,6 +218,10 @@ def _analytic(tf, D, sf, gf, sb, gb):
             feature_ids, feature_ts = _band_features(widget, sf, ds, lo, hi)
             ids.append(feature_ids)
             ts.append(feature_ts)
+        for kink in widget.s_kinks():
+            kink_ids, kink_ts = _kink_crossings(kink, sf, ds, lo, hi)
+            ids.append(kink_ids)
+            ts.append(kink_ts)
     ids, ts = np.concatenate(ids), np.concatenate(ts)
     order = np.lexsort((ts, ids))
     ids, ts = ids[order], ts[order]

@@ -148,6 +148,15 @@ class Widget:
     def _profile_value(self, s, g):
         raise NotImplementedError
 
+    def s_kinks(self) -> tuple:
+        """``s`` values inside the region where the profile has a kink (segment pieces end there)."""
+        return ()
+
+    def profile_polyline(self) -> tuple:
+        """The opacity's shape for a histogram, as (s, g) points in the support box (0 at the bottom
+        edge, ``opacity`` at the top); () where the box says it all."""
+        return ()
+
     def to_dict(self) -> dict:
         raise NotImplementedError
 
@@ -156,6 +165,8 @@ class Widget:
         out = {"label": f"{index}: {self.kind}", "color": self.color, "box": self.region(), "kind": self.kind}
         if isinstance(self, GaussianWidget):
             out.update(center=self.center, sigma=self.sigma)
+        if self.profile_polyline():
+            out["profile"] = self.profile_polyline()
         if self.is_banded:
             lo, hi = max(self.s[0], s_lo), min(self.s[1], s_hi)
             first, last = (lo - self.phase) / self.period, (hi - self.phase) / self.period
@@ -334,7 +345,152 @@ class SineBandsWidget(BandWidget):
         return CosineProfile(scale, np.pi * ds / self.h, np.pi * (s0 - peak) / self.h, inside)
 
 
-WIDGET_TYPES = {cls.kind: cls for cls in (BoxWidget, GaussianWidget, TriangleBandsWidget, SineBandsWidget)}
+@dataclass(frozen=True)
+class TrapezoidWidget(Widget):
+    """Trapezoid in ``s`` over a ``g`` range (our extension, after Kniss): 0 at ``s[0]``, rising
+    linearly to ``opacity`` at ``top[0]``, flat to ``top[1]``, falling linearly to 0 at ``s[1]``.
+
+    Piecewise linear in ``s``, so along a segment piece between its kinks the
+    profile is one line (`LinearProfile`) and every integral is closed-form.
+    """
+
+    s: tuple = (0.0, 1.0)
+    top: tuple = (0.25, 0.75)
+    g: tuple = (0.0, 1.0)
+    kind = "trapezoid"
+
+    def _check_fields(self, where):
+        self._set("s", _range(f"{where}.s", self.s))
+        self._set("g", _range(f"{where}.g", self.g))
+        self._check_top(where)
+
+    def _check_top(self, where):
+        top = _range(f"{where}.top", self.top)
+        if not (self.s[0] <= top[0] and top[1] <= self.s[1]):
+            raise TransferFunctionError(f"{where}.top: {list(top)} must lie within s {list(self.s)}")
+        self._set("top", top)
+
+    def region(self):
+        return (*self.s, *self.g)
+
+    def s_kinks(self) -> tuple:
+        """``s`` values inside the region where the profile has a kink (segment pieces end there)."""
+        return tuple(k for k in dict.fromkeys(self.top) if self.s[0] < k < self.s[1])
+
+    def profile_polyline(self):
+        (lo, hi), (t0, t1), (g0, g1) = self.s, self.top, self.g
+        return ((lo, g0), (t0, g1), (t1, g1), (hi, g0))
+
+    def _profile_value(self, s, g):
+        (lo, hi), (t0, t1), op = self.s, self.top, self.opacity
+        # Written from the nearer end, so the flank is exact at its foot.
+        up = op * (s - lo) / (t0 - lo) if t0 > lo else np.full_like(s, op)
+        down = op * (hi - s) / (hi - t1) if hi > t1 else np.full_like(s, op)
+        return np.clip(np.where(s < t0, up, np.where(s > t1, down, op)), 0.0, op)
+
+    def along(self, s0, ds, g0, dg, t_mid):
+        (lo, hi), (t0, t1), op = self.s, self.top, self.opacity
+        s0, ds = np.asarray(s0, float), np.asarray(ds, float)
+        s_mid = s0 + ds * t_mid
+        rising, falling = s_mid < t0, s_mid > t1
+        # a(t) = op (s(t) - foot) / width on a flank, relative to the foot so that a(foot) = 0 exactly.
+        foot = np.where(rising, lo, np.where(falling, hi, 0.0))
+        slope = np.where(rising, op / (t0 - lo if t0 > lo else 1.0),
+                         np.where(falling, -op / (hi - t1 if hi > t1 else 1.0), 0.0))
+        flank = rising | falling
+        return LinearProfile(np.where(flank, slope * (s0 - foot), op), np.where(flank, slope * ds, 0.0),
+                             np.ones(s0.shape, bool))
+
+    def to_dict(self):
+        return {"type": self.kind, "s": list(self.s), "top": list(self.top), "g": list(self.g),
+                "color": list(self.color), "opacity": self.opacity}
+
+
+@dataclass(frozen=True)
+class TentWidget(TrapezoidWidget):
+    """Tent in ``s`` over a ``g`` range: a trapezoid whose top is the one point ``peak``
+    (default: the middle of ``s``)."""
+
+    top: tuple = None
+    peak: float | None = None
+    kind = "tent"
+
+    def _check_top(self, where):
+        if self.top is not None:
+            raise TransferFunctionError(f"{where}.top: a tent has a peak, not a top")
+        peak = 0.5 * (self.s[0] + self.s[1]) if self.peak is None else _finite(f"{where}.peak", self.peak)
+        if not self.s[0] <= peak <= self.s[1]:
+            raise TransferFunctionError(f"{where}.peak: {peak} must lie within s {list(self.s)}")
+        self._set("peak", peak)
+        self._set("top", (peak, peak))
+
+    def to_dict(self):
+        return {"type": self.kind, "s": list(self.s), "peak": self.peak, "g": list(self.g),
+                "color": list(self.color), "opacity": self.opacity}
+
+
+@dataclass(frozen=True)
+class RampWidget(Widget):
+    """Linear ramp over an (s, g) box (our extension): along ``axis`` ("s" or "g") the opacity goes
+    linearly from ``ends[0] * opacity`` at the low end of that range to ``ends[1] * opacity`` at the
+    high end (default ``[0, 1]``: rising from 0); constant along the other axis."""
+
+    s: tuple = (0.0, 1.0)
+    g: tuple = (0.0, 1.0)
+    axis: str = "s"
+    ends: tuple = (0.0, 1.0)
+    kind = "ramp"
+
+    def _check_fields(self, where):
+        self._set("s", _range(f"{where}.s", self.s))
+        self._set("g", _range(f"{where}.g", self.g))
+        if self.axis not in ("s", "g"):
+            raise TransferFunctionError(f"{where}.axis: must be \"s\" or \"g\", got {shown(self.axis)}")
+        lo, hi = self.s if self.axis == "s" else self.g
+        if not hi > lo:
+            raise TransferFunctionError(f"{where}.{self.axis}: a ramp along {self.axis} needs lo < hi, got {[lo, hi]}")
+        ends = _vector(f"{where}.ends", self.ends, 2)
+        for k, value in enumerate(ends):
+            if not 0.0 <= value <= 1.0:
+                raise TransferFunctionError(f"{where}.ends[{k}]: must be in [0, 1] (a fraction of the opacity), "
+                                            f"got {value}")
+        self._set("ends", ends)
+
+    def region(self):
+        return (*self.s, *self.g)
+
+    def line(self):
+        """``a = c0 + c1 v`` with ``v`` the ramp's axis value, written about the low end."""
+        lo, hi = self.s if self.axis == "s" else self.g
+        slope = self.opacity * (self.ends[1] - self.ends[0]) / (hi - lo)
+        return lo, self.opacity * self.ends[0], slope
+
+    def profile_polyline(self):
+        (s0, s1), (g0, g1), (f0, f1) = self.s, self.g, self.ends
+        if self.axis == "s":
+            return ((s0, g0 + f0 * (g1 - g0)), (s1, g0 + f1 * (g1 - g0)))
+        return ((s0 + f0 * (s1 - s0), g0), (s0 + f1 * (s1 - s0), g1))   # along g: opacity grows to the right
+
+    def _profile_value(self, s, g):
+        lo, base, slope = self.line()
+        v = s if self.axis == "s" else g
+        return np.maximum(base + slope * (v - lo), 0.0)
+
+    def along(self, s0, ds, g0, dg, t_mid):
+        lo, base, slope = self.line()
+        v0, dv = (s0, ds) if self.axis == "s" else (g0, dg)
+        v0, dv = np.asarray(v0, float), np.asarray(dv, float)
+        return LinearProfile(base + slope * (v0 - lo), slope * dv, np.ones(v0.shape, bool))
+
+    def to_dict(self):
+        return {"type": self.kind, "s": list(self.s), "g": list(self.g), "axis": self.axis,
+                "ends": list(self.ends), "color": list(self.color), "opacity": self.opacity}
+
+
+WIDGET_TYPES = {cls.kind: cls for cls in (BoxWidget, GaussianWidget, TriangleBandsWidget, SineBandsWidget,
+                                          TrapezoidWidget, TentWidget, RampWidget)}
+#: Our extension of `bivar-tf/1` (docs/guide.md, "Extension widgets"): piecewise linear profiles.
+EXTENSION_TYPES = ("trapezoid", "tent", "ramp")
 
 
 def _parse_widget(index: int, data) -> Widget:
@@ -345,11 +501,13 @@ def _parse_widget(index: int, data) -> Widget:
         raise TransferFunctionError(
             f"{where}.type: unknown type {shown(kind)}; expected one of {', '.join(WIDGET_TYPES)}")
     common = {"type", "color", "opacity"}
-    fields = {"box": {"s", "g"}, "gaussian": {"center", "sigma", "support"}}.get(
+    fields = {"box": {"s", "g"}, "gaussian": {"center", "sigma", "support"}, "trapezoid": {"s", "top", "g"},
+              "tent": {"s", "peak", "g"}, "ramp": {"s", "g", "axis", "ends"}}.get(
         kind, {"s", "g", "period", "phase", "half_width"})
     _check_keys(f"{where} ({kind})", data, common | fields)
-    required = ("color", "opacity") + {"gaussian": ("center", "sigma"), "box": ("s", "g")}.get(
-        kind, ("s", "g", "period"))
+    required = ("color", "opacity") + {"gaussian": ("center", "sigma"), "box": ("s", "g"),
+                                       "trapezoid": ("s", "top", "g"), "tent": ("s", "g"),
+                                       "ramp": ("s", "g")}.get(kind, ("s", "g", "period"))
     for name in required:
         if name not in data:
             raise TransferFunctionError(f"{where} ({kind}): missing field {name!r}")

@@ -40,8 +40,10 @@ from .rays import RayTables, build_ray_tables, choose_method, covered_pixels
 from .view import View
 
 #: Widget type -> code in ``WIDGET_TYPES``, and the name of the code's define in addon/shaders/widgets.glsl.
-WIDGET_CODE = {"box": 0, "gaussian": 1, "triangle_bands": 2, "sine_bands": 3}
-WIDGET_CODE_NAME = {"box": "W_BOX", "gaussian": "W_GAUSSIAN", "triangle_bands": "W_TRIANGLE", "sine_bands": "W_SINE"}
+#: A tent is a trapezoid with a one-point top: one code.
+WIDGET_CODE = {"box": 0, "gaussian": 1, "triangle_bands": 2, "sine_bands": 3, "trapezoid": 4, "tent": 4, "ramp": 5}
+WIDGET_CODE_NAME = {"box": "W_BOX", "gaussian": "W_GAUSSIAN", "triangle_bands": "W_TRIANGLE", "sine_bands": "W_SINE",
+                    "trapezoid": "W_TRAPEZOID", "tent": "W_TRAPEZOID", "ramp": "W_RAMP"}
 MAX_MASK_WIDGETS = 24            # the mask travels as a float texel: exact below 2^24
 MAX_PIECES_LIMIT = 1 << 16       # analytic pieces per segment one fragment may integrate
 MIN_PIECES = 64
@@ -188,6 +190,20 @@ def piece_branches(tf: TransferFunction) -> tuple:
     return ramp, quadrature
 
 
+def widget_parameters(widget) -> tuple:
+    """The widget's ``wparam`` row (its layout per type: addon/shaders/widgets.glsl)."""
+    if widget.kind == "gaussian":
+        return (*widget.center, *widget.sigma)
+    if widget.is_banded:
+        return (widget.period, widget.phase, widget.h, 0.0)
+    if widget.kind in ("trapezoid", "tent"):
+        return (*widget.top, 0.0, 0.0)
+    if widget.kind == "ramp":
+        lo, base, slope = widget.line()
+        return (float(widget.axis == "g"), base, slope, lo)
+    return (0.0, 0.0, 1.0, 1.0)
+
+
 def _power_of_two(n: int, floor: int) -> int:
     return max(floor, 1 << max(0, int(n) - 1).bit_length())
 
@@ -247,7 +263,7 @@ def max_pieces(tf: TransferFunction, boxes, keep, hits=None) -> int:
     s_min, s_max = boxes[0], boxes[1]
     total = 1
     for widget, hit in zip(tf.widgets, widget_hits(boxes, tf) if hits is None else hits):
-        total += 2
+        total += 2 + len(widget.s_kinks())
         if widget.is_banded:
             sel = hit & keep
             if sel.any():
@@ -496,9 +512,7 @@ class FramePlanner:
         if "N_WIDGETS" in defines:
             values["wcolor"] = [(*w.color, w.opacity) for w in tf.widgets]
             values["wregion"] = [w.region() for w in tf.widgets]
-            values["wparam"] = [(*w.center, *w.sigma) if w.kind == "gaussian" else
-                                (w.period, w.phase, w.h, 0.0) if w.is_banded else (0.0, 0.0, 1.0, 1.0)
-                                for w in tf.widgets]
+            values["wparam"] = [widget_parameters(w) for w in tf.widgets]
         if rays is not None:
             values["rays"] = rays
         if "N_KNOTS" in defines:

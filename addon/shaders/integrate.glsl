@@ -2,9 +2,9 @@
 // float32 port of bivar/core/integrate.py:
 //   integrate_segment(D, sf, gf, sb, gb, out tau, out rgb)
 // Variants (exactly one mode):
-//   MODE_ANALYTIC  pieces split at every region crossing and band feature;
+//   MODE_ANALYTIC  pieces split at every region crossing, band feature and kink;
 //                  per piece: one lit widget (weighted emission) -> c (1 - e^-tau);
-//                  only box/triangle profiles -> F/B ramp weights (table);
+//                  only linear profiles (box, triangle, trapezoid/tent, ramp) -> F/B ramp weights (table);
 //                  otherwise composite Gauss-Legendre on the closed-form tau(t).
 //   MODE_APPROX    u_n_parts equal parts, sigma and q linear in each (F/B table).
 //   MODE_1D        the 1D transfer function, pieces split at its knots.
@@ -84,7 +84,8 @@ bool single_widget(float D, float sf, float gf, float sb, float gb, out float ta
     for (int it = 0; it < MAX_PIECES; ++it) {
         float tn = lohi.y;
         if (type == W_TRIANGLE || type == W_SINE) tn = min(tn, band_next(i, sf, ds, t, lohi));
-        Prof P = piece_profile(i, sf, ds, 0.5 * (t + tn));
+        if (type == W_TRAPEZOID) tn = min(tn, kink_next(i, sf, ds, t));
+        Prof P = piece_profile(i, sf, ds, gf, dg, 0.5 * (t + tn));
         if (P.positive) tau_total += prof_integral(i, P, G, t, tn);
         t = tn;
         if (t >= lohi.y) break;
@@ -123,6 +124,7 @@ void integrate_segment(float D, float sf, float gf, float sb, float gb, out floa
                 if (lohi[i].x > t) tn = min(tn, lohi[i].x);
                 if (lohi[i].y > t) tn = min(tn, lohi[i].y);
                 if (WTYPE[i] == W_TRIANGLE || WTYPE[i] == W_SINE) tn = min(tn, band_next(i, sf, ds, t, lohi[i]));
+                if (WTYPE[i] == W_TRAPEZOID) tn = min(tn, kink_next(i, sf, ds, t));
             }
         }
         if (it == MAX_PIECES - 1) tn = 1.0;   // never reached: MAX_PIECES bounds the frame's segments
@@ -137,7 +139,7 @@ void integrate_segment(float D, float sf, float gf, float sb, float gb, out floa
         for (int i = 0; i < N_WIDGETS; ++i) {
             bool lit = lohi[i].x <= tm && tm <= lohi[i].y;
             if (lit) {
-                P[i] = piece_profile(i, sf, ds, tm);
+                P[i] = piece_profile(i, sf, ds, gf, dg, tm);
                 lit = P[i].positive;
             }
             scale[i] = lit ? density : 0.0;

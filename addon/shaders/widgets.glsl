@@ -8,12 +8,15 @@
 //   uniform vec4 u_wregion[N_WIDGETS];  // s_lo, s_hi, g_lo, g_hi (inclusive)
 //   uniform vec4 u_wparam[N_WIDGETS];   // gaussian: cs, cg, sigma_s, sigma_g
 //                                       // bands: period, phase, h, 0
+//                                       // trapezoid, tent: top0, top1, 0, 0
+//                                       // ramp: axis (0 s, 1 g), a at lo, slope, lo
 #include "special.glsl"
 
-// W_BOX, W_GAUSSIAN, W_TRIANGLE, W_SINE: the widget codes, defined by the
-// planner from bivar.plan.planner.WIDGET_CODE (the one declaration of them).
-#ifndef W_SINE
-#error "widgets.glsl needs the widget codes W_BOX, W_GAUSSIAN, W_TRIANGLE, W_SINE (bivar.plan.program_defines)"
+// W_BOX, W_GAUSSIAN, W_TRIANGLE, W_SINE, W_TRAPEZOID (also tents), W_RAMP: the
+// widget codes, defined by the planner from bivar.plan.planner.WIDGET_CODE
+// (the one declaration of them).
+#if !defined(W_SINE) || !defined(W_RAMP)
+#error "widgets.glsl needs the widget codes W_BOX ... W_RAMP (bivar.plan.program_defines)"
 #endif
 
 const int WTYPE[N_WIDGETS] = int[N_WIDGETS](WIDGET_TYPES);
@@ -44,6 +47,14 @@ float widget_opacity(int i, float s, float g)
         float d = band_distance(p, s);
         float c = cos(BV_PI * d / (2.0 * p.z));
         return d < p.z ? op * c * c : 0.0;
+    }
+    if (type == W_TRAPEZOID) {
+        if (s < p.x) return op * (s - r.x) / (p.x - r.x);
+        if (s > p.y) return op * (r.y - s) / (r.y - p.y);
+        return op;
+    }
+    if (type == W_RAMP) {
+        return max(0.0, p.y + p.z * ((p.x > 0.5 ? g : s) - p.w));
     }
     return op;
 }
@@ -99,6 +110,19 @@ float band_next(int i, float sf, float ds, float t, vec2 lohi)
     } else {
         best = min(best, band_next_offset(p, sf, ds, t0, 0.5 * p.x));
     }
+    return best;
+}
+
+// Smallest kink of a trapezoid or tent (s = top0, top1) crossed strictly
+// after t; 1 if none (the region's own ends are region crossings).
+float kink_next(int i, float sf, float ds, float t)
+{
+    if (ds == 0.0) return 1.0;
+    vec4 p = u_wparam[i];
+    float best = 1.0;
+    float ta = (p.x - sf) / ds, tb = (p.y - sf) / ds;
+    if (ta > t) best = min(best, ta);
+    if (tb > t) best = min(best, tb);
     return best;
 }
 
@@ -162,10 +186,11 @@ float gauss_integral(Gauss G, float ta, float tb)
 //   triangle: a(t) = x max(0, 1 - (y + z t))        y = side (sf - peak)/h, z = side ds/h
 //   sine:     a(t) = x (1 + cos(y + z t)) / 2       y = pi (sf - peak)/h, z = pi ds/h
 //   gaussian: x = opacity, shape in Gauss
+//   trapezoid, tent, ramp: a(t) = max(0, y + z t)  (one line between kinks)
 // positive: the profile can be > 0 on the piece (profiles.*.positive).
 struct Prof { float x, y, z; bool positive; };
 
-Prof piece_profile(int i, float sf, float ds, float tm)
+Prof piece_profile(int i, float sf, float ds, float gf, float dg, float tm)
 {
     Prof P;
     float op = u_wcolor[i].a;
@@ -190,6 +215,23 @@ Prof piece_profile(int i, float sf, float ds, float tm)
             P.positive = inside && op > 0.0;
         }
     }
+    if (type == W_TRAPEZOID) {
+        // a(t) = slope (s(t) - foot) on a flank (exactly 0 at its foot), op on the top.
+        vec4 p = u_wparam[i], r = u_wregion[i];
+        float s_mid = sf + ds * tm;
+        bool rising = s_mid < p.x, falling = s_mid > p.y;
+        float foot = rising ? r.x : r.y;
+        float slope = rising ? op / (p.x - r.x) : -op / (r.y - p.y);
+        P.y = (rising || falling) ? slope * (sf - foot) : op;
+        P.z = (rising || falling) ? slope * ds : 0.0;
+    }
+    if (type == W_RAMP) {
+        vec4 p = u_wparam[i];
+        bool along_g = p.x > 0.5;
+        P.y = p.y + p.z * ((along_g ? gf : sf) - p.w);
+        P.z = p.z * (along_g ? dg : ds);
+        P.positive = op > 0.0 && (P.y != 0.0 || P.z != 0.0);
+    }
     return P;
 }
 
@@ -199,6 +241,7 @@ float prof_value(int i, Prof P, Gauss G, float t)
     if (type == W_TRIANGLE) return P.x * max(0.0, 1.0 - (P.y + P.z * t));
     if (type == W_SINE) return 0.5 * P.x * (1.0 + cos(P.y + P.z * t));
     if (type == W_GAUSSIAN) return P.x * exp(-gauss_exponent(G, t));
+    if (type == W_TRAPEZOID || type == W_RAMP) return max(0.0, P.y + P.z * t);
     return P.x;
 }
 
@@ -206,7 +249,9 @@ float prof_integral(int i, Prof P, Gauss G, float ta, float tb)
 {
     int type = WTYPE[i];
     float L = tb - ta;
-    if (type == W_TRIANGLE) return 0.5 * (prof_value(i, P, G, ta) + prof_value(i, P, G, tb)) * L;
+    if (type == W_TRIANGLE || type == W_TRAPEZOID || type == W_RAMP) {
+        return 0.5 * (prof_value(i, P, G, ta) + prof_value(i, P, G, tb)) * L;
+    }
     if (type == W_SINE) {
         float hw = 0.5 * P.z * L;
         float sinc = abs(hw) < 1e-3 ? 1.0 - hw * hw / 6.0 : sin(hw) / hw;
@@ -218,5 +263,5 @@ float prof_integral(int i, Prof P, Gauss G, float ta, float tb)
 
 bool widget_is_linear(int i)
 {
-    return WTYPE[i] == W_BOX || WTYPE[i] == W_TRIANGLE;
+    return WTYPE[i] == W_BOX || WTYPE[i] == W_TRIANGLE || WTYPE[i] == W_TRAPEZOID || WTYPE[i] == W_RAMP;
 }

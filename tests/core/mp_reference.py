@@ -17,6 +17,13 @@ def _distance_to_peak(widget, s):
     return abs(s - (phase + k * period))
 
 
+def _top(widget):
+    if widget["type"] == "tent":
+        peak = mp.mpf(widget.get("peak", (mp.mpf(widget["s"][0]) + widget["s"][1]) / 2))
+        return peak, peak
+    return mp.mpf(widget["top"][0]), mp.mpf(widget["top"][1])
+
+
 def _region(widget):
     if widget["type"] == "gaussian":
         (s0, g0), (ss, sg), k = widget["center"], widget["sigma"], widget.get("support", 3.0)
@@ -36,6 +43,17 @@ def opacity(widget, s, g):
     if kind == "gaussian":
         (s0, g0), (ss, sg) = widget["center"], widget["sigma"]
         return op * mp.exp(-((s - s0) / mp.mpf(ss)) ** 2 / 2 - ((g - g0) / mp.mpf(sg)) ** 2 / 2)
+    if kind in ("trapezoid", "tent"):
+        top0, top1 = _top(widget)
+        if s < top0:
+            return op * (s - s_lo) / (top0 - s_lo)
+        if s > top1:
+            return op * (s_hi - s) / (s_hi - top1)
+        return op
+    if kind == "ramp":
+        lo, hi, v = (s_lo, s_hi, s) if widget.get("axis", "s") == "s" else (g_lo, g_hi, g)
+        f0, f1 = (mp.mpf(x) for x in widget.get("ends", [0, 1]))
+        return op * (f0 + (f1 - f0) * (v - lo) / (hi - lo))
     h = mp.mpf(widget.get("half_width", widget["period"] / 2))
     d = _distance_to_peak(widget, s)
     if kind == "triangle_bands":
@@ -52,6 +70,8 @@ def _breakpoints(widgets, sf, gf, sb, gb):
         for v0, dv, bounds in ((sf, ds, (s_lo, s_hi)), (gf, dg, (g_lo, g_hi))):
             if dv != 0:
                 points.update((b - v0) / dv for b in bounds)
+        if w["type"] in ("trapezoid", "tent") and ds != 0:
+            points.update((k - sf) / ds for k in _top(w))
         if w["type"] in ("triangle_bands", "sine_bands") and ds != 0:
             period, phase = mp.mpf(w["period"]), mp.mpf(w.get("phase", 0.0))
             h = mp.mpf(w.get("half_width", w["period"] / 2))

@@ -22,6 +22,12 @@ TRIANGLE = {"type": "triangle_bands", "s": [0.0, 1.0], "g": [0.0, 9.0], "period"
             "half_width": 0.02, "color": [1, 1, 1], "opacity": 20.0}
 SINE = {"type": "sine_bands", "s": [0.0, 1.0], "g": [0.0, 9.0], "period": 0.1, "color": [0.9, 0.2, 0.2],
         "opacity": 5.0}
+TRAPEZOID = {"type": "trapezoid", "s": [0.15, 0.85], "top": [0.3, 0.55], "g": [0.0, 6.0], "color": [0.3, 1, 0.4],
+             "opacity": 6.0}
+TENT = {"type": "tent", "s": [0.25, 0.75], "peak": 0.4, "g": [0.5, 4.0], "color": [1, 0.8, 0.1], "opacity": 9.0}
+RAMP_S = {"type": "ramp", "s": [0.1, 0.9], "g": [0.0, 8.0], "ends": [0.2, 1.0], "color": [0.6, 0.1, 1], "opacity": 4.0}
+RAMP_G = {"type": "ramp", "s": [0.0, 1.0], "g": [0.5, 3.0], "axis": "g", "ends": [1.0, 0.0], "color": [0.1, 0.9, 0.9],
+          "opacity": 5.0}
 WIDE_TRIANGLE = dict(TRIANGLE, half_width=0.08)
 WIDE_SINE = dict(SINE, half_width=0.07)
 
@@ -45,6 +51,18 @@ CASES = {
     "overlap all four": ([BOX, GAUSS, TRIANGLE, SINE], 0.6, 0.05, 0.3, 0.95, 2.2),
     "reversed direction": ([BOX, GAUSS, TRIANGLE, SINE], 0.6, 0.95, 2.2, 0.05, 0.3),
     "outside every region": ([BOX, GAUSS], 1.0, 2.0, 20.0, 3.0, 21.0),
+    "trapezoid through both flanks": ([TRAPEZOID], 1.2, 0.05, 1.0, 0.95, 2.0),
+    "trapezoid opaque": ([dict(TRAPEZOID, opacity=3e3)], 2.0, 0.2, 1.0, 0.7, 1.5),
+    "trapezoid inside the top": ([TRAPEZOID], 0.5, 0.35, 1.0, 0.5, 5.0),
+    "trapezoid with vertical sides": ([dict(TRAPEZOID, top=[0.15, 0.85])], 0.8, 0.0, 1.0, 1.0, 1.0),
+    "tent across its peak": ([TENT], 0.9, 0.2, 1.0, 0.8, 3.0),
+    "tent leaving region in g": ([TENT], 0.9, 0.3, 3.0, 0.5, 5.0),
+    "tent constant values": ([TENT], 0.4, 0.33, 1.0, 0.33, 1.0),
+    "ramp along s": ([RAMP_S], 1.1, 0.0, 1.0, 1.0, 2.0),
+    "ramp along g": ([RAMP_G], 1.1, 0.5, 0.0, 0.6, 3.5),
+    "ramp along g, s constant": ([RAMP_G], 0.7, 0.5, 3.0, 0.5, 0.6),
+    "overlap extension widgets": ([TRAPEZOID, TENT, RAMP_S, RAMP_G], 0.9, 0.1, 0.2, 0.9, 3.8),
+    "overlap extension and curved": ([TRAPEZOID, GAUSS, RAMP_G, SINE], 0.9, 0.9, 3.2, 0.1, 0.4),
 }
 
 

@@ -196,3 +196,81 @@ def test_footprints_list_band_peaks_inside_the_box():
     footprint = tf.widgets[2].footprint(2, 0.0, 0.5)
     np.testing.assert_allclose(footprint["peaks"], [0.05, 0.15, 0.25, 0.35, 0.45])
     assert tf.widgets[1].footprint(1)["sigma"] == (0.05, 0.3)
+
+
+EXTENSION = [
+    {"type": "trapezoid", "s": [0.2, 0.8], "top": [0.4, 0.5], "g": [0.0, 3.0], "color": [1, 0, 0], "opacity": 4.0},
+    {"type": "tent", "s": [0.0, 1.0], "peak": 0.25, "g": [1.0, 2.0], "color": [0, 1, 0], "opacity": 2.0},
+    {"type": "ramp", "s": [0.0, 1.0], "g": [0.0, 4.0], "axis": "g", "ends": [1.0, 0.25], "color": [0, 0, 1],
+     "opacity": 8.0},
+]
+
+
+def test_extension_widgets_round_trip_and_follow_their_definitions(tmp_path):
+    tf = parse_transfer_function({"format": "bivar-tf/1", "widgets": EXTENSION})
+    path = tmp_path / "tf.json"
+    save_transfer_function(tf, path)
+    assert load_transfer_function(path).to_dict() == tf.to_dict()
+    assert json.loads(path.read_text())["widgets"] == [dict(w) for w in EXTENSION]
+    trap, tent, ramp = tf.widgets
+    # trapezoid: 0 at the feet, linear flanks, flat top; 0 outside the g range
+    np.testing.assert_allclose(trap.opacity_at([0.2, 0.3, 0.4, 0.45, 0.5, 0.65, 0.8, 0.81], 1.0),
+                               [0, 2, 4, 4, 4, 2, 0, 0], atol=1e-15)
+    assert trap.opacity_at(0.45, 3.5) == 0
+    assert trap.s_kinks() == (0.4, 0.5)
+    # tent: peak 0.25, asymmetric flanks
+    np.testing.assert_allclose(tent.opacity_at([0.0, 0.125, 0.25, 0.625, 1.0], 1.5), [0, 1, 2, 1, 0], atol=1e-15)
+    assert tent.top == (0.25, 0.25) and tent.s_kinks() == (0.25,)
+    assert parse_transfer_function({"format": "bivar-tf/1", "widgets": [
+        {k: v for k, v in EXTENSION[1].items() if k != "peak"}]}).widgets[0].peak == 0.5
+    # ramp along g: 8 at g = 0 down to 2 at g = 4, constant in s
+    np.testing.assert_allclose(ramp.opacity_at([0.1, 0.9, 0.5], [0.0, 4.0, 2.0]), [8, 2, 5], atol=1e-15)
+    assert tf.widgets[2].s_kinks() == ()
+
+
+def test_extension_widgets_split_segments_at_their_kinks():
+    """A segment through a tent's peak is integrated exactly: tau is the tent's area over the segment."""
+    tf = parse_transfer_function({"format": "bivar-tf/1", "widgets": [EXTENSION[1]]})
+    # s from 0 to 1 over length 1: tau = integral of the tent = opacity * width / 2 = 1
+    tau, _ = integrate_segments(tf, [1.0], [0.0], [1.5], [1.0], [1.5])
+    assert tau[0] == pytest.approx(1.0, rel=1e-14)
+    trap = parse_transfer_function({"format": "bivar-tf/1", "widgets": [EXTENSION[0]]})
+    tau, _ = integrate_segments(trap, [2.0], [0.0], [1.0], [1.0], [1.0])
+    assert tau[0] == pytest.approx(2.0 * 4.0 * (0.6 + 0.1) / 2, rel=1e-14)   # D times the trapezoid's area
+
+
+BAD_EXTENSION = [
+    (dict(EXTENSION[0], top=[0.1, 0.5]), r"widgets\[0\]\.top: \[0\.1, 0\.5\] must lie within s"),
+    (dict(EXTENSION[0], top=[0.6, 0.5]), r"widgets\[0\]\.top: has lo > hi"),
+    ({k: v for k, v in EXTENSION[0].items() if k != "top"}, r"widgets\[0\] \(trapezoid\): missing field 'top'"),
+    (dict(EXTENSION[1], peak=1.5), r"widgets\[0\]\.peak: 1\.5 must lie within s"),
+    (dict(EXTENSION[1], top=[0.1, 0.2]), r"widgets\[0\] \(tent\): unknown field\(s\) top"),
+    (dict(EXTENSION[2], axis="x"), r"widgets\[0\]\.axis: must be \"s\" or \"g\", got 'x'"),
+    (dict(EXTENSION[2], g=[1.0, 1.0]), r"widgets\[0\]\.g: a ramp along g needs lo < hi"),
+    (dict(EXTENSION[2], ends=[0.0, 1.5]), r"widgets\[0\]\.ends\[1\]: must be in \[0, 1\]"),
+    (dict(EXTENSION[2], period=0.1), r"widgets\[0\] \(ramp\): unknown field\(s\) period"),
+]
+
+
+@pytest.mark.parametrize("widget, message", BAD_EXTENSION, ids=[m for _, m in BAD_EXTENSION])
+def test_bad_extension_widgets_name_the_field(widget, message):
+    with pytest.raises(TransferFunctionError, match=message):
+        parse_transfer_function({"format": "bivar-tf/1", "widgets": [widget]})
+
+
+def test_extension_footprints_carry_the_profile_shape():
+    trap, tent, ramp = parse_transfer_function({"format": "bivar-tf/1", "widgets": EXTENSION}).widgets
+    assert trap.footprint(0)["profile"] == ((0.2, 0.0), (0.4, 3.0), (0.5, 3.0), (0.8, 0.0))
+    assert tent.footprint(1)["profile"] == ((0.0, 1.0), (0.25, 2.0), (0.25, 2.0), (1.0, 1.0))
+    assert ramp.footprint(2)["profile"] == ((1.0, 0.0), (0.25, 4.0))
+    assert "profile" not in parse_transfer_function(SPEC_EXAMPLE).widgets[0].footprint(0)
+
+
+def test_culling_knows_the_extension_widgets():
+    mesh = _one_tet([0.0, 0.1, 0.15, 0.19], gmag=[1.0, 1.0, 1.0, 1.0])
+    for widget in EXTENSION:
+        assert not visible_cells(mesh, parse_transfer_function({"format": "bivar-tf/1", "widgets": [
+            dict(widget, s=[0.2, 0.9], **({"top": [0.3, 0.4]} if "top" in widget else {}),
+                 **({"peak": 0.5} if "peak" in widget else {}))]}))[0]
+        assert visible_cells(mesh, parse_transfer_function({"format": "bivar-tf/1", "widgets": [
+            dict(widget, s=[0.0, 1.0], g=[0.0, 4.0])]}))[0]

@@ -38,9 +38,10 @@ ORTHO_AXIS = Camera([0.5, 0.5, 3.0], [0.5, 0.5, 0.0], [0, 1, 0], ortho_height=1.
 ORTHO_DIAG = Camera([3.0, 3.0, 3.0], [0.0, 0.0, 0.0], [0, 0, 1], ortho_height=1.6, width=32, height=32)
 
 # Measured maxima on llvmpipe: box/gaussian 2e-6..4e-6 (RMSE 2e-7..4e-7);
-# bands 2.5e-5 (RMSE 1.6e-6).
+# bands 2.5e-5 (RMSE 1.6e-6); trapezoid, tent, ramp 6e-7..2.4e-6 (RMSE 5e-8..1.8e-7).
 TOL = {"box": (1e-6, 1.5e-5), "gaussian": (1.5e-6, 1.5e-5),
-       "triangle_bands": (6e-6, 1e-4), "sine_bands": (3e-6, 1e-4)}
+       "triangle_bands": (6e-6, 1e-4), "sine_bands": (3e-6, 1e-4),
+       "trapezoid": (6e-7, 1e-5), "tent": (6e-7, 1e-5), "ramp": (6e-7, 1e-5)}
 
 
 def check(img, ref, rmse, max_abs):
