@@ -12,8 +12,9 @@ program variant); the shaders are addon/shaders/rays_*, declared by
    buffers (GPU to GPU);
 2. the walk: one compute invocation per pixel (``rays_walk.glsl``) writes
    the premultiplied RGBA into an RGBA32F image, and counts in a small
-   buffer the rays it lost (refused here, never drawn silently wrong) and
-   the cells visited.
+   buffer the rays it lost and those that entered the mesh again while
+   inside it (overlapping cells; both refused here, never drawn silently
+   wrong), and the cells visited.
 
 A context without OpenGL 4.3 has no ray path (`available` is False).
 """
@@ -83,7 +84,7 @@ class GLRayCaster:
             self._buffers = {"tables": tables, "geo": ctx.buffer(tables.geo.tobytes()),
                              "fld": ctx.buffer(tables.fields.tobytes()),
                              "mask": ctx.buffer(reserve=4 * max(tables.n_cells, 1)),
-                             "faces": ctx.buffer(faces.tobytes()), "report": ctx.buffer(reserve=8),
+                             "faces": ctx.buffer(faces.tobytes()), "report": ctx.buffer(reserve=12),
                              "vao": {}}
             self.renderer.planner._ray_mask_key = None   # a new mask buffer: the next plan sends the mask
 
@@ -121,7 +122,7 @@ class GLRayCaster:
         """Draw a `RayPlan` whose uniforms are in `ubo`; (h, w, 4) float32, row 0 at the top."""
         import moderngl
 
-        from .renderer import GLRenderError
+        from .renderer import GLRenderError, RayPathRefused
 
         stats = plan.stats
         _, _, width, height = plan.rect
@@ -136,7 +137,7 @@ class GLRayCaster:
             buffers = self._buffers
             if plan.mask is not None:
                 buffers["mask"].write(np.ascontiguousarray(plan.mask, np.int32).tobytes())
-            buffers["report"].write(np.zeros(2, np.uint32).tobytes())
+            buffers["report"].write(np.zeros(3, np.uint32).tobytes())
             layer = self._layer_targets(width, height)
             stats.seconds["upload"] = time.perf_counter() - clock
 
@@ -198,7 +199,7 @@ class GLRayCaster:
             stats.seconds["walk"] = time.perf_counter() - clock
             clock = time.perf_counter()
             raw = layer["image"].read()
-            lost, visited = np.frombuffer(buffers["report"].read(), np.uint32)
+            lost, visited, overlapping = np.frombuffer(buffers["report"].read(), np.uint32)
             gl_error = ctx.error
         stats.ray_layers, stats.cells_visited = layers, int(visited)
         if gl_error != "GL_NO_ERROR":
@@ -206,6 +207,10 @@ class GLRayCaster:
         if lost:
             raise GLRenderError(f"the ray path lost {int(lost)} rays (a walk that made no progress); "
                                 "this image is not exact: use --method pt and report this")
+        if overlapping:
+            raise RayPathRefused(f"the ray path cannot draw this view: {int(overlapping)} rays enter the mesh again "
+                                 "while inside it (overlapping cells, which a walk through face neighbours does not "
+                                 "see); use --method pt")
         image = np.frombuffer(raw, np.float32).reshape(height, width, 4)[::-1].copy()
         stats.seconds["readback"] = time.perf_counter() - clock
         return image

@@ -33,6 +33,11 @@ class GLRenderError(BivarError):
     """Input the GL pass cannot render (limits of the context, unsupported settings)."""
 
 
+class RayPathRefused(GLRenderError):
+    """A view the ray path cannot draw exactly but projected tetrahedra can (overlapping cells):
+    ``method="auto"`` draws it with PT instead and says so in the stats."""
+
+
 def build_sources(defines: dict) -> tuple:
     """(vertex, fragment) `ShaderSource` of a program variant for GLSL 3.3."""
     vert = assemble("pt.vert", preamble=PREAMBLE, defines=defines,
@@ -200,7 +205,12 @@ class GLRenderer:
             if not available:
                 raise GLRenderError("the ray path needs OpenGL 4.3 (compute shaders), which this context lacks; "
                                     "use --method pt")
-            return self._render_rays(tf, view, mode, n_parts, model, stats)
+            try:
+                return self._render_rays(tf, view, mode, n_parts, model, stats)
+            except RayPathRefused as refusal:
+                if method != "auto":
+                    raise
+                stats.method, stats.method_reason = "pt", f"{stats.method_reason}; then refused by the ray path: {refusal}"
         plan = self.planner.plan(tf, view, mode=mode, n_parts=n_parts, model=model, preview=preview, stats=stats)
         _, _, width, height = plan.rect
         fbo = self._framebuffer(width, height)

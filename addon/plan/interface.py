@@ -116,7 +116,7 @@ RAY_BUFFERS = (
     (2, "int cell_mask[];", "readonly", ("walk",)),     # 0: culled; else the widget mask (or 1)
     (3, "float entry_z[];", "readonly", ("walk",)),     # layer-major: z of each pixel's k-th entry
     (4, "int entry_face[];", "readonly", ("walk",)),    # 4 * cell + face; -1: no k-th entry
-    (5, "uint ray_report[];", "", ("walk",)),           # [0] rays lost, [1] cells visited
+    (5, "uint ray_report[];", "", ("walk",)),           # [0] rays lost, [1] cells visited, [2] overlapping
 )
 RAY_BUFFER_BINDING = {"cell_geo": 0, "cell_field": 1, "cell_mask": 2, "entry_z": 3, "entry_face": 4,
                       "ray_report": 5}

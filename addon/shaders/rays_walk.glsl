@@ -26,6 +26,8 @@
 // outside of is an entering plane at infinity, so a ray in a boundary face's
 // plane is outside the mesh unless that face's inward normal is
 // lexicographically positive.
+// A ray that enters the mesh again while inside it (overlapping cells) is
+// counted in ray_report[2] (the backend refuses the image: PT draws those).
 // A ray that exceeds MAX_STEPS, or stalls for MAX_STALLED steps at one point,
 // is counted in ray_report[0] (the backend refuses the image then).
 //
@@ -51,6 +53,20 @@ bool widget_on(int i) { return true; }
 #define RAY_T_MIN 1e-7      // early termination: what is left can change the pixel by less
 #endif
 
+// Whether the ray crosses entry face f (4 * cell + face) at z more than the entry
+// slack inside its triangle: a true entry, not one that the entry layers' slack
+// let in beside a boundary edge (those also come along inside the mesh, where a
+// boundary face's plane runs on beyond its triangle).
+bool inside_triangle(int f, CameraRay r, float z)
+{
+    CellGeo d = geo[f >> 2];
+    vec3 x = r.Q + z * r.w;
+    for (int k = 0; k < 4; ++k) {
+        if (k != (f & 3) && dot(d.plane[k].xyz, x) + d.plane[k].w < u_entry_slack) return false;
+    }
+    return true;
+}
+
 void main()
 {
     ivec2 px = ivec2(gl_GlobalInvocationID.xy);
@@ -71,7 +87,10 @@ void main()
         z_cur = -u_ray_depth;   // l = 0, the eye
     }
     int steps = 0, stalled = 0;
-    bool lost = false;
+    bool lost = false, overlap = false;
+    // The first entry layer not accounted for yet, read once (pend_f -2: not read).
+    int pending = 0, pend_f = -2;
+    float pend_z = 0.0;
     for (;;) {
         if (cell < 0) {
             // The next entry into the mesh beyond z_cur (layers are sorted by z and dense).
@@ -84,6 +103,7 @@ void main()
                     k_in = f & 3;
                     z_cur = max(z_cur, z);
                     layer = j;
+                    if (j >= pending) { pending = j + 1; pend_f = -2; }
                     break;
                 }
             }
@@ -126,6 +146,26 @@ void main()
         }
         if (k_exit < 0) { lost = true; break; }   // no exit: not a tetrahedron (its normals span space)
         float z_exit = max(t_exit, z_cur);
+        // Entries into the mesh that this step passes: one at its start (the way in,
+        // or a second face at the same edge or vertex), into this very cell (where
+        // an entry beside its triangle led the walk) or just beside a triangle is
+        // accounted for; one strictly inside the step, into another cell, through
+        // its triangle, is a second sheet of cells over this one (overlapping
+        // cells), which a walk through face neighbours never sees: counted in
+        // ray_report[2], and the frame refused.
+        while (pending < u_layers) {
+            if (pend_f == -2) {
+                pend_f = entry_face[pending * npix + idx];
+                pend_z = entry_z[pending * npix + idx];
+            }
+            if (pend_f < 0) { pending = u_layers; break; }
+            if (pend_z >= z_exit - u_reentry_slack) break;
+            if (pend_z > z_cur + u_reentry_slack && (pend_f >> 2) != cell && inside_triangle(pend_f, r, pend_z)) {
+                overlap = true;
+            }
+            ++pending;
+            pend_f = -2;
+        }
         float a = max(z_cur, z_start), b = min(z_exit, z_end);
         if (b > a) {
             v_mask = cell_mask[cell];
@@ -149,5 +189,6 @@ void main()
     }
     imageStore(out_color, px, vec4(C, 1.0 - T));
     if (lost) atomicAdd(ray_report[0], 1u);
+    if (overlap) atomicAdd(ray_report[2], 1u);
     atomicAdd(ray_report[1], uint(steps));
 }

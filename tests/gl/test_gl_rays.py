@@ -201,6 +201,31 @@ def test_non_convex_mesh_with_holes(gl):
     renderer.release()
 
 
+def test_overlapping_cells_are_refused_by_name(gl):
+    """Two grids through each other (cells overlapping, no shared faces): a walk through face neighbours
+    sees one sheet where a ray is inside both, and was off by 0.43 in alpha here. The walk counts the
+    rays that enter the mesh through a face's triangle while inside it, and the frame is refused by
+    name; auto draws it with PT instead, exactly, and says why."""
+    from bivar.gl.renderer import RayPathRefused
+    from bivar.plan import FrameStats
+
+    one = grid_mesh(4)
+    points = np.concatenate([one.points, one.points + [0.5, 0.3, 0.2]])
+    mesh = build_mesh(points, np.concatenate([one.tets, one.tets + len(one.points)]), curved_field(points),
+                      scalar_name="f")
+    renderer = gl.GLRenderer(mesh)
+    t = tf([EVERYWHERE])
+    camera = Camera([0.7, -3.0, 0.6], [0.75, 0.65, 0.6], [0, 0, 1], fov_y=40.0, width=12, height=10)
+    with pytest.raises(RayPathRefused, match="overlapping cells"):
+        renderer.render(t, camera, method="rays")
+    stats = FrameStats()
+    image = renderer.render(t, camera, method="auto", stats=stats)
+    assert stats.method == "pt" and "per pixel >" in stats.method_reason   # auto took rays first
+    assert "refused by the ray path" in stats.method_reason
+    check(image, render_cpu(mesh, t, camera), TOL["analytic"])
+    renderer.release()
+
+
 def test_opaque_segments_stop_early(grid):
     """Opacity 1e3 per unit: rays saturate in their first cells and stop (fewer cell visits than rays
     that see through), and the image is still the exact one."""
