@@ -33,18 +33,21 @@ FIT_SIZE = (1024, 768)
 
 
 def _mesh_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("mesh", nargs="?", help="mesh file (.vtu, .vts, .vtr, .vti, .vtk; .exo, .msh, .vtm, ... "
-                                                "through VTK in a child process)")
+    parser.add_argument("mesh", nargs="?", help="mesh file (.vtu, .vts, .vtr, .vti, .vtk; .pvtu, .pvts, .vtm; .exo, "
+                                                ".msh, ... through VTK in a child process), or a time series: .pvd, "
+                                                "Exodus, a numbered sequence 'flow_*.vtu' or flow_%%04d.vtu")
     parser.add_argument("--xyz", help="PLOT3D grid file (instead of MESH)")
     parser.add_argument("--q", help="PLOT3D solution file (with --xyz)")
     parser.add_argument("--scalar", help="point array to render (default: the active scalars)")
     parser.add_argument("--gmag", help="point array to use as gradient magnitude (default: |grad s|)")
     parser.add_argument("--drop-nonfinite", action="store_true",
                         help="drop cells touching NaN/inf values instead of failing")
+    from .series_cli import add_series_arguments
+    add_series_arguments(parser)
 
 
 def _load_mesh(args):
-    from .io.readers import read_mesh, read_plot3d
+    from .io.readers import read_plot3d
 
     if args.xyz or args.q:
         if not (args.xyz and args.q) or args.mesh:
@@ -53,7 +56,8 @@ def _load_mesh(args):
                            drop_nonfinite=args.drop_nonfinite)
     if not args.mesh:
         raise BivarError("no mesh given: pass a mesh file, or --xyz and --q for PLOT3D")
-    return read_mesh(args.mesh, scalar=args.scalar, gmag=args.gmag, drop_nonfinite=args.drop_nonfinite)
+    from .series_cli import read_input_mesh
+    return read_input_mesh(args)   # a time series' step, or read_mesh of the one file
 
 
 # The files a command reads, as messages name them: an output may be none of them.
@@ -82,11 +86,14 @@ def cmd_info(args) -> int:
     mesh, seconds = _timed_load(args)
     summary = mesh_summary(mesh)
     bands = band_frequency_report(mesh)
-    _check_finite_report({"summary": summary})
+    from .series_cli import series_lines, series_report
+    series = series_report(args)   # a time series' steps and ranges over all of them, else None
+    _check_finite_report({"summary": summary, "series": series or {}})
     if args.json:
         # A constant field has no band limit: its periods are infinite, written as null (JSON has no Infinity).
         bands = {k: (None if isinstance(v, float) and math.isinf(v) else v) for k, v in bands.items()}
-        print(json.dumps({"summary": summary, "bands": bands, "import_seconds": seconds}, indent=2,
+        print(json.dumps({"summary": summary, "bands": bands, "import_seconds": seconds,
+                          **({"series": series} if series else {})}, indent=2,
                          default=float, allow_nan=False))
         return 0
     (x0, x1), (y0, y1), (z0, z1) = summary["bounds"]
@@ -103,7 +110,7 @@ def cmd_info(args) -> int:
                                " every cell holds at most one band peak"),
         ("  99% of cells", f"{bands['frequency_p99']:.6g} per unit s"),
         ("import + gradients", f"{seconds:.2f} s"),
-    ]
+    ] + (series_lines(series) if series else [])
     width = max(len(k) for k, _ in lines)
     for key, value in lines:
         print(f"{key:<{width}}  {value}")
@@ -170,29 +177,16 @@ def _progress_printer():
     return show
 
 
-_FRAME_RUN = re.compile(r"#+")
-
-
-def frame_path(pattern: Path, frame: int) -> Path:
-    """``pattern`` with the last run of ``#`` in its file name replaced by ``frame``.
-
-    The run's length is the zero-padded width (``frame_####.png``, 7 gives
-    ``frame_0007.png``); a wider number is written in full, as printf and
-    Blender do. Without a ``#`` the name is returned as it is.
-    """
-    runs = list(_FRAME_RUN.finditer(pattern.name))
-    if not runs:
-        return pattern
-    run = runs[-1]
-    name = pattern.name
-    return pattern.with_name(f"{name[:run.start()]}{frame:0{len(run.group())}d}{name[run.end():]}")
+# Frame numbers in output names: the output module's, shared with `bivar convert`'s numbered steps.
+from .io.output import NUMBER_RUN as _FRAME_RUN, frame_path  # noqa: E402
 
 
 def _frame_count(text: str) -> int:
     try:
         frames = int(text)
     except ValueError:
-        raise BivarError(f"--frames {text!r}: give a whole number of frames, 1 to {MAX_FRAMES:,}") from None
+        raise BivarError(f"--frames {text!r}: give a whole number of frames, 1 to {MAX_FRAMES:,} (or steps: one a "
+                         "time step)") from None
     if not 1 <= frames <= MAX_FRAMES:
         raise BivarError(f"--frames {text}: give a whole number of frames, 1 to {MAX_FRAMES:,}")
     return frames
@@ -297,7 +291,8 @@ def cmd_render(args) -> int:
     from .core.transfer import load_transfer_function
     from .io.output import check_output, write_output
 
-    n_frames = _frame_count(args.frames)
+    from .series_cli import FrameRenderers, frame_count_text, frame_steps
+    n_frames = _frame_count(frame_count_text(args))   # --frames steps: one frame a step of a time series
     degrees = _orbit_degrees(args.orbit)
     out = Path(args.out)
     if n_frames > 1 and not _FRAME_RUN.search(out.name):
@@ -335,6 +330,7 @@ def cmd_render(args) -> int:
         from .gl.context import shared_context
         shared_context()
     mesh, load_seconds = _timed_load(args)
+    shown_steps = frame_steps(args, n_frames)   # the time step of each frame of a series, else None
     if camera is None:
         from .core.framing import fit_camera
         camera = fit_camera(mesh.points, *size)
@@ -351,15 +347,14 @@ def cmd_render(args) -> int:
         print(f"transfer function: starter, {len(tf.widgets)} widgets on {mesh.scalar_name!r} at {where}; "
               f"wrote {made['tf']}", file=sys.stderr)
 
-    renderer, setup_seconds = None, 0.0
     if args.backend == "gl":
         from .gl import GLRenderer, GLStats
-        clock = time.perf_counter()
-        renderer = GLRenderer(mesh)  # one renderer for every frame: the mesh is uploaded once
-        setup_seconds = time.perf_counter() - clock
+    # One renderer a mesh: a turntable uploads once, a time series once a step.
+    renderers = FrameRenderers(args, mesh, shown_steps, GLRenderer if args.backend == "gl" else lambda m: None)
     records, total_seconds, image = [], 0.0, None
     try:
         for k in range(n_frames):
+            renderer, mesh = renderers.frame(k), renderers.mesh
             # Frame k + 1 at k * DEGREES / N: a 360 orbit loops without repeating frame 1.
             frame, angle = k + 1, k * degrees / n_frames
             view = orbit_camera(camera, angle)  # angle 0: the camera itself, bit for bit
@@ -378,21 +373,23 @@ def cmd_render(args) -> int:
             seconds = time.perf_counter() - clock
             total_seconds += seconds
             save_image(path, image, background)
-            records.append({"frame": frame, "file": str(path), "degrees": angle, "total_ms": 1e3 * seconds,
+            records.append({"frame": frame, "file": str(path), "degrees": angle, **renderers.record(),
+                            "total_ms": 1e3 * seconds,
                             **_frame_split_ms(args.backend, stats.seconds),
                             **({"method": stats.method, "method_reason": stats.method_reason} if renderer else {})})
             steps = ", ".join(f"{name} {v:.2f} s" for name, v in stats.seconds.items())
             if n_frames == 1:
-                setup = f"; GL setup {setup_seconds:.2f} s" if renderer is not None else ""
+                setup = f"; GL setup {renderers.setup_seconds:.2f} s" if renderer is not None else ""
                 print(f"{path}: {camera.width}x{camera.height}, mode {args.mode}, backend {args.backend}; "
                       f"{stats.cells_drawn:,} of {stats.cells_total:,} cells drawn ({stats.cells_culled:,} culled), "
                       f"{extra}; render {seconds:.2f} s ({steps}){setup}; import {load_seconds:.2f} s")
             else:
-                print(f"frame {frame}/{n_frames} {path}: {angle:.6g} deg, {stats.cells_drawn:,} cells drawn, "
+                at = "" if renderers.step is None else f"step {renderers.step}, "
+                print(f"frame {frame}/{n_frames} {path}: {at}{angle:.6g} deg, {stats.cells_drawn:,} cells drawn, "
                       f"render {seconds:.2f} s ({steps})", flush=True)
     finally:
-        if renderer is not None:
-            renderer.release()
+        renderers.__exit__(None, None, None)
+    setup_seconds = renderers.setup_seconds
     if n_frames > 1:
         setup = f", GL setup {setup_seconds:.2f} s" if renderer is not None else ""
         print(f"{n_frames} frames, {degrees:.6g} deg in all: {camera.width}x{camera.height}, mode {args.mode}, "
@@ -459,7 +456,8 @@ def build_parser() -> argparse.ArgumentParser:
     render.add_argument("--reference", help="a reference .npy to report the RMSE and max error against "
                                             "(one frame only)")
     render.add_argument("--frames", default="1", metavar="N",
-                        help="render N frames of a turntable (default 1); --out then needs a run of # "
+                        help="render N frames of a turntable (of a time series: spread over its "
+                             "time, or --frames steps for one frame a step) (default 1); --out then needs a run of # "
                              "for the frame number, counted from 1: frame_####.png")
     render.add_argument("--orbit", default="0", metavar="DEGREES",
                         help="turn the camera about its target, around its up vector, by DEGREES over all "

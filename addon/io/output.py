@@ -27,6 +27,7 @@ from __future__ import annotations
 import contextlib
 import errno
 import os
+import re
 import secrets
 import stat
 from pathlib import Path
@@ -177,3 +178,23 @@ def write_output(path, data, *, option: str = "") -> None:
     payload = data.encode("utf-8") if isinstance(data, str) else data
     with open_output(path, option=option) as handle:
         handle.write(payload)
+
+
+#: A run of ``#`` in an output name: where a frame (or step) number goes.
+NUMBER_RUN = re.compile(r"#+")
+
+
+def frame_path(pattern: Path, frame: int) -> Path:
+    """``pattern`` with the last run of ``#`` in its file name replaced by ``frame``.
+
+    The run's length is the zero-padded width (``frame_####.png``, 7 gives
+    ``frame_0007.png``); a wider number is written in full, as printf and
+    Blender do. Without a ``#`` the name is returned as it is.
+    """
+    pattern = Path(pattern)
+    runs = list(NUMBER_RUN.finditer(pattern.name))
+    if not runs:
+        return pattern
+    run = runs[-1]
+    name = pattern.name
+    return pattern.with_name(f"{name[:run.start()]}{frame:0{len(run.group())}d}{name[run.end():]}")

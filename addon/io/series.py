@@ -27,7 +27,7 @@ from .collection import pvd_steps, read_pvd_step
 from .grid import grid_to_mesh
 from .inputs import check_input_file
 
-__all__ = ["open_series", "sequence_files", "is_pattern", "EXODUS_SUFFIXES", "MAX_STEPS"]
+__all__ = ["open_series", "series_grids", "sequence_files", "is_pattern", "EXODUS_SUFFIXES", "MAX_STEPS"]
 
 #: Exodus II files, whose time steps VTK reads.
 EXODUS_SUFFIXES = (".e", ".exo", ".ex2", ".exii")
@@ -96,6 +96,37 @@ def sequence_files(pattern) -> list:
     return found
 
 
+def series_grids(source, *, blocks=None, native: bool = False) -> tuple:
+    """``(times, labels, load)`` of a series: `load(k)` is step k's `RawGrid`, every array as the files hold it.
+
+    What `open_series` builds its meshes from, and what ``bivar convert``
+    writes; nothing but the list of steps is read here.
+    """
+    if native:
+        from .native import parse_grid as leaf
+    else:
+        from .readers import read_grid as leaf
+    text = str(source)
+    if is_pattern(text):
+        files = sequence_files(text)
+        return ([float(n) for n, _ in files], [str(p) for _, p in files],
+                lambda k: leaf(files[k][1], blocks=blocks))
+    path = Path(source)
+    suffix = path.suffix.lower()
+    if suffix == ".pvd":
+        steps = pvd_steps(path)
+        return ([s.time for s in steps], [", ".join(str(f) for f in s.files) for s in steps],
+                lambda k: read_pvd_step(path, steps[k], leaf, blocks=blocks))
+    if suffix in EXODUS_SUFFIXES and not native:
+        from .foreign import read_foreign
+        opened = {0: read_foreign(path, time_index=0)}   # the times come with a step: keep it for its first use
+        times = opened[0].times or [0.0]
+        return (times, [f"{path.name} step {k}" for k in range(len(times))],
+                lambda k: opened.pop(k, None) or read_foreign(path, time_index=k))
+    check_input_file(path, MeshError, "mesh file")
+    return [0.0], [str(path)], lambda k: leaf(path, blocks=blocks)
+
+
 def open_series(source, *, scalar: str | None = None, gmag: str | None = None, drop_nonfinite: bool = False,
                 hex_tets: int = 6, blocks=None, native: bool = False, cache_size: int = CACHE_SIZE) -> TimeSeries:
     """The `TimeSeries` of `source` (a .pvd, a sequence pattern, an Exodus file, or one mesh file).
@@ -111,40 +142,12 @@ def open_series(source, *, scalar: str | None = None, gmag: str | None = None, d
         leads back to the collection, and (when its step is read) any error
         of the step's file.
     """
-    if native:
-        from .native import parse_grid as leaf
-    else:
-        from .readers import read_grid as leaf
+    times, labels, load_grid = series_grids(source, blocks=blocks, native=native)
 
-    def mesh_of(grid, label):
-        return grid_to_mesh(grid, scalar=scalar, gmag=gmag, drop_nonfinite=drop_nonfinite, hex_tets=hex_tets,
-                            source=label)
-
-    text = str(source)
-    if is_pattern(text):
-        files = sequence_files(text)
-        return TimeSeries([float(n) for n, _ in files],
-                          lambda k: mesh_of(leaf(files[k][1], blocks=blocks), str(files[k][1])),
-                          labels=[str(p) for _, p in files], source=text, cache_size=cache_size)
-    path = Path(source)
-    suffix = path.suffix.lower()
-    if suffix == ".pvd":
-        steps = pvd_steps(path)
-        return TimeSeries([s.time for s in steps],
-                          lambda k: mesh_of(read_pvd_step(path, steps[k], leaf, blocks=blocks),
-                                            f"{path} (t = {steps[k].time:g})"),
-                          labels=[", ".join(str(f) for f in s.files) for s in steps], source=str(path),
-                          cache_size=cache_size)
-    if suffix in EXODUS_SUFFIXES and not native:
-        from .foreign import read_foreign
-        opened = {0: read_foreign(path, time_index=0)}   # the times come with a step: keep it for its first use
-        times = opened[0].times or [0.0]
-
-        def load(k):
-            grid = opened.pop(k, None) or read_foreign(path, time_index=k)
-            return mesh_of(grid, f"{path} (step {k}, t = {times[k]:g})")
-        return TimeSeries(times, load, labels=[f"{path.name} step {k}" for k in range(len(times))],
-                          source=str(path), cache_size=cache_size)
-    check_input_file(path, MeshError, "mesh file")
-    return TimeSeries([0.0], lambda k: mesh_of(leaf(path, blocks=blocks), str(path)), labels=[str(path)],
-                      source=str(path), cache_size=cache_size)
+    def load(k):
+        try:
+            return grid_to_mesh(load_grid(k), scalar=scalar, gmag=gmag, drop_nonfinite=drop_nonfinite,
+                                hex_tets=hex_tets, source=f"{labels[k]} (step {k}, t = {times[k]:g})")
+        except MemoryError:
+            raise MeshError(f"{labels[k]}: not enough memory to read this step") from None
+    return TimeSeries(times, load, labels=labels, source=str(source), cache_size=cache_size)

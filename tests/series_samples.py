@@ -1,4 +1,4 @@
-"""Small time series made by the tests (nothing in git): an analytic field on a tetrahedral box.
+"""Small time series made by the tests (nothing in git; from series_samples import ... in any test folder): an analytic field on a tetrahedral box.
 
 Step t holds ``s = (1 + t) x + y - z / 2`` on the points of a box split into
 tetrahedra: a linear field, so every cell's gradient is exactly
