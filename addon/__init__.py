@@ -12,6 +12,11 @@ the package's top-level module, and `bivar.blender` refers to them: Blender
 (at interpreter shutdown, after unregister) when a property callback is a
 function of a module in a sub-package (``bivar.blender.props``); the same
 functions defined here do not crash it. 4.5 and later do not crash either way.
+
+The Python API (`bivar.read`, `bivar.render`, `bivar.TransferFunction`, ...,
+docs/api.md) lives in `bivar.api`; its names are attributes of the package
+that import `bivar.api` on first use (`__getattr__` below), so ``import
+bivar`` itself still loads nothing.
 """
 
 #: The package's one version: pyproject.toml reads it (dynamic version), so do
@@ -53,3 +58,20 @@ def object_settings_changed(self, context=None):
     """`update=` callback of ``Object.bivar``'s properties (see the module note)."""
     from .blender import handlers
     handlers.object_changed(self.id_data)
+
+
+#: The names `bivar.api` exports, reachable as ``bivar.<name>`` (loaded on first use).
+_API = ("BACKENDS", "MODES", "METHODS", "read", "TransferFunction", "Box", "Gaussian", "TriangleBands",
+        "SineBands", "Shading", "Transfer1D", "Camera", "starter_tf", "load_tf", "save_tf", "load_camera",
+        "save_camera", "render", "Renderer", "Image", "histogram", "BandWarning")
+
+
+def __getattr__(name):
+    if name in _API:
+        from . import api
+        return getattr(api, name)
+    raise AttributeError(f"module 'bivar' has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_API))

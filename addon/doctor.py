@@ -194,41 +194,32 @@ def _probe_scene():
 
 def mode_report(gl_ok: bool) -> list:
     """One small frame per (backend, mode): runs or not, milliseconds, error against the CPU reference."""
+    from .api import Renderer
     from .core.errors import BivarError
-    from .core.render import image_error, render_cpu
+    from .core.render import image_error
 
     mesh, tf, camera = _probe_scene()
     rows, reference = [], {}
     for backend in ("cpu", "gl"):
-        renderer = None
-        for mode in ("analytic", "approx", "1d"):
-            row = {"backend": backend, "mode": mode, "runs": False, "pixels": camera.n_rays, "tets": mesh.n_tets}
-            try:
-                if backend == "gl":
-                    if not gl_ok:
+        with Renderer(mesh, backend=backend) as renderer:
+            for mode in ("analytic", "approx", "1d"):
+                row = {"backend": backend, "mode": mode, "runs": False, "pixels": camera.n_rays, "tets": mesh.n_tets}
+                try:
+                    if backend == "gl" and not gl_ok:
                         raise BivarError("no GL context (see gl above)")
-                    if renderer is None:
-                        from .gl import GLRenderer
-                        renderer = GLRenderer(mesh)
-                        renderer.render(tf, camera, mode=mode)   # compile once, untimed
-                    elif mode != "analytic":
-                        renderer.render(tf, camera, mode=mode)
+                    if backend == "gl":   # compile each mode's program once, untimed
+                        renderer.render(tf, camera, mode=mode, warn_bands=False)
                     clock = time.perf_counter()
-                    image = renderer.render(tf, camera, mode=mode)
-                else:
-                    clock = time.perf_counter()
-                    image = render_cpu(mesh, tf, camera, mode=mode)
-                row["ms"] = 1e3 * (time.perf_counter() - clock)
-                row["runs"] = True
-                if backend == "cpu":
-                    reference[mode] = image
-                elif mode in reference:
-                    row["max_abs_vs_cpu"] = image_error(image, reference[mode])["max_abs"]
-            except BivarError as error:
-                row["error"] = str(error)
-            rows.append(row)
-        if renderer is not None:
-            renderer.release()
+                    image = renderer.render(tf, camera, mode=mode, warn_bands=False).pixels
+                    row["ms"] = 1e3 * (time.perf_counter() - clock)
+                    row["runs"] = True
+                    if backend == "cpu":
+                        reference[mode] = image
+                    elif mode in reference:
+                        row["max_abs_vs_cpu"] = image_error(image, reference[mode])["max_abs"]
+                except BivarError as error:
+                    row["error"] = str(error)
+                rows.append(row)
     return rows
 
 

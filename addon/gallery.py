@@ -197,6 +197,35 @@ def render_arguments(item: Entry, samples: Path, out: Path, *, backend: str = "g
     return argv
 
 
+def _load_mesh(item: Entry, samples: Path):
+    from .io.readers import read_mesh, read_plot3d
+
+    source = MESHES[item.mesh]
+    files = [samples / f for f in source.files]
+    return read_plot3d(*files, scalar=source.scalar) if len(files) == 2 else read_mesh(files[0], scalar=source.scalar)
+
+
+def render_entry(item: Entry, samples: Path, *, backend: str = "gl", width: int | None = None,
+                 height: int | None = None, tf=None, frames: int = 1, degrees: float = 0.0, mesh=None) -> list:
+    """``item``'s picture(s) through the Python API (`bivar.api.Renderer`), as the ``bivar render`` command of
+    `render_arguments` makes them: premultiplied RGBA arrays, one per frame of a ``degrees`` turn.
+
+    ``tf`` (a path or dict) replaces the entry's transfer function; ``mesh`` its mesh, already read.
+    """
+    from dataclasses import replace
+
+    from .api import Renderer
+    from .core.camera import orbit_camera
+    from .io.documents import load_camera, load_transfer_function
+
+    camera = load_camera(item.camera_path(samples))
+    camera = replace(camera, width=width or camera.width, height=height or camera.height)
+    tf = load_transfer_function(item.tf_path(samples) if tf is None else tf)
+    with Renderer(_load_mesh(item, samples) if mesh is None else mesh, backend=backend) as renderer:
+        return [renderer.render(tf, orbit_camera(camera, k * degrees / frames), mode=item.mode,
+                                segments=item.segments).pixels for k in range(frames)]
+
+
 def render_strip(strip: Strip, samples: Path, out: Path, work: Path) -> dict:
     """Render ``strip``'s pictures side by side into ``out`` (PNG), through ``bivar render``.
 
@@ -204,8 +233,8 @@ def render_strip(strip: Strip, samples: Path, out: Path, work: Path) -> dict:
     """
     import numpy as np
 
-    from . import cli
-    from .core.image import premultiplied_to_png_rgba, write_png
+    from .core.image import premultiplied_to_png_rgba
+    from .io.images import write_png
 
     item = entry(strip.entry)
     base = json.loads(item.tf_path(samples).read_text(encoding="utf-8"))
@@ -218,11 +247,7 @@ def render_strip(strip: Strip, samples: Path, out: Path, work: Path) -> dict:
             _set_field(tf, strip.path, value)
         tf_path = work / f"{strip.name}_{k}_tf.json"
         write_output(tf_path, json.dumps(tf))
-        npy = work / f"{strip.name}_{k}.npy"
-        argv = render_arguments(variant, samples, npy, width=STRIP_SIZE[0], height=STRIP_SIZE[1], tf_path=tf_path)
-        if cli.main(argv) != 0:
-            raise BivarError(f"strip {strip.name}: bivar render failed")
-        images.append(np.load(npy))
+        images += render_entry(variant, samples, width=STRIP_SIZE[0], height=STRIP_SIZE[1], tf=tf_path)
     gap = np.zeros((STRIP_SIZE[1], 4, 4), np.float32)
     row = np.concatenate([part for image in images for part in (image, gap)][:-1], axis=1)
     write_png(out, premultiplied_to_png_rgba(row, BACKGROUND))
@@ -242,12 +267,15 @@ def render_gallery(out_dir, *, samples=None, backend: str = "gl", names=None, hi
                    strips: bool = True, width: int | None = None, height: int | None = None) -> tuple:
     """Render the gallery (or the entries ``names``) into ``out_dir``.
 
-    Each entry runs through ``bivar render`` (and ``bivar histogram``) in
-    this process, so the pictures are exactly what those commands give; with
+    Each entry renders through the Python API (`render_entry`, `bivar.histogram`), as the
+    ``bivar render`` (and ``bivar histogram``) command printed for it does; with
     ``strips``, the user guide's parameter strips (GL backend) follow.
     Returns (one record per entry, one per strip).
     """
-    from . import cli
+    from .api import histogram as histogram_of
+    from .io.documents import load_transfer_function
+    from .io.images import save_image
+    from .io.output import open_output
 
     samples = Path(samples) if samples else _default_samples()
     out_dir = Path(out_dir)
@@ -267,21 +295,26 @@ def render_gallery(out_dir, *, samples=None, backend: str = "gl", names=None, hi
     # The files written at the end are checked before the first (slow) render, the pictures by bivar render.
     for path in (out_dir / "gallery.md", pictures / "timings.json"):
         check_output(path)
-    records = []
+    records, meshes = [], {}
     for item in items:
         clock = time.perf_counter()
         argv = render_arguments(item, samples, pictures / f"{item.name}.png", backend=backend,
                                 width=width, height=height)
         print(f"$ {_shell(argv)}", flush=True)
-        if cli.main(argv) != 0:
-            raise BivarError(f"gallery entry {item.name}: bivar render failed")
+        if item.mesh not in meshes:   # each sample mesh is read once
+            meshes[item.mesh] = _load_mesh(item, samples)
+        save_image(pictures / f"{item.name}.png", render_entry(item, samples, backend=backend, width=width,
+                                                             height=height, mesh=meshes[item.mesh])[0], BACKGROUND)
         record = {"name": item.name, "figure": item.figure, "caption": item.caption, "command": _shell(argv),
                   "picture": f"{GALLERY_DIR}/{item.name}.png"}
         if histograms:   # one per transfer function: entries that share one share its histogram
             histogram = f"{GALLERY_DIR}/{item.tf_name}_histogram.png"
             if not any(r.get("histogram") == histogram for r in records):
-                if cli.main(histogram_arguments(item, samples, out_dir / histogram)) != 0:
-                    raise BivarError(f"gallery entry {item.name}: bivar histogram failed")
+                mesh = meshes[item.mesh]
+                figure = histogram_of(mesh, load_transfer_function(item.tf_path(samples)),
+                                      title=f"{Path(MESHES[item.mesh].files[-1]).name}: {mesh.scalar_name} x |grad|")
+                with open_output(out_dir / histogram) as handle:
+                    figure.savefig(handle, format="png")
             record["histogram"] = histogram
         record["seconds"] = time.perf_counter() - clock
         records.append(record)
@@ -358,7 +391,7 @@ def cmd_gallery(args) -> int:
 
 def add_gallery_parser(commands) -> None:
     """Register ``bivar gallery`` on the CLI's sub-command parsers."""
-    from .cli import BACKENDS
+    from .api import BACKENDS
 
     gallery = commands.add_parser("gallery", help="render the gallery (the paper's figures, our way) into a folder")
     gallery.add_argument("out_dir", help="folder to write into: pictures go to OUT_DIR/gallery/, the index "

@@ -43,9 +43,9 @@ def _outlined(ax, collection, arguments, options, colors, width, halo_width, sty
                                      zorder=zorder, rasterized=True, **options))
 
 
-def histogram_figure(counts, s_edges, g_edges, footprints, path, *, title=None,
-                     dpi: int = 120) -> Path:
-    """Draw an (s, g) histogram with transfer-function footprints over it; write a PNG.
+def histogram_figure(counts, s_edges, g_edges, footprints, path=None, *, title=None,
+                     dpi: int = 120):
+    """Draw an (s, g) histogram with transfer-function footprints over it; write a PNG (or return the figure).
 
     The histogram is shown as ``log(1 + counts)`` (s along x, g along y).
     Each footprint gets its support box outlined; a Gaussian also gets its
@@ -66,16 +66,17 @@ def histogram_figure(counts, s_edges, g_edges, footprints, path, *, title=None,
         "gaussian", "triangle_bands", "sine_bands"); for gaussians
         ``"center"`` ((s0, g0)) and ``"sigma"`` ((ss, sg)); for bands an
         optional ``"peaks"`` (list of s values).
-    path : str or path-like
-        Output PNG (written whole or not at all: `bivar.io.output`).
+    path : str or path-like, optional
+        Output PNG (written whole or not at all: `bivar.io.output`); without
+        it the matplotlib ``Figure`` is returned instead (`bivar.histogram`).
     title : str, optional
         Default: "(s, g) histogram and transfer-function footprints".
     dpi : int
 
     Returns
     -------
-    Path
-        `path`.
+    Path or matplotlib.figure.Figure
+        `path`, or the figure when no `path` is given.
     """
     from .extras import require
 
@@ -158,6 +159,8 @@ def histogram_figure(counts, s_edges, g_edges, footprints, path, *, title=None,
                         facecolor=(0.15, 0.15, 0.15), labelcolor="white", edgecolor="none")
         leg.set_zorder(5)
     fig.tight_layout()
+    if path is None:
+        return fig
     path = Path(path)
     with open_output(path) as handle:
         fig.savefig(handle, format="png")

@@ -17,7 +17,7 @@ import json
 import time
 from pathlib import Path
 
-from bivar.core.camera import load_camera
+from bivar.io.documents import load_camera
 from bivar.core.render import RenderStats, image_error, render_cpu
 from bivar.core.transfer import parse_transfer_function
 from bivar.io.readers import read_plot3d

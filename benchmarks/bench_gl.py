@@ -75,8 +75,7 @@ def synthetic_sample(cells: int = SYNTHETIC_CELLS):
 
 
 def load_sample(name):
-    from bivar.core.camera import load_camera
-    from bivar.core.transfer import load_transfer_function
+    from bivar.io.documents import load_camera, load_transfer_function
     from bivar.io.readers import read_mesh
 
     if name == "synthetic1m":

@@ -55,8 +55,7 @@ def load_case(case: str):
     clock = time.perf_counter()
     if case == "bluntfin":
         from bivar import gallery
-        from bivar.core.camera import load_camera
-        from bivar.core.transfer import load_transfer_function
+        from bivar.io.documents import load_camera, load_transfer_function
         from bivar.io.readers import read_plot3d
 
         samples = ROOT / "samples"

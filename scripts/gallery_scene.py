@@ -85,7 +85,7 @@ def build_scene(package, name: str, samples, *, width=None, height=None, transpa
     import bpy
 
     gallery = importlib.import_module(f"{package.__name__}.gallery")
-    load_camera = importlib.import_module(f"{package.__name__}.core.camera").load_camera
+    load_camera = importlib.import_module(f"{package.__name__}.io.documents").load_camera
     engine = importlib.import_module(f"{package.__name__}.blender.engine")
     item = gallery.entry(name)
     samples = Path(samples)

@@ -22,8 +22,7 @@ def context_tree(context):
 
 def read_tf_document(path: str) -> dict:
     """A `bivar-tf/1` file as a dict, validated by the core (errors name the file and field)."""
-    from ..core.transfer import load_transfer_function
-    from ..core.documents import read_json_document
+    from ..io.documents import load_transfer_function, read_json_document
     from ..core.errors import TransferFunctionError
     load_transfer_function(path)  # raises TransferFunctionError with the file name
     return read_json_document(path, TransferFunctionError, "transfer function")

@@ -196,3 +196,40 @@ def histogram2d(mesh: TetMesh, bins=(256, 128), s_range=None, g_range=None):
 def _widen(r):
     lo, hi = float(r[0]), float(r[1])
     return (lo - 0.5, hi + 0.5) if lo == hi else (lo, hi)
+
+
+#: A banded widget is reported as finer than the mesh when more than this share of the cells it covers
+#: spans a whole period (the 99% that `bivar info` prints as "99% of cells").
+BAND_WARNING_SHARE = 0.01
+
+
+def band_warnings(mesh: TetMesh, tf) -> list:
+    """One line for each banded widget of `tf` whose bands are finer than `mesh` resolves, naming it.
+
+    A cell whose vertex range of ``s`` is a whole period or more can hold two
+    band peaks (`max_single_peak_frequency`): the bands merge into a blur
+    there. Among the cells whose (s, g) box meets the widget's region, a
+    widget is reported when more than `BAND_WARNING_SHARE` of them do; the
+    line says which share and the period that keeps 99% of them to one peak.
+    """
+    banded = [(k, w) for k, w in enumerate(tf.widgets) if getattr(w, "is_banded", False)]
+    if not banded:
+        return []
+    tets = mesh.tets[~mesh.degenerate]
+    s, g = mesh.scalar[tets], mesh.gmag[tets]
+    s_lo, s_hi, g_lo, g_hi = s.min(axis=1), s.max(axis=1), g.min(axis=1), g.max(axis=1)
+    lines = []
+    for k, widget in banded:
+        ws0, ws1, wg0, wg1 = widget.region()
+        covered = (s_hi >= ws0) & (s_lo <= ws1) & (g_hi >= wg0) & (g_lo <= wg1)
+        ranges = (s_hi - s_lo)[covered]
+        if len(ranges) == 0:
+            continue
+        share = float(np.mean(ranges >= widget.period))
+        if share > BAND_WARNING_SHARE:
+            needed = float(np.percentile(ranges, 99.0))
+            lines.append(f"widget {k} ({widget.kind}): period {widget.period:.4g} is finer than the mesh resolves: "
+                         f"{100 * share:.1f}% of the {len(ranges):,} cells it covers span a whole period, where "
+                         f"neighbouring bands merge; a period above {needed:.4g} keeps 99% of them to one band "
+                         "(bivar info prints the mesh's limits)")
+    return lines

@@ -4,28 +4,26 @@ A camera is a pinhole (``fov_y``) or an orthographic view (``ortho_height``)
 with an image size. :meth:`Camera.rays` turns it into one ray per pixel using
 exactly the formulas of the spec, so that every renderer starts from the same
 rays; :mod:`bivar.core.raycast` also uses :meth:`Camera.basis` to project mesh
-vertices onto the same pixel grid.
+vertices onto the same pixel grid; `fit_camera` (`Camera.fit`) frames a mesh.
+Files of cameras are read and written by `bivar.io.documents`.
 
 Examples
 --------
->>> cam = load_camera({"format": "bivar-camera/1", "position": [3, 2, 4],
-...                    "target": [0, 0, 0], "up": [0, 0, 1], "fov_y": 35.0,
-...                    "width": 4, "height": 3})
+>>> cam = camera_from_dict({"format": "bivar-camera/1", "position": [3, 2, 4],
+...                         "target": [0, 0, 0], "up": [0, 0, 1], "fov_y": 35.0,
+...                         "width": 4, "height": 3})
 >>> origins, directions = cam.rays()
 >>> origins.shape, directions.shape
 ((12, 3), (12, 3))
 """
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
-from ..io.output import check_output, write_output
-from .documents import is_number, read_json_document, real, shown
+from .documents import is_number, real, shown
 from .errors import CameraError
 
 FORMAT = "bivar-camera/1"
@@ -288,6 +286,14 @@ class Camera:
             out["shift"] = list(self.shift)
         return out
 
+    @classmethod
+    def fit(cls, mesh, width: int = 1024, height: int = 768, **options) -> "Camera":
+        """The camera that frames the whole of `mesh` (a `TetMesh` or an (n, 3) array of points).
+
+        `fit_camera`'s options: ``direction``, ``up``, ``fov_y``, ``ortho``, ``fill``.
+        """
+        return fit_camera(getattr(mesh, "points", mesh), width, height, **options)
+
 
 def camera_from_dict(data: dict, source: str = "camera") -> Camera:
     """Validate a ``bivar-camera/1`` dictionary and build a :class:`Camera`.
@@ -322,34 +328,6 @@ def camera_from_dict(data: dict, source: str = "camera") -> Camera:
         raise CameraError(f"{source}: {exc}") from None
 
 
-def load_camera(path_or_dict) -> Camera:
-    """Read a ``bivar-camera/1`` camera from a JSON file or a dictionary.
-
-    Parameters
-    ----------
-    path_or_dict : str, os.PathLike or dict
-
-    Returns
-    -------
-    Camera
-
-    Raises
-    ------
-    CameraError
-        When the file cannot be read or parsed, or the camera is invalid.
-    """
-    if isinstance(path_or_dict, dict):
-        return camera_from_dict(path_or_dict)
-    path = Path(path_or_dict)
-    data = read_json_document(path, CameraError, "camera file")
-    return camera_from_dict(data, source=str(path))
-
-
-def save_camera(camera: Camera, path) -> None:
-    """Write ``camera`` to ``path`` as ``bivar-camera/1`` JSON (whole or not at all: `bivar.io.output`)."""
-    write_output(check_output(path, suffixes=(".json",)), json.dumps(camera.to_dict(), indent=2) + "\n")
-
-
 def orbit_camera(camera: Camera, degrees: float) -> Camera:
     """The camera turned by ``degrees`` about its target, around its up vector.
 
@@ -379,7 +357,7 @@ def orbit_camera(camera: Camera, degrees: float) -> Camera:
 
     Examples
     --------
-    >>> cam = load_camera({"format": "bivar-camera/1", "position": [2, 0, 1],
+    >>> cam = camera_from_dict({"format": "bivar-camera/1", "position": [2, 0, 1],
     ...                    "target": [0, 0, 0], "up": [0, 0, 1], "fov_y": 35.0,
     ...                    "width": 4, "height": 3})
     >>> np.round(orbit_camera(cam, 90.0).position, 12).tolist()
@@ -398,3 +376,100 @@ def orbit_camera(camera: Camera, degrees: float) -> Camera:
         position = camera.target + rotated
     return Camera(position, camera.target, camera.up, fov_y=camera.fov_y,
                   ortho_height=camera.ortho_height, width=camera.width, height=camera.height)
+
+
+# ----------------------------------------------------------------------------
+# Framing: a camera that frames a mesh: the whole mesh in view, filling most of the image, never cut off.
+#
+# `fit_camera` looks at the mesh from a direction (by default a three-quarter
+# view from above, the way a figure shows a part) and places the eye so that
+# every vertex projects inside the image with a margin. A tetrahedron's image
+# is the convex hull of its vertices' images, so the vertices in view means
+# the whole mesh in view. The fit is exact for the projection the spec
+# defines, not a bounding-sphere guess: the subject fills the frame along its
+# longer projected side. Coordinates are taken relative to the mesh's centre,
+# so a mesh far from the origin (translated by 1e5, say) frames as well as
+# one at it.
+
+#: Where the default camera looks from, relative to the mesh centre (world axes,
+#: z up): front right, above, so that three faces of a box-like part show.
+DEFAULT_DIRECTION = (1.0, -1.6, 0.9)
+DEFAULT_FOV_Y = 30.0
+#: The share of the image's half-width (or half-height) that the subject may fill.
+DEFAULT_FILL = 0.9
+
+
+def _frame(forward, up):
+    forward = forward / np.linalg.norm(forward)
+    right = np.cross(forward, up)
+    if np.linalg.norm(right) < 1e-6 * np.linalg.norm(up):   # looking along `up`: take another up
+        up = np.array([0.0, 1.0, 0.0]) if abs(forward[1]) < 0.9 else np.array([1.0, 0.0, 0.0])
+        right = np.cross(forward, up)
+    right /= np.linalg.norm(right)
+    return forward, right, np.cross(right, forward), up
+
+
+def fit_camera(points, width: int = 1024, height: int = 768, *, direction=DEFAULT_DIRECTION, up=(0.0, 0.0, 1.0),
+               fov_y: float | None = DEFAULT_FOV_Y, ortho: bool = False, fill: float = DEFAULT_FILL) -> Camera:
+    """The camera looking along ``-direction`` at `points` that shows them all, as large as `fill` allows.
+
+    Parameters
+    ----------
+    points : (n, 3) array_like
+        The mesh's vertices (a `TetMesh`'s ``points``).
+    width, height : int
+        Image size in pixels.
+    direction : 3 floats
+        From the mesh towards the eye.
+    up : 3 floats
+        Approximate up direction of the image.
+    fov_y : float
+        Vertical field of view in degrees (perspective).
+    ortho : bool
+        An orthographic camera instead (its height fits the mesh).
+    fill : float in (0, 1]
+        The largest share of the image's half-width and half-height the
+        projected mesh may reach from the image centre.
+
+    Raises
+    ------
+    CameraError
+        No finite point, or a bad direction, field of view or fill.
+    """
+    pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    pts = pts[np.all(np.isfinite(pts), axis=1)]
+    if len(pts) == 0:
+        raise CameraError("cannot frame a mesh with no finite point")
+    if not 0.0 < fill <= 1.0:
+        raise CameraError(f"fill must be in (0, 1], got {fill}")
+    direction = np.asarray(direction, dtype=np.float64)
+    if direction.shape != (3,) or not np.all(np.isfinite(direction)) or not np.linalg.norm(direction) > 0:
+        raise CameraError(f"direction must be 3 finite numbers, not all 0, got {direction.tolist()}")
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    centre = 0.5 * (lo + hi)
+    rel = pts - centre
+    extent = float(np.linalg.norm(hi - lo)) or max(1.0, float(np.abs(centre).max())) * 1e-6
+    forward, right, up_, up = _frame(-direction, np.asarray(up, dtype=np.float64))
+    x, y, z = rel @ right, rel @ up_, rel @ forward   # z grows away from the eye
+    aspect = width / height
+    if ortho:
+        # Centre the projected box, then the height that holds both of its sides.
+        cx, cy = 0.5 * (x.min() + x.max()), 0.5 * (y.min() + y.max())
+        half_h = max((y.max() - y.min()) / 2.0, (x.max() - x.min()) / (2.0 * aspect)) / fill
+        half_h = max(half_h, 1e-6 * extent)
+        target = centre + cx * right + cy * up_
+        position = target - forward * (extent + max(0.0, -z.min()))   # outside the mesh
+        return Camera(position, target, up, ortho_height=2.0 * half_h, width=width, height=height)
+    if fov_y is None or not 0.0 < fov_y < 180.0:
+        raise CameraError(f"fov_y must be in (0, 180) degrees, got {fov_y}")
+    ty = math.tan(math.radians(fov_y) / 2.0) * fill
+    tx = ty * aspect
+    # Eye at centre + a right + b up_ - d forward. A point is inside the image's
+    # fill when |x - a| <= tx (z + d): a >= max(x - tx z) - tx d and
+    # a <= min(x + tx z) + tx d. The least d for which such an a exists makes
+    # that interval one point; its midpoint does not depend on d. So does y.
+    hi_x, lo_x = np.max(x - tx * z), np.min(x + tx * z)
+    hi_y, lo_y = np.max(y - ty * z), np.min(y + ty * z)
+    d = max((hi_x - lo_x) / (2.0 * tx), (hi_y - lo_y) / (2.0 * ty), 1e-6 * extent)
+    eye = centre + 0.5 * (hi_x + lo_x) * right + 0.5 * (hi_y + lo_y) * up_ - d * forward
+    return Camera(eye, eye + d * forward, up, fov_y=fov_y, width=width, height=height)

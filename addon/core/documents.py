@@ -1,6 +1,6 @@
-"""Reading the project's JSON documents (`bivar-tf/1`, `bivar-camera/1`) so that no input can trick them.
+"""Parsing the project's JSON documents (`bivar-tf/1`, `bivar-camera/1`) so that no input can trick them.
 
-A document is read as bytes with a size limit, decoded as strict UTF-8,
+A document's bytes (read with a size limit by `bivar.io.documents`) are decoded as strict UTF-8,
 checked for nesting depth *before* ``json`` parses it (the standard parser
 recurses: 1,000 nested lists end in a RecursionError), parsed with integer
 literals kept to a sane length (a 400-digit integer would overflow ``float``
@@ -17,11 +17,8 @@ import json
 import math
 import numbers
 import re
-from pathlib import Path
 
 import numpy as np
-
-from ..io.inputs import read_input_bytes
 
 # Far beyond any transfer function or camera written by hand or by the add-on
 # (the samples are < 4 KB); a larger file is not one of ours.
@@ -84,13 +81,6 @@ def parse_json_bytes(raw: bytes, error: type, source: str):
         raise error(f"{source}: not valid JSON ({type(exc).__name__}: {exc})") from None
 
 
-def read_json_document(path, error: type, what: str):
-    """Read and parse a JSON file; ``what`` names the document in the message ("camera file")."""
-    path = Path(path)
-    raw = read_input_bytes(path, error, what, MAX_DOCUMENT_BYTES)   # a regular file: never a FIFO or device
-    return parse_json_bytes(raw, error, str(path))
-
-
 def is_number(value) -> bool:
     """A JSON number: int or float (numpy scalars too), not a bool, not a string."""
     return isinstance(value, numbers.Real) and not isinstance(value, (bool, np.bool_))
@@ -117,4 +107,4 @@ def shown(value) -> str:
 
 
 __all__ = ["MAX_DEPTH", "MAX_DOCUMENT_BYTES", "is_number", "nesting_depth", "parse_json_bytes",
-           "read_json_document", "real", "shown"]
+           "real", "shown"]

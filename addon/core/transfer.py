@@ -13,15 +13,12 @@ quadratic, a raised cosine). ``integrate.py`` builds on those profiles.
 """
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 
-from ..io.output import check_output, write_output
-from .documents import read_json_document, real, shown
+from .documents import real, shown
 from .errors import TransferFunctionError
 from .limits import PHASE_PERIODS
 from .profiles import ConstantProfile, CosineProfile, GaussianProfile, LinearProfile
@@ -601,6 +598,30 @@ class TransferFunction:
     shading: Shading = field(default_factory=Shading)
     silhouette_power: float = 0.0
 
+    def __post_init__(self):
+        # Made in Python as from a file, a bad field is named here, not deep in a render.
+        widgets = tuple(self.widgets) if isinstance(self.widgets, (list, tuple)) else None
+        if widgets is None:
+            raise TransferFunctionError(f"TransferFunction.widgets: must be a list of widgets, got {shown(self.widgets)}")
+        for k, widget in enumerate(widgets):
+            if not isinstance(widget, Widget):
+                raise TransferFunctionError(f"TransferFunction.widgets[{k}]: must be a widget (BoxWidget, "
+                                            f"GaussianWidget, ...), got {shown(widget)}")
+        object.__setattr__(self, "widgets", widgets)
+        object.__setattr__(self, "unit_distance", _positive("TransferFunction.unit_distance", self.unit_distance))
+        if not isinstance(self.emission, str) or self.emission not in EMISSION_MODELS:
+            raise TransferFunctionError(f"TransferFunction.emission: must be one of {', '.join(EMISSION_MODELS)}, "
+                                        f"got {shown(self.emission)}")
+        if self.transfer1d is not None and not isinstance(self.transfer1d, Transfer1D):
+            raise TransferFunctionError(f"TransferFunction.transfer1d: must be a Transfer1D or None, "
+                                        f"got {shown(self.transfer1d)}")
+        if not isinstance(self.shading, Shading):
+            raise TransferFunctionError(f"TransferFunction.shading: must be a Shading, got {shown(self.shading)}")
+        for name in ("ambient", "diffuse", "specular", "shininess"):
+            _non_negative(f"TransferFunction.shading.{name}", getattr(self.shading, name))
+        object.__setattr__(self, "silhouette_power",
+                           _non_negative("TransferFunction.silhouette_power", self.silhouette_power))
+
     def opacity_at(self, s, g) -> np.ndarray:
         """Summed widget opacity ``sum_i a_i(s, g)``."""
         return sum((w.opacity_at(s, g) for w in self.widgets), np.zeros(np.broadcast(s, g).shape))
@@ -642,25 +663,6 @@ def parse_transfer_function(data: dict) -> TransferFunction:
         shading=Shading(**{k: _non_negative(f"shading.{k}", shading.get(k, getattr(Shading, k)))
                            for k in ("ambient", "diffuse", "specular", "shininess")}),
         silhouette_power=_non_negative("silhouette.power", silhouette.get("power", 0.0)))
-
-
-def load_transfer_function(source) -> TransferFunction:
-    """Load a transfer function from a path or a dict (see `bivar.core.documents` for the file checks)."""
-    if isinstance(source, TransferFunction):
-        return source
-    if isinstance(source, dict):
-        return parse_transfer_function(source)
-    path = Path(source)
-    data = read_json_document(path, TransferFunctionError, "transfer function")
-    try:
-        return parse_transfer_function(data)
-    except TransferFunctionError as error:
-        raise TransferFunctionError(f"{path}: {error}") from None
-
-
-def save_transfer_function(tf: TransferFunction, path) -> None:
-    """Write ``tf`` to ``path`` as ``bivar-tf/1`` JSON (whole or not at all: `bivar.io.output`)."""
-    write_output(check_output(path, suffixes=(".json",)), json.dumps(tf.to_dict(), indent=2) + "\n")
 
 
 # ----------------------------------------------------------------------------

@@ -34,6 +34,7 @@ from ..extras import install_hint
 from .grid import RawGrid
 from .collection import check_collection
 from .inputs import MESH_LIMIT_REASON, check_input_file, mesh_file_limit
+from .objects import pyvista_grid
 
 #: Seconds the child may take before it is killed (plus 1 s per 10 MB of file).
 TIMEOUT_S = 120.0
@@ -267,21 +268,11 @@ def vtk_grid(path, time_index: int | None = None) -> RawGrid:
         if errors and (data.n_points == 0 or data.n_cells == 0):
             raise MeshError(f"{where}VTK said: {errors[0]}")
         grid = data if isinstance(data, pv.UnstructuredGrid) else data.cast_to_unstructured_grid()
-
-    def numeric(arrays):
-        out = {}
-        for name in arrays.keys():
-            values = np.asarray(arrays[name])
-            if values.dtype.kind in "fiub" and values.ndim in (1, 2):
-                out[name] = values
-        return out
-
-    offsets = grid.cell_offsets if hasattr(grid, "cell_offsets") else grid.offset
     if time_index is not None and times:
         notes.append(f"time step {time_index} of {len(times)} (t = {times[time_index]:g})")
-    return RawGrid(np.asarray(grid.points, dtype=np.float64), np.asarray(grid.celltypes).astype(np.int64),
-                   np.asarray(offsets, dtype=np.int64), np.asarray(grid.cell_connectivity, dtype=np.int64),
-                   numeric(grid.point_data), numeric(grid.cell_data), active, notes, times=times)
+    out = pyvista_grid(grid, active, notes)
+    out.times = times
+    return out
 
 
 def _child(argv) -> int:

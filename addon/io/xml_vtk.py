@@ -429,7 +429,7 @@ def _unstructured(data: _XmlData, pieces, where: str, progress) -> RawGrid:
 
 def _structured(kind: str, data: _XmlData, grid, pieces, where: str, progress) -> RawGrid:
     whole = extent_attribute(grid, "WholeExtent", where)
-    nx, ny, nz = dims = check_dims(extent_dims(whole), where)
+    nx, ny, nz = check_dims(extent_dims(whole), where)
     parrays, carrays, coords = {}, {}, {"points": [], "x": [], "y": [], "z": []}
     extents, active = [], None
     for index, piece in enumerate(pieces):

@@ -229,7 +229,10 @@ def _seam_pairs(boundary, cells, t, planes_sorted, points, origin):
     for step in (1, 2, 3):     # a seam edge has up to four boundary faces
         hit = np.nonzero(ks[step:] == ks[:-step])[0]
         x, y = by_edge[hit], by_edge[hit + step]
-        fi.append(face[x]); fj.append(face[y]); ti.append(third[x]); tj.append(third[y])
+        fi.append(face[x])
+        fj.append(face[y])
+        ti.append(third[x])
+        tj.append(third[y])
     fi, fj, ti, tj = map(np.concatenate, (fi, fj, ti, tj))
     keep = owner[fi] != owner[fj]
     fi, fj, ti, tj = fi[keep], fj[keep], ti[keep], tj[keep]

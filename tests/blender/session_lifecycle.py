@@ -25,7 +25,7 @@ def registered():
                     if any(base.bl_rna_get_subclass_py(name) is not None for base in bases))
     menus = {}
     for menu in ("TOPBAR_MT_file_import", "NODE_MT_add"):
-        funcs = getattr(getattr(bpy.types, menu), "_dyn_ui_initialize")()
+        funcs = getattr(bpy.types, menu)._dyn_ui_initialize()
         menus[menu] = sorted(f.__module__ for f in funcs if "bivar" in (f.__module__ or ""))
     handlers = {}
     for name in ("frame_change_post", "load_post", "undo_post", "redo_post", "depsgraph_update_post",
@@ -59,7 +59,7 @@ result["disabled_2"] = registered()
 enable()
 
 # JSON -> tree -> JSON through the operators, against the core's canonical form.
-transfer = sub("core.transfer")
+transfer = sub("io.documents")
 for obj in list(bpy.data.objects):
     bpy.data.objects.remove(obj)
 assert bpy.ops.import_mesh.bivar_tets(filepath=os.path.join(samples, "lox_post/post.vtk"),

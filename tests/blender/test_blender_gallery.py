@@ -28,7 +28,8 @@ import pytest
 from PIL import Image
 
 from bivar import cli, gallery
-from bivar.core.camera import camera_from_dict, load_camera
+from bivar.core.camera import camera_from_dict
+from bivar.io.documents import load_camera
 from bivar.core.render import image_error
 
 from harness import run_session

@@ -61,7 +61,7 @@ def test_histogram(tmp_path):
     (["info", LOX, "--scalar", "Nope"], "Nope"),
     (["render", LOX, "--tf", "missing.json", "--camera", "c.json", "--out", "x.npy"], "missing.json"),
     (["render", LOX, "--tf", str(SAMPLES / "lox_tf.json"), "--camera", str(SAMPLES / "lox_camera.json"),
-      "--out", "x.tiff"], "use a .npy"),
+      "--out", "x.tiff"], "unsupported image format '.tiff': use .npy, .png, .exr"),
 ])
 def test_bad_input_is_one_line_and_status_2(args, message, capsys):
     assert main(args) == 2

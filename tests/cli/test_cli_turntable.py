@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 from bivar.cli import frame_path, main
-from bivar.core.camera import load_camera, orbit_camera, save_camera
+from bivar.core.camera import orbit_camera
+from bivar.io.documents import load_camera, save_camera
 from bivar.core.errors import CameraError
 from support import SAMPLES
 
@@ -144,7 +145,7 @@ def test_a_single_frame_fills_a_run_of_hashes(tmp_path):
     (["--orbit", "ninety", "--out", "f.npy"], "--orbit 'ninety'"),
     (["--frames", "2", "--out", "f_#.npy", "--reference", "ref.npy"], "--reference"),
     (["--out", "f.npy", "--stats-json", "no/such/folder/s.json"], "does not exist"),
-    (["--frames", "2", "--out", "f_#.tiff"], "use a .npy"),
+    (["--frames", "2", "--out", "f_#.tiff"], "unsupported image format '.tiff'"),
 ])
 def test_bad_turntable_input_is_one_line_and_status_2(args, message, tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)

@@ -13,9 +13,8 @@ import pytest
 from PIL import Image
 
 from bivar import cli, gallery
-from bivar.core.camera import load_camera
 from bivar.core.image import linear_to_srgb
-from bivar.core.transfer import load_transfer_function
+from bivar.io.documents import load_camera, load_transfer_function
 
 from support import SAMPLES
 

@@ -307,8 +307,8 @@ def main(argv=None) -> int:
             (CORPUS / kind).mkdir(parents=True, exist_ok=True)
             (CORPUS / kind / f"fuzz-{hashlib.sha1(raw).hexdigest()[:12]}.json").write_bytes(raw)
 
-    print(f"| parser | inputs | accepted | project errors | anything else | seconds |")
-    print(f"| --- | ---: | ---: | ---: | ---: | ---: |")
+    print("| parser | inputs | accepted | project errors | anything else | seconds |")
+    print("| --- | ---: | ---: | ---: | ---: | ---: |")
     for kind in ("tf", "camera", "api"):
         clock = time.perf_counter()
         counts = campaign(kind, args.count, args.seed, keep)

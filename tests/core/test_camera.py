@@ -5,7 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from bivar.core.camera import Camera, load_camera, save_camera
+from bivar.core.camera import Camera
+from bivar.io.documents import load_camera, save_camera
 from bivar.core.errors import CameraError
 
 

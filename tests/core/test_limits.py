@@ -8,7 +8,7 @@ import pytest
 from bivar.core import limits
 from bivar.core.camera import Camera
 from bivar.core.errors import CostError, NumericRangeError
-from bivar.core.image import save_image
+from bivar.io.images import save_image
 from bivar.core.integrate import integrate_segments
 from bivar.core.render import render_cpu
 from support import grid_mesh, make_tf

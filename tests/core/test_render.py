@@ -5,11 +5,12 @@ import dataclasses
 import numpy as np
 import pytest
 
-from bivar.core.camera import Camera, load_camera
+from bivar.core.camera import Camera
 from bivar.core.integrate import integrate_segments
 from bivar.core.mesh import build_mesh
 from bivar.core.render import RenderStats, image_error, render_cpu, shade_segments
-from bivar.core.transfer import load_transfer_function, parse_transfer_function
+from bivar.core.transfer import parse_transfer_function
+from bivar.io.documents import load_camera, load_transfer_function
 from bivar.io.readers import read_mesh
 from support import SAMPLES, grid_mesh as shared_grid_mesh, make_tf as tf
 

@@ -1,11 +1,11 @@
-"""The automatic camera (`bivar.core.framing`) and the starter transfer function (`bivar.core.starter`)."""
+"""The automatic camera (`bivar.core.camera.fit_camera`) and the starter transfer function (`bivar.core.starter`)."""
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
 from bivar.core.errors import BivarError
-from bivar.core.framing import fit_camera
+from bivar.core.camera import fit_camera
 from bivar.core.mesh import build_mesh
 from bivar.core.render import render_cpu
 from bivar.core.starter import starter_transfer_function

@@ -7,8 +7,8 @@ import pytest
 from bivar.core.errors import TransferFunctionError
 from bivar.core.integrate import integrate_segments
 from bivar.core.mesh import build_mesh
-from bivar.core.transfer import (load_transfer_function, paper_visible_cells, parse_transfer_function,
-                                 save_transfer_function, visible_cells)
+from bivar.core.transfer import paper_visible_cells, parse_transfer_function, visible_cells
+from bivar.io.documents import load_transfer_function, save_transfer_function
 
 SPEC_EXAMPLE = {
     "format": "bivar-tf/1",

@@ -123,7 +123,7 @@ def test_seam_arcs_order_the_lox_post_exactly(gl, lox):
     """
     import dataclasses
 
-    from bivar.core.camera import load_camera
+    from bivar.io.documents import load_camera
     from bivar.core.visibility import cell_adjacency
     from bivar.plan import prepare_cells
 

@@ -283,8 +283,7 @@ def test_auto_method_records_its_choice(grid):
 
 @pytest.fixture(scope="module")
 def bluntfin(gl):
-    from bivar.core.camera import load_camera
-    from bivar.core.transfer import load_transfer_function
+    from bivar.io.documents import load_camera, load_transfer_function
     from bivar.io.readers import read_mesh
 
     mesh = read_mesh(SAMPLES / "bluntfin" / "bluntfin_tets.vtu")

@@ -19,10 +19,10 @@ import sys
 import numpy as np
 import pytest
 
-from bivar.core.camera import Camera, load_camera
+from bivar.core.camera import Camera
 from bivar.core.errors import BivarError
 from bivar.core.render import image_error, render_cpu
-from bivar.core.transfer import load_transfer_function
+from bivar.io.documents import load_camera, load_transfer_function
 from support import SAMPLES, T1D, WIDGETS, grid_mesh, make_tf as tf
 
 @pytest.fixture(scope="module")

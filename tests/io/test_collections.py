@@ -197,7 +197,7 @@ def test_a_bad_step_fails_when_read_and_names_its_file(tmp_path):
     with pytest.raises(MeshError, match="flow_0001.vtu"):
         series.mesh(1)
     with pytest.raises(MeshError, match="flow_0001.vtu"):
-        series.ranges
+        _ = series.ranges
 
 
 def test_exodus_time_steps_through_the_child(tmp_path):

@@ -94,8 +94,8 @@ def test_multiple_pieces(tmp_path):
     # Two pieces, written by hand: the second numbers its points from 0 again.
     pts = "0 0 0 1 0 0 0 1 0 0 0 1"
     piece = ('<Piece NumberOfPoints="4" NumberOfCells="1"><PointData Scalars="s">'
-             f'<DataArray type="Float64" Name="s" format="ascii">{{s}}</DataArray></PointData>'
-             f'<Points><DataArray type="Float32" NumberOfComponents="3" format="ascii">{{p}}</DataArray></Points>'
+             '<DataArray type="Float64" Name="s" format="ascii">{s}</DataArray></PointData>'
+             '<Points><DataArray type="Float32" NumberOfComponents="3" format="ascii">{p}</DataArray></Points>'
              '<Cells><DataArray type="Int32" Name="connectivity" format="ascii">0 1 2 3</DataArray>'
              '<DataArray type="Int32" Name="offsets" format="ascii">4</DataArray>'
              '<DataArray type="UInt8" Name="types" format="ascii">10</DataArray></Cells></Piece>')
