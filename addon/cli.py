@@ -347,6 +347,11 @@ def cmd_render(args) -> int:
         print(f"transfer function: starter, {len(tf.widgets)} widgets on {mesh.scalar_name!r} at {where}; "
               f"wrote {made['tf']}", file=sys.stderr)
 
+    if args.workers is not None or args.scheduler is not None:     # the frames on Dask (bivar.parallel)
+        from .parallel.frames import cli_render_frames
+        return cli_render_frames(args, tf, camera, n_frames=n_frames, degrees=degrees, frame_path=frame_path,
+                                 n_parts=n_parts, background=background, stats_json=stats_json,
+                                 load_seconds=load_seconds, steps=shown_steps)
     if args.backend == "gl":
         from .gl import GLRenderer, GLStats
     # One renderer a mesh: a turntable uploads once, a time series once a step.
@@ -467,6 +472,8 @@ def build_parser() -> argparse.ArgumentParser:
                         help="write each frame's time split to FILE as JSON: total_ms and the GL stages "
                              "cull/sort/upload/draw/readback_ms (cpu: sort, upload, readback are 0 and draw "
                              "is trace + integrate + composite)")
+    from .parallel import add_frame_arguments
+    add_frame_arguments(render)
     render.set_defaults(run=cmd_render)
 
     from .doctor import add_parser as add_doctor_parser

@@ -14,6 +14,10 @@ from .core.errors import BivarError
 EXTRA_OF = {"moderngl": "gl", "pyvista": "vtk", "vtk": "vtk", "meshio": "vtk", "matplotlib": "plot"}
 
 
+# Frame- and brick-parallel rendering (bivar.parallel) on Dask.
+EXTRA_OF.update({"distributed": "dask", "dask": "dask"})
+
+
 class MissingExtraError(BivarError):
     """An optional dependency of the front end asked for is not installed."""
 
