@@ -84,7 +84,7 @@ def ray_batches(ray: np.ndarray, size: int) -> list:
 
 
 def render_cpu(mesh: TetMesh, tf: TransferFunction, camera: Camera, *, mode: str = "analytic",
-               n_parts: int = 10, stats: RenderStats | None = None, progress=None) -> np.ndarray:
+               n_parts: int = 10, stats: RenderStats | None = None, progress=None, brick=None) -> np.ndarray:
     """Render the spec's image with exact ray tracing and integration.
 
     Parameters
@@ -100,6 +100,10 @@ def render_cpu(mesh: TetMesh, tf: TransferFunction, camera: Camera, *, mode: str
     progress : callable, optional
         ``progress(stage, fraction)`` as the render goes (stages: "trace",
         "integrate", "composite").
+    brick : bivar.core.bricks.Brick, optional
+        Sort-last rendering of one brick of a k-d partition: ``mesh`` is the brick's
+        cells and only the segments whose midpoint lies in the brick's box are kept
+        (`bivar.core.bricks`: the composite of all bricks is this image of the whole).
 
     Returns
     -------
@@ -124,6 +128,9 @@ def render_cpu(mesh: TetMesh, tf: TransferFunction, camera: Camera, *, mode: str
     report("trace", 0.0)
     segments = trace_camera(visible, camera)
     origins, directions = camera.rays()
+    if brick is not None:   # whole segments, each owned by the brick holding its midpoint
+        from .bricks import owned_segments
+        segments = owned_segments(segments, origins, directions, brick)
     stats.segments = len(segments)
     check_segments_memory(stats.segments, min(stats.segments, SEGMENTS_PER_BATCH))
     stats.seconds["trace"] = time.perf_counter() - clock
