@@ -10,7 +10,7 @@ import atexit
 
 import bpy
 
-from . import compositing, engine, handlers, histogram, nodes, ops_import, ops_tf, panels, props, viewport
+from . import compositing, engine, handlers, histogram, nodes, ops_import, ops_tf, panels, props, series, viewport
 
 classes = (
     *props.classes,
@@ -20,6 +20,7 @@ classes = (
     *panels.classes,
     *engine.classes,
     *compositing.classes,
+    *series.classes,   # after panels: its panel sits inside the volume panel
 )
 
 
@@ -39,6 +40,7 @@ def register():
     for cls in classes:
         bpy.utils.register_class(cls)
     props.register()
+    series.register()
     ops_import.register()
     nodes.register()
     histogram.register()
@@ -63,6 +65,7 @@ def unregister():
     histogram.unregister()
     nodes.unregister()
     ops_import.unregister()
+    series.unregister()
     props.unregister()
     for cls in reversed(classes):
         if cls not in keep:

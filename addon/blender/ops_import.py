@@ -117,8 +117,8 @@ class BIVAR_OT_import_tets(bpy.types.Operator, ImportHelper):
     bl_options = {"REGISTER", "UNDO"}
 
     filename_ext = ".vtu"
-    filter_glob: StringProperty(default="*.vtu;*.vts;*.vtr;*.vti;*.vtk;*.bin;*.xyz;*.x;*.g;*.grd;*.p3d",
-                                options={"HIDDEN"})
+    filter_glob: StringProperty(default="*.vtu;*.vts;*.vtr;*.vti;*.vtk;*.pvtu;*.pvts;*.vtm;*.pvd;*.bin;*.xyz;*.x;"
+                                        "*.g;*.grd;*.p3d", options={"HIDDEN"})
     scalar: StringProperty(name="Scalar", default="",
                            description="Array to use as s (\"Name\", \"Name:k\" or \"Name:magnitude\"); "
                                        "empty: the file's active scalars (PLOT3D: Density)")
@@ -131,6 +131,9 @@ class BIVAR_OT_import_tets(bpy.types.Operator, ImportHelper):
                                  description="Drop cells touching NaN / inf values instead of failing")
     new_tree: BoolProperty(name="New Transfer Function", default=True,
                            description="Give the object a starter transfer-function node tree")
+    sequence: BoolProperty(name="Numbered Sequence", default=False,
+                           description="Read every file numbered like this one (flow_0000.vtu, flow_0001.vtu, ...) "
+                                       "as the steps of one time series (a .pvd is one always)")
 
     def draw(self, context):
         layout = self.layout
@@ -139,6 +142,7 @@ class BIVAR_OT_import_tets(bpy.types.Operator, ImportHelper):
         layout.prop(self, "q_filepath")
         layout.prop(self, "drop_nonfinite")
         layout.prop(self, "new_tree")
+        layout.prop(self, "sequence")
         arrays = _arrays_for(self.filepath)
         box = layout.box()
         if isinstance(arrays, str):
@@ -159,6 +163,11 @@ class BIVAR_OT_import_tets(bpy.types.Operator, ImportHelper):
         wm = context.window_manager
         start = time.perf_counter()
         wm.progress_begin(0, 100)
+        if self.sequence or self.filepath.lower().endswith(".pvd"):
+            try:
+                return self._import_series(context, start)
+            finally:
+                wm.progress_end()
         try:
             try:
                 mesh = read_native(self.filepath, scalar=self.scalar or None, gmag=self.gmag or None,
@@ -188,6 +197,26 @@ class BIVAR_OT_import_tets(bpy.types.Operator, ImportHelper):
                               f"{time.perf_counter() - start:.2f} s")
         for note in mesh.notes:  # after the summary: the status bar shows the last report
             self.report({note_level(note)}, f"{obj.name}: {note}")
+        return {"FINISHED"}
+
+
+    def _import_series(self, context, start):
+        """A .pvd or numbered sequence as one time-series object (`bivar.blender.series`)."""
+        from ..core.errors import BivarError
+        from . import histogram, series
+        try:
+            path = self.filepath if self.filepath.lower().endswith(".pvd") else \
+                series.sequence_pattern(self.filepath)
+            obj, steps = series.import_series(context, path, scalar=self.scalar or None, gmag=self.gmag or None,
+                                              drop_nonfinite=self.drop_nonfinite, new_tree=self.new_tree)
+        except (BivarError, OSError, MemoryError, ValueError) as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        histogram.update(obj)
+        ranges = steps.ranges
+        self.report({"INFO"}, f"{obj.name}: {steps.n_steps} steps (t = {steps.times[0]:g} .. {steps.times[-1]:g}), "
+                              f"s over all steps [{ranges.s[0]:.6g}, {ranges.s[1]:.6g}], "
+                              f"{time.perf_counter() - start:.2f} s")
         return {"FINISHED"}
 
 

@@ -103,6 +103,9 @@ class TimeSeries:
             k = next(k for k, (a, b) in enumerate(zip(times, times[1:])) if b <= a)
             raise MeshError(f"{source}: step times must increase; step {k + 1} has t = {times[k + 1]:g} after "
                             f"t = {times[k]:g}")
+        if ranges is not None and len(ranges.steps) != len(times):
+            raise MeshError(f"{source}: stored ranges cover {len(ranges.steps)} steps, the series has {len(times)} "
+                            "now: its files changed")
         self.times = times
         self.labels = list(labels) if labels is not None else [f"step {k}" for k in range(len(times))]
         self.source = source

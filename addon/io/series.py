@@ -128,11 +128,14 @@ def series_grids(source, *, blocks=None, native: bool = False) -> tuple:
 
 
 def open_series(source, *, scalar: str | None = None, gmag: str | None = None, drop_nonfinite: bool = False,
-                hex_tets: int = 6, blocks=None, native: bool = False, cache_size: int = CACHE_SIZE) -> TimeSeries:
+                hex_tets: int = 6, blocks=None, native: bool = False, cache_size: int = CACHE_SIZE,
+                ranges=None) -> TimeSeries:
     """The `TimeSeries` of `source` (a .pvd, a sequence pattern, an Exodus file, or one mesh file).
 
     `scalar`, `gmag`, `drop_nonfinite`, `hex_tets` and `blocks` apply to
-    every step, as in `bivar.io.readers.read_mesh`.
+    every step, as in `bivar.io.readers.read_mesh`; `ranges` (a
+    `bivar.core.series.SeriesRanges` stored earlier) spares reading every
+    step for them again.
 
     Raises
     ------
@@ -150,4 +153,4 @@ def open_series(source, *, scalar: str | None = None, gmag: str | None = None, d
                                 hex_tets=hex_tets, source=f"{labels[k]} (step {k}, t = {times[k]:g})")
         except MemoryError:
             raise MeshError(f"{labels[k]}: not enough memory to read this step") from None
-    return TimeSeries(times, load, labels=labels, source=str(source), cache_size=cache_size)
+    return TimeSeries(times, load, labels=labels, source=str(source), cache_size=cache_size, ranges=ranges)

@@ -1,0 +1,382 @@
+"""Time-series volumes: one object whose step follows the scene frame, and the scalar chosen again after import.
+
+A series (a .pvd, or a numbered sequence such as ``flow_0000.vtu`` ...) is
+imported as one volume object. Its mesh stores the step on show like any
+volume (`storage`), so the engine, the viewport and a .blend opened without
+the files draw it as they draw any volume; ``Mesh.bivar_series``
+(`BivarSeriesSettings`) says where the steps come from:
+
+- the source (a ``//``-relative path once the .blend is saved: `on_save`
+  rewrites it for the file's new folder), the scalar and the gradient
+  source, the step times and the s and g ranges over all steps (read once
+  at import and stored, so reopening the file reads no step);
+- the frame that shows step 0 (``frame_offset``) and the steps per frame
+  (``speed``): frame f shows step ``floor((f - frame_offset) * speed)``,
+  held at the first and last step outside the series.
+
+`sync_scene` (on ``frame_change_post``, which F12 animations and
+``blender -b file.blend -a`` run before each frame, and after edits of these
+settings) loads the step a frame needs through `bivar.io.series` (numpy
+only), keeping the last few steps in memory (`bivar.core.series.TimeSeries`),
+and stores it; the proxy surface is rebuilt only when the cells move.
+
+`BIVAR_OT_change_scalar` reads a volume's source again with another scalar
+or gradient source, for a single mesh or a series (the ranges over all
+steps are read again), and updates the histogram.
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+
+import bpy
+import numpy as np
+from bpy.app.handlers import persistent
+from bpy.props import BoolProperty, EnumProperty, FloatProperty, IntProperty, StringProperty
+
+RANGE_ITEMS = (("global", "Global", "Every step's values as they are: one transfer function means the same at "
+                                    "every step"),
+               ("per-step", "Per Step", "Each step's s and g ranges mapped onto the ranges over all steps"))
+
+_series = {}   # (mesh session_uid, source, scalar, gmag, drop) -> TimeSeries
+_MAX_SERIES = 8
+_errors = {}   # mesh name -> the last error of loading a step (reported once)
+
+
+class BivarSeriesSettings(bpy.types.PropertyGroup):
+    """Where a time-series volume's steps come from, and which step a frame shows."""
+
+    is_series: BoolProperty(name="Time Series", default=False)
+    source: StringProperty(name="Series", subtype="FILE_PATH",
+                           description="The .pvd or the numbered file pattern the steps are read from "
+                                       "('//' relative to the .blend once it is saved)")
+    scalar: StringProperty(name="Scalar", description="Array used as s at every step")
+    gmag: StringProperty(name="Gradient Magnitude", description="Array used as g (empty: |grad s|)")
+    drop_nonfinite: BoolProperty(name="Drop Non-finite", default=False)
+    n_steps: IntProperty(name="Steps", default=0)
+    step: IntProperty(name="Step Shown", default=-1, description="The step the mesh holds now")
+    frame_offset: IntProperty(name="Frame Offset", default=1, description="The frame that shows step 0")
+    speed: FloatProperty(name="Steps per Frame", default=1.0, min=1e-4, soft_max=16.0,
+                         description="Steps advanced per frame (0.5: each step held for two frames)")
+    ranges: EnumProperty(name="Ranges", items=RANGE_ITEMS, default="global")
+    ranges_json: StringProperty(name="Stored ranges", description="s and g ranges over all steps and per step")
+
+
+# ---------------------------------------------------------------------------
+# Steps
+
+def source_path(settings) -> str:
+    """The series' source as an absolute path (a '//' path is relative to the .blend)."""
+    return bpy.path.abspath(settings.source)
+
+
+def step_for_frame(settings, frame: float) -> int:
+    """The step frame `frame` shows: ``floor((frame - frame_offset) * speed)``, held at both ends."""
+    k = math.floor((frame - settings.frame_offset) * settings.speed + 1e-9)
+    return min(max(k, 0), max(settings.n_steps - 1, 0))
+
+
+def series_of(me):
+    """The `TimeSeries` behind mesh `me` (opened once per source and scalar, its ranges the stored ones)."""
+    from ..core.series import SeriesRanges
+    from ..io.series import open_series
+    settings = me.bivar_series
+    path = source_path(settings)
+    key = (me.session_uid, path, settings.scalar, settings.gmag, settings.drop_nonfinite)
+    series = _series.get(key)
+    if series is None:
+        stored = SeriesRanges.from_dict(json.loads(settings.ranges_json), settings.n_steps) \
+            if settings.ranges_json else None
+        series = open_series(path, scalar=settings.scalar or None, gmag=settings.gmag or None,
+                             drop_nonfinite=settings.drop_nonfinite, native=True, ranges=stored)
+        for stale in [k for k in _series if k[0] == me.session_uid]:
+            del _series[stale]
+        while len(_series) >= _MAX_SERIES:
+            _series.pop(next(iter(_series)))
+        _series[key] = series
+    return series
+
+
+def show_step(obj, step: int) -> None:
+    """Store step `step` of the object's series in its mesh (the proxy rebuilt only if the cells moved)."""
+    from . import storage
+    me = obj.data
+    settings = me.bivar_series
+    mesh = series_of(me).mesh(step, ranges=settings.ranges)
+    old = storage.load(me)
+    same_cells = old is not None and old.n_points == mesh.n_points and old.n_tets == mesh.n_tets and \
+        np.array_equal(old.tets, mesh.tets) and np.array_equal(old.points, mesh.points)
+    storage.store(me, mesh, source=settings.source)
+    if not same_cells:
+        me.clear_geometry()
+        storage.fill_proxy(me, mesh)
+    settings.step = step
+    from . import handlers
+    handlers.object_changed(obj)   # the viewport and the histogram draw the new step
+
+
+def sync_object(obj, frame: float) -> bool:
+    """Show the step `frame` needs; True if the mesh changed. A step that cannot be read keeps the one shown."""
+    settings = obj.data.bivar_series
+    step = step_for_frame(settings, frame)
+    if step == settings.step:
+        return False
+    try:
+        show_step(obj, step)
+    except Exception as exc:   # a missing or broken step file: the last step stays, the error is said once
+        message = f"{obj.name}: step {step}: {exc}"
+        if _errors.get(obj.data.name_full) != message:
+            _errors[obj.data.name_full] = message
+            print(f"bivar: {message}")
+            from . import volumes
+            volumes.update_record(obj, error=message)
+        return False
+    _errors.pop(obj.data.name_full, None)
+    return True
+
+
+def is_series(obj) -> bool:
+    return obj.type == "MESH" and getattr(obj.data, "bivar_series", None) is not None and \
+        obj.data.bivar_series.is_series and getattr(obj, "bivar", None) is not None and obj.bivar.is_volume
+
+
+def sync_scene(scene) -> int:
+    """Every series volume of the file shows the step of `scene`'s current frame; how many changed."""
+    frame = scene.frame_current + scene.frame_subframe
+    changed = 0
+    for obj in bpy.data.objects:
+        if is_series(obj) and obj.library is None:
+            changed += sync_object(obj, frame)
+    return changed
+
+
+_syncing = False
+
+
+@persistent
+def on_frame_change(scene, depsgraph=None):
+    global _syncing
+    if _syncing:
+        return
+    _syncing = True   # storing a step is a depsgraph update of its own: no second pass from there
+    try:
+        sync_scene(scene)
+    finally:
+        _syncing = False
+
+
+@persistent
+def on_depsgraph_update(scene=None, depsgraph=None):
+    # An edit of Frame Offset, Steps per Frame or Ranges: the mesh of the step the frame needs now.
+    if scene is not None and depsgraph is not None and any(
+            update.id.bl_rna.identifier == "Mesh" for update in depsgraph.updates):
+        try:
+            on_frame_change(scene)
+        except (RuntimeError, AttributeError):   # ID data not writable here (drawing, file reading)
+            pass
+
+
+@persistent
+def on_save(filepath, *_args):
+    """Series sources relative to the folder the .blend is saved to (absolute where no relative path exists)."""
+    folder = os.path.dirname(os.path.abspath(filepath))
+    for me in bpy.data.meshes:
+        settings = getattr(me, "bivar_series", None)
+        if settings is None or not settings.is_series or me.library is not None:
+            continue
+        absolute = source_path(settings)
+        try:
+            relative = "//" + os.path.relpath(absolute, folder).replace(os.sep, "/")
+        except ValueError:   # another drive
+            relative = absolute
+        if settings.source != relative:
+            settings.source = relative
+
+
+@persistent
+def on_load(*_args):
+    _series.clear()
+    _errors.clear()
+
+
+# ---------------------------------------------------------------------------
+# Import
+
+def sequence_pattern(path: str) -> str:
+    """The printf pattern of the numbered sequence a file belongs to: ``flow_0012.vtu`` -> ``flow_%04d.vtu``."""
+    import re
+    folder, name = os.path.split(path)
+    runs = list(re.finditer(r"\d+", name))
+    if not runs:
+        raise ValueError(f"{name}: no number in the name, so no numbered sequence to read")
+    run = runs[-1]
+    width = len(run.group())
+    conversion = f"%0{width}d" if run.group().startswith("0") and width > 1 else "%d"
+    return os.path.join(folder, name[:run.start()] + conversion + name[run.end():])
+
+
+def import_series(context, path: str, *, scalar=None, gmag=None, drop_nonfinite=False, new_tree=True,
+                  frame_offset=None):
+    """Open the series `path` (read every step once for its ranges), make its volume object; the object.
+
+    Raises `bivar.core.errors.BivarError` (nothing is created) for any bad
+    step or collection.
+    """
+    from ..io.series import open_series
+    from .ops_import import create_volume_object
+    series = open_series(path, scalar=scalar, gmag=gmag, drop_nonfinite=drop_nonfinite, native=True)
+    ranges = series.ranges   # every step read once here: a bad one fails the import, before anything is made
+    first = series.mesh(0)
+    stem = os.path.basename(path).split("%")[0].split("*")[0].rstrip("_-.") or "series"
+    name = os.path.splitext(stem)[0] or "series"
+    obj = create_volume_object(context, first, name, source=path, new_tree=new_tree)
+    settings = obj.data.bivar_series
+    settings.is_series = True
+    settings.source = bpy.path.relpath(path) if bpy.data.filepath else path
+    settings.scalar = scalar or first.scalar_name
+    settings.gmag = gmag or ""
+    settings.drop_nonfinite = drop_nonfinite
+    settings.n_steps = series.n_steps
+    settings.frame_offset = context.scene.frame_start if frame_offset is None else frame_offset
+    settings.ranges_json = json.dumps(ranges.to_dict())
+    settings.step = 0
+    obj.data.bivar_series["times"] = np.asarray(series.times, dtype=np.float64)
+    set_global_histogram(obj, ranges)
+    _series[(obj.data.session_uid, source_path(settings), settings.scalar, settings.gmag, drop_nonfinite)] = series
+    sync_object(obj, context.scene.frame_current)
+    return obj, series
+
+
+def set_global_histogram(obj, ranges) -> None:
+    """The histogram's axes over all steps, so it reads the same at every step."""
+    obj.bivar.histogram_s_range = ranges.s if ranges.s[1] > ranges.s[0] else (0.0, 0.0)
+    obj.bivar.histogram_g_min = 0.0
+    obj.bivar.histogram_g_max = ranges.g[1]
+
+
+# ---------------------------------------------------------------------------
+# Scalar after import
+
+class BIVAR_OT_change_scalar(bpy.types.Operator):
+    """Read the volume's source again with another scalar or gradient source (a series: every step)"""
+
+    bl_idname = "object.bivar_change_scalar"
+    bl_label = "Change Scalar"
+    bl_options = {"REGISTER", "UNDO"}
+
+    scalar: StringProperty(name="Scalar", description="Array to use as s (\"Name\", \"Name:k\", "
+                                                      "\"Name:magnitude\")")
+    gmag: StringProperty(name="Gradient Magnitude", description="Array to use as g; empty: |grad s|")
+
+    @classmethod
+    def poll(cls, context):
+        obj = context.active_object
+        return obj is not None and obj.type == "MESH" and obj.bivar.is_volume
+
+    def invoke(self, context, event):
+        obj = context.active_object
+        self.scalar = obj.data.bivar_tets.scalar_name
+        self.gmag = obj.data.bivar_tets.gmag_name
+        return context.window_manager.invoke_props_dialog(self)
+
+    def execute(self, context):
+        from ..core.errors import BivarError
+        obj = context.active_object
+        try:
+            message = change_scalar(obj, self.scalar or None, self.gmag or None)
+        except (BivarError, OSError, MemoryError, ValueError) as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        self.report({"INFO"}, message)
+        return {"FINISHED"}
+
+
+def change_scalar(obj, scalar, gmag) -> str:
+    """Read `obj`'s source again with `scalar` / `gmag`; all or nothing. A one-line summary."""
+    from . import histogram, storage
+    me = obj.data
+    settings = me.bivar_series
+    if is_series(obj):
+        from ..io.series import open_series
+        series = open_series(source_path(settings), scalar=scalar, gmag=gmag,
+                             drop_nonfinite=settings.drop_nonfinite, native=True)
+        if series.n_steps != settings.n_steps:
+            raise ValueError(f"{settings.source}: has {series.n_steps} steps now, {settings.n_steps} at import")
+        ranges = series.ranges   # every step read with the new arrays before anything changes
+        mesh = series.mesh(max(settings.step, 0))
+        settings.scalar, settings.gmag = mesh.scalar_name, gmag or ""
+        settings.ranges_json = json.dumps(ranges.to_dict())
+        _series[(me.session_uid, source_path(settings), settings.scalar, settings.gmag,
+                 settings.drop_nonfinite)] = series
+        settings.step = -1
+        show_step(obj, step_for_frame(settings, bpy.context.scene.frame_current))
+        set_global_histogram(obj, ranges)
+        what = f"{series.n_steps} steps, s over all steps [{ranges.s[0]:.6g}, {ranges.s[1]:.6g}]"
+    else:
+        from ..io.native import read_native
+        source = bpy.path.abspath(me.bivar_tets.source)
+        if not source or not os.path.exists(source):
+            raise ValueError(f"{obj.name}: its source file {me.bivar_tets.source or '(none)'} is not there to "
+                             "read another scalar from")
+        mesh = read_native(source, scalar=scalar, gmag=gmag)
+        storage.store(me, mesh, source=me.bivar_tets.source)
+        what = f"s [{float(mesh.scalar.min()):.6g}, {float(mesh.scalar.max()):.6g}]"
+    histogram.update(obj)
+    return f"{obj.name}: s = {mesh.scalar_name!r}" + (f", g = {gmag!r}" if gmag else "") + f"; {what}"
+
+
+# ---------------------------------------------------------------------------
+# Panel
+
+class OBJECT_PT_bivar_series(bpy.types.Panel):
+    bl_label = "Time Series"
+    bl_space_type = "PROPERTIES"
+    bl_region_type = "WINDOW"
+    bl_context = "object"
+    bl_parent_id = "OBJECT_PT_bivar_volume"
+
+    @classmethod
+    def poll(cls, context):
+        obj = context.active_object
+        return obj is not None and obj.type == "MESH" and obj.bivar.is_volume
+
+    def draw(self, context):
+        obj = context.active_object
+        layout = self.layout
+        layout.operator(BIVAR_OT_change_scalar.bl_idname, icon="FILE_REFRESH")
+        settings = obj.data.bivar_series
+        if not settings.is_series:
+            return
+        layout.prop(settings, "source")
+        times = settings.get("times")
+        k = settings.step
+        when = f", t = {times[k]:g}" if times is not None and 0 <= k < len(times) else ""
+        layout.label(text=f"Step {k} of {settings.n_steps}{when}")
+        layout.prop(settings, "frame_offset")
+        layout.prop(settings, "speed")
+        layout.prop(settings, "ranges")
+
+
+classes = (BivarSeriesSettings, BIVAR_OT_change_scalar, OBJECT_PT_bivar_series)
+HANDLERS = ((bpy.app.handlers.frame_change_post, on_frame_change),
+            (bpy.app.handlers.depsgraph_update_post, on_depsgraph_update),
+            (bpy.app.handlers.save_pre, on_save),
+            (bpy.app.handlers.load_post, on_load))
+
+
+def register():
+    from bpy.props import PointerProperty
+    bpy.types.Mesh.bivar_series = PointerProperty(type=BivarSeriesSettings)
+    for handler_list, func in HANDLERS:
+        if func not in handler_list:
+            handler_list.append(func)
+
+
+def unregister():
+    for handler_list, func in HANDLERS:
+        while func in handler_list:
+            handler_list.remove(func)
+    del bpy.types.Mesh.bivar_series
+    _series.clear()
+    _errors.clear()

@@ -1,0 +1,75 @@
+"""Time series in Blender (issue 17) on every Blender of the matrix: a .pvd imported as one object whose step
+follows the frame (offset, speed, held at the ends), each frame rendering as its step's own file, the scalar
+changed after import, a bad collection creating nothing, the saved .blend moved with its series and reopened
+('//' paths) rendering the same animation."""
+from __future__ import annotations
+
+import json
+import shutil
+
+import numpy as np
+import pytest
+
+import series_samples as ss
+from harness import run_session
+
+
+@pytest.fixture(scope="module")
+def series_sessions(built, blender, tmp_path_factory):
+    base = tmp_path_factory.mktemp(f"series{blender}")
+    folder, out, user = base / "data", base / "out", base / "user"
+    for path in (folder, out, user):
+        path.mkdir()
+    ss.write_pvd(folder)
+    run_session("session_series.py", built, folder, out, user=user, blender=blender)
+    moved = base / "moved"
+    shutil.move(str(folder), str(moved))
+    run_session("session_series_reload.py", moved, out, user=user, blender=blender)
+    return (json.loads((out / "session_series.json").read_text()),
+            json.loads((out / "session_series_reload.json").read_text()), out)
+
+
+def test_one_object_whose_step_follows_the_frame(series_sessions):
+    first, _, _ = series_sessions
+    obj = first["object"]
+    assert obj["objects"] == 1 and obj["n_steps"] == 3 and obj["times"] == list(ss.TIMES)
+    assert obj["source"] == "//series.pvd"
+    np.testing.assert_allclose(obj["histogram_s_range"], (ss.s_range(0)[0], ss.s_range(1.25)[1]), rtol=1e-6)
+    expected = {"1": 0, "2": 1, "3": 2, "7": 2, "0": 0, "-5": 0}    # frame 1 shows step 0, the ends held
+    for frame, step in expected.items():
+        shown, matching, error = first["frames"][frame]
+        assert shown == step and matching == step and error < 1e-12, (frame, first["frames"][frame])
+    assert first["half_speed"] == {"1": [0, 0], "2": [0, 0], "3": [1, 1], "4": [1, 1], "5": [2, 2], "6": [2, 2]}
+
+
+def test_each_frame_renders_as_its_step_file(series_sessions):
+    _, _, out = series_sessions
+    for frame in (1, 2, 3):
+        series, single = np.load(out / f"series_{frame}.npy"), np.load(out / f"single_{frame - 1}.npy")
+        assert series[..., 3].max() > 0.05
+        np.testing.assert_array_equal(series, single)
+    assert np.abs(np.load(out / "series_1.npy") - np.load(out / "series_3.npy")).max() > 1e-3
+
+
+def test_scalar_changed_after_import(series_sessions):
+    first, _, _ = series_sessions
+    for frame, t in zip(("1", "2", "3"), ss.TIMES):
+        name, lo, hi = first["after_change"][frame]
+        assert name == "t" and lo == pytest.approx(t, abs=1e-12) and hi == pytest.approx(t, abs=1e-12)
+    assert first["after_change_ranges_s"] == pytest.approx([0.0, 1.25], abs=1e-6)
+    assert "no array named 'no_such_array'" in first["bad_change"] and first["scalar_after_bad_change"] == "t"
+
+
+def test_bad_collection_creates_nothing(series_sessions):
+    first, _, _ = series_sessions
+    assert "dataset 1 of 1 ('../escape.vtu') goes up with '..'" in first["bad_import"]
+    assert first["bad_created"] == 0
+
+
+def test_moved_blend_reopens_and_renders_the_same_animation(series_sessions):
+    first, second, out = series_sessions
+    assert second["source"] == "//series.pvd" and second["engine"] == "BIVAR"
+    for frame, step in (("3", 2), ("1", 0), ("2", 1)):
+        assert second["steps"][frame] == [step, pytest.approx(ss.s_range(ss.TIMES[step])[1], abs=1e-12)]
+    for frame in (1, 2, 3):
+        np.testing.assert_array_equal(np.load(out / f"anim_{frame}.npy"), np.load(out / f"series_{frame}.npy"))
