@@ -134,7 +134,8 @@ class Image:
     stats : dict
         The frame's record, as ``bivar render --stats-json`` writes it:
         ``backend``, ``mode``, ``method`` (and ``method_reason``; "exact" on
-        the CPU), ``width``, ``height``, ``cells_total``, ``cells_drawn``,
+        the CPU; GL also ``order``, the projected tetrahedra's sort, and
+        ``ray_layers``, the ray caster's entry layers), ``width``, ``height``, ``cells_total``, ``cells_drawn``,
         ``total_ms`` and the stage split ``cull_ms``, ``sort_ms``,
         ``upload_ms``, ``draw_ms``, ``readback_ms`` (the CPU reference has
         no sort, upload or readback: 0, and draw is its ``trace_ms`` +
@@ -238,7 +239,8 @@ class Renderer:
             pixels = self._gl_renderer().render(tf, camera, mode=mode, n_parts=segments, stats=stats, method=method)
             split = stats.as_ms()
             del split["total_ms"]
-            extra = {"method": stats.method, "method_reason": stats.method_reason}
+            extra = {"method": stats.method, "method_reason": stats.method_reason, "order": stats.order,
+                     "ray_layers": stats.ray_layers}
         else:
             from .core.render import RenderStats, render_cpu
             stats = RenderStats()

@@ -15,7 +15,6 @@ import argparse
 import dataclasses
 import json
 import math
-import re
 import sys
 import time
 import warnings
@@ -24,10 +23,11 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__
+from .api import BACKENDS, METHODS, MODES
 from .core.camera import MAX_IMAGE_SIDE
 from .core.errors import BivarError, NumericRangeError
-
-BACKENDS = ("gl", "cpu")
+from .io.images import IMAGE_SUFFIXES, PNG_BIT_DEPTHS
+from .io.output import check_output, write_output
 #: The image size of a camera fitted to the mesh (no --camera).
 FIT_SIZE = (1024, 768)
 
@@ -38,7 +38,8 @@ def _mesh_arguments(parser: argparse.ArgumentParser) -> None:
                                                 "Exodus, a numbered sequence 'flow_*.vtu' or flow_%%04d.vtu")
     parser.add_argument("--xyz", help="PLOT3D grid file (instead of MESH)")
     parser.add_argument("--q", help="PLOT3D solution file (with --xyz)")
-    parser.add_argument("--scalar", help="point array to render (default: the active scalars)")
+    parser.add_argument("--scalar", help="point array to render (default: the active scalars, else a physical field: id and "
+                             "index arrays come last; a note names the choice)")
     parser.add_argument("--gmag", help="point array to use as gradient magnitude (default: |grad s|)")
     parser.add_argument("--drop-nonfinite", action="store_true",
                         help="drop cells touching NaN/inf values instead of failing")
@@ -132,8 +133,7 @@ def _check_finite_report(report, where: str = "") -> None:
 
 def cmd_histogram(args) -> int:
     from .core.analysis import histogram2d
-    from .core.transfer import load_transfer_function
-    from .io.output import check_output
+    from .io.documents import load_transfer_function
     from .plots import histogram_figure
 
     bins = _whole_number("--bins", args.bins, 2, 8192)
@@ -166,14 +166,20 @@ def cmd_histogram(args) -> int:
 
 
 def _progress_printer():
-    """Progress on stderr, one line per stage, rewritten in place on a terminal."""
-    tty = sys.stderr.isatty()
+    """Progress of a long (CPU) render on stderr, one line rewritten in place, when stderr is a terminal.
+
+    Into a file or a pipe nothing is written: a log keeps only the results. At most ten updates a second.
+    """
+    if not sys.stderr.isatty():
+        return None
+    last = [0.0]
 
     def show(stage: str, fraction: float) -> None:
-        if tty:
-            print(f"\r{stage:>10} {100 * fraction:5.1f}%", end="\n" if fraction >= 1 else "", file=sys.stderr)
-        elif fraction == 0:
-            print(f"{stage}...", file=sys.stderr)
+        now = time.perf_counter()
+        if fraction >= 1 or now - last[0] >= 0.1:
+            last[0] = now
+            print(f"\r{stage:>10} {100 * fraction:5.1f}%", end="\n" if fraction >= 1 else "", file=sys.stderr,
+                  flush=True)
     return show
 
 
@@ -265,36 +271,21 @@ def _reference_image(path: str, camera) -> np.ndarray:
     return reference
 
 
-def _frame_split_ms(backend: str, seconds: dict) -> dict:
-    """A frame's time split in ms under the GL pass's stage names (see ``bivar render --help``).
-
-    The CPU renderer has no sort, upload or readback stage: those are 0, and
-    ``draw`` is its trace + integrate + composite (also given apart).
-    """
-    if backend == "gl":
-        from .plan import FrameStats
-        split = FrameStats(seconds=seconds).as_ms()   # packing the cell texture counts as upload
-        del split["total_ms"]
-        return split
-    cpu = {k: 1e3 * seconds.get(k, 0.0) for k in ("trace", "integrate", "composite")}
-    split = {"cull_ms": 1e3 * seconds.get("cull", 0.0), "sort_ms": 0.0, "upload_ms": 0.0,
-             "draw_ms": sum(cpu.values()), "readback_ms": 0.0}
-    split.update({f"{k}_ms": v for k, v in cpu.items()})
-    return split
-
-
 def cmd_render(args) -> int:
-    from .core.camera import load_camera, orbit_camera
+    from .api import Renderer
+    from .core.analysis import band_warnings
+    from .core.camera import Camera, orbit_camera
     from .core.limits import check_image_cost
-    from .core.image import save_image
-    from .core.render import RenderStats, image_error, render_cpu
-    from .core.transfer import load_transfer_function
-    from .io.output import check_output, write_output
+    from .core.render import image_error
+    from .io.documents import document_text, load_camera, load_transfer_function
+    from .io.images import check_image_format
 
     from .series_cli import FrameRenderers, frame_count_text, frame_steps
     n_frames = _frame_count(frame_count_text(args))   # --frames steps: one frame a step of a time series
     degrees = _orbit_degrees(args.orbit)
+    bit_depth = int(args.bit_depth)
     out = Path(args.out)
+    check_image_format(out, bit_depth, option="--out")
     if n_frames > 1 and not _FRAME_RUN.search(out.name):
         raise BivarError(f"--out {out}: with --frames {n_frames} put a run of # in the file name for the "
                          "frame number, e.g. frame_####.png")
@@ -303,7 +294,7 @@ def cmd_render(args) -> int:
     # Every output is checked before the inputs are read and the frames rendered.
     inputs = _command_inputs(args)
     for frame in range(1, n_frames + 1):
-        check_output(frame_path(out, frame), option="--out", suffixes=(".npy", ".png"), inputs=inputs)
+        check_output(frame_path(out, frame), option="--out", suffixes=IMAGE_SUFFIXES, inputs=inputs)
     stats_json = Path(args.stats_json) if args.stats_json else None
     if stats_json is not None:
         frames = {f"the --out image of frame {k}": frame_path(out, k) for k in range(1, n_frames + 1)}
@@ -332,9 +323,8 @@ def cmd_render(args) -> int:
     mesh, load_seconds = _timed_load(args)
     shown_steps = frame_steps(args, n_frames)   # the time step of each frame of a series, else None
     if camera is None:
-        from .core.framing import fit_camera
-        camera = fit_camera(mesh.points, *size)
-        write_output(made["camera"], json.dumps(camera.to_dict(), indent=1) + "\n", option="the starter camera")
+        camera = Camera.fit(mesh, *size)
+        write_output(made["camera"], document_text(camera), option="the starter camera")
         print(f"camera: framing the whole mesh, {size[0]}x{size[1]}; wrote {made['camera']}", file=sys.stderr)
         reference = None if args.reference is None else _reference_image(args.reference, camera)
     if tf is None:
@@ -343,87 +333,125 @@ def cmd_render(args) -> int:
         document = starter_transfer_function(mesh)
         tf = parse_transfer_function(document)
         where = ", ".join(f"s = {w['center'][0]:.4g}" for w in document["widgets"])
-        write_output(made["tf"], json.dumps(document, indent=1) + "\n", option="the starter transfer function")
+        write_output(made["tf"], document_text(document), option="the starter transfer function")
         print(f"transfer function: starter, {len(tf.widgets)} widgets on {mesh.scalar_name!r} at {where}; "
               f"wrote {made['tf']}", file=sys.stderr)
+    if args.mode != "1d":
+        for line in band_warnings(mesh, tf):
+            print(f"warning: {line}", file=sys.stderr)
 
     if args.workers is not None or args.scheduler is not None:     # the frames on Dask (bivar.parallel)
         from .parallel.frames import cli_render_frames
         return cli_render_frames(args, tf, camera, n_frames=n_frames, degrees=degrees, frame_path=frame_path,
                                  n_parts=n_parts, background=background, stats_json=stats_json,
                                  load_seconds=load_seconds, steps=shown_steps)
-    if args.backend == "gl":
-        from .gl import GLRenderer, GLStats
-    # One renderer a mesh: a turntable uploads once, a time series once a step.
-    renderers = FrameRenderers(args, mesh, shown_steps, GLRenderer if args.backend == "gl" else lambda m: None)
     records, total_seconds, image = [], 0.0, None
-    try:
+    progress = _progress_printer() if args.backend == "cpu" else None
+    # One renderer a mesh: a turntable uploads once, a time series once a step.
+    with FrameRenderers(args, mesh, shown_steps, lambda m: Renderer(m, backend=args.backend)) as renderers:
         for k in range(n_frames):
-            renderer, mesh = renderers.frame(k), renderers.mesh
+            renderer = renderers.frame(k)
             # Frame k + 1 at k * DEGREES / N: a 360 orbit loops without repeating frame 1.
             frame, angle = k + 1, k * degrees / n_frames
             view = orbit_camera(camera, angle)  # angle 0: the camera itself, bit for bit
             path = frame_path(out, frame)
-            clock = time.perf_counter()
-            if renderer is not None:
-                stats = GLStats()
-                image = renderer.render(tf, view, mode=args.mode, n_parts=n_parts, stats=stats, method=args.method)
-                extra = f"method {stats.method} ({stats.method_reason})" + (
-                    f", order {stats.order}" if stats.method == "pt" else f", {stats.ray_layers} entry layers")
-            else:
-                stats = RenderStats()
-                image = render_cpu(mesh, tf, view, mode=args.mode, n_parts=n_parts, stats=stats,
-                                   progress=_progress_printer())
-                extra = f"{stats.segments:,} segments"
-            seconds = time.perf_counter() - clock
-            total_seconds += seconds
-            save_image(path, image, background)
-            records.append({"frame": frame, "file": str(path), "degrees": angle, **renderers.record(),
-                            "total_ms": 1e3 * seconds,
-                            **_frame_split_ms(args.backend, stats.seconds),
-                            **({"method": stats.method, "method_reason": stats.method_reason} if renderer else {})})
-            steps = ", ".join(f"{name} {v:.2f} s" for name, v in stats.seconds.items())
+            image = renderer.render(tf, view, mode=args.mode, method=args.method, segments=n_parts,
+                                    progress=progress, warn_bands=False)
+            stats = image.stats
+            total_seconds += 1e-3 * stats["total_ms"]
+            image.save(path, background=background, bit_depth=bit_depth)
+            records.append({"frame": frame, "file": str(path), "degrees": angle, **renderers.record(), **stats})
+            steps = ", ".join(f"{name.removesuffix('_ms')} {1e-3 * v:.2f} s" for name, v in stats.items()
+                              if name.endswith("_ms") and name != "total_ms" and v > 0)
             if n_frames == 1:
-                setup = f"; GL setup {renderers.setup_seconds:.2f} s" if renderer is not None else ""
+                if args.backend == "gl":
+                    extra = f"method {stats['method']} ({stats['method_reason']})" + (
+                        f", order {stats['order']}" if stats["method"] == "pt"
+                        else f", {stats['ray_layers']} entry layers")
+                else:
+                    extra = f"{stats['segments']:,} segments"
+                setup = (f"; GL setup {renderers.setup_seconds + renderer.setup_seconds:.2f} s"
+                         if args.backend == "gl" else "")
                 print(f"{path}: {camera.width}x{camera.height}, mode {args.mode}, backend {args.backend}; "
-                      f"{stats.cells_drawn:,} of {stats.cells_total:,} cells drawn ({stats.cells_culled:,} culled), "
-                      f"{extra}; render {seconds:.2f} s ({steps}){setup}; import {load_seconds:.2f} s")
+                      f"{stats['cells_drawn']:,} of {stats['cells_total']:,} cells drawn "
+                      f"({stats['cells_total'] - stats['cells_drawn']:,} culled), {extra}; "
+                      f"render {1e-3 * stats['total_ms']:.2f} s ({steps}){setup}; import {load_seconds:.2f} s")
             else:
                 at = "" if renderers.step is None else f"step {renderers.step}, "
-                print(f"frame {frame}/{n_frames} {path}: {at}{angle:.6g} deg, {stats.cells_drawn:,} cells drawn, "
-                      f"render {seconds:.2f} s ({steps})", flush=True)
-    finally:
-        renderers.__exit__(None, None, None)
+                print(f"frame {frame}/{n_frames} {path}: {at}{angle:.6g} deg, {stats['cells_drawn']:,} cells drawn, "
+                      f"render {1e-3 * stats['total_ms']:.2f} s ({steps})", flush=True)
     setup_seconds = renderers.setup_seconds
     if n_frames > 1:
-        setup = f", GL setup {setup_seconds:.2f} s" if renderer is not None else ""
+        setup = f", GL setup {setup_seconds:.2f} s" if args.backend == "gl" else ""
         print(f"{n_frames} frames, {degrees:.6g} deg in all: {camera.width}x{camera.height}, mode {args.mode}, "
               f"backend {args.backend}; render {total_seconds:.2f} s ({1e3 * total_seconds / n_frames:.1f} ms "
               f"a frame){setup}; import {load_seconds:.2f} s")
     if stats_json is not None:
-        report = {"bivar_version": __version__, "backend": args.backend, "mode": args.mode,
-                  "width": camera.width, "height": camera.height,
-                  "orbit_degrees": degrees, "import_ms": 1e3 * load_seconds, "setup_ms": 1e3 * setup_seconds,
-                  "frames": records}
+        from .api import stats_document
+        report = stats_document(records, import_seconds=load_seconds, setup_seconds=setup_seconds,
+                                orbit_degrees=degrees)
         write_output(stats_json, json.dumps(report, indent=1, allow_nan=False) + "\n", option="--stats-json")
         print(f"wrote {stats_json}")
     if reference is not None:
-        error = image_error(image, reference)
+        error = image_error(image.pixels, reference)
         print(f"error against {args.reference}: RMSE {error['rmse']:.3e}, max abs {error['max_abs']:.3e}")
     return 0
+
+
+class _HelpFormatter(argparse.RawDescriptionHelpFormatter):
+    """Each option's default shown in --help (unless its help says it, or there is none); epilogs as written."""
+
+    def _get_help_string(self, action):
+        text = action.help or ""
+        if ("default" in text or action.default in (None, False, argparse.SUPPRESS)
+                or action.option_strings == [] and action.nargs in ("?", "*")):
+            return text
+        return f"{text} (default: %(default)s)"
 
 
 class _Parser(argparse.ArgumentParser):
     """argparse with its usage errors as one line, like every other bad input (exit status 2)."""
 
+    def __init__(self, *args, **kwargs):
+        kwargs.setdefault("formatter_class", _HelpFormatter)
+        super().__init__(*args, **kwargs)
+
     def error(self, message):
         self.exit(2, f"bivar: error: {message} (see {self.prog} --help)\n")
+
+
+# The examples at the end of each command's --help (paths are the checkout's samples).
+EXAMPLES = {
+    "info": """examples:
+  bivar info samples/lox_post/post_tets.vtu
+  bivar info --xyz samples/bluntfin/bluntfinxyz.bin --q samples/bluntfin/bluntfinq.bin --json
+  bivar info 'flow_*.vtu'          # a time series: its steps and the s and g ranges over all of them""",
+    "histogram": """examples:
+  bivar histogram samples/lox_post/post_tets.vtu --scalar Pressure --out hist.png
+  bivar histogram samples/lox_post/post_tets.vtu --tf samples/gallery/lox_box_tf.json --out hist.png""",
+    "render": """examples:
+  bivar render mesh.vtu --out picture.png     # writes picture_tf.json and picture_camera.json to edit
+  bivar render mesh.vtu --tf picture_tf.json --camera picture_camera.json --out picture.exr
+  bivar render mesh.vtu --out picture.png --bit-depth 16 --background 1,1,1
+  bivar render mesh.vtu --backend cpu --out exact.npy --width 320 --height 240
+  bivar render mesh.vtu --frames 36 --orbit 360 --out turn_##.png --stats-json turn.json
+  bivar render series.pvd --time 0.5 --out half.png
+  bivar render series.pvd --frames steps --orbit 90 --out step_###.png""",
+    "doctor": """examples:
+  bivar doctor                 # GL context, Blender's gpu module, limits, a small render per backend and mode
+  bivar doctor --no-blender --json""",
+    "convert": """examples:
+  bivar convert samples/notch_stress/notch_stress_fixed.vtk notch.vtu""",
+    "gallery": """examples:
+  bivar gallery docs/                       # every picture, the histograms, the strips and docs/gallery.md
+  bivar gallery /tmp/out --only lox_box --backend cpu""",
+}
 
 
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="bivar", description=__doc__.split("\n")[0])
     parser.add_argument("--version", action="version", version=f"bivar {__version__}")
-    commands = parser.add_subparsers(dest="command", required=True)
+    commands = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     info = commands.add_parser("info", help="print a mesh's size, ranges and band-frequency limit")
     _mesh_arguments(info)
@@ -444,33 +472,38 @@ def build_parser() -> argparse.ArgumentParser:
                                       "mesh's histogram, written beside --out as OUT_tf.json)")
     render.add_argument("--camera", help="bivar-camera/1 JSON file (default: a camera that frames the whole "
                                           "mesh, 1024x768, written beside --out as OUT_camera.json)")
-    render.add_argument("--out", required=True, help="output image: .npy (float32 RGBA) or .png (8-bit sRGB)")
+    render.add_argument("--out", required=True, help="output image by suffix: .png (sRGB, 8 or 16 bits), .exr "
+                                                     "(32-bit float premultiplied linear RGBA) or .npy (float32)")
+    render.add_argument("--bit-depth", choices=[str(b) for b in PNG_BIT_DEPTHS], default="8",
+                        help="bits per channel of a .png")
     render.add_argument("--backend", choices=BACKENDS, default="gl",
-                        help="gl: the GPU projected-tetrahedra pass (OpenGL 3.3 on EGL, headless; default); "
-                             "cpu: the exact reference renderer")
-    render.add_argument("--mode", choices=("analytic", "approx", "1d"), default="analytic")
-    render.add_argument("--method", choices=("pt", "rays", "auto"), default="pt",
-                        help="gl backend: projected tetrahedra (default: the paper's figures), ray casting through "
+                        help="gl: the GPU pass (OpenGL 3.3 on EGL, headless); cpu: the exact reference renderer")
+    render.add_argument("--mode", choices=MODES, default="analytic",
+                        help="analytic: exact pre-integration; approx: N linear parts per segment; 1d: the "
+                             "transfer function's 1D part")
+    render.add_argument("--method", choices=METHODS, default="pt",
+                        help="gl backend: projected tetrahedra (the paper's figures), ray casting through "
                              "the cells (OpenGL 4.3), or auto (the planner's cost model); the stats say which ran")
     render.add_argument("--segments", default="10", metavar="N",
                         help=f"parts per segment in approx mode (1 to {MAX_SEGMENTS:,}; the gl backend takes "
                              "up to 1024)")
     render.add_argument("--width", metavar="W", help="override the camera's width")
     render.add_argument("--height", metavar="H", help="override the camera's height")
-    render.add_argument("--background", help="PNG only: composite over this linear RGB colour, e.g. 1,1,1")
+    render.add_argument("--background", help="PNG only: composite over this linear RGB colour, e.g. 1,1,1 "
+                                             "(default: keep the alpha channel)")
     render.add_argument("--reference", help="a reference .npy to report the RMSE and max error against "
                                             "(one frame only)")
     render.add_argument("--frames", default="1", metavar="N",
                         help="render N frames of a turntable (of a time series: spread over its "
-                             "time, or --frames steps for one frame a step) (default 1); --out then needs a run of # "
+                             "time, or --frames steps for one frame a step); --out then needs a run of # "
                              "for the frame number, counted from 1: frame_####.png")
     render.add_argument("--orbit", default="0", metavar="DEGREES",
                         help="turn the camera about its target, around its up vector, by DEGREES over all "
                              "frames: frame number k+1 (k = 0..N-1) is the view at k*DEGREES/N, so 360 loops "
-                             "without repeating the first view (default 0)")
+                             "without repeating the first view")
     render.add_argument("--stats-json", metavar="FILE",
-                        help="write each frame's time split to FILE as JSON: total_ms and the GL stages "
-                             "cull/sort/upload/draw/readback_ms (cpu: sort, upload, readback are 0 and draw "
+                        help="write each frame's record to FILE as JSON (bivar.Image.stats): total_ms and the GL "
+                             "stages cull/sort/upload/draw/readback_ms (cpu: sort, upload, readback are 0 and draw "
                              "is trace + integrate + composite)")
     from .parallel import add_frame_arguments
     add_frame_arguments(render)
@@ -484,6 +517,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     from .gallery import add_gallery_parser
     add_gallery_parser(commands)
+    for name, parser_of_command in commands.choices.items():
+        parser_of_command.epilog = EXAMPLES.get(name)
     return parser
 
 
