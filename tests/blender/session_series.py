@@ -4,7 +4,6 @@ argv: zip, the folder holding the series (series.pvd, flow_0000.vtu ... written 
 The step shown on each frame is checked from the stored scalar (the field is known: s = (1 + t) x + y - z/2);
 renders of frames 1-3 are compared by the test with renders of the single step files and with session 2's.
 """
-import math
 import os
 import sys
 
