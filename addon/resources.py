@@ -1,4 +1,4 @@
-"""Where the package's data folders (``lut/``, ``shaders/``) are.
+"""Where the package's data folders (``lut/``, ``shaders/``, ``presets/``) are.
 
 They live inside the package (``addon/lut/`` and ``addon/shaders/`` in the
 repository), so one rule serves a checkout, an installed wheel and the Blender
@@ -14,13 +14,13 @@ from pathlib import Path
 from .core.errors import BivarError
 
 #: The folders the package reads at run time, and the variable that overrides each.
-RESOURCE_ENV = {"lut": "BIVAR_LUT_DIR", "shaders": "BIVAR_SHADER_DIR"}
+RESOURCE_ENV = {"lut": "BIVAR_LUT_DIR", "shaders": "BIVAR_SHADER_DIR", "presets": "BIVAR_PRESET_DIR"}
 
 
 def resource_dir(name: str) -> Path:
-    """The folder ``name`` (``"lut"`` or ``"shaders"``) the package should use.
+    """The folder ``name`` (``"lut"``, ``"shaders"`` or ``"presets"``) the package should use.
 
-    ``$BIVAR_LUT_DIR`` / ``$BIVAR_SHADER_DIR`` override the package's own folder.
+    ``$BIVAR_LUT_DIR`` / ``$BIVAR_SHADER_DIR`` / ``$BIVAR_PRESET_DIR`` override the package's own folder.
 
     Raises
     ------

@@ -6,7 +6,7 @@ split 6 ways (Freudenthal) into tetrahedra, with a smooth analytic field: a
 curved, shock-like front ``tanh(d / w)`` (d the distance past a bent surface)
 over a slow ramp, so that the gradient magnitude is high on one thin sheet and
 low elsewhere, as around the shocks of the paper's CFD data sets. They match
-the paper's meshes in tetrahedron count only (within 0.01%); they are not the
+the paper's meshes in tetrahedron count only (within 0.012%); they are not the
 paper's data, and their shape and field are ours.
 
     .venv/bin/python benchmarks/standins.py cylinder_size    # prints its size and ranges
@@ -18,8 +18,10 @@ import sys
 import numpy as np
 
 # name: (paper data set it is sized after, its tet count, grid of hexahedra giving 6 nx ny nz tets)
-STANDINS = {
+STANDINS = {   # in the order of the paper's Table 1
+    "heatsink_size": ("Heatsink", 121_668, (26, 39, 20)),        # 121,680 tets
     "cylinder_size": ("Cylinder", 762_048, (63, 63, 32)),       # 762,048 tets: exact
+    "m6_size": ("M6 Wing", 287_962, (36, 43, 31)),               # 287,928 tets
     "x38_size": ("X38", 1_943_483, (59, 61, 90)),                # 1,943,460 tets
     "deltawing_size": ("Delta Wing", 3_853_502, (73, 83, 106)),  # 3,853,524 tets
 }

@@ -1,10 +1,12 @@
 """The (s, g) histogram of a volume object's data with every widget's footprint, as an Image.
 
-Counts come from `bivar.core.analysis.histogram2d` (cached per mesh);
-the picture is drawn with numpy: log(1 + count) in grey, each widget's
-support box in its colour, Gaussian 1-sigma ellipses, band peaks as
-vertical lines. It is written into the Image ``obj.bivar.histogram`` (open
-it in an Image Editor) and into a preview icon that the node editor's bivar
+Counts come from `bivar.core.analysis.histogram2d` (cached per mesh and
+window); the picture is drawn with numpy: log(1 + count) (or the count) in
+grey over the window the object's settings choose (zoom: ``histogram_s_range``,
+``histogram_g_min``, ``histogram_g_max``), each widget's support box in its
+colour, Gaussian 1-sigma ellipses, band peaks as vertical lines, the
+opacity's shape of trapezoids, tents and ramps. It is written into the
+Image ``obj.bivar.histogram`` (open it in an Image Editor) and into a preview icon that the node editor's bivar
 panel shows. It listens to `handlers.listeners` as the viewport does: a
 tree change redraws the pictures of the objects that use the tree, an
 object change that object's; only the overlay is redrawn when a widget changes.
@@ -13,33 +15,62 @@ import bpy
 import numpy as np
 
 WIDTH, HEIGHT = 512, 256  # s along x, g along y (row 0 at the bottom, as Blender stores images)
-_counts = {}  # (mesh session_uid, revision, g_max) -> (base rgba, s_edges, g_edges)
+_counts = {}  # (mesh session_uid, revision, view) -> (base rgba, s_edges, g_edges)
 _previews = None
 
 
-def base_picture(mesh, g_max: float = 0.0):
-    """The bare histogram: (HEIGHT, WIDTH, 4) float32 (row 0 at the bottom), s edges, g edges."""
+def axis_ranges(mesh, s_range=(0.0, 0.0), g_min: float = 0.0, g_max: float = 0.0):
+    """The (s, g) window a histogram shows: ``s_range`` with equal ends (the default) is the data's
+    whole s range; g runs from ``g_min`` to ``g_max``, or to the data's largest g where ``g_max`` is
+    not above ``g_min`` (the default). Raises ValueError, naming it, for an empty window."""
+    s_lo, s_hi = map(float, s_range)
+    if s_lo > s_hi:
+        raise ValueError(f"histogram s range: lo {s_lo:g} > hi {s_hi:g}")
+    if s_lo == s_hi:
+        s_lo, s_hi = float(mesh.scalar.min()), float(mesh.scalar.max())
+    g_lo, g_hi = float(g_min), float(g_max)
+    if not g_hi > g_lo:
+        g_hi = float(mesh.gmag.max()) or 1.0
+        if not g_hi > g_lo:
+            raise ValueError(f"histogram g min {g_lo:g} is not below the data's largest g, {g_hi:g}")
+    return (s_lo, s_hi), (g_lo, g_hi)
+
+
+def base_picture(mesh, s_range=(0.0, 0.0), g_min: float = 0.0, g_max: float = 0.0, log: bool = True):
+    """The bare histogram of the (s, g) window (`axis_ranges`): (HEIGHT, WIDTH, 4) float32 (row 0 at
+    the bottom), s edges, g edges. Grey is log(1 + count) (``log``) or the count, over the window's
+    largest, so a zoomed window uses the whole grey scale for the counts inside it."""
     from ..core.analysis import histogram2d
-    g_range = (0.0, g_max) if g_max > 0 else (0.0, float(mesh.gmag.max()) or 1.0)
-    counts, s_edges, g_edges = histogram2d(mesh, bins=(WIDTH // 2, HEIGHT // 2), g_range=g_range)
-    level = np.log1p(counts.T.astype(np.float64))  # (g, s)
+    s_range, g_range = axis_ranges(mesh, s_range, g_min, g_max)
+    counts, s_edges, g_edges = histogram2d(mesh, bins=(WIDTH // 2, HEIGHT // 2), s_range=s_range,
+                                           g_range=g_range)
+    level = counts.T.astype(np.float64)  # (g, s)
+    if log:
+        level = np.log1p(level)
     level /= max(level.max(), 1e-30)
     grey = np.repeat(np.repeat(level, 2, axis=0), 2, axis=1).astype(np.float32)
     rgba = np.dstack([0.03 + 0.9 * grey, 0.03 + 0.9 * grey, 0.05 + 0.9 * grey, np.ones_like(grey)])
     return rgba, s_edges, g_edges
 
 
-def draw(mesh, tf, g_max: float = 0.0) -> np.ndarray:
+def draw(mesh, tf, s_range=(0.0, 0.0), g_min: float = 0.0, g_max: float = 0.0, log: bool = True) -> np.ndarray:
     """The histogram picture with the footprints of `tf` (no bpy needed)."""
-    return overlay(*base_picture(mesh, g_max), tf)
+    return overlay(*base_picture(mesh, s_range, g_min, g_max, log), tf)
+
+
+def view_of(obj) -> tuple:
+    """The object's histogram window and scale: (s_range, g_min, g_max, log), `base_picture`'s arguments."""
+    settings = obj.bivar
+    return (tuple(settings.histogram_s_range), settings.histogram_g_min, settings.histogram_g_max,
+            settings.histogram_log)
 
 
 def _base(obj, mesh):
-    g_max = obj.bivar.histogram_g_max
-    key = (obj.data.session_uid, obj.data.bivar_tets.revision, g_max)
+    view = view_of(obj)
+    key = (obj.data.session_uid, obj.data.bivar_tets.revision, view)
     hit = _counts.get(key)
     if hit is None:
-        hit = base_picture(mesh, g_max)
+        hit = base_picture(mesh, *view)
         for stale in [k for k in _counts if k[0] == key[0]]:
             del _counts[stale]
         _counts[key] = hit
@@ -83,6 +114,9 @@ def overlay(base, s_edges, g_edges, tf) -> np.ndarray:
             t = np.linspace(0.0, 2 * np.pi, 720)
             plot(px(fp["center"][0] + fp["sigma"][0] * np.cos(t)),
                  py(fp["center"][1] + fp["sigma"][1] * np.sin(t)), color)
+        profile = [(px(s), py(g)) for s, g in fp.get("profile", ())]
+        for (a, b), (c, d) in zip(profile[:-1], profile[1:]):
+            segment(a, b, c, d, 0.6 * color)
         for peak in fp.get("peaks", [])[:WIDTH]:
             x = px(peak)
             ys = np.arange(max(0.0, min(ya, yb)), min(h, max(ya, yb)), 3.0)  # dotted
@@ -116,7 +150,10 @@ def update(obj) -> str | None:
         return str(exc)
     if mesh is None:
         return "the object holds no tetrahedral data"
-    base, s_edges, g_edges = _base(obj, mesh)
+    try:
+        base, s_edges, g_edges = _base(obj, mesh)
+    except ValueError as exc:   # an empty window: say so, keep the last picture
+        return str(exc)
     error = None
     if obj.bivar.tree is not None:
         try:

@@ -1,7 +1,8 @@
-"""Operators on transfer-function trees: JSON import / export, knots, histogram refresh."""
+"""Operators on transfer-function trees: JSON import / export, knots, histogram refresh and zoom, presets."""
 import json
 
 import bpy
+import numpy as np
 from bpy.props import BoolProperty, IntProperty, StringProperty
 from bpy_extras.io_utils import ExportHelper, ImportHelper
 
@@ -187,5 +188,159 @@ class BIVAR_OT_histogram_refresh(bpy.types.Operator):
         return {"FINISHED"}
 
 
+class BIVAR_OT_histogram_zoom(bpy.types.Operator):
+    """Zoom the histogram onto the widgets' support boxes (or back to the whole data)"""
+
+    bl_idname = "bivar.histogram_zoom"
+    bl_label = "Zoom Histogram"
+    bl_options = {"REGISTER", "UNDO"}
+    object_name: StringProperty(default="")
+    reset: BoolProperty(name="Whole Data", default=False, description="Show the data's whole range again")
+
+    def execute(self, context):
+        from . import handlers, storage
+        from .histogram import axis_ranges
+        obj = bpy.data.objects.get(self.object_name) if self.object_name else context.active_object
+        if obj is None or not obj.bivar.is_volume:
+            self.report({"ERROR"}, "no bivar volume object to zoom the histogram of")
+            return {"CANCELLED"}
+        settings = obj.bivar
+        if self.reset or settings.tree is None:
+            settings.histogram_s_range, settings.histogram_g_min, settings.histogram_g_max = (0.0, 0.0), 0.0, 0.0
+            return {"FINISHED"}
+        try:
+            boxes = [w.region() for w in handlers.transfer_function(settings.tree).widgets if w.opacity > 0]
+            (s_lo, s_hi), (_, g_hi) = axis_ranges(storage.load_object(obj))
+        except Exception as exc:  # an invalid widget or unreadable data: say which
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        if not boxes:
+            self.report({"WARNING"}, "no widget with an opacity above 0 to zoom onto")
+            return {"CANCELLED"}
+        box = np.array(boxes)
+        # The widgets' union, 5% wider, within the data (a widget reaching far past it would zoom out).
+        lo_s, hi_s = max(box[:, 0].min(), s_lo), min(box[:, 1].max(), s_hi)
+        lo_g, hi_g = max(box[:, 2].min(), 0.0), min(box[:, 3].max(), g_hi)
+        if not (hi_s > lo_s and hi_g > lo_g):
+            self.report({"WARNING"}, "the widgets lie outside the data's (s, g) range")
+            return {"CANCELLED"}
+        margin_s, margin_g = 0.05 * (hi_s - lo_s), 0.05 * (hi_g - lo_g)
+        settings.histogram_s_range = (lo_s - margin_s, hi_s + margin_s)
+        settings.histogram_g_min, settings.histogram_g_max = max(lo_g - margin_g, 0.0), hi_g + margin_g
+        return {"FINISHED"}
+
+
+def user_preset_dir(create: bool = False) -> str:
+    """The folder of the user's own presets (in Blender's user scripts folder)."""
+    return bpy.utils.user_resource("SCRIPTS", path="presets/bivar", create=create)
+
+
+def all_presets() -> dict:
+    """``{name: path}``: the shipped presets, then the user's (a user preset of a shipped name wins)."""
+    from ..io.presets import list_presets, shipped_presets
+    return {**shipped_presets(), **list_presets(user_preset_dir())}
+
+
+def _volume_for(context, tree):
+    """The volume object whose data ranges a preset is mapped onto: the active one, else a user of the tree."""
+    from .panels import histogram_object
+    obj = histogram_object(context, tree) if tree is not None else None
+    if obj is None:
+        obj = context.active_object
+    return obj if obj is not None and obj.bivar.is_volume else None
+
+
+class BIVAR_OT_preset_load(bpy.types.Operator):
+    """Replace the tree's nodes by a preset, fitted to the volume's s and g ranges and size"""
+
+    bl_idname = "bivar.preset_load"
+    bl_label = "Load Transfer-Function Preset"
+    bl_options = {"REGISTER", "UNDO"}
+    preset: StringProperty(name="Preset", default="", description="Name of a shipped or saved preset")
+    filepath: StringProperty(name="File", default="", subtype="FILE_PATH",
+                             description="A preset file (instead of a name)")
+
+    def execute(self, context):
+        from ..core.errors import BivarError
+        from ..io.presets import DataRanges, apply_preset, read_preset
+        from . import handlers, storage
+        from .nodes.convert import dict_to_tree
+        tree = context_tree(context)
+        obj = _volume_for(context, tree)
+        if obj is None:
+            self.report({"ERROR"}, "a preset is fitted to a volume's data: select a bivar volume object")
+            return {"CANCELLED"}
+        path = self.filepath or all_presets().get(self.preset)
+        if not path:
+            self.report({"ERROR"}, f"no preset named {self.preset!r}; known: {', '.join(all_presets())}")
+            return {"CANCELLED"}
+        try:
+            tf = apply_preset(read_preset(path), DataRanges.of(storage.load_object(obj)))
+        except (BivarError, OSError, ValueError) as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        if tree is None:
+            tree = bpy.data.node_groups.new(f"{obj.name} TF", TREE_IDNAME)
+            tree.use_fake_user = True
+            obj.bivar.tree = tree
+        dict_to_tree(tf.to_dict(), tree)
+        handlers.tree_changed(tree)
+        self.report({"INFO"}, f"{tree.name}: preset {self.preset or path} on {obj.name}'s ranges")
+        return {"FINISHED"}
+
+
+class BIVAR_OT_preset_save(bpy.types.Operator):
+    """Save the tree as a preset (relative to the volume's s and g ranges and size) in your preset folder"""
+
+    bl_idname = "bivar.preset_save"
+    bl_label = "Save Transfer-Function Preset"
+    name: StringProperty(name="Name", default="My preset")
+    description: StringProperty(name="Description", default="")
+
+    def invoke(self, context, event):
+        return context.window_manager.invoke_props_dialog(self)
+
+    def execute(self, context):
+        import os
+        import re
+        from ..core.errors import BivarError
+        from ..io.presets import DataRanges, make_preset, save_preset
+        from . import storage
+        from .nodes.convert import tree_to_tf
+        tree = context_tree(context)
+        obj = _volume_for(context, tree)
+        if tree is None or obj is None:
+            self.report({"ERROR"}, "saving a preset needs a transfer-function tree and the volume it is tuned on")
+            return {"CANCELLED"}
+        if not self.name.strip():
+            self.report({"ERROR"}, "a preset needs a name")
+            return {"CANCELLED"}
+        stem = re.sub(r"[^A-Za-z0-9_-]+", "_", self.name.strip()).strip("_").lower() or "preset"
+        try:
+            preset = make_preset(tree_to_tf(tree), DataRanges.of(storage.load_object(obj)), self.name.strip(),
+                                 self.description)
+            path = save_preset(preset, os.path.join(user_preset_dir(create=True), stem + ".json"))
+        except (BivarError, OSError, ValueError) as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        self.report({"INFO"}, f"saved preset {self.name.strip()!r} to {path}")
+        return {"FINISHED"}
+
+
+class NODE_MT_bivar_presets(bpy.types.Menu):
+    """The shipped and saved presets"""
+
+    bl_idname = "NODE_MT_bivar_presets"
+    bl_label = "Presets"
+
+    def draw(self, context):
+        layout = self.layout
+        for name in all_presets():
+            layout.operator("bivar.preset_load", text=name).preset = name
+        layout.separator()
+        layout.operator("bivar.preset_save", text="Save Preset...", icon="ADD")
+
+
 classes = (BIVAR_OT_tf_import, BIVAR_OT_tf_export, BIVAR_OT_tree_new, BIVAR_OT_knot_add,
-           BIVAR_OT_knot_remove, BIVAR_OT_histogram_refresh)
+           BIVAR_OT_knot_remove, BIVAR_OT_histogram_refresh, BIVAR_OT_histogram_zoom, BIVAR_OT_preset_load,
+           BIVAR_OT_preset_save, NODE_MT_bivar_presets)

@@ -101,12 +101,21 @@ class NODE_PT_bivar_histogram(bpy.types.Panel):
             icon = histogram.preview(obj)
             if icon is not None:
                 layout.template_icon(icon_value=icon.icon_id, scale=12.0)
-            layout.prop(obj.bivar, "histogram_g_max")
+            col = layout.column(align=True)
+            col.prop(obj.bivar, "histogram_s_range", text="s")
+            row = col.row(align=True)
+            row.prop(obj.bivar, "histogram_g_min", text="g min")
+            row.prop(obj.bivar, "histogram_g_max", text="g max")
+            row = layout.row(align=True)
+            row.prop(obj.bivar, "histogram_log")
+            row.operator("bivar.histogram_zoom", text="Fit Widgets", icon="ZOOM_SELECTED").object_name = obj.name
+            row.operator("bivar.histogram_zoom", text="", icon="ZOOM_PREVIOUS").reset = True
             row = layout.row(align=True)
             row.operator("bivar.histogram_refresh", icon="FILE_REFRESH").object_name = obj.name
         row = layout.row(align=True)
         row.operator("bivar.tf_import", text="Import JSON", icon="IMPORT")
         row.operator("bivar.tf_export", text="Export JSON", icon="EXPORT")
+        layout.menu("NODE_MT_bivar_presets", icon="PRESET")
 
 
 class NODE_PT_bivar_settings(bpy.types.Panel):

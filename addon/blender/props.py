@@ -8,8 +8,8 @@
   registered property, stay out of the Custom Properties panel.
 """
 import bpy
-from bpy.props import (BoolProperty, EnumProperty, FloatProperty, IntProperty, PointerProperty,
-                       StringProperty)
+from bpy.props import (BoolProperty, EnumProperty, FloatProperty, FloatVectorProperty, IntProperty,
+                       PointerProperty, StringProperty)
 
 # Property callbacks are defined in the package's top-level module for Blender 4.2 (see bivar/__init__.py).
 from .. import TREE_IDNAME, is_bivar_tree, object_settings_changed  # noqa: F401  (TREE_IDNAME: used from here)
@@ -33,7 +33,18 @@ class BivarObjectSettings(bpy.types.PropertyGroup):
                           description="Linear parts per ray segment in Approximate mode")
     histogram_g_max: FloatProperty(name="Histogram g max", default=0.0, min=0.0,
                                    update=object_settings_changed,
-                                   description="Upper end of the histogram's g axis (0: the data's maximum)")
+                                   description="Upper end of the histogram's g axis (at or below g min: "
+                                               "the data's maximum)")
+    histogram_g_min: FloatProperty(name="Histogram g min", default=0.0, min=0.0,
+                                   update=object_settings_changed,
+                                   description="Lower end of the histogram's g axis (zoom)")
+    histogram_s_range: FloatVectorProperty(name="Histogram s range", size=2, default=(0.0, 0.0),
+                                           update=object_settings_changed,
+                                           description="The s range the histogram shows (zoom; equal "
+                                                       "ends: the data's whole range)")
+    histogram_log: BoolProperty(name="Log Scale", default=True, update=object_settings_changed,
+                                description="Grey level log(1 + count) (off: the count itself, which "
+                                            "shows only the most crowded bins)")
     histogram: PointerProperty(type=bpy.types.Image, name="Histogram",
                                description="The (s, g) histogram image with the widget footprints")
 

@@ -89,10 +89,11 @@ def shipped_data() -> list:
 def test_wheel_and_sdist_carry_shaders_tables_and_licence(dist):
     wheel, sdist = dist
     data = shipped_data()
-    assert {"shaders/integrate.glsl", "shaders/pt.frag", "lut/ramp.npy", "lut/tables.json"} <= set(data)
-    # Everything in shaders/ and all but the generators in lut/ is read at run time: a file of a new
-    # kind there needs its pattern in pyproject.toml's package-data.
-    runtime = sorted(str(p.relative_to(ROOT / "addon")) for folder in ("shaders", "lut")
+    assert {"shaders/integrate.glsl", "shaders/pt.frag", "lut/ramp.npy", "lut/tables.json",
+            "presets/soft_shells.json"} <= set(data)
+    # Everything in shaders/ and presets/ and all but the generators in lut/ is read at run time: a
+    # file of a new kind there needs its pattern in pyproject.toml's package-data.
+    runtime = sorted(str(p.relative_to(ROOT / "addon")) for folder in ("shaders", "lut", "presets")
                      for p in (ROOT / "addon" / folder).iterdir() if p.is_file() and p.suffix != ".py")
     assert data == runtime, f"not in package-data: {sorted(set(runtime) - set(data))}"
     names = set(zipfile.ZipFile(wheel).namelist())

@@ -1,10 +1,10 @@
 """The "bivar Transfer Function" node tree: one node per widget type, a 1D node, an output node."""
 import bpy
 
-from . import bands, base, box, gaussian, output, transfer1d
+from . import bands, base, box, gaussian, linear, output, transfer1d
 
 NODE_CLASSES = (box.BivarBoxNode, gaussian.BivarGaussianNode, bands.BivarTriangleBandsNode,
-                bands.BivarSineBandsNode, transfer1d.BivarTransfer1DNode, output.BivarOutputNode)
+                bands.BivarSineBandsNode, *linear.classes, transfer1d.BivarTransfer1DNode, output.BivarOutputNode)
 
 classes = (*base.classes, transfer1d.BivarKnot, *NODE_CLASSES)
 

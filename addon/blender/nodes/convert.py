@@ -17,7 +17,8 @@ into its 1D socket.
 import numpy as np
 
 WIDGET_NODES = {"box": "BivarBoxNode", "gaussian": "BivarGaussianNode",
-                "triangle_bands": "BivarTriangleBandsNode", "sine_bands": "BivarSineBandsNode"}
+                "triangle_bands": "BivarTriangleBandsNode", "sine_bands": "BivarSineBandsNode",
+                "trapezoid": "BivarTrapezoidNode", "tent": "BivarTentNode", "ramp": "BivarRampNode"}
 
 
 def f32(value) -> float:
