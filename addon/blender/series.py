@@ -20,6 +20,9 @@ settings) loads the step a frame needs through `bivar.io.series` (numpy
 only), keeping the last few steps in memory (`bivar.core.series.TimeSeries`),
 and stores it; the proxy surface is rebuilt only when the cells move.
 
+`BIVAR_OT_pack_series` stores every step in the .blend (its size shown in
+the panel), so the file needs no source files; unpacking reads them again.
+
 `BIVAR_OT_change_scalar` reads a volume's source again with another scalar
 or gradient source, for a single mesh or a series (the ranges over all
 steps are read again), and updates the histogram.
@@ -61,6 +64,8 @@ class BivarSeriesSettings(bpy.types.PropertyGroup):
                          description="Steps advanced per frame (0.5: each step held for two frames)")
     ranges: EnumProperty(name="Ranges", items=RANGE_ITEMS, default="global")
     ranges_json: StringProperty(name="Stored ranges", description="s and g ranges over all steps and per step")
+    packed_bytes: IntProperty(name="Packed Bytes", default=0,
+                              description="Size of the steps packed into the .blend (0: read from the source)")
 
 
 # ---------------------------------------------------------------------------
@@ -88,8 +93,13 @@ def series_of(me):
     if series is None:
         stored = SeriesRanges.from_dict(json.loads(settings.ranges_json), settings.n_steps) \
             if settings.ranges_json else None
-        series = open_series(path, scalar=settings.scalar or None, gmag=settings.gmag or None,
-                             drop_nonfinite=settings.drop_nonfinite, native=True, ranges=stored)
+        if settings.packed_bytes:
+            from ..core.series import TimeSeries
+            series = TimeSeries(list(settings["times"]), lambda k: unpack_step(me, k), source=me.name,
+                                labels=[f"packed step {k}" for k in range(settings.n_steps)], ranges=stored)
+        else:
+            series = open_series(path, scalar=settings.scalar or None, gmag=settings.gmag or None,
+                                 drop_nonfinite=settings.drop_nonfinite, native=True, ranges=stored)
         for stale in [k for k in _series if k[0] == me.session_uid]:
             del _series[stale]
         while len(_series) >= _MAX_SERIES:
@@ -201,6 +211,86 @@ def on_load(*_args):
 
 
 # ---------------------------------------------------------------------------
+# Packing
+
+#: The arrays of a packed step, as `storage` stores the step on show (float64 and int32 ID arrays).
+_PACKED = (("points", np.float64), ("tets", np.int32), ("scalar", np.float64), ("gmag", np.float64),
+           ("gradient", np.float64))
+
+
+def pack_series(me) -> int:
+    """Every step of mesh `me`'s series stored in the .blend (read first, all or nothing); the bytes stored.
+
+    A packed series needs no source files: reopened anywhere, each frame
+    still shows its step. Unpacking (`unpack_series`) reads the source again.
+    """
+    settings = me.bivar_series
+    series = series_of(me)
+    steps = [series.mesh(k) for k in range(settings.n_steps)]   # every step read before anything is written
+    group = {}
+    for k, mesh in enumerate(steps):
+        group[str(k)] = {name: np.ascontiguousarray(getattr(mesh, name), dtype=kind).ravel()
+                         for name, kind in _PACKED}
+        group[str(k)]["scalar_name"] = mesh.scalar_name
+    me.bivar_series["packed"] = group
+    settings.packed_bytes = sum(a.nbytes for step in group.values() for a in step.values()
+                                if isinstance(a, np.ndarray))
+    _series.clear()
+    return settings.packed_bytes
+
+
+def unpack_series(me) -> None:
+    """Drop the packed steps: the series is read from its source again."""
+    if "packed" in me.bivar_series:
+        del me.bivar_series["packed"]
+    me.bivar_series.packed_bytes = 0
+    _series.clear()
+
+
+def unpack_step(me, step: int):
+    """Step `step` of a packed series, as the `TetMesh` that was packed (copies of the stored arrays)."""
+    from ..core.mesh import TetMesh, degenerate_mask
+    data = me.bivar_series["packed"][str(step)]
+    points = np.array(data["points"], dtype=np.float64).reshape(-1, 3)
+    tets = np.array(data["tets"], dtype=np.int64).reshape(-1, 4)
+    return TetMesh(points=points, tets=tets, scalar=np.array(data["scalar"], dtype=np.float64),
+                   scalar_name=str(data["scalar_name"]),
+                   gradient=np.array(data["gradient"], dtype=np.float64).reshape(-1, 3),
+                   gmag=np.array(data["gmag"], dtype=np.float64), degenerate=degenerate_mask(points, tets),
+                   notes=[f"packed step {step}"])
+
+
+class BIVAR_OT_pack_series(bpy.types.Operator):
+    """Store every step of the series in the .blend (no source files needed), or drop the packed steps"""
+
+    bl_idname = "object.bivar_pack_series"
+    bl_label = "Pack Series"
+    bl_options = {"REGISTER", "UNDO"}
+
+    unpack: BoolProperty(name="Unpack", default=False, description="Drop the packed steps and read the source")
+
+    @classmethod
+    def poll(cls, context):
+        obj = context.active_object
+        return obj is not None and is_series(obj)
+
+    def execute(self, context):
+        from ..core.errors import BivarError
+        me = context.active_object.data
+        if self.unpack:
+            unpack_series(me)
+            self.report({"INFO"}, f"{me.name}: steps read from {me.bivar_series.source} again")
+            return {"FINISHED"}
+        try:
+            size = pack_series(me)
+        except (BivarError, OSError, MemoryError, ValueError) as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        self.report({"INFO"}, f"{me.name}: {me.bivar_series.n_steps} steps packed, {size / 2 ** 20:.1f} MiB")
+        return {"FINISHED"}
+
+
+# ---------------------------------------------------------------------------
 # Import
 
 def sequence_pattern(path: str) -> str:
@@ -297,6 +387,9 @@ def change_scalar(obj, scalar, gmag) -> str:
     from . import histogram, storage
     me = obj.data
     settings = me.bivar_series
+    if is_series(obj) and settings.packed_bytes:
+        raise ValueError(f"{obj.name}: the series is packed: unpack it (its source is read again) to change the "
+                         "scalar")
     if is_series(obj):
         from ..io.series import open_series
         series = open_series(source_path(settings), scalar=scalar, gmag=gmag,
@@ -356,9 +449,15 @@ class OBJECT_PT_bivar_series(bpy.types.Panel):
         layout.prop(settings, "frame_offset")
         layout.prop(settings, "speed")
         layout.prop(settings, "ranges")
+        row = layout.row()
+        if settings.packed_bytes:
+            row.label(text=f"Packed: {settings.packed_bytes / 2 ** 20:.1f} MiB in the .blend", icon="PACKAGE")
+            row.operator(BIVAR_OT_pack_series.bl_idname, text="Unpack").unpack = True
+        else:
+            row.operator(BIVAR_OT_pack_series.bl_idname, icon="UGLYPACKAGE").unpack = False
 
 
-classes = (BivarSeriesSettings, BIVAR_OT_change_scalar, OBJECT_PT_bivar_series)
+classes = (BivarSeriesSettings, BIVAR_OT_change_scalar, BIVAR_OT_pack_series, OBJECT_PT_bivar_series)
 HANDLERS = ((bpy.app.handlers.frame_change_post, on_frame_change),
             (bpy.app.handlers.depsgraph_update_post, on_depsgraph_update),
             (bpy.app.handlers.save_pre, on_save),

@@ -102,8 +102,19 @@ obj.hide_render = False
 bpy.ops.wm.save_as_mainfile(filepath=os.path.join(folder, "series.blend"))
 result["saved_source"] = obj.data.bivar_series.source
 
+# Packed: every step in the .blend (session 2 opens it with the step files gone); the scalar cannot change then.
+series_module = sub("blender.series")
+result["packed_bytes"] = series_module.pack_series(obj.data)
+try:
+    series_module.change_scalar(obj, "t", None)
+    result["change_while_packed"] = "accepted"
+except ValueError as exc:
+    result["change_while_packed"] = str(exc)
+bpy.ops.wm.save_as_mainfile(filepath=os.path.join(folder, "series_packed.blend"))
+series_module.unpack_series(obj.data)
+
 # The scalar changed after import: 't' (the step's time at every point), at every step; a wrong name changes nothing.
-change = sub("blender.series").change_scalar
+change = series_module.change_scalar
 result["change_message"] = change(obj, "t", None)
 after = {}
 for frame in (1, 2, 3):

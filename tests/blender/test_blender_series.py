@@ -73,3 +73,15 @@ def test_moved_blend_reopens_and_renders_the_same_animation(series_sessions):
         assert second["steps"][frame] == [step, pytest.approx(ss.s_range(ss.TIMES[step])[1], abs=1e-12)]
     for frame in (1, 2, 3):
         np.testing.assert_array_equal(np.load(out / f"anim_{frame}.npy"), np.load(out / f"series_{frame}.npy"))
+
+
+def test_packed_series_needs_no_source_files(series_sessions):
+    first, second, _ = series_sessions
+    n_points = int(np.prod(ss.DIMS))
+    n_tets = 6 * int(np.prod([d - 1 for d in ss.DIMS]))
+    # Per step: points, scalar, gmag, gradient as float64 and the tets as int32.
+    assert first["packed_bytes"] == 3 * (8 * (3 + 1 + 1 + 3) * n_points + 4 * 4 * n_tets)
+    assert second["packed_bytes"] == first["packed_bytes"]
+    assert "the series is packed: unpack it" in first["change_while_packed"]
+    for frame, step in (("3", 2), ("1", 0), ("2", 1)):
+        assert second["packed_steps"][frame] == [step, pytest.approx(ss.s_range(ss.TIMES[step])[1], abs=1e-12)]
