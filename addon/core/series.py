@@ -4,7 +4,8 @@ numpy only; the readers (`bivar.io.series.open_series`) give a `TimeSeries`
 a loader, one call per step, and nothing is read before a step is asked
 for. The last few steps asked for stay in memory (`cache_size`), so going
 back and forth between neighbouring steps, or rendering several views of
-one, reads each file once.
+one, reads each file once; `prefetch` reads the step to come on a
+background thread while the caller draws the one it has.
 
 A transfer function is written in the units of s and g, so the same one
 means the same thing at every step: `ranges` gives the ranges of s and g
@@ -18,6 +19,7 @@ affine, exact to float64 rounding.
 from __future__ import annotations
 
 import bisect
+import threading
 from collections import OrderedDict
 from dataclasses import dataclass, replace
 from typing import Callable
@@ -114,6 +116,8 @@ class TimeSeries:
         self._cache: OrderedDict = OrderedDict()
         self._ranges = ranges
         self.loads = 0   # how many times a step was read (the cache's misses)
+        self._lock = threading.Lock()       # the cache, between the caller and a prefetching thread
+        self._loading: dict = {}            # step -> Event set when its background load ends
 
     def __len__(self) -> int:
         return len(self.times)
@@ -140,20 +144,63 @@ class TimeSeries:
             return k - 1
         return k - 1 if time - self.times[k - 1] <= self.times[k] - time else k
 
+    def _keep(self, step: int, mesh: TetMesh) -> None:
+        with self._lock:
+            self.loads += 1
+            self._cache[step] = mesh
+            self._cache.move_to_end(step)
+            while len(self._cache) > self.cache_size:
+                self._cache.popitem(last=False)
+
     def _step_mesh(self, step: int) -> TetMesh:
         step = self.check_step(step)
-        if step in self._cache:
-            self._cache.move_to_end(step)
-            return self._cache[step]
-        mesh = self._load(step)
-        self.loads += 1
-        self._cache[step] = mesh
-        while len(self._cache) > self.cache_size:
-            self._cache.popitem(last=False)
+        with self._lock:
+            pending = self._loading.get(step)
+        if pending is not None:
+            pending.wait()   # a prefetch of this very step: its result, not a second read
+        with self._lock:
+            if step in self._cache:
+                self._cache.move_to_end(step)
+                return self._cache[step]
+        mesh = self._load(step)   # a failed prefetch lands here too, and raises in the caller
+        self._keep(step, mesh)
         return mesh
 
+    def prefetch(self, step: int) -> bool:
+        """Read `step` into the cache on a background thread (numpy work: no bpy, no GL); False if held or under way.
+
+        A caller asking for the step meanwhile waits for that read instead
+        of reading it again; a read that fails leaves nothing, and the
+        caller's own read then raises the error.
+        """
+        step = self.check_step(step)
+        with self._lock:
+            if step in self._cache or step in self._loading:
+                return False
+            done = self._loading[step] = threading.Event()
+
+        def work():
+            try:
+                self._keep(step, self._load(step))
+            except Exception:   # noqa: BLE001 - reported by the caller's own read of the step
+                pass
+            finally:
+                with self._lock:
+                    del self._loading[step]
+                done.set()
+        threading.Thread(target=work, name=f"bivar step {step}", daemon=True).start()
+        return True
+
+    def wait(self) -> None:
+        """Until every background read has ended."""
+        with self._lock:
+            pending = list(self._loading.values())
+        for event in pending:
+            event.wait()
+
     def is_cached(self, step: int) -> bool:
-        return step in self._cache
+        with self._lock:
+            return step in self._cache
 
     def mesh(self, step: int, ranges: str = "global") -> TetMesh:
         """The mesh of `step`; with ``ranges="per-step"`` its s and g mapped onto the global ranges."""
@@ -177,10 +224,12 @@ class TimeSeries:
         if self._ranges is None:
             per_step = []
             for k in range(len(self.times)):
-                cached = self._cache.get(k)
+                with self._lock:
+                    cached = self._cache.get(k)
                 mesh = cached if cached is not None else self._load(k)
                 if cached is None:
-                    self.loads += 1
+                    with self._lock:
+                        self.loads += 1
                 per_step.append(mesh_ranges(mesh))
                 del mesh
             s = (min(r[0][0] for r in per_step), max(r[0][1] for r in per_step))

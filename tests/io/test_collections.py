@@ -208,3 +208,41 @@ def test_exodus_time_steps_through_the_child(tmp_path):
         mesh = series.mesh(k)
         np.testing.assert_allclose(mesh.scalar, ss.field(mesh.points, t), rtol=0, atol=1e-12)
     assert any(f"time step 2 of 3 (t = {ss.TIMES[2]:g})" in n for n in series.mesh(2).notes)
+
+
+def test_prefetch_reads_a_step_once_in_the_background():
+    import threading
+    import time
+
+    from bivar.core.series import TimeSeries
+    started, release = threading.Event(), threading.Event()
+    reads = []
+
+    def load(k):
+        reads.append((k, threading.current_thread().name))
+        if k == 1:
+            started.set()
+            assert release.wait(30)
+        if k == 2:
+            raise MeshError("step 2: broken file")
+        return ss_mesh(k)
+
+    series = TimeSeries([0.0, 1.0, 2.0], load, cache_size=2)
+    assert series.prefetch(1) and not series.prefetch(1)      # one read under way, not two
+    assert started.wait(30)
+    clock = time.perf_counter()
+    threading.Timer(0.2, release.set).start()
+    mesh = series.mesh(1)                                      # waits for the background read
+    assert time.perf_counter() - clock >= 0.15
+    assert reads == [(1, "bivar step 1")] and series.loads == 1 and series.is_cached(1)
+    np.testing.assert_array_equal(mesh.scalar, ss_mesh(1).scalar)
+    assert series.prefetch(2)
+    series.wait()
+    assert not series.is_cached(2)
+    with pytest.raises(MeshError, match="step 2: broken file"):   # the caller's own read says why
+        series.mesh(2)
+
+
+def ss_mesh(k):
+    from bivar.io.grid import grid_to_mesh
+    return grid_to_mesh(ss.tet_grid(float(k)))
