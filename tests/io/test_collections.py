@@ -2,6 +2,8 @@
 Exodus time steps; bad collections (missing, escaping, recursive entries) end in one MeshError."""
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -246,3 +248,37 @@ def test_prefetch_reads_a_step_once_in_the_background():
 def ss_mesh(k):
     from bivar.io.grid import grid_to_mesh
     return grid_to_mesh(ss.tet_grid(float(k)))
+
+
+def test_mutated_collections_end_in_project_errors(tmp_path):
+    """Mutants of a .pvtu, a .pvts, a .vtm and a .pvd (the reader fuzz campaign's mutations, fixed seed) are read
+    or refused with a BivarError, by the command line's reader, Blender's and the series reader."""
+    import random
+
+    import reader_fuzz as fuzz
+    from bivar.core.errors import BivarError
+    from bivar.io.readers import read_series
+
+    pvtu = ss.write_pvtu(tmp_path, 0.5, n_pieces=2, ghost=True)
+    _, pvts = ss.write_pvts(tmp_path, 0.5)
+    pieces = [p.name for p in sorted((tmp_path / "parts").iterdir())]
+    (tmp_path / "m.vtm").write_text(ss.vtm_text([("a", [("x", f"parts/{pieces[0]}")]),
+                                                 ("b", [("y", f"parts/{pieces[1]}")])]))
+    pvd = ss.write_pvd(tmp_path)
+    seeds = [(p.name, p.read_bytes()) for p in (pvtu, pvts, tmp_path / "m.vtm", pvd)]
+    outcomes = {"accepted": 0, "refused": 0}
+    for index in range(240):
+        name, data = seeds[index % len(seeds)]
+        mutated, what = fuzz.mutate(name, data, random.Random(f"collections:{index}"))
+        path = tmp_path / f"mutant{index}{Path(name).suffix}"
+        path.write_bytes(mutated)
+        for read in (read_mesh, read_native, lambda p: read_series(p).mesh(0)):
+            try:
+                read(path)
+                outcomes["accepted"] += 1
+            except BivarError:
+                outcomes["refused"] += 1
+            except Exception as exc:   # noqa: BLE001 - the failure this test looks for
+                pytest.fail(f"mutant {index} of {name} ({what}): {type(exc).__name__}: {exc}")
+        path.unlink()
+    assert outcomes["accepted"] > 0 and outcomes["refused"] > 0, outcomes
