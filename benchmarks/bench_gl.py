@@ -19,7 +19,10 @@ real samples only (``-`` elsewhere: a CPU reference of 1280x720 or of a
 million cells takes too long for a benchmark run). ``synthetic1m`` is a
 Freudenthal-split 56^3 grid (1,053,696 tets) with a smooth analytic field, a
 stand-in for a large mesh, not a real data set. Prints a markdown table,
-writes ``results.json`` and ``speed_vs_error.png``.
+writes ``results.json`` and ``speed_vs_error.png``; with ``--md PAGE`` also
+the page that shows them (``docs/speed_vs_error.md``, the plot beside it):
+
+    .venv/bin/python benchmarks/bench_gl.py --sizes 512x512 --md docs/speed_vs_error.md
 """
 from __future__ import annotations
 
@@ -216,6 +219,7 @@ def main(argv=None) -> int:
     parser.add_argument("--no-vtk", action="store_true")
     parser.add_argument("--no-error", action="store_true", help="skip the CPU references")
     parser.add_argument("--out", default=str(ROOT / "out" / "bench_gl"))
+    parser.add_argument("--md", help="also write this markdown page, with the plot beside it")
     parser.add_argument("--vtk-worker", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     out = Path(args.out)
@@ -276,24 +280,52 @@ def main(argv=None) -> int:
                       f"{1e3 * vtk['first']:.0f} ms)", flush=True)
         renderer.release()
     (out / "results.json").write_text(json.dumps(rows, indent=1))
-    print_table(rows)
-    print_front(rows)
+    table, front = table_lines(rows), front_lines(rows)
+    print("\n" + "\n".join(table) + "\n\n" + "\n".join(front))
     plot(rows, out / "speed_vs_error.png")
+    if args.md:
+        page = Path(args.md)
+        plot(rows, page.with_suffix(".png"))
+        page.write_text(markdown(rows, table, front, page.with_suffix(".png").name, args.frames), encoding="utf-8")
+        print(f"wrote {page}")
     return 0
+
+
+def markdown(rows, table, front, picture: str, frames: int) -> str:
+    loads = os.getloadavg()
+    return "\n".join([
+        "# Speed against error", "",
+        "Written by `benchmarks/bench_gl.py --md` (the numbers of one run; rerun it to replace them). Each mode "
+        f"renders {frames} frames while the camera turns 1 degree per frame about its target (a new visibility "
+        "order every frame, as VTK re-sorts every frame), after an untimed first frame; the frame time is the "
+        "median, split into cull, sort, pack + upload, draw and readback. Errors are RMSE / max abs over "
+        "premultiplied RGBA against the exact CPU reference of the first frame (`analytic` for the 2D modes, "
+        "`1d` for `1d` and VTK), at 512x512 on the real samples (`-` elsewhere). `/ VTK` is the ratio to "
+        "VTK's `vtkProjectedTetrahedraMapper` on the same mesh and cameras with the equivalent 1D transfer "
+        "function (its colour model and 8-bit opacity explain its error). "
+        + ("`synthetic1m` is a stand-in for a large mesh (a sheared, Freudenthal-split 56^3 grid, 1,053,696 "
+           "tets, smooth analytic field), not a real data set. " if any(r["sample"] == "synthetic1m" for r in rows)
+           else "")
+        + "Mesa llvmpipe on a shared 2-core machine (load average, 1 minute, at the end of the run "
+        f"{loads[0]:.1f}): where other work ran beside it the milliseconds are inflated, the ratios between "
+        "modes less so; the Table 1 sizes are in [table1.md](table1.md).", "",
+        *table, "",
+        "For each error budget (max abs against the exact picture), the fastest mode that draws the 2D "
+        "transfer function's picture within it (`1d` and VTK draw another picture and are not candidates):", "",
+        *front, "", f"![speed against error]({picture})", ""])
 
 
 BUDGETS = (1e-1, 3e-2, 1e-2, 1e-3, 3e-4, 1e-4)
 
 
-def print_front(rows):
+def front_lines(rows) -> list:
     """For each max-abs error budget, the fastest 2D mode that meets it.
 
     `1d` and VTK draw the 1D transfer function, another picture: they are
     not candidates for the 2D one.
     """
-    print()
-    print("| sample | size | " + " | ".join(f"max abs <= {b:g}" for b in BUDGETS) + " |")
-    print("| --- | --- | " + " | ".join("---" for _ in BUDGETS) + " |")
+    lines = ["| sample | size | " + " | ".join(f"max abs <= {b:g}" for b in BUDGETS) + " |",
+             "| --- | --- | " + " | ".join("---" for _ in BUDGETS) + " |"]
     for sample, size in sorted({(r["sample"], r["size"]) for r in rows if r["rmse"] is not None}):
         ours = [r for r in rows if (r["sample"], r["size"]) == (sample, size) and r["rmse"] is not None
                 and r["method"] != "1d" and not r["method"].startswith("VTK")]
@@ -301,13 +333,14 @@ def print_front(rows):
         for budget in BUDGETS:
             meets = sorted((r for r in ours if r["max_abs"] <= budget), key=lambda r: r["ms"])
             cells.append(f"{meets[0]['method']} ({meets[0]['ms']:.0f} ms)" if meets else "none")
-        print(f"| {sample} | {size} | " + " | ".join(cells) + " |")
+        lines.append(f"| {sample} | {size} | " + " | ".join(cells) + " |")
+    return lines
 
 
-def print_table(rows):
-    print()
-    print("| sample | size | mode | ms/frame | / VTK | RMSE | max abs | cells drawn | cull / sort / pack+upload / draw / readback ms |")
-    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+def table_lines(rows) -> list:
+    lines = ["| sample | size | mode | ms/frame | / VTK | RMSE | max abs | cells drawn | "
+             "cull / sort / pack+upload / draw / readback ms |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     vtk = {(r["sample"], r["size"]): r["ms"] for r in rows if r["method"] == "VTK PT 1d"}
     for r in rows:
         s = r["split_ms"]
@@ -315,8 +348,9 @@ def print_table(rows):
                  f"{s['readback']:.0f}") if s else f"first frame {r.get('vtk_first_ms', 0):.0f}"
         ratio = r["ms"] / vtk[(r["sample"], r["size"])] if (r["sample"], r["size"]) in vtk else None
         err = f"{r['rmse']:.1e} | {r['max_abs']:.1e}" if r["rmse"] is not None else "- | -"
-        print(f"| {r['sample']} | {r['size']} | {r['method']} | {r['ms']:.0f} | "
-              f"{'' if ratio is None else f'{ratio:.2f}'} | {err} | {r['cells']} | {split} |")
+        lines.append(f"| {r['sample']} | {r['size']} | {r['method']} | {r['ms']:.0f} | "
+                     f"{'' if ratio is None else f'{ratio:.2f}'} | {err} | {r['cells']} | {split} |")
+    return lines
 
 
 def plot(rows, path):
