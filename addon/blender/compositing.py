@@ -19,10 +19,18 @@ then give the finished picture:
 - the volume proxies render as nothing in every engine
   (`bivar.blender.volumes.keep_out_of_renders`).
 
+It is one toggle (*Composite Volumes* on, *Remove Composite* off: `is_set_up`
+says which; the panel shows it whatever the engine): `remove` takes the
+nodes and the companion scene out again and relinks what fed the output.
+The volume is never drawn twice: when the scene itself renders with the
+bivar engine while the composite is set up, the companion draws nothing
+(`companion_draws`), so every engine combination shows each volume once.
+
 Opaque surfaces are exact: every pixel is the volume in front of the first
 surface, over the surface's shaded colour. What cannot be exact this way:
-transparent or refractive surfaces (they end the rays as if opaque, and the
-volume behind them is not seen through them), reflections of the volume, the
+transparent or refractive surfaces (they do not end the rays, so the volume
+behind them is laid over them, neither refracted nor tinted, and the render
+names them: `bivar.blender.surfaces.see_through`), reflections of the volume, the
 volume's shadows and light on the scene, and the scene's light on the
 volume (bivar's shading has its own head light), and motion blur or depth of
 field of the volume (the compositor's Alpha Over takes the sharp image).
@@ -93,6 +101,49 @@ def _tree(scene):
     if output is None:
         output = tree.nodes.new("CompositorNodeComposite")
     return tree, output.inputs["Image"]
+
+
+def is_set_up(scene) -> bool:
+    """Whether `scene`'s compositor lays the bivar volumes over its render (its companion exists)."""
+    return bpy.data.scenes.get(companion_name(scene)) is not None
+
+
+def companion_draws(companion) -> bool:
+    """Whether a composite companion scene draws its volumes: not when its scene renders with bivar
+    itself (that render has them already; the composite would add them a second time)."""
+    source = source_scene(companion)
+    return source is None or source.render.engine != ENGINE_ID
+
+
+def remove(scene) -> bool:
+    """Undo `set_up`: the Alpha Over and the companion's Render Layers node go, what fed the Alpha
+    Over's background feeds the output again, and the companion scene is deleted. False if there
+    was nothing to remove."""
+    companion = bpy.data.scenes.get(companion_name(scene))
+    tree = scene.compositing_node_group if hasattr(scene, "compositing_node_group") else scene.node_tree
+    found = companion is not None
+    if tree is not None:
+        nodes, links = tree.nodes, tree.links
+        over = nodes.get(NODE_OVER)
+        if over is not None:
+            found = True
+            background, _ = _over_inputs(over)
+            source = background.links[0].from_socket if background.is_linked else None
+            targets = [link.to_socket for link in over.outputs[0].links]
+            nodes.remove(over)
+            for target in targets:
+                if source is not None:
+                    links.new(source, target)
+        for name in (NODE_VOLUMES,):
+            node = nodes.get(name)
+            if node is not None:
+                nodes.remove(node)
+        made = nodes.get(NODE_SCENE)
+        if made is not None and not any(link.is_valid for out in made.outputs for link in out.links):
+            nodes.remove(made)
+    if companion is not None:
+        bpy.data.scenes.remove(companion)
+    return found
 
 
 def _over_inputs(node):
@@ -167,27 +218,50 @@ opaque surfaces: a companion scene renders them with the bivar engine"""
         return {"FINISHED"}
 
 
+class BIVAR_OT_composite_remove(bpy.types.Operator):
+    """Stop compositing the bivar volumes over this scene's render: remove the nodes and the \
+companion scene that Composite Volumes made"""
+
+    bl_idname = "bivar.composite_remove"
+    bl_label = "Remove Composite"
+    bl_options = {"REGISTER", "UNDO"}
+
+    def execute(self, context):
+        if not remove(context.scene):
+            self.report({"WARNING"}, "this scene has no bivar composite to remove")
+            return {"CANCELLED"}
+        self.report({"INFO"}, "bivar composite removed")
+        return {"FINISHED"}
+
+
 class RENDER_PT_bivar_composite(bpy.types.Panel):
     bl_label = "bivar Volumes"
     bl_space_type = "PROPERTIES"
     bl_region_type = "WINDOW"
     bl_context = "render"
-    bl_options = {"DEFAULT_CLOSED"}
 
     @classmethod
     def poll(cls, context):
-        return context.scene is not None and context.scene.render.engine != ENGINE_ID
+        # Always shown (whatever the engine), so a composite can be seen and undone from anywhere.
+        return context.scene is not None and source_scene(context.scene) is None
 
     def draw(self, context):
         layout = self.layout
         scene = context.scene
-        companion = bpy.data.scenes.get(companion_name(scene))
+        on = is_set_up(scene)
         col = layout.column()
-        if companion is not None:
-            col.label(text=f"Volumes from {companion.name!r}", icon="CHECKMARK")
-        col.operator(BIVAR_OT_composite_setup.bl_idname,
-                     text="Update Composite" if companion is not None else "Composite Volumes", icon="NODE_COMPOSITING")
-        col.label(text="Opaque surfaces are exact; see the README for what is not", icon="INFO")
+        row = col.row(align=True)
+        if on:
+            row.operator(BIVAR_OT_composite_remove.bl_idname, text="Composite Volumes: On", icon="CHECKBOX_HLT",
+                         depress=True)
+            row.operator(BIVAR_OT_composite_setup.bl_idname, text="", icon="FILE_REFRESH")
+        else:
+            row.operator(BIVAR_OT_composite_setup.bl_idname, text="Composite Volumes: Off", icon="CHECKBOX_DEHLT")
+        if on and scene.render.engine == ENGINE_ID:
+            col.label(text="bivar renders the volumes itself; the composite adds none", icon="INFO")
+        elif on:
+            col.label(text=f"Volumes from {companion_name(scene)!r}", icon="NODE_COMPOSITING")
+        col.label(text="Opaque surfaces are exact; docs/blender.md says what is not", icon="INFO")
 
 
-classes = (BIVAR_OT_composite_setup, RENDER_PT_bivar_composite)
+classes = (BIVAR_OT_composite_setup, BIVAR_OT_composite_remove, RENDER_PT_bivar_composite)

@@ -16,13 +16,19 @@ with Film > Transparent, else over the World's background colour with alpha
 1. The Render Region is honoured with and without Crop (only its pixels are
 drawn), and the resolution percentage. A volume is drawn in full-width bands
 sized to take about `TILE_SECONDS` each, with progress after each and Esc
-(``test_break``) before each; a Depth pass (View Layer > Passes > Z) is
-written when enabled.
+(``test_break``) before each and before each pass is written; a cancelled
+render reports an error and saves nothing (`BivarRenderEngine.render`). A
+Depth pass (View Layer > Passes > Z) is written when enabled. Every enabled
+view layer renders into its own result (Blender calls `render` once per
+layer, with that layer's depsgraph: excluded collections are not in it), and
+every view of stereo and multiview renders with its own camera (position
+and off-axis shift from Blender's stereo settings).
 
 The camera becomes the spec's camera (`camera_view`): eye and basis from
-the camera's world matrix, the clip scales from Blender's own projection
-(``calc_matrix_camera``: sensor fit, lens, ortho scale, pixel aspect), so a
-Blender render and ``bivar render`` with ``View.to_camera()`` give the same image.
+the camera's world matrix, the clip scales and the lens shift from Blender's
+own projection (``calc_matrix_camera``: sensor fit, lens, ortho scale, pixel
+aspect, shift), so a Blender render and ``bivar render`` with
+``View.to_camera()`` give the same image.
 """
 from __future__ import annotations
 
@@ -47,32 +53,64 @@ def settings_scene(scene):
     return source_scene(scene) or scene
 
 
-def camera_matrices(cam_obj, depsgraph, width: int, height: int):
-    """(view, projection) 4x4 float64 of a Blender camera for a width x height image (pixel aspect included)."""
+def shift_to_ndc(camera, width: int, height: int, render) -> tuple:
+    """What one unit of a camera's shift_x, shift_y adds to P02, P12 (perspective; minus to P03, P13 orthographic).
+
+    Blender's view plane (``BKE_camera_params_compute_viewplane``): the shift
+    is in units of the side the sensor fits, ``2 shift viewfac / winx`` in NDC.
+    """
+    ax, ay = render.pixel_aspect_x, render.pixel_aspect_y
+    ycor = ay / ax
+    fit = camera.sensor_fit
+    horizontal = fit == "HORIZONTAL" or (fit == "AUTO" and ax * width >= ay * height)
+    viewfac = width if horizontal else ycor * height
+    return 2.0 * viewfac / width, 2.0 * viewfac / (ycor * height)
+
+
+def camera_matrices(cam_obj, depsgraph, width: int, height: int, *, engine=None, view_name: str = ""):
+    """(view, projection) 4x4 float64 of a Blender camera for a width x height image (pixel aspect and
+    lens shift included).
+
+    With a render `engine` and a `view_name` (stereo, multiview: the engine's
+    active view), the view's own camera: its eye from
+    ``camera_model_matrix`` and its shift from ``camera_shift_x`` (the
+    off-axis stereo mode shifts each eye).
+    """
     render = settings_scene(depsgraph.scene).render
-    P = cam_obj.calc_matrix_camera(depsgraph, x=width, y=height,
-                                   scale_x=render.pixel_aspect_x, scale_y=render.pixel_aspect_y)
-    V = cam_obj.matrix_world.normalized().inverted()
-    return volumes.matrix4(V), volumes.matrix4(P)
+    P = volumes.matrix4(cam_obj.calc_matrix_camera(depsgraph, x=width, y=height,
+                                                   scale_x=render.pixel_aspect_x, scale_y=render.pixel_aspect_y))
+    model = cam_obj.matrix_world
+    if engine is not None and view_name:
+        model = engine.camera_model_matrix(cam_obj)
+        extra = engine.camera_shift_x(cam_obj) - cam_obj.data.shift_x
+        if extra:
+            fx, _ = shift_to_ndc(cam_obj.data, width, height, render)
+            if cam_obj.data.type == "ORTHO":
+                P[0, 3] -= fx * extra
+            else:
+                P[0, 2] += fx * extra
+    V = model.normalized().inverted()
+    return volumes.matrix4(V), P
 
 
-def camera_view(cam_obj, depsgraph, width: int, height: int):
+def camera_view(cam_obj, depsgraph, width: int, height: int, *, engine=None, view_name: str = ""):
     """The `bivar.plan.View` of a Blender camera object for a width x height image (clip start/end included)."""
     from ..plan import View
     if cam_obj.data.type == "PANO":
         raise BivarError("bivar renders perspective and orthographic cameras, not panoramic ones")
-    view = View.from_matrices(*camera_matrices(cam_obj, depsgraph, width, height), width, height)
+    matrices = camera_matrices(cam_obj, depsgraph, width, height, engine=engine, view_name=view_name)
+    view = View.from_matrices(*matrices, width, height)
     view.view_range = (float(cam_obj.data.clip_start), float(cam_obj.data.clip_end))
     return view
 
 
-def with_surfaces(view, depsgraph, cam_obj):
+def with_surfaces(view, depsgraph, cam_obj, *, engine=None, view_name: str = ""):
     """`view` with the depth of the scene's opaque surfaces from the camera (`bivar.blender.surfaces`)."""
     from . import surfaces
     geometry = surfaces.surface_geometry(depsgraph, volumes.is_volume)
     if geometry is None:
         return view
-    V, P = camera_matrices(cam_obj, depsgraph, view.width, view.height)
+    V, P = camera_matrices(cam_obj, depsgraph, view.width, view.height, engine=engine, view_name=view_name)
     view.depth_map = (1.0, 0.0)   # view depth / scale, as stored
     view.scene_depth, view.clip_rows = surfaces.depth_image(geometry, V, P, view.width, view.height,
                                                             cam_obj.data.clip_end)
@@ -99,15 +137,11 @@ def region_rect(render, width: int, height: int, size=None) -> tuple:
     return (max(0, min(x0, width - w)), max(0, min(y0, height - h)), w, h)
 
 
-def world_background(world):
-    """The RGB a render without Film > Transparent sits on: the World's Background shader colour x strength.
-
-    The World Output's surface must be a Background node whose colour and
-    strength are plain values; anything else (a sky texture, a node chain)
-    falls back to the World's viewport colour.
-    """
+def _world_colour(world):
+    """(RGB, exact): the World's Background colour x strength, or its viewport colour when the node
+    tree is not a plain colour (exact False)."""
     if world is None:
-        return np.zeros(3, np.float32)
+        return np.zeros(3, np.float32), True
     tree = world.node_tree if getattr(world, "use_nodes", True) else None
     if tree is not None:
         outputs = [n for n in tree.nodes if n.bl_idname == "ShaderNodeOutputWorld"]
@@ -116,9 +150,65 @@ def world_background(world):
         node = links[0].from_node if links else None
         if node is not None and node.bl_idname == "ShaderNodeBackground":
             color, strength = node.inputs["Color"], node.inputs["Strength"]
-            if not color.is_linked and not strength.is_linked:
-                return np.array(color.default_value[:3], np.float32) * np.float32(strength.default_value)
-    return np.array(world.color[:3], np.float32)
+            rgb = color.default_value[:3]
+            if color.is_linked and color.links[0].from_node.bl_idname == "ShaderNodeRGB":
+                rgb = color.links[0].from_socket.default_value[:3]   # an RGB node is a colour too
+            elif color.is_linked:
+                rgb = None
+            if rgb is not None and not strength.is_linked:
+                return np.array(rgb, np.float32) * np.float32(strength.default_value), True
+    elif tree is None and not getattr(world, "use_nodes", True):
+        return np.array(world.color[:3], np.float32), True   # no nodes: the World's colour is what renders
+    return np.array(world.color[:3], np.float32), False
+
+
+def world_background(world):
+    """The RGB a render without Film > Transparent sits on: the World's Background shader colour x strength.
+
+    The World Output's surface must be a Background node whose colour (a
+    value or an RGB node) and strength are plain values; anything else (a
+    sky texture, an HDRI, a node chain) falls back to the World's viewport
+    colour, and the render says so (`render_warnings`).
+    """
+    return _world_colour(world)[0]
+
+
+def render_warnings(scene, camera, source=None) -> list:
+    """What a bivar render of `scene` through `camera` does not do as Cycles or Eevee would, one line each.
+
+    `source`: the scene a composite companion renders for (`settings_scene`),
+    whose motion blur setting counts (its surfaces are blurred, the volume
+    laid over them is not).
+
+    The World when it is not a plain colour (its viewport colour is used),
+    motion blur (the volume is drawn at the frame's time, sharp) and depth of
+    field (in focus everywhere). Reported as warnings by every render that
+    meets them; docs/blender.md has the recipes.
+    """
+    out = []
+    if not scene.render.film_transparent:
+        rgb, exact = _world_colour(scene.world)
+        if not exact:
+            out.append(f"bivar: World {scene.world.name!r} is not a plain Background colour (a texture or node "
+                       f"chain): its viewport colour ({rgb[0]:.3g}, {rgb[1]:.3g}, {rgb[2]:.3g}) is used; for the "
+                       "real background use Film > Transparent and Composite Volumes over Cycles or Eevee")
+    if (source or scene).render.use_motion_blur:
+        out.append("bivar: motion blur is not drawn: the volume is sharp, at the frame's time")
+    dof = getattr(getattr(camera, "data", None), "dof", None)
+    if dof is not None and dof.use_dof:
+        out.append(f"bivar: depth of field of camera {camera.name!r} is not drawn: the volume is in focus "
+                   "everywhere")
+    return out
+
+
+def see_through_warnings(depsgraph) -> list:
+    """One line per camera-visible surface whose material lets light through (`surfaces.see_through`)."""
+    from . import surfaces
+    if not volumes.instances(depsgraph):
+        return []
+    return [f"bivar: {obj!r} (material {material!r}: {why}) does not hide the volume: the volume behind it is "
+            "drawn over it, neither refracted nor tinted (docs/blender_render.md: transparent surfaces)"
+            for obj, material, why in surfaces.see_through_objects(depsgraph, volumes.is_volume)]
 
 
 #: Seconds a render tile aims at: progress and Esc come about this often, whatever
@@ -156,12 +246,17 @@ def _first_rows(name: str, width: int) -> int:
     return int(max(1, min(cap, pixels // max(width, 1))))
 
 
+#: The passes a render writes when the view layer has them, in writing order (View Layer > Passes:
+#: Z gives Depth, Emission gives Emit and Volume, Object Index gives IndexOB).
+PASSES = ("Depth", "Emit", "Volume", "IndexOB", "Combined")
+
+
 class RenderCancelled(Exception):
     """Esc during a render (`RenderEngine.test_break`)."""
 
 
 def render_depsgraph(depsgraph, width: int, height: int, *, rect=None, engine=None, order: str = "mpvo",
-                     surfaces: bool = True, depth: bool = False):
+                     surfaces: bool = True, depth: bool = False, view_name: str = "", extra: dict | None = None):
     """The bivar image of the scene camera's view: (h, w, 4) float32 of `rect` (default all), row 0 at the top.
 
     Each volume is drawn in full-width bands sized to take about
@@ -171,9 +266,18 @@ def render_depsgraph(depsgraph, width: int, height: int, *, rect=None, engine=No
     opaque objects end the rays. With `depth`, (image, depth): the Depth
     pass, (h, w) view depth (`gpu_pass.mean_depth`: the alpha-weighted mean
     of the segments' middles; `gpu_pass.BACKGROUND_DEPTH` where the alpha is
-    below 1/255).
+    below 1/255), with the scene's opaque surfaces counted as a last, opaque
+    segment (`combined_depth`). `view_name`: a stereo or multiview view
+    (`camera_matrices`). `extra`, a dict, receives the other passes
+    (`PASSES`): "Volume" (the volumes alone, premultiplied RGBA, no World)
+    and "IndexOB" (the Pass Index of the nearest volume a pixel sees).
+
+    Per view layer (Blender's flags): a volume in a holdout collection (or an
+    object set to holdout) cuts its coverage out of everything behind it and
+    of the World, adding no colour; an indirect-only one is not seen by the
+    camera, which is all bivar draws, so it is left out.
     """
-    from .gpu_pass import mean_depth
+    from .gpu_pass import DEPTH_ALPHA_MIN
     from ..plan import FrameStats
     scene = depsgraph.scene
     cam = settings_scene(scene).camera
@@ -182,10 +286,16 @@ def render_depsgraph(depsgraph, width: int, height: int, *, rect=None, engine=No
     cam_eval = cam.evaluated_get(depsgraph)
     rect = tuple(rect) if rect is not None else (0, 0, width, height)
     x0, y0, w, h = rect
-    view = camera_view(cam_eval, depsgraph, width, height)
-    found = volumes.far_to_near(volumes.instances(depsgraph), view)
+    view = camera_view(cam_eval, depsgraph, width, height, engine=engine, view_name=view_name)
+    from .compositing import companion_draws
+    # A composite's companion adds nothing when its scene renders the volumes itself (never twice).
+    found = volumes.far_to_near(volumes.instances(depsgraph), view) if companion_draws(scene) else []
+    layer = depsgraph.view_layer
+    found = [v for v in found if not v.original.indirect_only_get(view_layer=layer)]
+    holdout = [bool(getattr(v.original, "is_holdout", False) or v.original.holdout_get(view_layer=layer))
+               for v in found]
     if found and surfaces:
-        view = with_surfaces(view, depsgraph, cam_eval)
+        view = with_surfaces(view, depsgraph, cam_eval, engine=engine, view_name=view_name)
     images, depths = [], []
     for k, volume in enumerate(found):
         tf = evaluated_tf(volume.evaluated, volume.original)
@@ -224,13 +334,51 @@ def render_depsgraph(depsgraph, width: int, height: int, *, rect=None, engine=No
                        frame_ms=1e3 * (time.perf_counter() - clock), where="render")
         images.append(image)
         depths.append(weighted)
-    out = volumes.composite(images) if images else np.zeros((h, w, 4), np.float32)
+    if any(holdout):
+        # Back to front: a holdout volume adds no colour and hides what is behind it by its alpha.
+        out, cover = np.zeros((h, w, 4), np.float32), np.zeros((h, w, 1), np.float32)
+        for image, hold in zip(images, holdout):
+            a = image[..., 3:4]
+            out = (0.0 if hold else image) + (1.0 - a) * out
+            cover = a + (1.0 - a) * cover
+    else:
+        out = volumes.composite(images) if images else np.zeros((h, w, 4), np.float32)
+        cover = out[..., 3:4]
+    if extra is not None:
+        extra["Volume"] = out.copy()
+        index = np.zeros((h, w), np.float32)
+        for volume, image in zip(found, images):   # far to near: the nearest seen volume wins
+            index[image[..., 3] >= DEPTH_ALPHA_MIN] = volume.original.pass_index
+        extra["IndexOB"] = index
     if not scene.render.film_transparent:
-        out[..., :3] += (1.0 - out[..., 3:4]) * world_background(scene.world)
-        out[..., 3] = 1.0
+        out[..., :3] += (1.0 - cover) * world_background(scene.world)
+        out[..., 3:4] += 1.0 - cover   # 1, less what holdouts cut out
     if depth:
-        return out, mean_depth(volumes.composite(depths) if depths else np.zeros((h, w, 4), np.float32))
+        weighted = volumes.composite(depths) if depths else np.zeros((h, w, 4), np.float32)
+        return out, combined_depth(weighted, view, rect)
     return out
+
+
+def combined_depth(weighted, view, rect):
+    """The Depth pass of a rect: the volume's alpha-weighted mean view depth (`gpu_pass.mean_depth`) with
+    the scene's opaque surface as a last segment of the weight the volume lets through.
+
+    sum T_k a_k z_k + T z_surface over sum T_k a_k + T (T the transmittance
+    left at the surface): the surface's own depth where no volume covers
+    it, the volume's where the volume is opaque. Where neither is seen
+    (alpha below 1/255, no surface): `gpu_pass.BACKGROUND_DEPTH`.
+    """
+    from .gpu_pass import mean_depth
+    from .surfaces import DEPTH_SCALE
+    if view.scene_depth is None:
+        return mean_depth(weighted)
+    x0, y0, w, h = rect
+    stored = view.scene_depth[y0:y0 + h, x0:x0 + w][::-1]            # rows from the top, as the image
+    hit = stored < 1.0
+    surface = stored.astype(np.float64) * (DEPTH_SCALE * view.view_range[1])
+    left = 1.0 - weighted[..., 3].astype(np.float64)
+    z = np.where(hit, (weighted[..., 0] + left * surface) / np.maximum(weighted[..., 3] + left, 1e-30), 0.0)
+    return np.where(hit, z, mean_depth(weighted)).astype(np.float32)
 
 
 def evaluated_tf(obj_eval, original):
@@ -255,39 +403,80 @@ class BivarRenderEngine(bpy.types.RenderEngine):
         super().__init__(*args, **kwargs)
 
     def render(self, depsgraph):
+        """One view layer (Blender calls this once per enabled layer), every view of it (stereo, multiview).
+
+        A cancel (Esc: ``test_break``; Ctrl-C: KeyboardInterrupt) is checked
+        before each band and before each pass is written. The result is then
+        closed with a plain ``end_result``, never ``end_result(cancel=True)``,
+        which crashed Blender (SIGSEGV) when the result had been written to,
+        and an error is reported: Blender then neither saves the image
+        (``write_still``, ``-f``) nor goes on with an animation.
+        """
         from .gpu_pass import GPUUnavailableError
         scene = depsgraph.scene
         width, height = self.resolution_x, self.resolution_y   # the resolution percentage applied
         clock = time.perf_counter()
         # With a Render Region Blender hands out a result of the region's size (Crop or not).
-        result = self.begin_result(0, 0, width, height)
-        rect = region_rect(settings_scene(scene).render, width, height, (result.resolution_x, result.resolution_y))
-        depth = "Depth" in result.layers[0].passes
+        # Named after this layer: its passes are this layer's, not the first layer's.
+        result = self.begin_result(0, 0, width, height, layer=depsgraph.view_layer.name)
         try:
-            image = render_depsgraph(depsgraph, width, height, rect=rect, engine=self, depth=depth)
+            self._render_views(depsgraph, result, width, height)
         except RenderCancelled:
-            self.end_result(result, cancel=True)
-            self.update_stats("bivar", "cancelled")
-            return
+            self._cancelled("Esc")
+        except KeyboardInterrupt:
+            self._cancelled("interrupted")
         except BivarError as error:   # GPUUnavailableError's message names bivar itself
-            self.end_result(result, cancel=True)
             self._fail(str(error) if isinstance(error, GPUUnavailableError) else f"bivar: {error}")
-            return
-        except BaseException:
-            self.end_result(result, cancel=True)   # never leave Blender a result half open
-            raise
-        passes = result.layers[0].passes
-        if depth:
-            image, z = image
-            passes["Depth"].rect.foreach_set(np.ascontiguousarray(z[::-1]).ravel())
-        passes["Combined"].rect.foreach_set(np.ascontiguousarray(image[::-1]).ravel())
-        self.end_result(result)
-        self.update_stats("bivar", f"{1e3 * (time.perf_counter() - clock):.0f} ms")
+        else:
+            self.update_stats("bivar", f"{1e3 * (time.perf_counter() - clock):.0f} ms")
+            source = settings_scene(scene)
+            for message in render_warnings(scene, source.camera, source) + see_through_warnings(depsgraph):
+                self.report({"WARNING"}, message)
+        finally:
+            self.end_result(result)   # never cancel=True (see above); never left open
+
+    def _render_views(self, depsgraph, result, width, height):
+        """Draw each view of `result` (one unless stereo/multiview) and write its passes."""
+        scene = depsgraph.scene
+        rect = region_rect(settings_scene(scene).render, width, height, (result.resolution_x, result.resolution_y))
+        layer = result.layers[0]
+        names = [view.name for view in result.views] or [""]
+        depth = layer.passes.find_by_name("Depth", names[0]) is not None
+        for name in names:
+            if name:
+                self.active_view_set(name)   # camera_model_matrix and camera_shift_x follow the view
+            extra = {}
+            image = render_depsgraph(depsgraph, width, height, rect=rect, engine=self, depth=depth,
+                                     view_name=name, extra=extra)
+            if depth:
+                image, extra["Depth"] = image
+            extra["Emit"] = extra["Volume"][..., :3]
+            extra["Combined"] = image
+            for pass_name in PASSES:   # Combined last: a cancel before it leaves no finished image
+                target = layer.passes.find_by_name(pass_name, name)
+                if target is not None:
+                    self._check_break()
+                    target.rect.foreach_set(np.ascontiguousarray(extra[pass_name][::-1]).ravel())
+
+    def _check_break(self):
+        if self.test_break():
+            raise RenderCancelled()
+
+    def _cancelled(self, how: str):
+        self.update_stats("bivar", "cancelled")
+        # An error report is what makes Blender skip saving the image and stop an
+        # animation; Esc has already set that flag, Ctrl-C in a script has not.
+        self.report({"ERROR"}, f"bivar: render cancelled ({how}); no image saved")
 
     def update_render_passes(self, scene=None, renderlayer=None):
         self.register_pass(scene, renderlayer, "Combined", 4, "RGBA", "COLOR")
         if renderlayer.use_pass_z:
             self.register_pass(scene, renderlayer, "Depth", 1, "Z", "VALUE")
+        if renderlayer.use_pass_emit:
+            self.register_pass(scene, renderlayer, "Emit", 3, "RGB", "COLOR")
+            self.register_pass(scene, renderlayer, "Volume", 4, "RGBA", "COLOR")
+        if renderlayer.use_pass_object_index:
+            self.register_pass(scene, renderlayer, "IndexOB", 1, "X", "VALUE")
 
     def _fail(self, message):
         self.report({"ERROR"}, message)

@@ -14,8 +14,13 @@ rows (`View.clip_rows`) let the pass's fragment stage turn it back into the
 ray parameter exactly as it does the viewport's window depth (with the
 map (1, 0): `View.depth_map`).
 
-Transparent and alpha-blended materials count as opaque: the engine does
-not evaluate materials.
+See-through materials (`see_through`: a Principled BSDF with transmission or
+alpha below 1, a Glass, Refraction or Transparent BSDF in the material,
+Eevee's Blended render method) do not end the rays: their
+triangles are left out, so the volume behind a glass pane is drawn, not
+deleted. It is drawn over the pane, neither refracted nor tinted (the engine
+does not shade materials); `see_through_objects` names them so the render
+can say so.
 """
 from __future__ import annotations
 
@@ -50,14 +55,78 @@ def _shader():
     return shader
 
 
+#: Shader nodes that let light through a surface.
+SEE_THROUGH_NODES = {"ShaderNodeBsdfGlass": "glass", "ShaderNodeBsdfRefraction": "refraction",
+                     "ShaderNodeBsdfTransparent": "transparent BSDF"}
+
+
+def see_through(material):
+    """Why light passes through `material` ("transmission", "alpha 0.5", ...), or None when opaque.
+
+    Conservative: a linked Transmission or Alpha input counts as see-through.
+    """
+    if material is None:
+        return None
+    # Eevee's render method (4.2+; the legacy blend_method reads HASHED for every default material).
+    if getattr(material, "surface_render_method", None) == "BLENDED":
+        return "Eevee blended render method"
+    tree = material.node_tree   # (use_nodes is deprecated in 5.x; a switched-off tree still counts)
+    if tree is None:
+        return None
+    for node in tree.nodes:
+        if node.mute:
+            continue
+        if node.bl_idname in SEE_THROUGH_NODES:
+            return SEE_THROUGH_NODES[node.bl_idname]
+        if node.bl_idname == "ShaderNodeBsdfPrincipled":
+            for name, label in (("Transmission Weight", "transmission"), ("Transmission", "transmission")):
+                socket = node.inputs.get(name)
+                if socket is not None and (socket.is_linked or socket.default_value > 0.0):
+                    return label
+            alpha = node.inputs.get("Alpha")
+            if alpha is not None and (alpha.is_linked or alpha.default_value < 1.0):
+                return "alpha" if alpha.is_linked else f"alpha {alpha.default_value:.3g}"
+    return None
+
+
+def _see_through_slots(obj) -> dict:
+    """{material index: reason} of the object's see-through material slots."""
+    return {k: why for k, slot in enumerate(getattr(obj, "material_slots", ()))
+            if (why := see_through(slot.material)) is not None}
+
+
+def see_through_objects(depsgraph, is_volume) -> list:
+    """[(object name, material name, reason)] of the camera-visible surfaces whose material lets light through."""
+    found, seen = [], set()
+    for inst in depsgraph.object_instances:
+        obj = inst.object
+        if obj.type not in SURFACE_TYPES or is_volume(obj.original) or obj.original.name in seen:
+            continue
+        if not getattr(obj, "visible_camera", True):
+            continue
+        seen.add(obj.original.name)
+        for index, why in _see_through_slots(obj).items():
+            found.append((obj.original.name, obj.material_slots[index].name, why))
+    return found
+
+
 def _triangles(obj):
-    """(points (n, 3) float64 in the object's frame, triangles (m, 3) int32) of an evaluated object."""
+    """(points (n, 3) float64 in the object's frame, triangles (m, 3) int32) of an evaluated object,
+    without the triangles of see-through materials."""
     mesh, temporary = (obj.data, False) if obj.type == "MESH" else (obj.to_mesh(), True)
     try:
         if mesh is None or not len(mesh.polygons):
             return None
         tris = np.empty(3 * len(mesh.loop_triangles), np.int32)
         mesh.loop_triangles.foreach_get("vertices", tris)
+        clear = _see_through_slots(obj)
+        if clear:
+            index = np.empty(len(mesh.loop_triangles), np.int32)
+            mesh.loop_triangles.foreach_get("material_index", index)
+            opaque = ~np.isin(index, list(clear))
+            tris = tris.reshape(-1, 3)[opaque].reshape(-1)
+            if not len(tris):
+                return None
         points = np.empty(3 * len(mesh.vertices), np.float32)
         mesh.vertices.foreach_get("co", points)
         return points.reshape(-1, 3).astype(np.float64), tris.reshape(-1, 3)

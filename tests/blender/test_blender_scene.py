@@ -76,19 +76,35 @@ def test_timed_bands_give_the_same_pixels_and_progress_per_band(scene_renders):
 
 
 def test_depth_pass_is_the_alpha_weighted_depth(scene_renders):
-    """The Depth pass through F12 and the compositor: the volume's alpha-weighted mean view depth
-    of its segments' middles (rays ending at the cubes); Blender's 1e10 where alpha < 1/255."""
+    """The Depth pass through F12 and the compositor: the alpha-weighted mean view depth of the
+    volume's segments' middles (rays ending at the cubes) with the cube a ray ends on as a last,
+    opaque segment: A z_volume + (1 - A) z_cube (A the volume's alpha); the cube's depth where no
+    volume is in front of it; Blender's 1e10 where neither is seen."""
     out, info = scene_renders
     mesh, tf = load_world_mesh(out / "world_mesh.npz"), parse_transfer_function(info["tf"])
     camera = camera_from_dict(info["camera"])
     origins, directions = camera.rays()
     hit = first_hits(origins, directions, info["cubes"]["front"] + info["cubes"]["inside"])
-    _, expected = clipped_reference(mesh, tf, camera, end=hit, depth_along=directions @ np.asarray(info["forward"]))
+    along = directions @ np.asarray(info["forward"])
+    image, volume_depth = clipped_reference(mesh, tf, camera, end=hit, depth_along=along)
+    alpha = image[..., 3].astype(np.float64)
+    surface = (hit * along).reshape(alpha.shape)
+    on_surface = np.isfinite(surface)
+    expected = np.where(on_surface, alpha * np.nan_to_num(volume_depth) + (1.0 - alpha) * np.where(on_surface, surface, 0.0),
+                        volume_depth)
     depth = np.load(out / "depth_pass.npy")
     seen = np.isfinite(expected)
+    assert on_surface.mean() > 0.1 and (on_surface & (alpha < 1e-3)).any()   # bare cube pixels too
     assert seen.mean() > 0.2 and np.all(depth[~seen] > 1e9)
     # Pixels on the alpha threshold may fall either side; the rest agree to float32.
+    sure = np.ones(camera.n_rays, bool)   # rays not within 1e-4 of a cube's size of its edges
+    for key in ("front", "inside"):
+        small = first_hits(origins, directions, _scaled(info["cubes"][key], 1 - 1e-4))
+        large = first_hits(origins, directions, _scaled(info["cubes"][key], 1 + 1e-4))
+        sure &= np.isinf(small) == np.isinf(large)
+    sure = sure.reshape(alpha.shape)
     close = np.abs(depth - np.where(seen, expected, 1e10)) <= 1e-4 * np.where(seen, expected, 1e10)
+    close = close[sure]
     assert close.mean() > 0.99, np.abs(depth[seen] - expected[seen]).max()
     spread = np.ptp(expected[seen])
     assert spread > 0.5   # a real depth image, not a constant

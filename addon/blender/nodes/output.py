@@ -16,8 +16,9 @@ class BivarOutputNode(BivarNode, bpy.types.Node):
     bl_label = "Transfer Function Output"
 
     unit_distance: FloatProperty(name="Unit Distance", default=1.0, min=1e-30, update=changed,
-                                 description="Distance (object units) over which an opacity of 1 "
-                                             "gives an optical depth of 1")
+                                 description="World distance over which an opacity of 1 gives an optical "
+                                             "depth of 1 (as Cycles' volume density: scaling the object up "
+                                             "makes it denser; scale this with it to keep its look)")
     emission: EnumProperty(name="Emission", items=EMISSION, default="weighted", update=changed)
     ambient: FloatProperty(name="Ambient", default=1.0, min=0.0, update=changed)
     diffuse: FloatProperty(name="Diffuse", default=0.0, min=0.0, update=changed)
