@@ -36,12 +36,15 @@ def _arrays_for(path: str):
     return _scan_cache[key]
 
 
-def default_tree(name, mesh):
-    """A starter transfer function: a box over the upper half of s, a 1D ramp, shading."""
+def default_tree(name, mesh, s_range=None, g_max=None):
+    """A starter transfer function: a box over the upper half of s, a 1D ramp, shading.
+
+    `s_range` and `g_max` (a time series' ranges over all steps) replace the mesh's own.
+    """
     from ..core.transfer import FORMAT
     from .nodes.convert import dict_to_tree, f32
-    s_lo, s_hi = float(mesh.scalar.min()), float(mesh.scalar.max())
-    g_hi = float(mesh.gmag.max()) or 1.0
+    s_lo, s_hi = s_range if s_range is not None else (float(mesh.scalar.min()), float(mesh.scalar.max()))
+    g_hi = (float(mesh.gmag.max()) if g_max is None else float(g_max)) or 1.0
     mid = s_lo + 0.5 * (s_hi - s_lo)
     doc = {"format": FORMAT, "unit_distance": f32(max(mesh.bbox_diagonal, 1e-30) / 10.0),
            "emission": "weighted",

@@ -320,7 +320,15 @@ def import_series(context, path: str, *, scalar=None, gmag=None, drop_nonfinite=
     first = series.mesh(0)
     stem = os.path.basename(path).split("%")[0].split("*")[0].rstrip("_-.") or "series"
     name = os.path.splitext(stem)[0] or "series"
-    obj = create_volume_object(context, first, name, source=path, new_tree=new_tree)
+    # The starter transfer function spans the ranges over all steps: the same widgets at every step.
+    from .ops_import import default_tree
+    tree = default_tree(f"{name} TF", first, s_range=ranges.s, g_max=ranges.g[1]) if new_tree else None
+    try:
+        obj = create_volume_object(context, first, name, source=path, tree=tree, new_tree=False)
+    except Exception:
+        if tree is not None:
+            bpy.data.node_groups.remove(tree)
+        raise
     settings = obj.data.bivar_series
     settings.is_series = True
     settings.source = bpy.path.relpath(path) if bpy.data.filepath else path

@@ -35,6 +35,10 @@ def test_one_object_whose_step_follows_the_frame(series_sessions):
     assert obj["objects"] == 1 and obj["n_steps"] == 3 and obj["times"] == list(ss.TIMES)
     assert obj["source"] == "//series.pvd"
     np.testing.assert_allclose(obj["histogram_s_range"], (ss.s_range(0)[0], ss.s_range(1.25)[1]), rtol=1e-6)
+    # The starter box spans the upper half of s over all steps, its g range to the largest g of any step.
+    s_lo, s_hi = ss.s_range(0)[0], ss.s_range(1.25)[1]
+    np.testing.assert_allclose(first["starter_box"]["s"], (s_lo + 0.5 * (s_hi - s_lo), s_hi), rtol=1e-6)
+    np.testing.assert_allclose(first["starter_box"]["g"], (0.0, ss.g_value(1.25)), rtol=1e-6)
     expected = {"1": 0, "2": 1, "3": 2, "7": 2, "0": 0, "-5": 0}    # frame 1 shows step 0, the ends held
     for frame, step in expected.items():
         shown, matching, error = first["frames"][frame]
