@@ -21,12 +21,13 @@ def require_dask():
 
 
 def open_client(*, workers: int | None = None, scheduler: str | None = None, processes: bool = True,
-                threads_per_worker: int = 1, env: dict | None = None, dashboard: bool = False):
+                threads_per_worker: int = 1, env: dict | None = None):
     """A Dask client: on a new LocalCluster of ``workers`` processes, or on the running
     scheduler at ``scheduler`` (``tcp://host:8786``). The caller closes it (and its cluster).
 
-    ``env`` is set in each local worker process before it starts (``LP_NUM_THREADS``, say);
-    ``dashboard`` starts the scheduler's dashboard on a free port (needs bokeh).
+    ``env`` is set in each local worker process before it starts (``LP_NUM_THREADS``, say).
+    A local scheduler serves its HTTP pages (the dashboard, with bokeh) on a free port: a
+    fixed one would clash with every other cluster on the machine.
     """
     distributed = require_dask()
     if (workers is None) == (scheduler is None):
@@ -41,7 +42,7 @@ def open_client(*, workers: int | None = None, scheduler: str | None = None, pro
         raise BivarError(f"--workers {workers}: give a whole number of workers from 1 to 1,024")
     kwargs = {"env": dict(env)} if env and processes else {}
     cluster = distributed.LocalCluster(n_workers=workers, threads_per_worker=threads_per_worker,
-                                       processes=processes, dashboard_address=":0" if dashboard else None,
+                                       processes=processes, dashboard_address=":0",
                                        silence_logs=40, **kwargs)
     client = distributed.Client(cluster)
     client.bivar_own_cluster = cluster      # closed with the client by close_client
@@ -75,7 +76,10 @@ def close_client(client) -> None:
 
 
 def dashboard_link(client) -> str | None:
-    """The scheduler's dashboard address, when one is up."""
+    """The address of the Dask dashboard, when one is up (the scheduler has bokeh to draw it)."""
+    import importlib.util
+    if importlib.util.find_spec("bokeh") is None:
+        return None     # the scheduler's HTTP pages without bokeh only say it is missing
     try:
         if "dashboard" not in client.scheduler_info().get("services", {}):
             return None
@@ -84,10 +88,22 @@ def dashboard_link(client) -> str | None:
         return None
 
 
+def worker_count(text: str) -> int:
+    """``--workers K``: a whole number from 1 to 1,024 (checked before any file is read)."""
+    import argparse
+    try:
+        count = int(text)
+    except ValueError:
+        count = 0
+    if not 1 <= count <= 1024:
+        raise argparse.ArgumentTypeError(f"{text!r}: give a whole number of workers from 1 to 1,024")
+    return count
+
+
 def add_frame_arguments(parser) -> None:
     """``bivar render``'s --workers and --scheduler (`bivar.parallel.frames.cli_render_frames`)."""
     group = parser.add_mutually_exclusive_group()
-    group.add_argument("--workers", metavar="K",
+    group.add_argument("--workers", metavar="K", type=worker_count,
                        help="render the frames on K local worker processes (a Dask LocalCluster; the dask extra), "
                             "each reading the mesh once; the images equal the one-process run's bit for bit")
     group.add_argument("--scheduler", metavar="ADDRESS",

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import os
 import time
+import uuid
 from collections import OrderedDict
 from dataclasses import dataclass, field
 
@@ -237,9 +238,11 @@ def render_frames(client, jobs: list, settings: FrameSettings, *, meshes: dict |
     # One copy of each in-memory mesh per worker that needs it, moved by Dask, not one per task.
     sent = {name: client.scatter(mesh, broadcast=False, hash=False) for name, mesh in (meshes or {}).items()}
 
+    run = uuid.uuid4().hex[:12]    # keys of this run only: a key the scheduler still holds is its old result
+
     def submit(job: FrameJob, attempt: int):
         return client.submit(render_frame_task, job, settings, sent.get(job.source) if not isinstance(
-            job.source, MeshSource) else None, pure=False, key=f"bivar-frame-{job.frame}-try-{attempt}")
+            job.source, MeshSource) else None, pure=False, key=f"bivar-frame-{job.frame}-try-{attempt}-{run}")
 
     clock = time.perf_counter()
     attempts = {job.frame: 0 for job in jobs}
@@ -264,7 +267,7 @@ def render_frames(client, jobs: list, settings: FrameSettings, *, meshes: dict |
                 continue
             if on_frame is not None:
                 on_frame(records[job.frame], len(records), len(jobs))
-    except (TimeoutError, distributed.TimeoutError):
+    except TimeoutError:       # distributed.TimeoutError is the builtin
         for future, job in by_future.items():
             future.cancel()
             failed[job.frame] = f"not done after {timeout:g} s"
@@ -282,7 +285,7 @@ def run_frames(jobs: list, settings: FrameSettings, *, workers: int | None = Non
     ``on_start(client)`` is called once the client is up (to print its dashboard link, say).
     The local cluster is closed at the end, on success or not.
     """
-    client = open_client(workers=workers, scheduler=scheduler, env=env, dashboard=on_start is not None)
+    client = open_client(workers=workers, scheduler=scheduler, env=env)
     try:
         if on_start is not None:
             on_start(client)
@@ -342,14 +345,7 @@ def cli_render_frames(args, tf, camera, *, n_frames: int, degrees: float, frame_
 
     if args.reference:
         raise BivarError("--reference compares one image in this process: use it without --workers/--scheduler")
-    workers = None
-    if args.workers is not None:
-        try:
-            workers = int(args.workers)
-        except ValueError:
-            workers = 0
-        if not 1 <= workers <= 1024:
-            raise BivarError(f"--workers {args.workers!r}: give a whole number of workers from 1 to 1,024")
+    workers = args.workers          # checked by the parser (bivar.parallel.worker_count)
     out = Path(args.out)
     times = None
     if steps is not None:

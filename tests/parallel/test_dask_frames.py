@@ -79,7 +79,9 @@ def test_cli_turntable_on_two_workers_equals_one_process_bit_for_bit(tmp_path, b
 def test_cli_workers_and_scheduler_are_checked_in_one_line(tmp_path):
     common = ["render", LOX, "--tf", TF, "--camera", CAMERA, "--backend", "cpu", "--out", "x_#.npy", "--frames", "2"]
     status, _, err = bivar(*common, "--workers", "zero", cwd=tmp_path)
-    assert status == 2 and err.strip().splitlines()[-1].startswith("bivar: error: --workers 'zero'")
+    assert status == 2 and err.strip().splitlines() == [
+        "bivar: error: argument --workers: 'zero': give a whole number of workers from 1 to 1,024 "
+        "(see bivar render --help)"]
     status, _, err = bivar(*common, "--workers", "2", "--scheduler", "tcp://127.0.0.1:1", cwd=tmp_path)
     assert status == 2 and "not allowed with argument" in err
     status, _, err = bivar(*common, "--scheduler", "tcp://127.0.0.1:1", cwd=tmp_path)
