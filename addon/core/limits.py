@@ -13,14 +13,17 @@ Two kinds of refusal, both before the work starts:
   from the mesh, a mesh whose gradient overflowed. Where such input went
   through before, the image came out with inf or NaN pixels, or blank.
 
-The estimates are deliberately simple (per-segment and per-pixel counts times
-bytes or seconds measured on the CPU reference); they are meant to catch the
-inputs that are off by orders of magnitude, not to predict a render's time.
+The memory estimates are deliberately simple (per-segment and per-pixel counts
+times bytes); they catch the inputs that are off by orders of magnitude. Time
+is bounded below the same way (`check_segment_cost`, for any caller of the
+integrator), and a CPU render's time is estimated by timing samples of its
+segments (`check_sampled_time`): within 3x of the time it takes.
 """
 from __future__ import annotations
 
 import math
 import os
+import time
 
 import numpy as np
 
@@ -43,14 +46,27 @@ BYTES_PER_PIECE_WIDGET = 200
 BYTES_PER_PART = 160
 # Bytes the GL pass holds per pixel (RGBA32F target, the read-back copy, the flipped image).
 GL_BYTES_PER_PIXEL = 64
-# Seconds per (piece, widget) unit of the analytic CPU integrator and per
-# (part, widget) unit of approx mode: the fastest measured on the Blunt Fin
-# (2e-7 .. 4e-6 s per unit), so that the estimate refuses only what is far out.
-SECONDS_PER_PIECE_WIDGET = 2e-7
-SECONDS_PER_PART = 1e-7
-# Pieces whose colour needs quadrature (Gaussian or sine profiles with paper emission, or
-# overlapping widgets): 1e-5 .. 4e-5 s per (piece, widget) measured.
-SECONDS_PER_QUADRATURE_UNIT = 5e-6
+# Seconds per (piece, widget) unit of the analytic CPU integrator and per (part or
+# knot, widget) unit of approx and 1d mode, at the least: below the fastest
+# measured (7e-8 .. 8e-7 s per unit analytic on a 2-core machine, whether pieces
+# need quadrature or not), so that `check_segment_cost` refuses only what surely is
+# over the limit; a render's estimate times a sample instead (`check_sampled_time`).
+SECONDS_PER_PIECE_WIDGET = 3e-8
+SECONDS_PER_PART = 1e-8
+# Items timed to estimate an integration (`check_sampled_time`).
+SAMPLE_FIRST = 32
+SAMPLE_ITEMS = 512
+SAMPLE_SECONDS = 0.1
+SAMPLE_SHARE = 20
+# The render's batches (up to millions of pieces) take longer per segment than a
+# sample that stays in cache: 1.1x to 2.6x measured over the scenes of
+# tests/core/test_cost_estimate.py.
+SAMPLE_TO_BATCH = 1.6
+#: Integrations of at most this many segments are not sampled (they are over in well under a second
+#: unless one segment is enormous, which check_segment_cost's memory bound catches).
+SAMPLE_FROM = 1000
+# Shading and compositing a segment after its integration (measured 3e-7 .. 6e-7 s).
+SECONDS_PER_SHADED_SEGMENT = 5e-7
 
 # Largest magnitudes a backend computes with (with room for sums and squares).
 FLOAT_LIMITS = {"cpu": 1e100, "gl": 1e30}
@@ -171,21 +187,77 @@ def check_segment_cost(tf, mode: str, n_parts: int, cost: np.ndarray) -> None:
         return
     worst, total = float(cost.max()), float(cost.sum())
     per_unit = BYTES_PER_PART if mode != "analytic" else BYTES_PER_PIECE_WIDGET
-    advice = {"approx": "use fewer parts per segment (--segments)",
-              "1d": "use fewer knots",
-              "analytic": "use fewer widgets, wider band periods, or --mode approx"}[mode]
+    advice = segment_advice(mode)
     check_memory(worst * per_unit, f"one segment in {mode} mode ({worst:.3g} pieces x widgets)", advice)
-    seconds = total * (SECONDS_PER_PART if mode != "analytic" else
-                       SECONDS_PER_QUADRATURE_UNIT if may_need_quadrature(tf) else SECONDS_PER_PIECE_WIDGET)
-    check_time(seconds, f"integrating {len(cost):,} segments in {mode} mode ({total:.3g} pieces x widgets)", advice)
+    check_time(total * (SECONDS_PER_PART if mode != "analytic" else SECONDS_PER_PIECE_WIDGET),
+               integration_what(len(cost), mode, total), advice)
 
 
-def may_need_quadrature(tf) -> bool:
-    """Whether some piece's colour may need quadrature (``integrate._analytic``'s last branch):
-    a Gaussian or sine profile with paper emission, or several lit widgets that can overlap."""
-    lit = [w for w in tf.widgets if w.opacity > 0]
-    curved = any(w.kind in ("gaussian", "sine_bands") for w in lit)
-    return curved and (tf.emission == "paper" or len(lit) > 1)
+def integration_what(n_segments: int, mode: str, units: float) -> str:
+    return f"integrating {n_segments:,} segments in {mode} mode ({units:.3g} pieces x widgets)"
+
+
+def segment_advice(mode: str) -> str:
+    return {"approx": "use fewer parts per segment (--segments)", "1d": "use fewer knots",
+            "analytic": "use fewer widgets, wider band periods, or --mode approx"}[mode]
+
+
+def check_sampled_time(run, n: int, what: str, advice: str, *, per_item: float = 0.0, calls: int = 1,
+                       seconds_so_far: float = 0.0) -> float:
+    """Estimate how long ``run(index)`` takes on all ``n`` items, in ``calls`` calls, from random
+    samples of them, and refuse (CostError) when that, plus ``seconds_so_far`` and ``per_item``
+    seconds per item, is over `time_limit_seconds`. Returns the estimate.
+
+    The unit counts of `segment_costs` bound memory but not time: the analytic integrator's cost
+    per unit varies 10x with how many pieces need quadrature and how deep it refines, which only
+    running it shows; the samples measure that and this machine's speed and load at once. Samples
+    double from `SAMPLE_FIRST` items (the first refuses what is over 10x the limit before more
+    runs) until one took `SAMPLE_SECONDS` over at least `SAMPLE_ITEMS` items (the mean of costs
+    that vary 10x, timings long enough for a busy machine's scheduler), or they reach
+    1/`SAMPLE_SHARE` of the items (the work they repeat). A line through (sample size, seconds)
+    separates a call's fixed cost (numpy's overhead per step of the adaptive quadrature, tens of
+    milliseconds) from the cost per item. Up to `SAMPLE_FROM` items nothing is sampled (the
+    estimate is then ``seconds_so_far`` plus ``per_item`` each).
+    """
+    if n <= SAMPLE_FROM:
+        return seconds_so_far + per_item * n
+    order = np.random.default_rng(0).permutation(n)
+    limit, budget = time_limit_seconds(), max(SAMPLE_FIRST, n // SAMPLE_SHARE)
+    sizes, times, done = [], [], 0
+    while done < budget:
+        size = min(SAMPLE_FIRST << len(sizes), budget - done)
+        times.append(_timed(run, np.sort(order[done:done + size])))
+        sizes.append(size)
+        done += size
+        fixed, each = _line(sizes, times)
+        estimate = seconds_so_far + fixed * calls + (SAMPLE_TO_BATCH * each + per_item) * n
+        if size >= SAMPLE_ITEMS and times[-1] >= SAMPLE_SECONDS:
+            break
+        check_time_over(estimate, 10.0 * limit, what, advice)
+    check_time_over(estimate, limit, what, advice)
+    return estimate
+
+
+def _line(sizes, seconds) -> tuple:
+    """(fixed seconds per call, seconds per item) of samples: a least-squares line where its slope is
+    positive, else all of it per item (an upper bound)."""
+    if len(sizes) >= 3:
+        slope, intercept = np.polyfit(np.asarray(sizes, float), np.asarray(seconds, float), 1)
+        if slope > 0 and intercept >= 0:
+            return float(intercept), float(slope)
+    return 0.0, seconds[-1] / sizes[-1]
+
+
+def _timed(run, index) -> float:
+    clock = time.perf_counter()
+    run(index)
+    return time.perf_counter() - clock
+
+
+def check_time_over(seconds: float, allowed: float, what: str, advice: str) -> None:
+    """`check_time` where ``seconds`` exceeds ``allowed`` (a multiple of the limit, for a first guess)."""
+    if not seconds <= allowed:
+        check_time(seconds, what, advice)
 
 
 def check_trace_cost(n_candidates: int) -> None:

@@ -15,7 +15,8 @@ import numpy as np
 from .camera import Camera
 from .errors import NumericRangeError
 from .integrate import MODES, composite_front_to_back, integrate_segments
-from .limits import check_image_cost, check_ranges, check_segment_cost, check_segments_memory, segment_costs
+from .limits import (SECONDS_PER_SHADED_SEGMENT, check_image_cost, check_ranges, check_sampled_time,
+                     check_segment_cost, check_segments_memory, integration_what, segment_advice, segment_costs)
 from .mesh import TetMesh
 from .raycast import TetInterpolator, trace_camera
 from .transfer import TransferFunction, visible_cells
@@ -29,6 +30,8 @@ class RenderStats:
     cells_drawn: int = 0
     segments: int = 0
     seconds: dict = field(default_factory=dict)
+    #: The whole render's time as estimated before the integration (`bivar.core.limits.check_sampled_time`).
+    estimated_seconds: float = 0.0
 
     @property
     def cells_culled(self) -> int:
@@ -112,7 +115,7 @@ def render_cpu(mesh: TetMesh, tf: TransferFunction, camera: Camera, *, mode: str
     if mode not in MODES:
         raise ValueError(f"unknown mode {mode!r}; expected one of {', '.join(MODES)}")
     stats = stats if stats is not None else RenderStats()
-    clock = time.perf_counter()
+    clock = start = time.perf_counter()
 
     keep = visible_cells(mesh, tf, mode)
     check_image_cost(camera.width, camera.height, "cpu")
@@ -147,8 +150,16 @@ def render_cpu(mesh: TetMesh, tf: TransferFunction, camera: Camera, *, mode: str
         o, d = origins[segments.ray[part]], directions[segments.ray[part]]
         s_f[part], g_f[part], _ = interpolate(segments.tet[part], o + segments.l_in[part, None] * d)
         s_b[part], g_b[part], _ = interpolate(segments.tet[part], o + segments.l_out[part, None] * d)
-    check_segment_cost(tf, mode, n_parts, segment_costs(tf, mode, n_parts, s_f, s_b, g_f, g_b))
-    stats.seconds["integrate"] = time.perf_counter() - clock     # interpolation counts as integration
+    cost = segment_costs(tf, mode, n_parts, s_f, s_b, g_f, g_b)
+    check_segment_cost(tf, mode, n_parts, cost)
+    # The whole render's time: what it took so far, the integration from a timed sample of the
+    # segments, their shading and compositing (refused here when over the limit).
+    lengths = segments.length
+    stats.estimated_seconds = check_sampled_time(
+        lambda i: integrate_segments(tf, lengths[i], s_f[i], g_f[i], s_b[i], g_b[i], mode=mode, n_parts=n_parts),
+        len(segments), integration_what(len(segments), mode, float(cost.sum())), segment_advice(mode),
+        per_item=SECONDS_PER_SHADED_SEGMENT, calls=len(batches), seconds_so_far=time.perf_counter() - start)
+    stats.seconds["integrate"] = time.perf_counter() - clock     # interpolation (and the sample) count here
     stats.seconds["composite"] = 0.0
 
     color = np.zeros((camera.n_rays, 3))
