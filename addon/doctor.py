@@ -106,11 +106,15 @@ def cpu_report() -> dict:
     type (OPENBLAS_CORETYPE overrides).
     """
     umath = _numpy_umath()
-    model = platform.processor() or platform.machine()
+    model, flags = platform.processor() or platform.machine(), set()
     try:
         with open("/proc/cpuinfo", encoding="ascii", errors="replace") as cpuinfo:
-            model = next((line.split(":", 1)[1].strip() for line in cpuinfo
-                          if line.startswith("model name")), model)
+            for line in cpuinfo:
+                key, _, value = line.partition(":")
+                if key.strip() == "model name" and model == (platform.processor() or platform.machine()):
+                    model = value.strip()
+                elif key.strip() == "flags" and not flags:
+                    flags = set(value.split())
     except OSError:
         pass
     features = umath.__cpu_features__
@@ -122,7 +126,11 @@ def cpu_report() -> dict:
     return {"model": model, "numpy_baseline": list(umath.__cpu_baseline__),
             "numpy_dispatch": [name for name in umath.__cpu_dispatch__ if features.get(name)],
             "numpy_dispatch_off": [name for name in umath.__cpu_dispatch__ if not features.get(name)],
-            "avx512": bool(features.get("AVX512F")),
+            # numpy's AVX-512 kernels in use (numpy 2 keeps the CPU's own flag in __cpu_features__
+            # when NPY_DISABLE_CPU_FEATURES turns the kernels off), and what the CPU itself has
+            "avx512": any(features.get(name) and ("AVX512" in name or name == "X86_V4")
+                          for name in umath.__cpu_dispatch__),
+            "cpu_avx512": "avx512f" in flags if flags else bool(features.get("AVX512F")),
             "disabled": os.environ.get("NPY_DISABLE_CPU_FEATURES", ""),
             "blas": blas, "blas_coretype": os.environ.get("OPENBLAS_CORETYPE", "")}
 
@@ -242,7 +250,8 @@ def format_table(report: dict) -> str:
     gl, bl, cpu = report["gl"], report["blender"], report["cpu"]
     lines = [
         ("python / numpy", f"{report['python']} / {report['numpy']} on {report['platform']}, {report['cpus']} CPUs"),
-        ("CPU", f"{cpu['model']}; AVX-512 {'on' if cpu['avx512'] else 'off'}"
+        ("CPU", f"{cpu['model']}; AVX-512 {'present' if cpu['cpu_avx512'] else 'absent'}, numpy's AVX-512 "
+                f"kernels {'in use' if cpu['avx512'] else 'not used'}"
                 + (f" (NPY_DISABLE_CPU_FEATURES={cpu['disabled']})" if cpu["disabled"] else "")),
         ("numpy SIMD", " ".join(cpu["numpy_baseline"] + cpu["numpy_dispatch"])
                        + (f"; not used: {' '.join(cpu['numpy_dispatch_off'])}" if cpu["numpy_dispatch_off"] else "")),

@@ -57,9 +57,25 @@ def test_cpu_report_names_what_changes_float_results(monkeypatch):
     """The CPU, numpy's SIMD kernels and the BLAS: what a failure on another machine is read against."""
     cpu = doctor.cpu_report()
     assert cpu["model"] and cpu["numpy_baseline"] and cpu["blas"]
-    assert cpu["avx512"] == ("AVX512F" in cpu["numpy_dispatch"] or "X86_V4" in cpu["numpy_dispatch"])
+    assert cpu["avx512"] == any("AVX512" in name or name == "X86_V4" for name in cpu["numpy_dispatch"])
+    assert cpu["avx512"] <= cpu["cpu_avx512"]    # kernels in use only where the CPU has them
     # the switch that simulates a CPU without AVX-512 names only kernels numpy can dispatch to
     off = doctor.avx512_off().split()
     assert off and set(off) <= set(cpu["numpy_dispatch"] + cpu["numpy_dispatch_off"])
     monkeypatch.setenv("NPY_DISABLE_CPU_FEATURES", " ".join(off))
     assert doctor.cpu_report()["disabled"] == " ".join(off)
+
+
+def test_avx512_switch_turns_numpys_kernels_off():
+    """In a child process started with `avx512_off()`, numpy dispatches to no AVX-512 kernel."""
+    import os
+    import subprocess
+    import sys
+    env = dict(os.environ, NPY_DISABLE_CPU_FEATURES=doctor.avx512_off())
+    done = subprocess.run([sys.executable, "-c", "import json; from bivar import doctor; "
+                           "print(json.dumps(doctor.cpu_report()))"], env=env, capture_output=True, text=True,
+                          timeout=120)
+    assert done.returncode == 0, done.stderr
+    child = json.loads(done.stdout)
+    assert not child["avx512"] and child["disabled"] == doctor.avx512_off()
+    assert not any("AVX512" in name or name == "X86_V4" for name in child["numpy_dispatch"])
