@@ -29,8 +29,9 @@ from . import require_dask
 @dataclass
 class BrickReport:
     """What a brick-parallel frame did: per brick its cells, segments, seconds and the peak
-    of the memory numpy and Python allocated while it rendered (tracemalloc), and the
-    bytes the direct-send composite moved between workers."""
+    of the memory numpy and Python allocated while it rendered (tracemalloc, plus its
+    sub-mesh), and direct send's traffic with one brick per worker, pixels x 16 B x (k - 1)
+    (fewer bytes move where a worker holds several bricks)."""
 
     bricks: list
     seconds: float
