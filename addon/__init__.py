@@ -61,9 +61,9 @@ def object_settings_changed(self, context=None):
 
 
 #: The names `bivar.api` exports, reachable as ``bivar.<name>`` (loaded on first use).
-_API = ("BACKENDS", "MODES", "METHODS", "read", "TransferFunction", "Box", "Gaussian", "TriangleBands",
-        "SineBands", "Shading", "Transfer1D", "Camera", "starter_tf", "load_tf", "save_tf", "load_camera",
-        "save_camera", "render", "Renderer", "Image", "histogram", "BandWarning")
+_API = ("BACKENDS", "MODES", "METHODS", "read", "read_series", "TransferFunction", "Box", "Gaussian",
+        "TriangleBands", "SineBands", "Shading", "Transfer1D", "Camera", "starter_tf", "load_tf", "save_tf",
+        "load_camera", "save_camera", "render", "Renderer", "Image", "histogram", "BandWarning")
 
 
 def __getattr__(name):

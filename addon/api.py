@@ -37,9 +37,9 @@ from .core.mesh import TetMesh
 from .core.transfer import (BoxWidget, GaussianWidget, Shading, SineBandsWidget, Transfer1D, TransferFunction,
                             TriangleBandsWidget)
 
-__all__ = ["BACKENDS", "MODES", "METHODS", "read", "TransferFunction", "Box", "Gaussian", "TriangleBands",
-           "SineBands", "Shading", "Transfer1D", "Camera", "starter_tf", "load_tf", "save_tf", "load_camera",
-           "save_camera", "render", "Renderer", "Image", "histogram", "BandWarning"]
+__all__ = ["BACKENDS", "MODES", "METHODS", "read", "read_series", "TransferFunction", "Box", "Gaussian",
+           "TriangleBands", "SineBands", "Shading", "Transfer1D", "Camera", "starter_tf", "load_tf", "save_tf",
+           "load_camera", "save_camera", "render", "Renderer", "Image", "histogram", "BandWarning"]
 
 BACKENDS = ("gl", "cpu")
 MODES = ("analytic", "approx", "1d")
@@ -61,7 +61,7 @@ class BandWarning(UserWarning):
 
 
 def read(source, *, scalar: str | None = None, gmag: str | None = None, drop_nonfinite: bool = False,
-         hex_tets: int = 6) -> TetMesh:
+         hex_tets: int = 6, blocks=None, step: int | None = None, time: float | None = None) -> TetMesh:
     """A `TetMesh` from a mesh file, a pyvista dataset, a meshio mesh (or a `TetMesh`, returned as is).
 
     Files go through `bivar.io.readers.read_mesh` (bivar's own reader, else
@@ -70,8 +70,16 @@ def read(source, *, scalar: str | None = None, gmag: str | None = None, drop_non
     averaged to the points, the default scalar chosen the same way (the
     active scalars, then physical fields; the mesh's ``notes`` say what was
     picked). `scalar`, `gmag`, `drop_nonfinite` and `hex_tets` are those of
-    `grid_to_mesh`.
+    `grid_to_mesh`. A file may be a collection (.pvtu, .pvts, a .vtm whose
+    `blocks` are picked by name) or, with `step` (0-based) or `time` (the
+    nearest step), one step of a time series (`read_series`).
     """
+    if step is not None or time is not None:
+        if step is not None and time is not None:
+            raise BivarError("read: step and time both pick the step: give one of them")
+        series = read_series(source, scalar=scalar, gmag=gmag, drop_nonfinite=drop_nonfinite, hex_tets=hex_tets,
+                             blocks=blocks)
+        return series.mesh(series.check_step(step) if step is not None else series.step_at(time))
     if isinstance(source, TetMesh):
         if scalar is not None and scalar != source.scalar_name:
             raise BivarError(f"read: the mesh already holds {source.scalar_name!r} as its scalar; read the file "
@@ -87,9 +95,26 @@ def read(source, *, scalar: str | None = None, gmag: str | None = None, drop_non
         return grid_to_mesh(objects.meshio_grid(source), source="meshio mesh", **options)
     if isinstance(source, (str, bytes)) or hasattr(source, "__fspath__"):
         from .io.readers import read_mesh
-        return read_mesh(source, **options)
+        return read_mesh(source, blocks=blocks, **options)
     raise BivarError(f"read: give a mesh file's path, a pyvista dataset or a meshio mesh, not a "
                      f"{type(source).__name__}")
+
+
+def read_series(source, *, scalar: str | None = None, gmag: str | None = None, drop_nonfinite: bool = False,
+                hex_tets: int = 6, blocks=None, cache_size: int = 3):
+    """A time series (`bivar.core.series.TimeSeries`): a .pvd, a numbered sequence (``"flow_*.vtu"``,
+    ``"flow_%04d.vtu"``), an Exodus file's time steps, or one mesh file as one step.
+
+    Only the list of steps is read here; ``series.mesh(k)`` reads step k (the
+    last `cache_size` are kept), ``series.step_at(t)`` is the step nearest
+    time t, ``series.ranges`` the s and g ranges over all steps. The options
+    apply to every step, as in `read`.
+    """
+    if not (isinstance(source, (str, bytes)) or hasattr(source, "__fspath__")):
+        raise BivarError(f"read_series: give a file's path or a pattern, not a {type(source).__name__}")
+    from .io.readers import read_series as open_series
+    return open_series(source, scalar=scalar, gmag=gmag, drop_nonfinite=drop_nonfinite, hex_tets=hex_tets,
+                       blocks=blocks, cache_size=cache_size)
 
 
 def starter_tf(mesh: TetMesh) -> TransferFunction:
