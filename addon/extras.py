@@ -11,7 +11,7 @@ import importlib
 from .core.errors import BivarError
 
 #: Optional module -> the extra of pyproject.toml's [project.optional-dependencies] that installs it.
-EXTRA_OF = {"moderngl": "gl", "pyvista": "vtk", "vtk": "vtk", "meshio": "vtk", "matplotlib": "plot"}
+EXTRA_OF = {"moderngl": "gl", "pyvista": "vtk", "vtk": "vtk", "meshio": "vtk", "matplotlib": "plot", "PIL": "plot"}
 
 
 # Frame- and brick-parallel rendering (bivar.parallel) on Dask.

@@ -52,6 +52,16 @@ MESHES = {
 
 
 @dataclass(frozen=True)
+class Claim:
+    """A caption's claim about a measurement: this entry's picture lies within ``max_abs`` (max abs over
+    premultiplied RGBA) of entry ``against``'s. The gallery measures it on every run, the caption
+    quotes the claim and the measurement, and the tests fail when they disagree."""
+
+    against: str
+    max_abs: float
+
+
+@dataclass(frozen=True)
 class Entry:
     """One picture of the gallery."""
 
@@ -62,11 +72,18 @@ class Entry:
     mode: str = "analytic"
     segments: int = 10    # parts per segment in approx mode
     tf: str = ""          # file stem of the transfer function (default: the entry's name)
-    caption: str = ""     # one line: what to look at
+    caption: str = ""     # one line: what to look at; {max_abs}, {rmse} and {bound} quote the claim
+    title: str = ""       # the label drawn on the picture (default: the figure up to its first comma)
+    light: bool = False   # also a variant over the light background (NAME_light.png)
+    claim: Claim | None = None
 
     @property
     def tf_name(self) -> str:
         return self.tf or self.name
+
+    @property
+    def label(self) -> str:
+        return self.title or self.figure.split(",")[0]
 
     def tf_path(self, samples: Path) -> Path:
         return samples / GALLERY_DIR / f"{self.tf_name}_tf.json"
@@ -75,42 +92,65 @@ class Entry:
         return samples / GALLERY_DIR / f"{self.camera}_camera.json"
 
 
-BACKGROUND = (0.02, 0.02, 0.03)   # linear RGB under the PNGs
+BACKGROUND = (0.004, 0.005, 0.009)        # linear RGB under the dark pictures (and the Blender scenes)
+LIGHT_BACKGROUND = (0.86, 0.86, 0.83)     # linear RGB under the light variants
 
 GALLERY = (
     Entry("bluntfin_1d", "Figure 2 (a), Blunt Fin: a banded 1D transfer function", "bluntfin", "bluntfin",
-          mode="1d", tf="bluntfin_bands",
+          mode="1d", tf="bluntfin_bands", title="Figure 2 (a): 1D bands",
           caption="1D bands in density: the free stream and the plate's boundary layer fill the view"),
     Entry("bluntfin_2d", "Figure 2 (b), Blunt Fin: the same bands, limited to high gradient magnitude",
-          "bluntfin", "bluntfin", tf="bluntfin_bands",
+          "bluntfin", "bluntfin_fin", tf="bluntfin_bands", title="Figure 2 (b): the same bands where |grad| > 3",
           caption="the same bands only where |grad| > 3: the homogeneous flow goes transparent and the "
                   "bow shock around the fin's nose and the layers at its root stand out"),
-    Entry("lox_box", "Figure 5 (a), uniform 2D widget (M6 Wing in the paper): LOx post", "lox", "lox",
+    Entry("lox_box", "Figure 5 (a), uniform 2D widget (M6 Wing in the paper): LOx post", "lox", "lox_post",
+          title="Figure 5 (a): one box widget",
           caption="one box over (pressure, |grad|): only the steep pressure layer around the post shows"),
     Entry("bluntfin_gaussian", "Figure 5 (b), 2D Gaussian widget (X38 in the paper): Blunt Fin",
-          "bluntfin", "bluntfin",
+          "bluntfin", "bluntfin_fin", title="Figure 5 (b): two Gaussian widgets",
           caption="a Gaussian on the shock's (density, |grad|) peak (blue) and one on the compressed air "
                   "behind it (orange): the bow shock as a thin curved sheet before the fin's nose"),
     Entry("notch_triangle", "Figure 6 (a), triangle bands without lighting (Heatsink in the paper): "
-          "notched plate", "notch", "notch",
+          "notched plate", "notch", "notch_bands", title="Figure 6 (a): triangle bands, unlit",
           caption="stress contours as flat triangle-wave bands, crowding at the notch root"),
     Entry("notch_sine", "Figure 6 (b), sine bands with diffuse lighting (Heatsink in the paper): "
-          "notched plate", "notch", "notch",
+          "notched plate", "notch", "notch", title="Figure 6 (b): sine bands, lit", light=True,
           caption="raised-cosine bands shaded by the stress gradient: the bands read as curved sheets"),
     Entry("bluntfin_gaussian_analytic", "Figure 7 (left), analytic pre-integration, Gaussian widget "
           "(X38 in the paper): Blunt Fin", "bluntfin", "bluntfin_nose", tf="bluntfin_gaussian",
+          title="Figure 7 (left): analytic",
           caption="the Figure 5 (b) Gaussians seen close to the fin's nose, integrated exactly along each ray"),
     Entry("bluntfin_gaussian_approx", "Figure 7 (right), approximated pre-integration, N = 10, same "
           "Gaussian: Blunt Fin", "bluntfin", "bluntfin_nose", mode="approx", segments=10,
-          tf="bluntfin_gaussian",
-          caption="10 linear parts per cell crossing: the same picture, within 1e-3 of the exact one"),
+          tf="bluntfin_gaussian", title="Figure 7 (right): approximated, N = 10",
+          claim=Claim("bluntfin_gaussian_analytic", 2e-3),
+          caption="10 linear parts per cell crossing: the same picture, within {bound:g} of the exact one "
+                  "(measured: max abs {max_abs:.1e}, RMSE {rmse:.1e} over premultiplied RGBA)"),
+    Entry("bluntfin_sine_1d", "Figure 8 (a), 1D bands with gradient shading (Cylinder in the paper): "
+          "Blunt Fin", "bluntfin", "bluntfin", mode="1d", tf="bluntfin_sine",
+          title="Figure 8 (a): 1D bands, gradient shading",
+          caption="the banded 1D function shaded by the density gradient, as [SET*06] does: every band "
+                  "fills the whole domain, the bands in the free stream hide the structures inside"),
+    Entry("bluntfin_sine_2d", "Figure 8 (b), bivariate sine bands (Cylinder in the paper): Blunt Fin",
+          "bluntfin", "bluntfin", tf="bluntfin_sine", title="Figure 8 (b): bivariate sine bands",
+          caption="the same bands as sine-band widgets over (density, |grad| > 3), same shading: the "
+                  "same structures with sharper boundaries, and the homogeneous flow left out"),
     Entry("lox_layers", "Figure 9 (top), semi-transparent iso-layers from narrow bands (Delta Wing in the "
-          "paper): LOx post", "lox", "lox",
+          "paper): LOx post", "lox", "lox", title="Figure 9 (top): see-through iso-layers",
           caption="narrow triangle bands give nested, see-through pressure iso-layers"),
     Entry("lox_silhouette", "Figure 9 (bottom), silhouette enhancement of bivariate bands (Delta Wing in "
-          "the paper): LOx post", "lox", "lox",
+          "the paper): LOx post", "lox", "lox", title="Figure 9 (bottom): silhouette enhancement",
           caption="the silhouette term keeps each layer's edges seen side on and fades the faces seen head on"),
 )
+
+#: The front page's animation: one entry turned a full circle.
+TURNTABLE = {"entry": "notch_triangle", "frames": 24, "size": (320, 240), "milliseconds": 120}
+#: The Blender showcase: ``scripts/scene_renders.py``'s pictures (the bivar engine, and its volume in
+#: Cycles' render of the surfaces), remade at this size when bpy can be imported.
+SCENE_SIZE = (1024, 576)
+SCENE_PICTURES = ("scene_cycles.png", "scene_bivar.png")
+#: Entries whose (s, g) histogram is also drawn large, for the user guide (``{tf}_histogram.png``).
+GUIDE_HISTOGRAMS = ("bluntfin_2d",)
 
 
 @dataclass(frozen=True)
@@ -197,14 +237,6 @@ def render_arguments(item: Entry, samples: Path, out: Path, *, backend: str = "g
     return argv
 
 
-def _load_mesh(item: Entry, samples: Path):
-    from .io.readers import read_mesh, read_plot3d
-
-    source = MESHES[item.mesh]
-    files = [samples / f for f in source.files]
-    return read_plot3d(*files, scalar=source.scalar) if len(files) == 2 else read_mesh(files[0], scalar=source.scalar)
-
-
 def render_entry(item: Entry, samples: Path, *, backend: str = "gl", width: int | None = None,
                  height: int | None = None, tf=None, frames: int = 1, degrees: float = 0.0, mesh=None) -> list:
     """``item``'s picture(s) through the Python API (`bivar.api.Renderer`), as the ``bivar render`` command of
@@ -245,7 +277,7 @@ def render_strip(strip: Strip, samples: Path, out: Path, work: Path) -> dict:
             variant = Entry(**{**item.__dict__, "mode": "approx" if value else "analytic", "segments": value or 10})
         else:
             _set_field(tf, strip.path, value)
-        tf_path = work / f"{strip.name}_{k}_tf.json"
+        tf_path = work / f"{strip.name}_{k}_tf.json"   # kept beside the work, to reproduce one picture
         write_output(tf_path, json.dumps(tf))
         images += render_entry(variant, samples, width=STRIP_SIZE[0], height=STRIP_SIZE[1], tf=tf_path)
     gap = np.zeros((STRIP_SIZE[1], 4, 4), np.float32)
@@ -254,28 +286,147 @@ def render_strip(strip: Strip, samples: Path, out: Path, work: Path) -> dict:
     return {"max_abs": [float(np.abs(image - images[0]).max()) for image in images]}
 
 
-def histogram_arguments(item: Entry, samples: Path, out: Path) -> list:
-    return ["histogram", *MESHES[item.mesh].cli_arguments(samples), "--tf", str(item.tf_path(samples)),
-            "--out", str(out)]
-
-
 def _shell(argv: list) -> str:
     return " ".join(f'"{a}"' if " " in a else a for a in ["bivar", *argv])
 
 
-def render_gallery(out_dir, *, samples=None, backend: str = "gl", names=None, histograms: bool = True,
-                   strips: bool = True, width: int | None = None, height: int | None = None) -> tuple:
-    """Render the gallery (or the entries ``names``) into ``out_dir``.
+def _load_mesh(item: Entry, samples: Path):
+    from .io.readers import read_mesh, read_plot3d
 
-    Each entry renders through the Python API (`render_entry`, `bivar.histogram`), as the
-    ``bivar render`` (and ``bivar histogram``) command printed for it does; with
-    ``strips``, the user guide's parameter strips (GL backend) follow.
-    Returns (one record per entry, one per strip).
-    """
-    from .api import histogram as histogram_of
-    from .io.documents import load_transfer_function
-    from .io.images import save_image
+    source = MESHES[item.mesh]
+    files = [samples / f for f in source.files]
+    return read_plot3d(*files, scalar=source.scalar) if len(files) == 2 else read_mesh(files[0], scalar=source.scalar)
+
+
+def inset_of(item: Entry, mesh, tf) -> tuple:
+    """The (s, g) histogram and the footprints drawn in ``item``'s inset: its widgets, or in mode 1d
+    the s intervals where the 1D function is opaque (over every g)."""
+    from .core.analysis import histogram2d
+
+    import numpy as np
+
+    g_min, g_max = float(mesh.gmag.min()), float(np.percentile(mesh.gmag, 99.5))
+    counts, s_edges, g_edges = histogram2d(mesh, bins=(160, 80), g_range=(g_min, g_max))
+    s_lo, s_hi = float(s_edges[0]), float(s_edges[-1])
+    if item.mode != "1d":
+        return (counts, s_edges, g_edges), [w.footprint(k, s_lo, s_hi) for k, w in enumerate(tf.widgets)]
+    footprints = []
+    for k, (lo, hi) in enumerate(tf.transfer1d.support_intervals()):
+        lo, hi = max(lo, s_lo), min(hi, s_hi)
+        if hi > lo:
+            inside = (tf.transfer1d.s >= lo) & (tf.transfer1d.s <= hi)
+            rgba = tf.transfer1d.rgba[inside] if inside.any() else tf.transfer1d.sample([(lo + hi) / 2])
+            color = rgba[int(np.argmax(rgba[:, 3])), :3]
+            footprints.append({"label": f"1D band {k}", "kind": "box", "color": tuple(float(c) for c in color),
+                               "box": (lo, hi, float(g_edges[0]), float(g_edges[-1]))})
+    return (counts, s_edges, g_edges), footprints
+
+
+def _caption(item: Entry, measurement: dict | None) -> str:
+    """``item``'s caption with its claim and the measurement quoted."""
+    text = item.caption
+    if item.claim is not None:
+        text = text.format(bound=item.claim.max_abs, **(measurement or {"max_abs": float("nan"),
+                                                                        "rmse": float("nan")}))
+    return text[0].upper() + text[1:]
+
+
+def _turntable(samples: Path, pictures: Path, work: Path, backend: str) -> dict:
+    """The front page's animated GIF: ``TURNTABLE``'s entry turned a full circle through ``bivar render``."""
+    from .core.image import premultiplied_to_png_rgba
+    from .extras import require
     from .io.output import open_output
+
+    require("PIL", "the gallery's turntable")
+    from PIL import Image
+
+    item, (width, height) = entry(TURNTABLE["entry"]), TURNTABLE["size"]
+    frames = TURNTABLE["frames"]
+    argv = render_arguments(item, samples, Path("turntable_###.png"), backend=backend, width=width, height=height)
+    argv += ["--frames", str(frames), "--orbit", "360"]
+    print(f"$ {_shell(argv)}", flush=True)
+    images = [Image.fromarray(premultiplied_to_png_rgba(pixels, BACKGROUND)[..., :3])
+              for pixels in render_entry(item, samples, backend=backend, width=width, height=height,
+                                         frames=frames, degrees=360.0)]
+    palette = images[0].quantize(colors=64, method=Image.Quantize.MEDIANCUT)
+    frames_p = [image.quantize(palette=palette, dither=Image.Dither.NONE) for image in images]
+    import io
+
+    buffer = io.BytesIO()
+    frames_p[0].save(buffer, format="gif", save_all=True, append_images=frames_p[1:],
+                     duration=TURNTABLE["milliseconds"], loop=0, optimize=True)
+    with open_output(pictures / "turntable.gif") as handle:
+        handle.write(buffer.getvalue())
+    return {"name": "turntable", "picture": f"{GALLERY_DIR}/turntable.gif", "command": _relative(_shell(argv)),
+            "bytes": len(buffer.getvalue())}
+
+
+def _guide_histogram(item: Entry, samples: Path, pictures: Path, meshes: dict) -> str:
+    """``item``'s (s, g) histogram with its widgets, large (`bivar.histogram`), for the user guide."""
+    from .api import histogram
+    from .io.documents import load_transfer_function
+    from .io.output import open_output
+    from .plots import _png_bytes, compact_png
+
+    if item.mesh not in meshes:
+        meshes[item.mesh] = _load_mesh(item, samples)
+    mesh = meshes[item.mesh]
+    figure = histogram(mesh, load_transfer_function(item.tf_path(samples)),
+                       title=f"{Path(MESHES[item.mesh].files[-1]).name}: {mesh.scalar_name} x |grad|")
+    name = f"{item.tf_name}_histogram.png"
+    with open_output(pictures / name) as handle:
+        handle.write(compact_png(_png_bytes(figure)))
+    return f"{GALLERY_DIR}/{name}"
+
+
+def _scene(pictures: Path, work: Path) -> dict | None:
+    """The Blender showcase (``scripts/scene_renders.py`` in a child process), or None without bpy."""
+    import importlib.util
+    import subprocess
+    import sys
+
+    from .io.output import open_output
+    from .plots import compact_png
+
+    script = Path(__file__).resolve().parent.parent / "scripts" / "scene_renders.py"
+    if importlib.util.find_spec("bpy") is None or not script.is_file():
+        print("scene: skipped (no bpy here, or not a checkout); the committed pictures stay", flush=True)
+        return None
+    argv = [sys.executable, str(script), "--size", "x".join(map(str, SCENE_SIZE)), "--out", str(work)]
+    print(f"$ {' '.join(argv[1:])}", flush=True)
+    if subprocess.run(argv).returncode != 0:
+        raise BivarError("the Blender scene: scripts/scene_renders.py failed")
+    for name in SCENE_PICTURES:
+        with open_output(pictures / name) as handle:
+            handle.write(compact_png((work / name).read_bytes()))
+    return {"pictures": [f"{GALLERY_DIR}/{name}" for name in SCENE_PICTURES],
+            "command": f"python scripts/scene_renders.py --size {SCENE_SIZE[0]}x{SCENE_SIZE[1]}"}
+
+
+def render_gallery(out_dir, *, samples=None, backend: str = "gl", names=None, insets: bool = True,
+                   strips: bool = True, extras: bool = True, width: int | None = None,
+                   height: int | None = None) -> dict:
+    """Render the gallery (or the entries ``names``) into ``out_dir``/gallery.
+
+    Each entry runs through ``bivar render`` in this process (the command is
+    printed and recorded: without the label and inset its picture is what
+    that command writes), then is labelled with its title and its transfer
+    function over the (s, g) histogram (``insets``), over the dark
+    background and, for ``light`` entries, the light one too. Each entry with
+    a claim is measured against the entry it names, and a map of the
+    difference is drawn. With ``strips``, the user guide's parameter strips
+    follow; with ``extras``, the front page's turntable and the Blender scene.
+    Returns the record ``write_index`` turns into ``gallery.md`` (what the
+    pictures are, the commands, the measurements, the seconds each took).
+    """
+    import tempfile
+
+    import numpy as np
+
+    from .core.image import premultiplied_to_png_rgba
+    from .core.render import image_error
+    from .io.documents import load_transfer_function
+    from .plots import difference_picture, gallery_picture
 
     samples = Path(samples) if samples else _default_samples()
     out_dir = Path(out_dir)
@@ -292,76 +443,143 @@ def render_gallery(out_dir, *, samples=None, backend: str = "gl", names=None, hi
         pictures.mkdir(parents=True, exist_ok=True)
     except OSError as error:
         raise BivarError(f"{pictures}: cannot make the folder ({error.strerror or error})") from None
-    # The files written at the end are checked before the first (slow) render, the pictures by bivar render.
-    for path in (out_dir / "gallery.md", pictures / "timings.json"):
+    # The files written at the end are checked before the first (slow) render.
+    for path in (out_dir / "gallery.md", pictures / "gallery.json", pictures / "timings.json"):
         check_output(path)
-    records, meshes = [], {}
-    for item in items:
-        clock = time.perf_counter()
-        argv = render_arguments(item, samples, pictures / f"{item.name}.png", backend=backend,
-                                width=width, height=height)
-        print(f"$ {_shell(argv)}", flush=True)
-        if item.mesh not in meshes:   # each sample mesh is read once
-            meshes[item.mesh] = _load_mesh(item, samples)
-        save_image(pictures / f"{item.name}.png", render_entry(item, samples, backend=backend, width=width,
-                                                             height=height, mesh=meshes[item.mesh])[0], BACKGROUND)
-        record = {"name": item.name, "figure": item.figure, "caption": item.caption, "command": _shell(argv),
-                  "picture": f"{GALLERY_DIR}/{item.name}.png"}
-        if histograms:   # one per transfer function: entries that share one share its histogram
-            histogram = f"{GALLERY_DIR}/{item.tf_name}_histogram.png"
-            if not any(r.get("histogram") == histogram for r in records):
-                mesh = meshes[item.mesh]
-                figure = histogram_of(mesh, load_transfer_function(item.tf_path(samples)),
-                                      title=f"{Path(MESHES[item.mesh].files[-1]).name}: {mesh.scalar_name} x |grad|")
-                with open_output(out_dir / histogram) as handle:
-                    figure.savefig(handle, format="png")
-            record["histogram"] = histogram
-        record["seconds"] = time.perf_counter() - clock
-        records.append(record)
-    strip_records = []
-    if strips:
-        import tempfile
-
-        with tempfile.TemporaryDirectory(prefix="bivar_strips_") as work:
+    record = {"backend": backend, "entries": [], "strips": [], "turntable": None, "scene": None}
+    meshes, images = {}, {}
+    with tempfile.TemporaryDirectory(prefix="bivar_gallery_") as work:
+        work = Path(work)
+        for item in items:
+            clock = time.perf_counter()
+            shown = render_arguments(item, samples, pictures / f"{item.name}.png", backend=backend,
+                                     width=width, height=height)
+            print(f"$ {_shell(shown)}", flush=True)
+            if item.mesh not in meshes:   # each sample mesh is read once
+                meshes[item.mesh] = _load_mesh(item, samples)
+            images[item.name] = image = render_entry(item, samples, backend=backend, width=width, height=height,
+                                                     mesh=meshes[item.mesh])[0]
+            histogram, footprints = None, ()
+            if insets:
+                if item.mesh not in meshes:
+                    meshes[item.mesh] = _load_mesh(item, samples)
+                histogram, footprints = inset_of(item, meshes[item.mesh],
+                                                 load_transfer_function(item.tf_path(samples)))
+            files = []
+            for light in (False, True) if item.light else (False,):
+                name = f"{item.name}_light.png" if light else f"{item.name}.png"
+                pixels = premultiplied_to_png_rgba(image, LIGHT_BACKGROUND if light else BACKGROUND)[..., :3]
+                gallery_picture(pixels, pictures / name, title=item.label, histogram=histogram,
+                                footprints=footprints, light=light, note=item.figure.split(", ", 1)[-1],
+                                background=pixels[0, 0] / 255.0)
+                files.append(f"{GALLERY_DIR}/{name}")
+            entry_record = {"name": item.name, "figure": item.figure, "command": _relative(_shell(shown)),
+                            "pictures": files, "size": [int(image.shape[1]), int(image.shape[0])]}
+            if item.claim is not None and item.claim.against in images:
+                error = image_error(image, images[item.claim.against])
+                entry_record["measurement"] = {"against": item.claim.against, "max_abs": error["max_abs"],
+                                               "rmse": error["rmse"]}
+                difference = np.abs(image - images[item.claim.against]).max(axis=2)
+                name = f"{item.name}_difference.png"
+                difference_picture(difference, pictures / name, vmax=max(error["max_abs"], 1e-12),
+                                   title=f"{item.figure.split(' (')[0]}: |{item.name} - {item.claim.against}|, "
+                                         f"max {error['max_abs']:.1e}")
+                entry_record["difference"] = f"{GALLERY_DIR}/{name}"
+            entry_record["caption"] = _caption(item, entry_record.get("measurement"))
+            entry_record["seconds"] = time.perf_counter() - clock
+            record["entries"].append(entry_record)
+        if strips:
             for strip in STRIPS:
                 clock = time.perf_counter()
                 print(f"strip {strip.name}: {strip.entry}, {strip.path} = {strip.values}", flush=True)
-                result = render_strip(strip, samples, pictures / f"{strip.name}.png", Path(work))
-                strip_records.append({"name": strip.name, "entry": strip.entry, "caption": strip.caption,
-                                      "compare": strip.compare,
-                                      "picture": f"{GALLERY_DIR}/{strip.name}.png", **result,
-                                      "seconds": time.perf_counter() - clock})
-    return records, strip_records
+                result = render_strip(strip, samples, pictures / f"{strip.name}.png", work)
+                record["strips"].append({"name": strip.name, "entry": strip.entry, "caption": strip.caption,
+                                         "compare": strip.compare, "picture": f"{GALLERY_DIR}/{strip.name}.png",
+                                         **result, "seconds": time.perf_counter() - clock})
+        if extras:
+            record["histograms"] = [_guide_histogram(entry(name), samples, pictures, meshes)
+                                    for name in GUIDE_HISTOGRAMS]
+            clock = time.perf_counter()
+            record["turntable"] = {**_turntable(samples, pictures, work, backend),
+                                   "seconds": time.perf_counter() - clock}
+            clock = time.perf_counter()
+            scene = _scene(pictures, work)
+            if scene is not None:
+                record["scene"] = {**scene, "seconds": time.perf_counter() - clock}
+    return record
 
 
-def write_index(records: list, strip_records: list, path: Path) -> None:
-    """``docs/gallery.md``: each picture with the figure it stands in for, what to look at, its command."""
-    lines = ["# Gallery", "",
-             "The paper's Section 6 figures, made with bivar on the sample meshes (the paper's own data "
-             "sets are not public). Written by `bivar gallery docs/` from the gallery's definition "
-             "(`addon/gallery.py`, the module `bivar.gallery`); each picture's transfer function and "
-             "camera are in `samples/gallery/`, its Blender scene comes from `scripts/gallery_scene.py`. "
-             "Pictures are "
-             "opaque over a dark background; the histograms show log(1 + vertex count) over "
-             "(s, |grad s|) with each widget's footprint.", ""]
-    for record in records:
-        lines += [f"## {record['name']}", "", f"*{record['figure']}.* {record['caption'][0].upper()}"
-                  f"{record['caption'][1:]}.", ""]
-        images = f"![{record['name']}]({record['picture']})"
-        if "histogram" in record:
-            images += f" ![{record['name']} histogram]({record['histogram']})"
-        lines += [images, "", "```sh", record["command"].replace(str(Path.cwd()) + "/", ""), "```", ""]
-    if strip_records:
+INTRO = ("The paper's Section 6 figures, made with bivar on the three sample meshes (the paper's own data "
+         "sets, Heatsink, Cylinder, M6 Wing, X38 and Delta Wing, are not public: each caption says which "
+         "sample stands in). Everything here, text and numbers included, is written by one command, "
+         "`bivar gallery docs/`, from the gallery's definition (`addon/gallery.py`); the measurements "
+         "quoted in the captions are in `docs/gallery/gallery.json` and the tests check each claim "
+         "against them. Under each picture, its label and its transfer function drawn over the mesh's "
+         "(s, |grad s|) histogram (log of the vertex count); the command under it writes the picture alone, "
+         "1024x768. Its transfer function and camera are in "
+         "`samples/gallery/`, its Blender scene comes from `scripts/gallery_scene.py`.")
+
+
+# gallery.md's commands are run by `bivar gallery`, not by the docs' code-block test (tests/packaging/test_docs.py)
+RUN_ELSEWHERE = ("<!-- not run: bivar gallery docs/ runs each command; tests/cli/test_gallery.py runs them at "
+                 "a small size -->")
+
+
+def index_text(record: dict) -> str:
+    """``docs/gallery.md`` from ``render_gallery``'s record: the pictures, captions, commands, measurements."""
+    lines = ["# Gallery", "", INTRO, ""]
+    if record.get("turntable"):
+        turn = record["turntable"]
+        lines += ["![turntable](" + turn["picture"] + ")", "",
+                  f"*The turntable* ({TURNTABLE['frames']} frames, GIF): `{_relative(turn['command'])}`", ""]
+    for item in record["entries"]:
+        lines += [f"## {item['name']}", "", f"*{item['figure']}.* {item['caption']}.", ""]
+        lines += [" ".join(f"![{Path(p).stem}]({p})" for p in item["pictures"]), ""]
+        if "difference" in item:
+            m = item["measurement"]
+            lines += [f"The difference from `{m['against']}`, pixel by pixel (max over RGBA; the scale ends at "
+                      f"the largest, {m['max_abs']:.1e}):", "", f"![{item['name']} difference]({item['difference']})",
+                      ""]
+        lines += [RUN_ELSEWHERE, "```sh", _relative(item["command"]), "```", ""]
+    if record.get("scene"):
+        scene = record["scene"]
+        lines += ["## In a Blender scene", "",
+                  "The LOx post's volume in a scene with Cycles surfaces (`scripts/scene_renders.py`): a red box "
+                  "in front of the volume, a white one inside it, a ground plane. First Cycles with *Composite "
+                  "Volumes*: the volume composited into Cycles' render of the surfaces, each ray of the volume "
+                  "ending at the first surface; then the bivar engine alone, where the surfaces draw nothing "
+                  "but still end the rays.", "",
+                  " ".join(f"![{Path(p).stem}]({p})" for p in scene["pictures"]), "",
+                  "<!-- not run: needs Blender; tests/blender/ render these scenes' parts -->",
+                  "```sh", scene["command"], "```", ""]
+    if record.get("strips"):
+        width, height = STRIP_SIZE
         lines += ["## One parameter at a time", "",
                   f"Each row varies one field of a gallery entry's transfer function (or the mode), left to "
-                  f"right, at {STRIP_SIZE[0]}x{STRIP_SIZE[1]}; the numbers are each picture's max abs "
+                  f"right, at {width}x{height}; where given, the numbers are each picture's max abs "
                   "difference from the first (premultiplied RGBA).", ""]
-        for record in strip_records:
-            diffs = ", ".join(f"{d:.2g}" for d in record["max_abs"][1:])
-            note = f" (max abs from the first: {diffs})" if record["compare"] else ""
-            lines += [f"**{record['name']}** ({record['entry']}): {record['caption']}{note}.", "",
-                      f"![{record['name']}]({record['picture']})", ""]
-    write_output(path, "\n".join(lines))
+        for strip in record["strips"]:
+            diffs = ", ".join(f"{d:.2g}" for d in strip["max_abs"][1:])
+            note = f" (max abs from the first: {diffs})" if strip["compare"] else ""
+            lines += [f"**{strip['name']}** ({strip['entry']}): {strip['caption']}{note}.", "",
+                      f"![{strip['name']}]({strip['picture']})", ""]
+    return "\n".join(lines)
+
+
+def _relative(command: str) -> str:
+    """A recorded command with this checkout's absolute path taken out (it runs from the repository root)."""
+    root = str(Path(__file__).resolve().parent.parent) + "/"
+    return command.replace(root, "")
+
+
+def write_index(record: dict, path: Path) -> None:
+    write_output(path, index_text(record))
+
+
+def _timings(record: dict) -> dict:
+    named = [*record["entries"], *record["strips"]]
+    named += [{"name": k, **record[k]} for k in ("turntable", "scene") if record.get(k)]
+    return {item["name"]: item["seconds"] for item in named}
 
 
 def _default_samples() -> Path:
@@ -371,21 +589,25 @@ def _default_samples() -> Path:
 
 def cmd_gallery(args) -> int:
     clock = time.perf_counter()
-    records, strip_records = render_gallery(
-        args.out_dir, samples=args.samples, backend=args.backend, names=args.only,
-        histograms=not args.no_histograms, strips=not (args.only or args.no_strips),
-        width=args.width, height=args.height)
+    whole = not args.only
+    record = render_gallery(args.out_dir, samples=args.samples, backend=args.backend, names=args.only,
+                            insets=not args.no_insets, strips=whole and not args.no_strips,
+                            extras=whole and not args.no_extras, width=args.width, height=args.height)
     seconds = time.perf_counter() - clock
     out_dir = Path(args.out_dir)
-    if not args.only:
-        write_index(records, strip_records, out_dir / "gallery.md")
-        print(f"wrote {out_dir / 'gallery.md'}")
-    write_output(out_dir / GALLERY_DIR / "timings.json", json.dumps(
-        {"backend": args.backend, "total_seconds": seconds,
-         "entries": {r["name"]: r["seconds"] for r in records + strip_records}}, indent=1) + "\n")
-    print(f"gallery: {len(records)} pictures and {len(strip_records)} parameter strips in "
-          f"{out_dir / GALLERY_DIR}, {seconds:.1f} s "
-          f"(backend {args.backend})")
+    pictures = out_dir / GALLERY_DIR
+    # The record without the seconds (machine noise) is what gallery.md is made from: the timings go apart.
+    timings = _timings(record)
+    for item in [*record["entries"], *record["strips"], record.get("turntable") or {}, record.get("scene") or {}]:
+        item.pop("seconds", None)
+    if whole:
+        write_output(pictures / "gallery.json", json.dumps(record, indent=1) + "\n")
+        write_index(record, out_dir / "gallery.md")
+        print(f"wrote {out_dir / 'gallery.md'} and {pictures / 'gallery.json'}")
+    write_output(pictures / "timings.json", json.dumps(
+        {"backend": args.backend, "total_seconds": seconds, "entries": timings}, indent=1) + "\n")
+    print(f"gallery: {len(record['entries'])} pictures and {len(record['strips'])} parameter strips in "
+          f"{pictures}, {seconds:.1f} s (backend {args.backend})")
     return 0
 
 
@@ -399,10 +621,12 @@ def add_gallery_parser(commands) -> None:
     gallery.add_argument("--backend", choices=BACKENDS, default="gl",
                          help="gl (default) or cpu: the exact reference (minutes per picture)")
     gallery.add_argument("--only", nargs="+", metavar="NAME", choices=[e.name for e in GALLERY],
-                         help="render only these entries (no index is written)")
+                         help="render only these entries (no index, strips, turntable or scene)")
     gallery.add_argument("--samples", help="the samples folder (default: the checkout's samples/)")
     gallery.add_argument("--width", type=int, help="override every camera's width")
     gallery.add_argument("--height", type=int, help="override every camera's height")
-    gallery.add_argument("--no-histograms", action="store_true", help="skip the histogram pictures")
+    gallery.add_argument("--no-insets", action="store_true", help="no transfer-function inset on the pictures")
     gallery.add_argument("--no-strips", action="store_true", help="skip the user guide's parameter strips")
+    gallery.add_argument("--no-extras", action="store_true",
+                         help="skip the turntable and the Blender scene (which needs bpy)")
     gallery.set_defaults(run=cmd_gallery)

@@ -1,8 +1,9 @@
 """The gallery's definition (bivar.gallery) and the `bivar gallery` command.
 
-The whole gallery takes about a minute here; these tests render one entry
-at 64x48 with both backends and one parameter strip, and check that every
-entry's files exist and load.
+The whole gallery takes minutes here; these tests render an entry or two
+small with both backends and one parameter strip, and check that every
+entry's files exist and load. tests/cli/test_gallery_docs.py checks the
+committed gallery against its record.
 """
 from __future__ import annotations
 
@@ -28,7 +29,7 @@ def test_every_entry_loads_and_every_gallery_file_is_used():
     for item in gallery.GALLERY:
         tf = load_transfer_function(item.tf_path(SAMPLES))
         camera = load_camera(item.camera_path(SAMPLES))
-        assert min(camera.width, camera.height) >= 384 and camera.width >= 512, item.name
+        assert camera.width >= 1024 and camera.height >= 576, item.name   # the gallery's pictures are 1024 wide
         assert item.figure.startswith("Figure ") and item.caption, item.name
         assert item.mode != "1d" or tf.transfer1d is not None, item.name
         assert all((SAMPLES / f).is_file() for f in gallery.MESHES[item.mesh].files), item.name
@@ -36,37 +37,51 @@ def test_every_entry_loads_and_every_gallery_file_is_used():
     assert used == {p.name for p in (SAMPLES / gallery.GALLERY_DIR).glob("*.json")}
     assert len({e.name for e in gallery.GALLERY}) == len(gallery.GALLERY)
     figures = {e.figure.split(" (")[0].split(",")[0] for e in gallery.GALLERY}
-    assert {"Figure 2", "Figure 5", "Figure 6", "Figure 7", "Figure 9"} <= figures
+    assert {"Figure 2", "Figure 5", "Figure 6", "Figure 7", "Figure 8", "Figure 9"} <= figures
     assert {e.mesh for e in gallery.GALLERY} == set(gallery.MESHES)   # all three samples are used
 
 
 def test_gallery_command_renders_with_both_backends(tmp_path, capsys):
     gl_dir, cpu_dir = tmp_path / "gl", tmp_path / "cpu"
     for out, backend in ((gl_dir, "gl"), (cpu_dir, "cpu")):
-        assert cli.main(["gallery", str(out), "--only", "lox_box", "--width", "64", "--height", "48",
+        assert cli.main(["gallery", str(out), "--only", "notch_sine", "--width", "160", "--height", "120",
                          "--backend", backend]) == 0
     printed = capsys.readouterr().out
     assert "$ bivar render" in printed and "--backend cpu" in printed
-    picture, exact = png(gl_dir / "gallery/lox_box.png"), png(cpu_dir / "gallery/lox_box.png")
-    assert picture.shape == (48, 64, 3)
+    dark, light = png(gl_dir / "gallery/notch_sine.png"), png(gl_dir / "gallery/notch_sine_light.png")
+    assert dark.shape == light.shape == (120 + 32, 160, 3)   # the picture, and the label's band under it
+    assert dark.mean() < 60 < 180 < light.mean()          # the dark and the light variant
     background = np.round(255 * linear_to_srgb(np.array(gallery.BACKGROUND))).astype(int)
-    assert (np.abs(picture - background).max(axis=2) > 10).sum() > 100   # the post is on screen
-    assert np.abs(picture - exact).max() <= 1                           # GL = exact, to 8-bit rounding
-    assert png(gl_dir / "gallery/lox_box_histogram.png").shape[0] > 100
+    middle = dark[30:90, 20:140]                          # inside the picture
+    assert (np.abs(middle - background).max(axis=2) > 10).sum() > 100   # the plate is on screen
+    # The labelled pictures are palette PNGs: the two backends agree to the palette's steps there.
+    assert np.abs(middle - png(cpu_dir / "gallery/notch_sine.png")[30:90, 20:140]).mean() < 2.0
     timings = json.loads((gl_dir / "gallery/timings.json").read_text())
-    assert set(timings["entries"]) == {"lox_box"} and timings["total_seconds"] > 0
+    assert set(timings["entries"]) == {"notch_sine"} and timings["total_seconds"] > 0
+
+
+def test_entry_renders_the_same_with_both_backends():
+    item = gallery.entry("lox_box")
+    picture = gallery.render_entry(item, SAMPLES, width=64, height=48)[0]
+    exact = gallery.render_entry(item, SAMPLES, backend="cpu", width=64, height=48)[0]
+    assert picture.shape == (48, 64, 4) and picture[..., 3].max() > 0.5
+    assert np.abs(picture - exact).max() <= 1e-4      # GL against the exact reference (float32 rounding)
 
 
 def test_index_names_figure_caption_picture_and_command(tmp_path):
-    records, strips = gallery.render_gallery(tmp_path, names=["notch_triangle"], strips=False, width=64,
-                                             height=48, histograms=False)
-    assert strips == []
-    gallery.write_index(records, strips, tmp_path / "gallery.md")
+    names = ["bluntfin_gaussian_analytic", "bluntfin_gaussian_approx"]
+    record = gallery.render_gallery(tmp_path, names=names, strips=False, extras=False, width=96, height=72)
+    assert record["strips"] == [] and record["turntable"] is None
+    gallery.write_index(record, tmp_path / "gallery.md")
     text = (tmp_path / "gallery.md").read_text()
-    item = gallery.entry("notch_triangle")
-    assert item.figure in text and "gallery/notch_triangle.png" in text
-    assert "bivar render" in text and "samples/gallery/notch_triangle_tf.json" in text
-    assert (tmp_path / "gallery/notch_triangle.png").is_file()
+    item = gallery.entry("bluntfin_gaussian_approx")
+    assert item.figure in text and "gallery/bluntfin_gaussian_approx.png" in text
+    assert "bivar render" in text and "samples/gallery/bluntfin_gaussian_tf.json" in text
+    measured = record["entries"][1]["measurement"]
+    assert measured["against"] == "bluntfin_gaussian_analytic" and 0 < measured["max_abs"] < 0.05
+    assert f"{measured['max_abs']:.1e}" in text                          # the caption quotes it
+    assert (tmp_path / "gallery/bluntfin_gaussian_approx_difference.png").is_file()
+    assert png(tmp_path / "gallery/bluntfin_gaussian_approx.png").shape == (72 + 19, 96, 3)
 
 
 def test_set_field_reaches_every_widget():
