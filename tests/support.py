@@ -55,3 +55,6 @@ WIDGETS = {
              "color": [0.6, 0.1, 1], "opacity": 3.0},
 }
 T1D = {"s": [0.0, 0.5, 1.0], "rgba": [[0, 0, 0, 0], [1, 0.4, 0, 4], [1, 1, 1, 0]]}
+#: Colour ramps along s (bivar's extension) for the GL tests: knots inside and beyond the field's range.
+COLOR_RAMPS = {"warm": {"s": [0.2, 0.55, 1.1], "rgb": [[1, 0.1, 0], [1, 0.9, 0.2], [0.2, 0.4, 1]]},
+               "cool": {"s": [0.4, 0.8, 2.0], "rgb": [[0, 0.3, 1], [0.8, 1, 1], [0.1, 0.1, 0.1]]}}

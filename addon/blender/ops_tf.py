@@ -172,6 +172,63 @@ class BIVAR_OT_knot_remove(bpy.types.Operator):
         return {"FINISHED"}
 
 
+def _widget_node(context, name):
+    tree = context_tree(context)
+    node = tree.nodes.get(name) if tree is not None else None
+    return node if node is not None and hasattr(node, "ramp_knots") else None
+
+
+class BIVAR_OT_ramp_knot_add(bpy.types.Operator):
+    """Add a colour knot after the last one (the first two span the widget's s range)"""
+
+    bl_idname = "bivar.ramp_knot_add"
+    bl_label = "Add Colour Knot"
+    bl_options = {"REGISTER", "UNDO", "INTERNAL"}
+    node_name: StringProperty()
+
+    def execute(self, context):
+        node = _widget_node(context, self.node_name)
+        if node is None:
+            return {"CANCELLED"}
+        from ..core.transfer import parse_transfer_function
+        from . import handlers
+        try:
+            lo, hi = parse_transfer_function({"format": "bivar-tf/1", "widgets": [node.widget_dict()]}) \
+                .widgets[0].region()[:2]
+        except Exception:  # an invalid widget: knots from 0 by 1
+            lo, hi = 0.0, 1.0
+        knots = sorted((k.s, tuple(k.color)) for k in node.ramp_knots)
+        knot = node.ramp_knots.add()
+        if not knots:                      # the first two knots: the widget's s range
+            knot.s, knot.color = lo, node.color
+        elif len(knots) == 1:
+            knot.s, knot.color = (hi if hi > knots[0][0] else knots[0][0] + 1.0), knots[0][1]
+        else:                              # then one more step of the last spacing
+            knot.s, knot.color = 2.0 * knots[-1][0] - knots[-2][0], knots[-1][1]
+        node.use_color_ramp = True
+        handlers.tree_changed(node.id_data)
+        return {"FINISHED"}
+
+
+class BIVAR_OT_ramp_knot_remove(bpy.types.Operator):
+    """Remove this colour knot"""
+
+    bl_idname = "bivar.ramp_knot_remove"
+    bl_label = "Remove Colour Knot"
+    bl_options = {"REGISTER", "UNDO", "INTERNAL"}
+    node_name: StringProperty()
+    index: IntProperty()
+
+    def execute(self, context):
+        node = _widget_node(context, self.node_name)
+        if node is None or not 0 <= self.index < len(node.ramp_knots):
+            return {"CANCELLED"}
+        node.ramp_knots.remove(self.index)
+        from . import handlers
+        handlers.tree_changed(node.id_data)
+        return {"FINISHED"}
+
+
 class BIVAR_OT_histogram_refresh(bpy.types.Operator):
     """Redraw the (s, g) histogram of the volume object"""
 
@@ -342,5 +399,6 @@ class NODE_MT_bivar_presets(bpy.types.Menu):
 
 
 classes = (BIVAR_OT_tf_import, BIVAR_OT_tf_export, BIVAR_OT_tree_new, BIVAR_OT_knot_add,
-           BIVAR_OT_knot_remove, BIVAR_OT_histogram_refresh, BIVAR_OT_histogram_zoom, BIVAR_OT_preset_load,
+           BIVAR_OT_knot_remove, BIVAR_OT_ramp_knot_add, BIVAR_OT_ramp_knot_remove, BIVAR_OT_histogram_refresh,
+           BIVAR_OT_histogram_zoom, BIVAR_OT_preset_load,
            BIVAR_OT_preset_save, NODE_MT_bivar_presets)

@@ -218,7 +218,7 @@ def _analytic(tf, D, sf, gf, sb, gb):
             feature_ids, feature_ts = _band_features(widget, sf, ds, lo, hi)
             ids.append(feature_ids)
             ts.append(feature_ts)
-        for kink in widget.s_kinks():
+        for kink in widget.s_breaks():
             kink_ids, kink_ts = _kink_crossings(kink, sf, ds, lo, hi)
             ids.append(kink_ids)
             ts.append(kink_ts)
@@ -242,15 +242,32 @@ def _analytic(tf, D, sf, gf, sb, gb):
 
     n_lit = sum((scale > 0).astype(int) for scale in scales)
     linear = np.logical_and.reduce([(scale == 0) | profile.is_linear for scale, profile in zip(scales, profiles)])
-    weights = np.zeros((len(seg), len(widgets)))
+    # A widget's colour is linear in t on each piece (pieces end at its colour ramp's knots), so each
+    # piece's colour is sum_i (front_i c_i(t0) + back_i c_i(t1)): the weights of the colour at the
+    # piece's two ends (all in front_i for a constant colour).
+    front = np.zeros((len(seg), len(widgets)))
+    back = np.zeros((len(seg), len(widgets)))
     paper = tf.emission == "paper"
+    ramped = sum(((scale > 0) & (w.color_ramp is not None)).astype(int) for scale, w in zip(scales, widgets)) > 0
 
-    single = (n_lit == 1) & (not paper)
+    # One widget, weighted emission: C = c (1 - e^-tau); with a colour ramp and a linear profile the
+    # 1D pre-integration weights of a linear colour on a linear extinction (emission_weights).
+    single = (n_lit == 1) & (not paper) & ~ramped
     if single.any():
         lit = np.stack([scale[single] > 0 for scale in scales], axis=1)
-        weights[single] = lit * -np.expm1(-tau[single])[:, None]
+        front[single] = lit * -np.expm1(-tau[single])[:, None]
+    single_ramp = (n_lit == 1) & (not paper) & ramped & linear
+    if single_ramp.any():
+        r = np.nonzero(single_ramp)[0]
+        lit = np.stack([scales[i][r] > 0 for i in range(len(widgets))], axis=1)
+        thick_f = sum(scales[i][r] * profiles[i].value(t0[r], r) for i in range(len(widgets))) * dt[r]
+        thick_b = sum(scales[i][r] * profiles[i].value(t1[r], r) for i in range(len(widgets))) * dt[r]
+        e_f, e_b = emission_weights(thick_f, thick_b)
+        front[r], back[r] = lit * e_f[:, None], lit * e_b[:, None]
 
-    ramp = linear & (n_lit > 0) & ~single
+    # Linear extinction: the F/B ramp weights (paper emission: a linear colour times F, B; weighted:
+    # each widget's linear opacity times F, B, for constant colours).
+    ramp = linear & (n_lit > 0) & ~single & ~single_ramp & (paper | ~ramped)
     if ramp.any():
         r = np.nonzero(ramp)[0]
         a_front = np.stack([scales[i][r] * profiles[i].value(t0[r], r) for i in range(len(widgets))], axis=1)
@@ -258,23 +275,25 @@ def _analytic(tf, D, sf, gf, sb, gb):
         F, B = ramp_weights(a_front.sum(axis=1) * dt[r], a_back.sum(axis=1) * dt[r])
         if paper:
             lit = np.stack([scales[i][r] for i in range(len(widgets))], axis=1)
-            weights[r] = lit * (dt[r] * (F + B))[:, None]
+            front[r], back[r] = lit * (dt[r] * F)[:, None], lit * (dt[r] * B)[:, None]
         else:
-            weights[r] = dt[r, None] * (a_front * F[:, None] + a_back * B[:, None])
+            front[r], back[r] = dt[r, None] * a_front * F[:, None], dt[r, None] * a_back * B[:, None]
 
-    rest = np.nonzero(~linear & (n_lit > 0) & ~single)[0]
+    rest = np.nonzero((n_lit > 0) & ~single & ~single_ramp & ~ramp)[0]
     if len(rest):
         def integrand(piece, t):
             shape = t.shape
             piece_flat = np.broadcast_to(piece[:, None], shape).ravel()
             t_flat = t.ravel()
             through = np.exp(-depth_to(t_flat, piece_flat)).reshape(shape)
+            x = (t - t0[piece][:, None]) / np.where(dt[piece] > 0, dt[piece], 1.0)[:, None]
             columns = []
             for scale, profile in zip(scales, profiles):
                 if paper:
-                    columns.append(scale[piece][:, None] * through)
+                    weight = scale[piece][:, None] * through
                 else:
-                    columns.append(scale[piece][:, None] * profile.value(t, piece[:, None]) * through)
+                    weight = scale[piece][:, None] * profile.value(t, piece[:, None]) * through
+                columns += [weight * (1.0 - x), weight * x]
             return np.stack(columns, axis=-1)
 
         def depth_to(t, piece):
@@ -289,15 +308,21 @@ def _analytic(tf, D, sf, gf, sb, gb):
         bound = np.where(paper, density[rest] * (end - t0[rest]), 1.0)
         # In batches, so that the quadrature's (intervals x nodes x widgets) arrays stay bounded
         # however many pieces a segment has (each piece is integrated on its own anyway).
-        max_intervals = max(64, min(_QUADRATURE_INTERVALS, (1 << 22) // len(widgets)))
+        max_intervals = max(64, min(_QUADRATURE_INTERVALS, (1 << 21) // len(widgets)))
         size = max(1, max_intervals // 16)
         for first in range(0, len(rest), size):
             part = slice(first, first + size)
-            weights[rest[part]] = adaptive_integrate(integrand, rest[part], t0[rest[part]], end[part],
-                                                     scale=bound[part], max_intervals=max_intervals)
+            both = adaptive_integrate(integrand, rest[part], t0[rest[part]], end[part],
+                                      scale=bound[part], max_intervals=max_intervals)
+            front[rest[part]], back[rest[part]] = both[:, 0::2], both[:, 1::2]
 
-    colors = np.array([w.color for w in widgets])
-    piece_rgb = weights @ colors
+    piece_rgb = np.zeros((len(seg), 3))
+    s_front, s_back = sf[seg] + ds[seg] * t0, sf[seg] + ds[seg] * t1
+    for i, widget in enumerate(widgets):
+        if widget.color_ramp is None:
+            piece_rgb += (front[:, i] + back[:, i])[:, None] * np.asarray(widget.color, float)
+        else:
+            piece_rgb += front[:, i, None] * widget.color_at(s_front) + back[:, i, None] * widget.color_at(s_back)
     rgb, _ = composite_front_to_back(seg, n, piece_rgb, np.exp(-tau))
     return np.bincount(seg, weights=tau, minlength=n), rgb
 
@@ -368,7 +393,7 @@ def _approx(tf, D, sf, gf, sb, gb, n_parts):
     q = np.zeros(s.shape + (3,))
     for widget in tf.widgets:
         sigma += widget.opacity_at(s, g)
-        q += widget.emission_weight(s, g, tf.emission)[..., None] * np.asarray(widget.color)
+        q += widget.emission_weight(s, g, tf.emission)[..., None] * widget.color_at(s)
     part = (D / n_parts / tf.unit_distance)[:, None]
     a, b = sigma[:, :-1] * part, sigma[:, 1:] * part
     F, B = ramp_weights(a, b)

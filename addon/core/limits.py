@@ -167,7 +167,7 @@ def segment_costs(tf, mode: str, n_parts: int, s_front, s_back, g_front, g_back)
         pieces += 2.0 * np.minimum(met_s, met_g)
     span = np.abs(s_back - s_front)
     for widget in widgets:
-        pieces += len(widget.s_kinks())
+        pieces += len(widget.s_breaks())
         if widget.is_banded:
             with np.errstate(over="ignore"):
                 pieces += len(widget.feature_offsets()) * (span / widget.period + 3)

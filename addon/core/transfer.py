@@ -89,6 +89,40 @@ def _check_keys(where: str, data: dict, allowed: set) -> None:
 # Widgets
 
 @dataclass(frozen=True)
+class ColorRamp:
+    """A widget's colour along ``s`` (our extension): piecewise linear between knots, clamped at the ends."""
+
+    s: tuple
+    rgb: tuple
+
+    def sample(self, s) -> np.ndarray:
+        s = np.asarray(s, float)
+        rgb = np.asarray(self.rgb, float)
+        return np.stack([np.interp(s, self.s, rgb[:, c]) for c in range(3)], axis=-1)
+
+    def to_dict(self) -> dict:
+        return {"s": list(self.s), "rgb": [list(c) for c in self.rgb]}
+
+
+def _parse_color_ramp(where: str, data) -> ColorRamp:
+    _object(where, data)
+    _check_keys(where, data, {"s", "rgb"})
+    knots, rgb = data.get("s"), data.get("rgb")
+    if isinstance(knots, np.ndarray):
+        knots = knots.tolist()
+    if isinstance(rgb, np.ndarray):
+        rgb = rgb.tolist()
+    if not isinstance(knots, (list, tuple)) or len(knots) < 1:
+        raise TransferFunctionError(f"{where}.s: must be a non-empty list of knots, got {shown(knots)}")
+    if not isinstance(rgb, (list, tuple)) or len(rgb) != len(knots):
+        raise TransferFunctionError(f"{where}.rgb: must hold one [r, g, b] per knot ({len(knots)})")
+    s = tuple(_finite(f"{where}.s[{k}]", v) for k, v in enumerate(knots))
+    if any(b <= a for a, b in zip(s[:-1], s[1:])):
+        raise TransferFunctionError(f"{where}.s: knots must be strictly increasing, got {shown(list(knots))}")
+    return ColorRamp(s, tuple(_color(f"{where}.rgb[{k}]", v) for k, v in enumerate(rgb)))
+
+
+@dataclass(frozen=True)
 class Widget:
     """Common part of every widget: colour, peak opacity, support box.
 
@@ -100,12 +134,21 @@ class Widget:
 
     color: tuple
     opacity: float
+    #: Our extension: colour piecewise linear in s (`ColorRamp`) instead of the constant ``color``,
+    #: which then only names the widget's colour in pictures (default: the ramp's knots' mean).
+    color_ramp: "ColorRamp | None" = field(default=None, kw_only=True)
 
     kind = "widget"
     is_banded = False
 
     def __post_init__(self):
         where = type(self).__name__
+        if self.color_ramp is not None:
+            ramp = self.color_ramp if isinstance(self.color_ramp, ColorRamp) else \
+                _parse_color_ramp(f"{where}.color_ramp", self.color_ramp)
+            self._set("color_ramp", ramp)
+            if self.color is None:
+                self._set("color", tuple(float(c) for c in np.mean(ramp.rgb, axis=0)))
         self._set("color", _color(f"{where}.color", self.color))
         self._set("opacity", _non_negative(f"{where}.opacity", self.opacity))
         self._check_fields(where)
@@ -154,7 +197,27 @@ class Widget:
         edge, ``opacity`` at the top); () where the box says it all."""
         return ()
 
+    def color_at(self, s) -> np.ndarray:
+        """Linear-RGB colour at ``s``, shape ``s.shape + (3,)``: the ramp's (clamped at its end knots)
+        or the constant ``color``."""
+        s = np.asarray(s, float)
+        if self.color_ramp is None:
+            return np.broadcast_to(np.asarray(self.color, float), s.shape + (3,))
+        return self.color_ramp.sample(s)
+
+    def s_breaks(self) -> tuple:
+        """``s`` values inside the region where a segment piece must end: profile kinks and colour knots."""
+        knots = () if self.color_ramp is None else tuple(
+            k for k in self.color_ramp.s if self.region()[0] < k < self.region()[1])
+        return tuple(sorted(set(self.s_kinks()) | set(knots)))
+
     def to_dict(self) -> dict:
+        out = self._own_dict()
+        if self.color_ramp is not None:
+            out["color_ramp"] = self.color_ramp.to_dict()
+        return out
+
+    def _own_dict(self) -> dict:
         raise NotImplementedError
 
     def footprint(self, index: int, s_lo: float = -np.inf, s_hi: float = np.inf) -> dict:
@@ -197,7 +260,7 @@ class BoxWidget(Widget):
     def along(self, s0, ds, g0, dg, t_mid):
         return ConstantProfile(np.full_like(np.asarray(s0, float), self.opacity))
 
-    def to_dict(self):
+    def _own_dict(self):
         return {"type": self.kind, "s": list(self.s), "g": list(self.g),
                 "color": list(self.color), "opacity": self.opacity}
 
@@ -233,7 +296,7 @@ class GaussianWidget(Widget):
         return GaussianProfile(self.opacity, np.asarray(ds, float) / ss, (np.asarray(s0, float) - cs) / ss,
                                np.asarray(dg, float) / sg, (np.asarray(g0, float) - cg) / sg)
 
-    def to_dict(self):
+    def _own_dict(self):
         return {"type": self.kind, "center": list(self.center), "sigma": list(self.sigma),
                 "support": self.support, "color": list(self.color), "opacity": self.opacity}
 
@@ -294,7 +357,7 @@ class BandWidget(Widget):
             return (0.0, -h, h)
         return (0.0, half)
 
-    def to_dict(self):
+    def _own_dict(self):
         out = {"type": self.kind, "s": list(self.s), "g": list(self.g), "period": self.period,
                "phase": self.phase, "color": list(self.color), "opacity": self.opacity}
         if self.half_width is not None:
@@ -398,7 +461,7 @@ class TrapezoidWidget(Widget):
         return LinearProfile(np.where(flank, slope * (s0 - foot), op), np.where(flank, slope * ds, 0.0),
                              np.ones(s0.shape, bool))
 
-    def to_dict(self):
+    def _own_dict(self):
         return {"type": self.kind, "s": list(self.s), "top": list(self.top), "g": list(self.g),
                 "color": list(self.color), "opacity": self.opacity}
 
@@ -421,7 +484,7 @@ class TentWidget(TrapezoidWidget):
         self._set("peak", peak)
         self._set("top", (peak, peak))
 
-    def to_dict(self):
+    def _own_dict(self):
         return {"type": self.kind, "s": list(self.s), "peak": self.peak, "g": list(self.g),
                 "color": list(self.color), "opacity": self.opacity}
 
@@ -479,7 +542,7 @@ class RampWidget(Widget):
         v0, dv = np.asarray(v0, float), np.asarray(dv, float)
         return LinearProfile(base + slope * (v0 - lo), slope * dv, np.ones(v0.shape, bool))
 
-    def to_dict(self):
+    def _own_dict(self):
         return {"type": self.kind, "s": list(self.s), "g": list(self.g), "axis": self.axis,
                 "ends": list(self.ends), "color": list(self.color), "opacity": self.opacity}
 
@@ -497,7 +560,7 @@ def _parse_widget(index: int, data) -> Widget:
     if not isinstance(kind, str) or kind not in WIDGET_TYPES:
         raise TransferFunctionError(
             f"{where}.type: unknown type {shown(kind)}; expected one of {', '.join(WIDGET_TYPES)}")
-    common = {"type", "color", "opacity"}
+    common = {"type", "color", "opacity", "color_ramp"}
     fields = {"box": {"s", "g"}, "gaussian": {"center", "sigma", "support"}, "trapezoid": {"s", "top", "g"},
               "tent": {"s", "peak", "g"}, "ramp": {"s", "g", "axis", "ends"}}.get(
         kind, {"s", "g", "period", "phase", "half_width"})
@@ -506,10 +569,10 @@ def _parse_widget(index: int, data) -> Widget:
                                        "trapezoid": ("s", "top", "g"), "tent": ("s", "g"),
                                        "ramp": ("s", "g")}.get(kind, ("s", "g", "period"))
     for name in required:
-        if name not in data:
+        if name not in data and not (name == "color" and "color_ramp" in data):
             raise TransferFunctionError(f"{where} ({kind}): missing field {name!r}")
     cls = WIDGET_TYPES[kind]
-    values = {name: value for name, value in data.items() if name != "type"}
+    values = {"color": None, **{name: value for name, value in data.items() if name != "type"}}
     try:
         return cls(**values)   # the widget checks its values (Widget.__post_init__)
     except TransferFunctionError as error:

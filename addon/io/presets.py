@@ -81,6 +81,8 @@ def _mapped(tf_dict: dict, convert) -> dict:
                     widget[name] = [convert(k, v) for k, v in zip(kind, widget[name])]
                 else:
                     widget[name] = convert(kind, widget[name])
+        if "color_ramp" in widget:   # the colour's knots are positions along s
+            widget["color_ramp"]["s"] = [convert("s", v) for v in widget["color_ramp"]["s"]]
     if "transfer1d" in out:
         out["transfer1d"]["s"] = [convert("s", v) for v in out["transfer1d"]["s"]]
     return out

@@ -59,6 +59,10 @@ BLOCK = (
     ("wcolor", "vec4", "N_WIDGETS", "N_WIDGETS"),
     ("wregion", "vec4", "N_WIDGETS", "N_WIDGETS"),
     ("wparam", "vec4", "N_WIDGETS", "N_WIDGETS"),
+    # Colour ramps along s: per widget x = first knot, y = knot count (0: the constant colour); the knots.
+    ("wramp", "vec4", "N_WIDGETS", "COLOR_RAMP"),
+    ("cramp_s", "float", "N_CRAMP", "COLOR_RAMP"),
+    ("cramp_rgb", "vec4", "N_CRAMP", "COLOR_RAMP"),
     ("knot_s", "float", "N_KNOTS", "N_KNOTS"),   # std140: a float array's stride is a vec4 row
     ("knot_rgba", "vec4", "N_KNOTS", "N_KNOTS"),
     # The ray caster: x: view depth scale of the entry layers' depth test; y: how far (cell frame) a
@@ -79,6 +83,7 @@ NAMES = {
     "u_view_range": "bv.view_range.xy", "u_depth_map": "bv.depth_map.xy",
     "u_ray_c0": "bv.ray_c0.xyz", "u_ray_depth": "bv.ray_c0.w", "u_ray_a": "bv.ray_a.xyz", "u_ray_b": "bv.ray_b.xyz",
     "u_wcolor": "bv.wcolor", "u_wregion": "bv.wregion", "u_wparam": "bv.wparam",
+    "u_wramp": "bv.wramp", "u_cramp_s": "bv.cramp_s", "u_cramp_rgb": "bv.cramp_rgb",
     "u_knot_s": "bv.knot_s", "u_knot_rgba": "bv.knot_rgba",
     "u_ray_lmax": "bv.rays.x", "u_entry_slack": "bv.rays.y", "u_reentry_slack": "bv.rays.z",
     "u_exit_tie": "bv.rays.w",

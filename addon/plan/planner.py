@@ -173,21 +173,44 @@ def piece_branches(tf: TransferFunction) -> tuple:
     whatever the widget; only pieces that several widgets share (their
     support boxes overlap) need the F/B ramp (all linear) or quadrature (some
     Gaussian or sine). Paper emission needs them for single widgets too.
+    A colour ramp (weighted emission) sends a Gaussian or sine widget's own
+    pieces, and every piece it shares, to quadrature.
     """
     lit = [w for w in tf.widgets if w.opacity > 0]
     nonlinear = {"gaussian", "sine_bands"}
     if tf.emission == "paper":
         return any(w.kind not in nonlinear for w in lit), any(w.kind in nonlinear for w in lit)
-    ramp = quadrature = False
+    ramp = False
+    quadrature = any(w.color_ramp is not None and w.kind in nonlinear for w in lit)
     for k, first in enumerate(lit):
         for second in lit[k + 1:]:
             a, b = first.region(), second.region()
             if a[0] <= b[1] and b[0] <= a[1] and a[2] <= b[3] and b[2] <= a[3]:
-                if first.kind in nonlinear or second.kind in nonlinear:
+                if {first.kind, second.kind} & nonlinear or first.color_ramp or second.color_ramp:
                     quadrature = True
                 else:
                     ramp = True
     return ramp, quadrature
+
+
+def ramp_single(tf: TransferFunction) -> bool:
+    """Whether a piece one linear widget with a colour ramp lights can occur (weighted emission):
+    its colour takes the 1D weights of a linear colour (``RAMP_SINGLE``, which needs the F/B table)."""
+    nonlinear = {"gaussian", "sine_bands"}
+    return tf.emission != "paper" and any(w.opacity > 0 and w.color_ramp is not None and w.kind not in nonlinear
+                                          for w in tf.widgets)
+
+
+def color_ramp_values(tf: TransferFunction) -> dict:
+    """The ``wramp``, ``cramp_s`` and ``cramp_rgb`` uniforms (every widget's knots, one after another)."""
+    rows, knots, colors = [], [], []
+    for widget in tf.widgets:
+        ramp = widget.color_ramp
+        rows.append((len(knots), 0 if ramp is None else len(ramp.s), 0.0, 0.0))
+        if ramp is not None:
+            knots += list(ramp.s)
+            colors += [(*rgb, 0.0) for rgb in ramp.rgb]
+    return {"wramp": rows, "cramp_s": knots, "cramp_rgb": colors}
 
 
 def widget_parameters(widget) -> tuple:
@@ -230,10 +253,16 @@ def program_defines(tf: TransferFunction, mode: str, view, *, max_pieces: int = 
                 needs_table = True
             if quadrature:
                 defines["PIECE_QUADRATURE"] = True
+            if ramp_single(tf):
+                defines["RAMP_SINGLE"] = True
+                needs_table = True
         else:
             defines["MAX_PARTS"] = _power_of_two(n_parts, 64)
         if len(tf.widgets) <= MAX_MASK_WIDGETS:
             defines["WIDGET_MASK"] = True
+        knots = sum(len(w.color_ramp.s) for w in tf.widgets if w.color_ramp is not None)
+        if knots:
+            defines.update(COLOR_RAMP=True, N_CRAMP=knots)
     else:
         defines["N_KNOTS"] = len(tf.transfer1d.s)
     if needs_table:
@@ -263,7 +292,7 @@ def max_pieces(tf: TransferFunction, boxes, keep, hits=None) -> int:
     s_min, s_max = boxes[0], boxes[1]
     total = 1
     for widget, hit in zip(tf.widgets, widget_hits(boxes, tf) if hits is None else hits):
-        total += 2 + len(widget.s_kinks())
+        total += 2 + len(widget.s_breaks())
         if widget.is_banded:
             sel = hit & keep
             if sel.any():
@@ -513,6 +542,8 @@ class FramePlanner:
             values["wcolor"] = [(*w.color, w.opacity) for w in tf.widgets]
             values["wregion"] = [w.region() for w in tf.widgets]
             values["wparam"] = [widget_parameters(w) for w in tf.widgets]
+        if "COLOR_RAMP" in defines:
+            values.update(color_ramp_values(tf))
         if rays is not None:
             values["rays"] = rays
         if "N_KNOTS" in defines:

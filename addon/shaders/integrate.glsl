@@ -9,6 +9,10 @@
 //   MODE_APPROX    u_n_parts equal parts, sigma and q linear in each (F/B table).
 //   MODE_1D        the 1D transfer function, pieces split at its knots.
 // EMISSION_PAPER selects q = c [a > 0] (default: q = c a).
+// COLOR_RAMP: colours piecewise linear in s (pieces also end at their knots); a piece that one
+// linear widget with a ramp lights (weighted emission) takes the 1D weights of a linear colour
+// on a linear extinction (RAMP_SINGLE, `linear_emission`); several lit widgets with a ramp take
+// the quadrature (the planner defines PIECE_QUADRATURE then).
 // PIECE_RAMP / PIECE_QUADRATURE compile the branches for pieces that several
 // widgets share or that paper emission needs; the backend defines them only
 // when the transfer function can produce such pieces. On a SIMD rasterizer
@@ -51,6 +55,26 @@ const float QUAD_W[2] = float[2](0.6521451548625461, 0.3478548451374538);
 #include "widgets.glsl"
 #endif
 
+#ifdef NEEDS_FB_TABLE
+// Colour weights (E_f, E_b) of a unit piece whose optical thickness goes linearly from a to b and
+// whose colour goes linearly from c_f to c_b: C = c_f E_f + c_b E_b, E_f = int (1 - x) sigma e^-phi dx,
+// E_b = int x sigma e^-phi dx (bivar.core.integrate.emission_weights). By parts E_f = 1 - (F + B),
+// E_b = F + B - e^-tau, which cancel on thin pieces (all digits lost below tau ~ 1e-7 in float32):
+// there 4-point Gauss-Legendre of the integrals themselves (< 6e-7 relative up to 0.5).
+vec2 linear_emission(float a, float b)
+{
+    if (max(a, b) <= 0.5) {
+        const vec4 X = vec4(0.0694318442, 0.3300094782, 0.6699905218, 0.9305681558);
+        const vec4 W = vec4(0.1739274226, 0.3260725774, 0.3260725774, 0.1739274226);
+        vec4 weight = W * (a * (1.0 - X) + b * X) * exp(-(a * (X * (1.0 - 0.5 * X)) + b * (0.5 * X * X)));
+        return vec2(dot(1.0 - X, weight), dot(X, weight));
+    }
+    vec2 FB = ramp_weights(a, b);
+    float mean = FB.x + FB.y;
+    return max(vec2(1.0 - mean, mean - exp(-0.5 * (a + b))), 0.0);
+}
+#endif
+
 #ifdef MODE_ANALYTIC
 // Optical depth (per unit density) from t0 to t of all lit widgets.
 float depth_to(Prof P[N_WIDGETS], Gauss G[N_WIDGETS], float scale[N_WIDGETS], float t0, float t)
@@ -74,6 +98,7 @@ bool single_widget(float D, float sf, float gf, float sb, float gb, out float ta
     rgb = vec3(0.0);
     if (v_mask == 0 || (v_mask & (v_mask - 1)) != 0) return false;
     int i = int(round(log2(float(v_mask))));
+    if (has_ramp(i)) return false;   // c (1 - e^-tau) needs a constant colour
     float ds = sb - sf, dg = gb - gf;
     vec2 lohi = region_interval(i, sf, ds, gf, dg);
     if (!(lohi.y > lohi.x)) return true;
@@ -125,6 +150,7 @@ void integrate_segment(float D, float sf, float gf, float sb, float gb, out floa
                 if (lohi[i].y > t) tn = min(tn, lohi[i].y);
                 if (WTYPE[i] == W_TRIANGLE || WTYPE[i] == W_SINE) tn = min(tn, band_next(i, sf, ds, t, lohi[i]));
                 if (WTYPE[i] == W_TRAPEZOID) tn = min(tn, kink_next(i, sf, ds, t));
+                tn = min(tn, ramp_next(i, sf, ds, t, lohi[i]));
             }
         }
         if (it == MAX_PIECES - 1) tn = 1.0;   // never reached: MAX_PIECES bounds the frame's segments
@@ -135,7 +161,7 @@ void integrate_segment(float D, float sf, float gf, float sb, float gb, out floa
         float scale[N_WIDGETS];
         float tau = 0.0;
         int n_lit = 0;
-        bool linear = true;
+        bool linear = true, ramped = false;
         for (int i = 0; i < N_WIDGETS; ++i) {
             bool lit = lohi[i].x <= tm && tm <= lohi[i].y;
             if (lit) {
@@ -147,6 +173,7 @@ void integrate_segment(float D, float sf, float gf, float sb, float gb, out floa
                 tau += density * prof_integral(i, P[i], G[i], t0, t1);
                 n_lit += 1;
                 linear = linear && widget_is_linear(i);
+                ramped = ramped || has_ramp(i);
             }
         }
         tau = max(tau, 0.0);
@@ -154,28 +181,44 @@ void integrate_segment(float D, float sf, float gf, float sb, float gb, out floa
         if (n_lit == 0 || dt <= 0.0) {
             // nothing on this piece
 #ifndef EMISSION_PAPER
-        } else if (n_lit == 1) {
+        } else if (n_lit == 1 && !ramped) {
             for (int i = 0; i < N_WIDGETS; ++i) {
                 if (scale[i] > 0.0) C = u_wcolor[i].rgb * one_minus_exp(tau);
             }
+#ifdef RAMP_SINGLE
+        } else if (n_lit == 1 && linear) {
+            for (int i = 0; i < N_WIDGETS; ++i) {
+                if (scale[i] > 0.0) {
+                    vec2 E = linear_emission(scale[i] * prof_value(i, P[i], G[i], t0) * dt,
+                                             scale[i] * prof_value(i, P[i], G[i], t1) * dt);
+                    C = widget_color(i, sf + ds * t0) * E.x + widget_color(i, sf + ds * t1) * E.y;
+                }
+            }
+#endif
 #endif
 #ifdef PIECE_RAMP
+#ifdef EMISSION_PAPER
         } else if (linear) {
+#else
+        } else if (linear && !ramped) {
+#endif
             float af = 0.0, ab = 0.0;
-            vec3 cf = vec3(0.0), cb = vec3(0.0), cl = vec3(0.0);
+            vec3 cf = vec3(0.0), cb = vec3(0.0), clf = vec3(0.0), clb = vec3(0.0);
             for (int i = 0; i < N_WIDGETS; ++i) {
                 if (scale[i] > 0.0) {
                     float vf = scale[i] * prof_value(i, P[i], G[i], t0);
                     float vb = scale[i] * prof_value(i, P[i], G[i], t1);
                     af += vf; ab += vb;
                     cf += vf * u_wcolor[i].rgb; cb += vb * u_wcolor[i].rgb;
-                    cl += scale[i] * u_wcolor[i].rgb;
+                    // paper emission: the lit colours at the piece's ends (linear in between)
+                    clf += scale[i] * widget_color(i, sf + ds * t0);
+                    clb += scale[i] * widget_color(i, sf + ds * t1);
                 }
             }
 #ifdef NEEDS_FB_TABLE
             vec2 FB = ramp_weights(af * dt, ab * dt);
 #ifdef EMISSION_PAPER
-            C = cl * (dt * (FB.x + FB.y));
+            C = dt * (clf * FB.x + clb * FB.y);
 #else
             C = dt * (cf * FB.x + cb * FB.y);
 #endif
@@ -213,9 +256,9 @@ void integrate_segment(float D, float sf, float gf, float sb, float gb, out floa
                     for (int i = 0; i < N_WIDGETS; ++i) {
                         if (scale[i] > 0.0) {
 #ifdef EMISSION_PAPER
-                            C += (scale[i] * through) * u_wcolor[i].rgb;
+                            C += (scale[i] * through) * widget_color(i, sf + ds * tq);
 #else
-                            C += (scale[i] * prof_value(i, P[i], G[i], tq) * through) * u_wcolor[i].rgb;
+                            C += (scale[i] * prof_value(i, P[i], G[i], tq) * through) * widget_color(i, sf + ds * tq);
 #endif
                         }
                     }
@@ -241,9 +284,9 @@ void sample_tf(float s, float g, out float sigma, out vec3 q)
         float a = widget_opacity(i, s, g);
         sigma += a;
 #ifdef EMISSION_PAPER
-        q += (a > 0.0 ? 1.0 : 0.0) * u_wcolor[i].rgb;
+        q += (a > 0.0 ? 1.0 : 0.0) * widget_color(i, s);
 #else
-        q += a * u_wcolor[i].rgb;
+        q += a * widget_color(i, s);
 #endif
     }
 }
@@ -257,7 +300,7 @@ void integrate_segment(float D, float sf, float gf, float sb, float gb, out floa
     // int q e^-tau = c (1 - e^-tau_part) exactly, so the segment is
     // c (1 - e^-tau) with tau the trapezoid sum: no F/B fetch, one exp
     // (Blunt Fin 512x512, N = 10: 2108 -> 1046 ms; N = 4: 1075 -> 588 ms).
-    if (v_mask != 0 && (v_mask & (v_mask - 1)) == 0) {
+    if (v_mask != 0 && (v_mask & (v_mask - 1)) == 0 && !has_ramp(int(round(log2(float(v_mask)))))) {
         int i = int(round(log2(float(v_mask))));
         float acc = 0.5 * (widget_opacity(i, sf, gf) + widget_opacity(i, sb, gb));
         for (int k = 1; k < MAX_PARTS; ++k) {
@@ -317,21 +360,7 @@ void piece_1d(float D, vec4 front, vec4 back, float t0, float t1, inout float T,
     float a = front.a * thick, b = back.a * thick;
     if (!(a > 0.0 || b > 0.0)) return;
     float ptau = 0.5 * (a + b);
-    // C = front.rgb E_f + back.rgb E_b, E_f = int (1 - x) sigma e^-phi dx, E_b = int x sigma e^-phi dx
-    // (bivar.core.integrate.emission_weights). By parts E_f = 1 - (F + B), E_b = F + B - e^-tau,
-    // which cancel on thin pieces (all digits lost below tau ~ 1e-7 in float32): there 4-point
-    // Gauss-Legendre of the integrals themselves (< 6e-7 relative up to 0.5).
-    vec2 E;
-    if (max(a, b) <= 0.5) {
-        const vec4 X = vec4(0.0694318442, 0.3300094782, 0.6699905218, 0.9305681558);
-        const vec4 W = vec4(0.1739274226, 0.3260725774, 0.3260725774, 0.1739274226);
-        vec4 weight = W * (a * (1.0 - X) + b * X) * exp(-(a * (X * (1.0 - 0.5 * X)) + b * (0.5 * X * X)));
-        E = vec2(dot(1.0 - X, weight), dot(X, weight));
-    } else {
-        vec2 FB = ramp_weights(a, b);
-        float mean = FB.x + FB.y;
-        E = max(vec2(1.0 - mean, mean - exp(-ptau)), 0.0);
-    }
+    vec2 E = linear_emission(a, b);   // C = front.rgb E_f + back.rgb E_b
     rgb += T * (front.rgb * E.x + back.rgb * E.y);
     T *= exp(-ptau);
     tau_total += ptau;

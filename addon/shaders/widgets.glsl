@@ -10,6 +10,10 @@
 //                                       // bands: period, phase, h, 0
 //                                       // trapezoid, tent: top0, top1, 0, 0
 //                                       // ramp: axis (0 s, 1 g), a at lo, slope, lo
+// COLOR_RAMP (some widget's colour is piecewise linear in s), N_CRAMP:
+//   uniform vec4 u_wramp[N_WIDGETS];    // first knot, knot count (0: the constant colour)
+//   uniform float u_cramp_s[N_CRAMP];   // the knots' s, increasing per widget
+//   uniform vec4 u_cramp_rgb[N_CRAMP];  // their colours
 #include "special.glsl"
 
 // W_BOX, W_GAUSSIAN, W_TRIANGLE, W_SINE, W_TRAPEZOID (also tents), W_RAMP: the
@@ -125,6 +129,46 @@ float kink_next(int i, float sf, float ds, float t)
     if (tb > t) best = min(best, tb);
     return best;
 }
+
+// ---------------------------------------------------------------- colour
+#ifdef COLOR_RAMP
+bool has_ramp(int i) { return u_wramp[i].y > 0.5; }
+
+// The widget's colour at s: its ramp, linear between knots and clamped at the ends.
+vec3 widget_color(int i, float s)
+{
+    vec4 R = u_wramp[i];
+    if (R.y < 0.5) return u_wcolor[i].rgb;
+    int first = int(R.x), count = int(R.y);
+    vec3 c = u_cramp_rgb[first].rgb;
+    for (int k = 0; k < N_CRAMP - 1; ++k) {
+        if (k >= count - 1) break;
+        float a = u_cramp_s[first + k], b = u_cramp_s[first + k + 1];
+        if (s > a) c = mix(u_cramp_rgb[first + k].rgb, u_cramp_rgb[first + k + 1].rgb, clamp((s - a) / (b - a), 0.0, 1.0));
+    }
+    return c;
+}
+
+// Smallest crossing of a colour knot strictly after t and inside (lohi.x, lohi.y), the widget's
+// interval (the knots the planner's piece bound counts); 1 if none.
+float ramp_next(int i, float sf, float ds, float t, vec2 lohi)
+{
+    vec4 R = u_wramp[i];
+    if (ds == 0.0 || R.y < 0.5) return 1.0;
+    int first = int(R.x), count = int(R.y);
+    float best = 1.0;
+    for (int k = 0; k < N_CRAMP; ++k) {
+        if (k >= count) break;
+        float tc = (u_cramp_s[first + k] - sf) / ds;
+        if (tc > t && tc > lohi.x && tc < lohi.y) best = min(best, tc);
+    }
+    return best;
+}
+#else
+bool has_ramp(int i) { return false; }
+vec3 widget_color(int i, float s) { return u_wcolor[i].rgb; }
+float ramp_next(int i, float sf, float ds, float t, vec2 lohi) { return 1.0; }
+#endif
 
 // ---------------------------------------------------------------- pieces
 // Gaussian along the whole segment: a(t) = op exp(-((us t + vs)^2 + (ug t + vg)^2)/2)

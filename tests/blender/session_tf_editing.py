@@ -34,7 +34,8 @@ def at(x):
 # The three extension widgets (and a box) through a JSON file, the import and export operators.
 doc = {"format": "bivar-tf/1", "unit_distance": 0.3, "widgets": [
     {"type": "trapezoid", "s": [at(0.3), at(0.7)], "top": [at(0.4), at(0.5)], "g": [0.0, g_top],
-     "color": [0.3, 1.0, 0.4], "opacity": 3.0},
+     "color": [0.3, 1.0, 0.4], "opacity": 3.0,
+     "color_ramp": {"s": [at(0.35), at(0.45), at(0.6)], "rgb": [[1.0, 0.2, 0.1], [1.0, 0.9, 0.3], [0.2, 0.5, 1.0]]}},
     {"type": "tent", "s": [at(0.55), at(0.9)], "peak": at(0.7), "g": [convert.f32(0.1 * g_top), g_top],
      "color": [1.0, 0.6, 0.1], "opacity": 6.0},
     {"type": "ramp", "s": [at(0.1), at(0.95)], "g": [convert.f32(0.05 * g_top), g_top], "axis": "g", "ends": [0.0, 1.0],
@@ -67,6 +68,14 @@ ramp = next(n for n in tree.nodes if n.bl_idname == "BivarRampNode")
 ramp.axis = "s"
 result["ramp_axis_after_edit"] = convert.tree_to_dict(tree)["widgets"][2]["axis"]
 ramp.axis = "g"
+# Colour knots through the operators: the first two span the widget's s range, a removal takes one out.
+box = next(n for n in tree.nodes if n.bl_idname == "BivarBoxNode")
+for _ in range(3):
+    assert bpy.ops.bivar.ramp_knot_add(node_name=box.name) == {"FINISHED"}
+result["box_ramp"] = convert.tree_to_dict(tree)["widgets"][3].get("color_ramp")
+assert bpy.ops.bivar.ramp_knot_remove(node_name=box.name, index=2) == {"FINISHED"}
+box.use_color_ramp = False
+result["box_ramp_off"] = "color_ramp" in convert.tree_to_dict(tree)["widgets"][3]
 
 # The engine's image of them, and what the CPU reference needs.
 image = render_exr(scene, os.path.join(out, "extension.exr"))

@@ -1,6 +1,7 @@
 """Transfer-function editing in Blender, on every configured Blender: the trapezoid, tent and ramp
-nodes (JSON round trip, the engine's image against the exact CPU reference), presets (shipped,
-fitted to the volume, saved and loaded back), the histogram's zoom and log scale."""
+nodes and colour ramps (JSON round trip, knots through the operators, the engine's image against
+the exact CPU reference), presets (shipped, fitted to the volume, saved and loaded back), the
+histogram's zoom and log scale."""
 from __future__ import annotations
 
 import json
@@ -33,6 +34,13 @@ def test_extension_widget_nodes_round_trip(editing):
     assert [w["type"] for w in result["exported"]["widgets"]] == ["trapezoid", "tent", "ramp", "box"]
     assert result["tree_round_trip"]
     assert result["ramp_axis_after_edit"] == "s"
+    assert result["exported"]["widgets"][0]["color_ramp"] == source["widgets"][0]["color_ramp"]
+    # Knots added to the box (s range [0.6, 0.8] of the data): its ends, then one more spacing.
+    box = source["widgets"][3]
+    lo, hi = box["s"]
+    assert result["box_ramp"]["s"] == pytest.approx([lo, hi, 2 * hi - lo], rel=1e-6)
+    assert result["box_ramp"]["rgb"] == [box["color"]] * 3
+    assert result["box_ramp_off"] is False
 
 
 def test_engine_draws_the_extension_widgets_as_the_cpu_reference(editing):
@@ -70,7 +78,9 @@ def test_presets_fit_the_volume_and_save_and_load(editing):
     back, source = result["user_preset_back"], result["tf"]
     assert [w["type"] for w in back["widgets"]] == [w["type"] for w in source["widgets"]]
     for got, want in zip(back["widgets"], source["widgets"]):
-        for key, value in want.items():
-            if key != "type" and not isinstance(value, str):
+        flat = {**want, **{f"color_ramp.{k}": v for k, v in want.get("color_ramp", {}).items()}}
+        got = {**got, **{f"color_ramp.{k}": v for k, v in got.get("color_ramp", {}).items()}}
+        for key, value in flat.items():
+            if key not in ("type", "color_ramp") and not isinstance(value, str):
                 assert np.allclose(got[key], value, rtol=1e-6, atol=1e-6 * abs(result["data"]["s"][1])), key
     assert "no preset named 'no such preset'" in result["unknown_preset_error"]

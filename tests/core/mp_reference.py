@@ -72,6 +72,8 @@ def _breakpoints(widgets, sf, gf, sb, gb):
                 points.update((b - v0) / dv for b in bounds)
         if w["type"] in ("trapezoid", "tent") and ds != 0:
             points.update((k - sf) / ds for k in _top(w))
+        if w.get("color_ramp") and ds != 0:   # the colour's kinks
+            points.update((mp.mpf(k) - sf) / ds for k in w["color_ramp"]["s"])
         if w["type"] in ("triangle_bands", "sine_bands") and ds != 0:
             period, phase = mp.mpf(w["period"]), mp.mpf(w.get("phase", 0.0))
             h = mp.mpf(w.get("half_width", w["period"] / 2))
@@ -82,6 +84,20 @@ def _breakpoints(widgets, sf, gf, sb, gb):
                     points.add((phase + k * period + offset - sf) / ds)
                 k += 1
     return sorted(p for p in points if 0 <= p <= 1)
+
+
+def color(widget, s, c):
+    """Channel c of a widget's colour at s: its colour ramp (linear between knots, clamped), else `color`."""
+    ramp = widget.get("color_ramp")
+    if ramp is None:
+        return mp.mpf(widget["color"][c])
+    knots, rgb = [mp.mpf(k) for k in ramp["s"]], [mp.mpf(v[c]) for v in ramp["rgb"]]
+    if s <= knots[0]:
+        return rgb[0]
+    for k in range(len(knots) - 1):
+        if s <= knots[k + 1]:
+            return rgb[k] + (rgb[k + 1] - rgb[k]) * (s - knots[k]) / (knots[k + 1] - knots[k])
+    return rgb[-1]
 
 
 def segment(tf: dict, D, sf, gf, sb, gb):
@@ -127,7 +143,8 @@ def segment(tf: dict, D, sf, gf, sb, gb):
         for c in range(3):
             def integrand(t, c=c):
                 weights = values(t)
-                q = sum((1 if (paper and a_i > 0) else (0 if paper else a_i)) * w["color"][c]
+                s = sf + (sb - sf) * t
+                q = sum((1 if (paper and a_i > 0) else (0 if paper else a_i)) * color(w, s, c)
                         for a_i, w in zip(weights, widgets))
                 return q * D / u * mp.exp(-depth(t, piece)) if q else mp.mpf(0)
             # Gauss-Legendre is fast on these smooth pieces; a piece that turns

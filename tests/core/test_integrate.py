@@ -28,6 +28,9 @@ TENT = {"type": "tent", "s": [0.25, 0.75], "peak": 0.4, "g": [0.5, 4.0], "color"
 RAMP_S = {"type": "ramp", "s": [0.1, 0.9], "g": [0.0, 8.0], "ends": [0.2, 1.0], "color": [0.6, 0.1, 1], "opacity": 4.0}
 RAMP_G = {"type": "ramp", "s": [0.0, 1.0], "g": [0.5, 3.0], "axis": "g", "ends": [1.0, 0.0], "color": [0.1, 0.9, 0.9],
           "opacity": 5.0}
+# Colour ramps along s (our extension): knots inside and outside the widgets' s ranges.
+WARM = {"s": [0.2, 0.45, 0.8], "rgb": [[1, 0.1, 0], [1, 0.9, 0.2], [0.2, 0.4, 1]]}
+COOL = {"s": [0.3, 0.6], "rgb": [[0, 0.3, 1], [0.8, 1, 1]]}
 WIDE_TRIANGLE = dict(TRIANGLE, half_width=0.08)
 WIDE_SINE = dict(SINE, half_width=0.07)
 
@@ -63,6 +66,15 @@ CASES = {
     "ramp along g, s constant": ([RAMP_G], 0.7, 0.5, 3.0, 0.5, 0.6),
     "overlap extension widgets": ([TRAPEZOID, TENT, RAMP_S, RAMP_G], 0.9, 0.1, 0.2, 0.9, 3.8),
     "overlap extension and curved": ([TRAPEZOID, GAUSS, RAMP_G, SINE], 0.9, 0.9, 3.2, 0.1, 0.4),
+    "color ramp on a box": ([dict(BOX, color_ramp=WARM)], 1.3, 0.1, 1.0, 0.9, 2.0),
+    "color ramp on an opaque box": ([dict(BOX, color_ramp=WARM, opacity=300.0)], 1.0, 0.3, 1.0, 0.7, 2.0),
+    "color ramp on a tent": ([dict(TENT, color_ramp=COOL)], 0.9, 0.8, 3.0, 0.2, 1.0),
+    "color ramp on a gaussian": ([dict(GAUSS, color_ramp=WARM)], 0.7, 0.1, 0.2, 0.9, 2.5),
+    "color ramp on sine bands": ([dict(SINE, color_ramp=COOL)], 1.1, 0.0, 0.5, 0.93, 3.0),
+    "color ramp, s constant": ([dict(BOX, color_ramp=WARM)], 0.6, 0.33, 1.0, 0.33, 2.0),
+    "color ramps overlapping": ([dict(BOX, color_ramp=WARM), dict(TRAPEZOID, color_ramp=COOL), RAMP_S],
+                                0.9, 0.05, 1.0, 0.9, 2.0),
+    "color ramp beside curved": ([dict(TRIANGLE, color_ramp=COOL), GAUSS], 0.8, 0.1, 0.5, 0.85, 1.8),
 }
 
 

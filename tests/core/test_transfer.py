@@ -274,3 +274,36 @@ def test_culling_knows_the_extension_widgets():
                  **({"peak": 0.5} if "peak" in widget else {}))]}))[0]
         assert visible_cells(mesh, parse_transfer_function({"format": "bivar-tf/1", "widgets": [
             dict(widget, s=[0.0, 1.0], g=[0.0, 4.0])]}))[0]
+
+
+RAMP = {"s": [0.2, 0.6], "rgb": [[1, 0, 0], [0, 0, 1]]}
+
+
+def test_color_ramp_round_trips_and_interpolates(tmp_path):
+    tf = parse_transfer_function({"format": "bivar-tf/1", "widgets": [
+        dict(EXTENSION[0], color_ramp=RAMP),
+        {k: v for k, v in dict(BOX, color_ramp=RAMP).items() if k != "color"}]})
+    path = tmp_path / "tf.json"
+    save_transfer_function(tf, path)
+    assert load_transfer_function(path).to_dict() == tf.to_dict()
+    trap, box = tf.widgets
+    assert trap.to_dict()["color_ramp"] == RAMP and trap.color == (1.0, 0.0, 0.0)   # its own colour kept
+    assert box.color == (0.5, 0.0, 0.5)   # no colour given: the knots' mean names the widget in pictures
+    np.testing.assert_allclose(trap.color_at([0.0, 0.2, 0.3, 0.6, 0.9]),
+                               [[1, 0, 0], [1, 0, 0], [0.75, 0, 0.25], [0, 0, 1], [0, 0, 1]], atol=1e-15)
+    # Pieces end at the knots inside the widget's s range (0.6; 0.2 is its edge) and at its kinks.
+    assert trap.s_breaks() == (0.4, 0.5, 0.6)
+
+
+@pytest.mark.parametrize("ramp, message", [
+    ({"s": [0.5, 0.5], "rgb": [[1, 0, 0], [0, 0, 1]]}, r"color_ramp\.s: knots must be strictly increasing"),
+    ({"s": [0.5], "rgb": [[1, 0, 0], [0, 0, 1]]}, r"color_ramp\.rgb: must hold one \[r, g, b\] per knot \(1\)"),
+    ({"s": [], "rgb": []}, r"color_ramp\.s: must be a non-empty list"),
+    ({"s": [0.5], "rgb": [[1, -1, 0]]}, r"color_ramp\.rgb\[0\]: components must be >= 0"),
+    ({"s": [0.5], "rgb": [[1, 0, 0]], "a": [1]}, r"color_ramp: unknown field\(s\) a"),
+])
+def test_bad_color_ramps_name_the_field(ramp, message):
+    with pytest.raises(TransferFunctionError, match=r"widgets\[0\]\." + message):
+        parse_transfer_function({"format": "bivar-tf/1", "widgets": [dict(BOX, color_ramp=ramp)]})
+    with pytest.raises(TransferFunctionError, match=r"widgets\[0\] \(box\): missing field 'color'"):
+        parse_transfer_function({"format": "bivar-tf/1", "widgets": [{k: v for k, v in BOX.items() if k != "color"}]})

@@ -23,7 +23,7 @@ from bivar.core.camera import Camera
 from bivar.core.errors import BivarError
 from bivar.core.render import image_error, render_cpu
 from bivar.io.documents import load_camera, load_transfer_function
-from support import SAMPLES, T1D, WIDGETS, grid_mesh, make_tf as tf
+from support import COLOR_RAMPS, SAMPLES, T1D, WIDGETS, grid_mesh, make_tf as tf
 
 @pytest.fixture(scope="module")
 def grid(gl):
@@ -60,6 +60,34 @@ def test_each_widget_type(grid, kind, emission, mode):
     ref = render_cpu(mesh, t, PERSP, mode=mode, n_parts=4)
     assert ref[..., 3].max() > 0.5  # the case shows something
     check(renderer.render(t, PERSP, mode=mode, n_parts=4), ref, *TOL[kind])
+
+
+@pytest.mark.parametrize("kind", list(WIDGETS))
+@pytest.mark.parametrize("emission", ["weighted", "paper"])
+@pytest.mark.parametrize("mode", ["analytic", "approx"])
+def test_color_ramp_on_each_widget_type(grid, kind, emission, mode):
+    """A colour ramp along s: 1D weights of a linear colour (one linear widget), F/B with the ramp's
+    colours (paper), quadrature (curved widgets); the ramp changes the image by 0.2..0.8."""
+    mesh, renderer = grid
+    t = tf([dict(WIDGETS[kind], color_ramp=COLOR_RAMPS["warm"])], emission=emission)
+    ref = render_cpu(mesh, t, PERSP, mode=mode, n_parts=4)
+    plain = render_cpu(mesh, tf([WIDGETS[kind]], emission=emission), PERSP, mode=mode, n_parts=4)
+    assert image_error(ref, plain)["max_abs"] > 0.1   # the ramp shows
+    # measured: max 5e-7..8e-6, RMSE 3e-8..3.8e-7
+    check(renderer.render(t, PERSP, mode=mode, n_parts=4), ref, 1.5e-6, 4e-5)
+
+
+@pytest.mark.parametrize("emission", ["weighted", "paper"])
+@pytest.mark.parametrize("method", ["pt", "rays"])
+def test_color_ramps_overlapping(grid, emission, method):
+    """Overlapping widgets, some with ramps: the quadrature with the ramps' colours (weighted), on
+    both GPU paths (they share the integration GLSL)."""
+    mesh, renderer = grid
+    widgets = [dict(w, color_ramp=COLOR_RAMPS["warm" if k % 2 else "cool"]) if k < 4 else w
+               for k, w in enumerate(WIDGETS.values())]
+    t = tf(widgets, emission=emission)
+    # measured (pt): max 7.8e-6, RMSE 2.4e-7
+    check(renderer.render(t, PERSP, method=method), render_cpu(mesh, t, PERSP), 1.5e-6, 4e-5)
 
 
 @pytest.mark.parametrize("emission", ["weighted", "paper"])

@@ -204,3 +204,11 @@ def test_piece_branches_follow_the_widget_overlaps():
     assert piece_branches(tf([box, dict(gauss, opacity=0)])) == (False, False)
     assert piece_branches(tf([box], "paper")) == (True, False)       # paper emission: F/B even alone
     assert piece_branches(tf([gauss], "paper")) == (False, True)
+    # Colour ramps (weighted): a curved widget's own pieces and any shared piece take quadrature.
+    from bivar.plan.planner import ramp_single
+    ramp = {"s": [0.0, 1.0], "rgb": [[1, 0, 0], [0, 0, 1]]}
+    assert piece_branches(tf([dict(box, color_ramp=ramp), far_box])) == (False, False)
+    assert ramp_single(tf([dict(box, color_ramp=ramp), far_box]))
+    assert piece_branches(tf([dict(box, color_ramp=ramp), bands])) == (False, True)
+    assert piece_branches(tf([dict(gauss, color_ramp=ramp)])) == (False, True)
+    assert not ramp_single(tf([dict(box, color_ramp=ramp)], "paper"))   # paper: F/B with the ramp's colours

@@ -39,7 +39,8 @@ def test_every_widget_field_maps_to_the_data_and_back():
              "half_width": 0.0625, "color": [1, 1, 1], "opacity": 4.0},
             {"type": "trapezoid", "s": [0.25, 0.75], "top": [0.5, 0.625], "g": [0.0, 1.0], "color": [1, 1, 1],
              "opacity": 5.0},
-            {"type": "tent", "s": [0.0, 0.5], "peak": 0.125, "g": [0.0, 1.0], "color": [1, 1, 1], "opacity": 6.0},
+            {"type": "tent", "s": [0.0, 0.5], "peak": 0.125, "g": [0.0, 1.0], "color": [1, 1, 1], "opacity": 6.0,
+             "color_ramp": {"s": [0.0, 0.25], "rgb": [[1, 0, 0], [0, 0, 1]]}},
             {"type": "ramp", "s": [0.0, 1.0], "g": [0.5, 1.0], "axis": "g", "ends": [0.25, 1.0],
              "color": [1, 1, 1], "opacity": 7.0}],
         "transfer1d": {"s": [0.0, 0.5], "rgba": [[0, 0, 0, 0], [1, 1, 1, 1]]}}}
@@ -50,6 +51,7 @@ def test_every_widget_field_maps_to_the_data_and_back():
     assert gauss.center == (1.0, 5.0) and gauss.sigma == (1.0, 10.0)
     assert (bands.period, bands.phase, bands.half_width) == (1.0, 1.0, 0.5)
     assert trap.s == (-1.0, 3.0) and trap.top == (1.0, 2.0) and tent.peak == -2.0
+    assert tent.color_ramp.s == (-3.0, -1.0) and tent.color_ramp.rgb == ((1, 0, 0), (0, 0, 1))
     assert ramp.g == (10.0, 20.0) and ramp.ends == (0.25, 1.0) and ramp.opacity == 7.0
     assert tf.transfer1d.s.tolist() == [-3.0, 1.0]
     back = make_preset(tf, RANGES, "all")

@@ -1,6 +1,6 @@
 """The node tree type, its two socket types and what every bivar node shares."""
 import bpy
-from bpy.props import FloatVectorProperty
+from bpy.props import BoolProperty, CollectionProperty, FloatProperty, FloatVectorProperty
 
 from ... import tree_property_changed as changed  # the top-level package: Blender 4.2 (bivar/__init__.py)
 from ..props import TREE_IDNAME
@@ -65,10 +65,22 @@ def range_property(name, default, description):
                                description=description + " (lo, hi; ends inclusive)")
 
 
+class BivarColorKnot(bpy.types.PropertyGroup):
+    """One knot of a widget's colour ramp: s and a linear RGB colour."""
+
+    s: FloatProperty(name="s", default=0.0, update=changed)
+    color: FloatVectorProperty(name="Color", subtype="COLOR", size=3, min=0.0, soft_max=1.0,
+                               default=(1.0, 1.0, 1.0), update=changed)
+
+
 class WidgetNode(BivarNode):
-    """Mixin of the four widget nodes: one Widget output, colour and opacity properties."""
+    """Mixin of the widget nodes: one Widget output, colour (or colour ramp) and opacity properties."""
 
     kind = ""
+    use_color_ramp: BoolProperty(name="Colour Ramp", default=False, update=changed,
+                                 description="Colour linear in s between knots (bivar's extension), "
+                                             "instead of one colour")
+    ramp_knots: CollectionProperty(type=BivarColorKnot)
 
     def init(self, context):
         self.outputs.new("BivarWidgetSocket", "Widget")
@@ -77,6 +89,31 @@ class WidgetNode(BivarNode):
         row = layout.row(align=True)
         row.prop(self, "color", text="")
         row.prop(self, "opacity")
+        layout.prop(self, "use_color_ramp")
+        if self.use_color_ramp:
+            col = layout.column(align=True)
+            for index, knot in enumerate(self.ramp_knots):
+                row = col.row(align=True)
+                row.prop(knot, "s", text="")
+                row.prop(knot, "color", text="")
+                op = row.operator("bivar.ramp_knot_remove", text="", icon="X")
+                op.node_name, op.index = self.name, index
+            layout.operator("bivar.ramp_knot_add", text="Add Colour Knot", icon="ADD").node_name = self.name
+
+    def color_ramp_dict(self):
+        """The ``color_ramp`` of this node's widget (knots in s order), or None."""
+        if not self.use_color_ramp or not len(self.ramp_knots):
+            return None
+        from .convert import f32, f32s
+        knots = sorted(self.ramp_knots, key=lambda k: k.s)
+        return {"s": [f32(k.s) for k in knots], "rgb": [f32s(k.color) for k in knots]}
+
+    def set_color_ramp(self, ramp) -> None:
+        self.ramp_knots.clear()
+        self.use_color_ramp = ramp is not None
+        for s, rgb in zip(*(() if ramp is None else (ramp["s"], ramp["rgb"]))):
+            knot = self.ramp_knots.add()
+            knot.s, knot.color = s, rgb
 
     def widget_dict(self) -> dict:
         """This node's widget as a `bivar-tf/1` dict (values are float32, see `convert`)."""
@@ -87,4 +124,4 @@ class WidgetNode(BivarNode):
         raise NotImplementedError
 
 
-classes = (BivarTransferTree, BivarWidgetSocket, BivarTransfer1DSocket)
+classes = (BivarTransferTree, BivarWidgetSocket, BivarTransfer1DSocket, BivarColorKnot)

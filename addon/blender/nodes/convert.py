@@ -76,13 +76,21 @@ def tree_to_dict(tree) -> dict:
     out = output_node(tree)
     if out is None:
         raise TransferFunctionError(f"node tree {tree.name!r} has no Transfer Function Output node")
-    doc = {"format": FORMAT, **out.settings_dict(),
-           "widgets": [node.widget_dict() for node in linked_widgets(tree)]}
+    doc = {"format": FORMAT, **out.settings_dict(), "widgets": [_widget(node) for node in linked_widgets(tree)]}
     links = out.inputs["1D"].links
     node1d = _source(links[0]) if links else None
     if node1d is not None and hasattr(node1d, "transfer1d_dict"):
         doc["transfer1d"] = node1d.transfer1d_dict()
     return parse_transfer_function(doc).to_dict()
+
+
+def _widget(node) -> dict:
+    """A widget node's `bivar-tf/1` dict, with its colour ramp if it has one."""
+    out = node.widget_dict()
+    ramp = node.color_ramp_dict()
+    if ramp is not None:
+        out["color_ramp"] = ramp
+    return out
 
 
 def tree_to_tf(tree):
@@ -109,6 +117,7 @@ def dict_to_tree(data: dict, tree) -> None:
         node = tree.nodes.new(WIDGET_NODES[widget["type"]])
         node.location = (0.0, 300.0 - 320.0 * index)
         node.set_from(widget)
+        node.set_color_ramp(widget.get("color_ramp"))
         tree.links.new(node.outputs["Widget"], out.inputs["Widgets"])
     if "transfer1d" in canonical:
         node = tree.nodes.new("BivarTransfer1DNode")
