@@ -126,9 +126,14 @@ class NotNative(MeshError):
         if target == path:
             target = path.with_name(path.stem + "_converted.vtu")
         self.what = what
+        steps = ""
+        if path.suffix.lower() in (".e", ".exo", ".ex2", ".exii"):   # time steps: every one, and a .pvd over them
+            steps = (f" (its time steps: bivar convert {shlex.quote(str(path))} "
+                     f"{shlex.quote(str(path.with_name(path.stem + '_####.vtu')))} writes each, and "
+                     f"{path.stem}.pvd over them)")
         super().__init__(f"{path}: {what}, which bivar's own reader (the one Blender uses) does not "
                          f"read; convert it on the command line: bivar convert {shlex.quote(str(path))} "
-                         f"{shlex.quote(str(target))}")
+                         f"{shlex.quote(str(target))}{steps}")
 
 
 @dataclass

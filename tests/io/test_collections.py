@@ -282,3 +282,18 @@ def test_mutated_collections_end_in_project_errors(tmp_path):
                 pytest.fail(f"mutant {index} of {name} ({what}): {type(exc).__name__}: {exc}")
         path.unlink()
     assert outcomes["accepted"] > 0 and outcomes["refused"] > 0, outcomes
+
+
+def test_exodus_series_converts_for_blender(tmp_path, capsys):
+    from bivar.cli import main
+    from bivar.io.grid import NotNative
+
+    path = ss.write_exodus(tmp_path / "steps.e")
+    with pytest.raises(NotNative, match=r"its time steps: bivar convert .*steps\.e .*steps_####\.vtu'? writes each, "
+                                        r"and steps\.pvd over them"):
+        read_native(path)
+    (tmp_path / "out").mkdir()
+    assert main(["convert", str(path), str(tmp_path / "out" / "steps_####.vtu")]) == 0
+    series = read_series(tmp_path / "out" / "steps.pvd", native=True)   # what Blender reads
+    assert series.times == list(ss.TIMES)
+    np.testing.assert_allclose(series.mesh(2).scalar, ss.field(series.mesh(2).points, ss.TIMES[2]), atol=1e-12)
