@@ -26,7 +26,11 @@ void main()
             vec2 n1 = vec2(e1.y, -e1.x) / l1, n2 = vec2(e2.y, -e2.x) / l2;
             if (dot(n1, e2) > 0.0) n1 = -n1;     // away from the third corner
             if (dot(n2, e1) > 0.0) n2 = -n2;
-            vec2 d = (n1 + n2) / max(1.0 + dot(n1, n2), 1.0 / 32.0);
+            // The mitre: each edge moves out by COVER_PX. A sharp corner's is long (2 / angle
+            // times COVER_PX), which the exact test in the fragment stage trims; clamped for
+            // corners under 0.1 degrees only (a sliver 31 px long with a 2-degree tip lost
+            // pixels near its tip when this was clamped at 1/32).
+            vec2 d = (n1 + n2) / max(1.0 + dot(n1, n2), 1e-6);
             pos.xy += COVER_PX * d / half_size * pos.w;
         }
     }

@@ -303,20 +303,31 @@ def test_bluntfin_sample(bluntfin, mode):
     check(rays(renderer, t, camera, mode=mode)[0], ref, TOL[mode])
 
 
-@pytest.mark.parametrize("pixel", [(307, 135), (239, 129)])
-def test_bluntfin_rays_just_beside_the_boundary(bluntfin, pixel):
-    """33x33 pixels of the 512x512 sample view (the same pixel size), centred on one of two rays of it
-    that pass beside a boundary edge within the entry faces' cover (1/32 pixel) and slack: they were
-    taken in by a boundary face crossed just beside its triangle (or by the wrong one of two faces at
-    an edge), and the walk counted the length from there through cells the ray misses: 5.4e-3 and
-    1.6e-3 here (PT: 1e-5). measured: 1.1e-5 and 3.7e-6, as PT."""
+@pytest.mark.parametrize("size, pixel", [(512, (307, 135)), (512, (239, 129))])
+def test_bluntfin_rays_just_beside_the_boundary(bluntfin, size, pixel):
+    """33x33 pixels of the sample view at size x size (the same pixel size), centred on one of two rays
+    of it that pass beside a boundary edge within the entry faces' cover (1/32 pixel) and slack:
+    taken in by a boundary face crossed just beside its triangle (or by the wrong one of two faces
+    at an edge), after which the walk counted the length from there through cells the ray
+    misses: 5.4e-3 and 1.6e-3 here (PT: 1e-5). measured: 1.1e-5 and 3.7e-6, as PT."""
     mesh, t, camera, renderer = bluntfin
-    big = dataclasses.replace(camera, width=512, height=512)
+    big = dataclasses.replace(camera, width=size, height=size)
     origins, directions = big.rays()
     ray = pixel[0] * big.width + pixel[1]
     reach = np.linalg.norm(np.asarray(camera.target) - camera.position)
-    zoom = dataclasses.replace(big, target=origins[ray] + reach * directions[ray], fov_y=camera.fov_y * 33 / 512,
+    zoom = dataclasses.replace(big, target=origins[ray] + reach * directions[ray], fov_y=camera.fov_y * 33 / size,
                                width=33, height=33)
     ref = render_cpu(mesh, t, zoom)
     assert ref[..., 3].max() > 0.1
     check(rays(renderer, t, zoom)[0], ref, TOL["analytic"])
+
+
+def test_bluntfin_sample_view_at_256(bluntfin):
+    """The sample view at 256x256, whole, against PT (which is within 8.4e-6 of the CPU reference
+    there, measured; a CPU reference of it takes 10 s): one ray passes 1/1400 pixel inside the
+    2-degree tip of a boundary triangle 31 pixels long, which the entry pass did not rasterize while
+    its corners' cover was clamped at 1/32 of the mitre; the ray was lost (3.2e-2 in alpha).
+    measured: 2.4e-6."""
+    mesh, t, camera, renderer = bluntfin
+    camera = dataclasses.replace(camera, width=256, height=256)
+    check(rays(renderer, t, camera)[0], renderer.render(t, camera, method="pt"), TOL["analytic"])
