@@ -228,10 +228,11 @@ def test_spec_camera_at_non_square_sizes(sessions):
 
 
 def readme_module_mode_example() -> str:
-    """The README's module-mode example, as written there."""
-    text = (ROOT / "README.md").read_text()
+    """docs/blender.md's module-mode example, as written there."""
+    text = (ROOT / "docs" / "blender.md").read_text()
     match = re.search(r"<!-- module-mode example[^>]*-->\s*```python\n(.*?)```", text, re.S)
-    assert match, "README.md lost its module-mode example (the block after the '<!-- module-mode example' line)"
+    assert match, ("docs/blender.md lost its module-mode example (the block after the '<!-- module-mode "
+                   "example' line)")
     return match.group(1)
 
 

@@ -9,6 +9,7 @@ all. Images are compared byte for byte with the checkout's own: same machine, sa
 import fnmatch
 import os
 import re
+import shlex
 import shutil
 import subprocess
 import sys
@@ -62,7 +63,7 @@ def readme_render_args() -> list:
     text = (ROOT / "README.md").read_text()
     match = re.search(r"\.venv/bin/bivar render ([^\n&|;]+)", text)
     assert match, "README.md lost its first `.venv/bin/bivar render` command"
-    args = match.group(1).split()
+    args = shlex.split(match.group(1))
     out = args.index("--out")
     del args[out:out + 2]
     return [str(ROOT / a) if (ROOT / a).is_file() else a for a in args]
