@@ -164,7 +164,7 @@ def main(argv=None) -> int:
     print("| Blender | mesh | tets | import s | mesh import s | first render (1x1) s | first viewport s | "
           f"F12 {args.width}x{args.height} s | peak MB |")
     print("| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |")
-    for label, name, r in rows:
+    for _label, name, r in rows:
         print(f"| {r['blender']} | {name} | {r['tets']:,} | {r['import']:.2f} | {r['mesh']:.2f} | {r['gpu']:.2f} | "
               f"{r['viewport']:.2f} | {r['F12']:.2f} | {r['peak_mb']:,.0f} |")
     return 0

@@ -1,7 +1,6 @@
 """Transfer-function presets: shipped files, data units mapped onto each mesh, save and load."""
 import json
 
-import numpy as np
 import pytest
 
 from bivar.core.camera import Camera
