@@ -1,17 +1,21 @@
 """The two GPU paths side by side: scene x method x mode, ms/frame and max error against the CPU reference.
 
-    .venv/bin/python benchmarks/bench_methods.py [--samples bluntfin synthetic1m] [--modes analytic approx 1d]
-                                                 [--size 512x512] [--frames 3] [--out out/bench_gl]
+    .venv/bin/python benchmarks/bench_methods.py [--samples bluntfin lox synthetic1m] [--modes analytic approx 1d]
+                                                 [--size 256x256] [--frames 3] [--out out/bench_gl]
 
 Each (scene, mode): one untimed frame per method at the sample's camera
 (compilation, tables), then `--frames` cameras turning 1 degree apart, the
 methods interleaved per camera; the error is the first camera's image
-against the exact CPU reference (cached in --out by bench_gl.reference).
-Prints a markdown table, plus the ray path's one-off table preparation.
+against the exact CPU reference (cached in --out, an ignored folder, by
+bench_gl.reference: the first run computes them, about 5 minutes of the
+default run's 8 on a 2-core machine, later runs about 3). Prints a markdown
+table, the ray path's one-off table preparation and the machine's load
+average before and after (timings on a shared machine move with it).
 """
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import sys
 import time
@@ -23,9 +27,9 @@ sys.path.insert(0, str(HERE))
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--samples", nargs="+", default=["bluntfin", "synthetic1m"])
+    parser.add_argument("--samples", nargs="+", default=["bluntfin", "lox", "synthetic1m"])
     parser.add_argument("--modes", nargs="+", default=["analytic", "approx", "1d"])
-    parser.add_argument("--size", default="512x512")
+    parser.add_argument("--size", default="256x256")
     parser.add_argument("--frames", type=int, default=3)
     parser.add_argument("--out", default=str(HERE.parent / "out" / "bench_gl"))
     args = parser.parse_args(argv)
@@ -35,6 +39,7 @@ def main(argv=None) -> int:
     from bivar.gl import GLRenderer, GLStats
 
     size = parse_size(args.size)
+    print(f"load average before: {' '.join(f'{x:.1f}' for x in os.getloadavg())} ({os.cpu_count()} CPUs)", flush=True)
     cache = Path(args.out)
     cache.mkdir(parents=True, exist_ok=True)
     rows = []
@@ -68,6 +73,7 @@ def main(argv=None) -> int:
                              stats.ray_layers, auto.method))
                 print(f"  {mode:8s} {method:4s} {rows[-1][3]:8.0f} ms  max abs {err['max_abs']:.1e}", flush=True)
         renderer.release()
+    print(f"load average after: {' '.join(f'{x:.1f}' for x in os.getloadavg())}")
     print()
     print("| scene | method | mode | ms/frame (median) | max abs vs CPU | RMSE vs CPU | entry layers | auto picks |")
     print("| --- | --- | --- | --- | --- | --- | --- | --- |")

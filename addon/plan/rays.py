@@ -147,10 +147,11 @@ def choose_method(method: str, cells_drawn: int, pixels: float, rays_available: 
     Projected tetrahedra cost a sort and a vertex stage per visible cell
     every view, plus their fragments; the ray caster costs the pixels times
     the cells each ray crosses, and nothing per cell that no ray reaches. On
-    llvmpipe (the prototype, 512x512: Blunt Fin 225k cells over ~1.5e5
-    covered pixels, rays 0.9x of PT's time; a 1M-cell grid, rays 0.29x) they
-    break even near one visible cell per two covered pixels, so auto takes
-    rays when cells_drawn > RAYS_CELLS_PER_PIXEL * covered pixels.
+    llvmpipe (benchmarks/bench_methods.py, docs/performance.md, 256x256:
+    Blunt Fin 225k cells, rays 0.36x-0.86x of PT's time; a 1M-cell grid,
+    0.18x-0.31x; LOx, 8,750 cells, 0.8x-1.1x) they break even near one
+    visible cell per two covered pixels, so auto takes rays when
+    cells_drawn > RAYS_CELLS_PER_PIXEL * covered pixels.
     """
     if method not in METHODS:
         raise ValueError(f"unknown method {method!r}; expected one of {', '.join(METHODS)}")
