@@ -65,8 +65,8 @@ def input_series(args):
     if not hasattr(args, "_series"):
         args._series = None
         if is_series_source(getattr(args, "mesh", None)):
-            from .io.series import open_series
-            args._series = open_series(args.mesh, scalar=args.scalar, gmag=args.gmag,
+            from .io.readers import read_series
+            args._series = read_series(args.mesh, scalar=args.scalar, gmag=args.gmag,
                                        drop_nonfinite=args.drop_nonfinite, blocks=blocks_option(args))
         elif getattr(args, "step", None) not in (None, "0") or getattr(args, "time", None) is not None:
             raise BivarError(f"{args.mesh}: one mesh, not a time series: --step and --time take a .pvd, an "

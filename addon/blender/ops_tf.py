@@ -116,7 +116,7 @@ class BIVAR_OT_tree_new(bpy.types.Operator):
 
     def execute(self, context):
         from . import storage
-        from .ops_import import default_tree
+        from .volumes import default_tree
         obj = context.active_object
         mesh = storage.load_object(obj)
         if mesh is None:

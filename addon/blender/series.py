@@ -314,14 +314,14 @@ def import_series(context, path: str, *, scalar=None, gmag=None, drop_nonfinite=
     step or collection.
     """
     from ..io.series import open_series
-    from .ops_import import create_volume_object
+    from .volumes import create_volume_object
     series = open_series(path, scalar=scalar, gmag=gmag, drop_nonfinite=drop_nonfinite, native=True)
     ranges = series.ranges   # every step read once here: a bad one fails the import, before anything is made
     first = series.mesh(0)
     stem = os.path.basename(path).split("%")[0].split("*")[0].rstrip("_-.") or "series"
     name = os.path.splitext(stem)[0] or "series"
     # The starter transfer function spans the ranges over all steps: the same widgets at every step.
-    from .ops_import import default_tree
+    from .volumes import default_tree
     tree = default_tree(f"{name} TF", first, s_range=ranges.s, g_max=ranges.g[1]) if new_tree else None
     try:
         obj = create_volume_object(context, first, name, source=path, tree=tree, new_tree=False)

@@ -195,3 +195,66 @@ def keep_all_out_of_renders(data=None) -> int:
     data = data if data is not None else bpy.data
     return sum(keep_out_of_renders(obj) for obj in data.objects
                if is_volume(obj) and obj.library is None and obj.override_library is None)
+
+
+# ---------------------------------------------------------------------------
+# Making volume objects (import of a mesh or of a time series)
+
+def default_tree(name, mesh, s_range=None, g_max=None):
+    """A starter transfer function: a box over the upper half of s, a 1D ramp, shading.
+
+    `s_range` and `g_max` (a time series' ranges over all steps) replace the mesh's own.
+    """
+    from ..core.transfer import FORMAT
+    from .nodes.convert import dict_to_tree, f32
+    s_lo, s_hi = s_range if s_range is not None else (float(mesh.scalar.min()), float(mesh.scalar.max()))
+    g_hi = (float(mesh.gmag.max()) if g_max is None else float(g_max)) or 1.0
+    mid = s_lo + 0.5 * (s_hi - s_lo)
+    doc = {"format": FORMAT, "unit_distance": f32(max(mesh.bbox_diagonal, 1e-30) / 10.0),
+           "emission": "weighted",
+           "widgets": [{"type": "box", "s": [f32(mid), f32(s_hi)], "g": [0.0, f32(g_hi)],
+                        "color": [1.0, 0.55, 0.15], "opacity": 1.0}],
+           "transfer1d": {"s": [f32(s_lo), f32(s_hi)] if s_hi > s_lo else [f32(s_lo)],
+                          "rgba": [[0.0, 0.0, 0.0, 0.0], [1.0, 0.55, 0.15, 1.0]] if s_hi > s_lo
+                          else [[1.0, 0.55, 0.15, 1.0]]},
+           "shading": {"ambient": 0.6, "diffuse": 0.4, "specular": 0.0, "shininess": 32.0}}
+    tree = bpy.data.node_groups.new(name, "BivarTransferTree")
+    tree.use_fake_user = True  # a tree no object uses any more is kept in the file
+    try:
+        dict_to_tree(doc, tree)
+    except Exception:
+        bpy.data.node_groups.remove(tree)
+        raise
+    return tree
+
+
+def create_volume_object(context, mesh, name: str, *, source: str = "", tree=None, new_tree=True):
+    """Add an object for `mesh` (a TetMesh) to the active collection; all or nothing."""
+    from . import storage
+    created = []
+    try:
+        me = bpy.data.meshes.new(name)
+        created.append((bpy.data.meshes, me))
+        storage.fill_proxy(me, mesh)
+        storage.store(me, mesh, source=source)
+        obj = bpy.data.objects.new(name, me)
+        created.append((bpy.data.objects, obj))
+        obj.bivar.is_volume = True
+        obj.display_type = "WIRE"
+        if tree is None and new_tree:
+            tree = default_tree(f"{name} TF", mesh)
+            created.append((bpy.data.node_groups, tree))
+        (context.collection or context.scene.collection).objects.link(obj)
+        obj.bivar.tree = tree
+    except Exception:
+        for collection, block in reversed(created):
+            try:
+                collection.remove(block)
+            except ReferenceError:
+                pass
+        raise
+    for other in context.view_layer.objects:
+        other.select_set(False)
+    obj.select_set(True)
+    context.view_layer.objects.active = obj
+    return obj

@@ -51,9 +51,10 @@ def convert_series(source, target, *, steps=None, blocks=None, grids=None) -> li
     caller has it already. Returns one line per file written.
     """
     from .output import NUMBER_RUN, frame_path, write_output
+    from .readers import read_grid
     from .series import series_grids
     target = Path(target)
-    times, _labels, load = grids or series_grids(source, blocks=blocks)
+    times, _labels, load = grids or series_grids(source, blocks=blocks, read_grid=read_grid)
     steps = list(range(len(times))) if steps is None else list(steps)
     if len(steps) > 1 and not NUMBER_RUN.search(target.name):
         raise MeshError(f"{target}: {len(steps)} steps go to one file each: put a run of # in the name for the "
@@ -88,8 +89,9 @@ def cmd_convert(args) -> int:
         print(convert_to_vtu(args.source, args.target, blocks=blocks))
         return 0
     from ..core.series import TimeSeries
+    from .readers import read_grid
     from .series import series_grids
-    grids = series_grids(args.source, blocks=blocks)
+    grids = series_grids(args.source, blocks=blocks, read_grid=read_grid)
     step = chosen_step(args, TimeSeries(grids[0], grids[2], source=args.source))
     for line in convert_series(args.source, args.target, steps=None if step is None else [step], blocks=blocks,
                                grids=grids):

@@ -52,7 +52,7 @@ def read_series(source, **options):
     to every step, and ``cache_size`` (steps kept in memory).
     """
     from .series import open_series
-    return open_series(source, **options)
+    return open_series(source, read_grid=read_grid, **options)
 
 
 def read_mesh(path, *, scalar: str | None = None, gmag: str | None = None,

@@ -96,16 +96,20 @@ def sequence_files(pattern) -> list:
     return found
 
 
-def series_grids(source, *, blocks=None, native: bool = False) -> tuple:
+def series_grids(source, *, blocks=None, native: bool = False, read_grid=None) -> tuple:
     """``(times, labels, load)`` of a series: `load(k)` is step k's `RawGrid`, every array as the files hold it.
 
     What `open_series` builds its meshes from, and what ``bivar convert``
     writes; nothing but the list of steps is read here.
     """
+    # Each entry's reader: bivar's own (Blender has no VTK), or the reader path's `read_grid`, which
+    # `bivar.io.readers` passes in (it sits above this module: no import back up).
     if native:
         from .native import parse_grid as leaf
+    elif read_grid is None:
+        raise TypeError("series_grids: give read_grid (bivar.io.readers.read_grid) or native=True")
     else:
-        from .readers import read_grid as leaf
+        leaf = read_grid
     text = str(source)
     if is_pattern(text):
         files = sequence_files(text)
@@ -128,7 +132,7 @@ def series_grids(source, *, blocks=None, native: bool = False) -> tuple:
 
 
 def open_series(source, *, scalar: str | None = None, gmag: str | None = None, drop_nonfinite: bool = False,
-                hex_tets: int = 6, blocks=None, native: bool = False, cache_size: int = CACHE_SIZE,
+                hex_tets: int = 6, blocks=None, native: bool = False, read_grid=None, cache_size: int = CACHE_SIZE,
                 ranges=None) -> TimeSeries:
     """The `TimeSeries` of `source` (a .pvd, a sequence pattern, an Exodus file, or one mesh file).
 
@@ -145,7 +149,7 @@ def open_series(source, *, scalar: str | None = None, gmag: str | None = None, d
         leads back to the collection, and (when its step is read) any error
         of the step's file.
     """
-    times, labels, load_grid = series_grids(source, blocks=blocks, native=native)
+    times, labels, load_grid = series_grids(source, blocks=blocks, native=native, read_grid=read_grid)
 
     def load(k):
         try:

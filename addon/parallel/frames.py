@@ -80,11 +80,11 @@ class MeshSource:
         if self.step is None:
             return read_mesh(self.mesh, scalar=self.scalar, gmag=self.gmag, drop_nonfinite=self.drop_nonfinite,
                              blocks=blocks)
-        from ..io.series import open_series
+        from ..io.readers import read_series
         key = (self.mesh, self.scalar, self.gmag, self.drop_nonfinite, self.blocks)
         cache = series_cache if series_cache is not None else {}
         if key not in cache:
-            cache[key] = open_series(self.mesh, scalar=self.scalar, gmag=self.gmag,
+            cache[key] = read_series(self.mesh, scalar=self.scalar, gmag=self.gmag,
                                      drop_nonfinite=self.drop_nonfinite, blocks=blocks)
         return cache[key].mesh(self.step, ranges=self.ranges)
 
