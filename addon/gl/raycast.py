@@ -17,6 +17,19 @@ program variant); the shaders are addon/shaders/rays_*, declared by
    wrong), and the cells visited.
 
 A context without OpenGL 4.3 has no ray path (`available` is False).
+
+Known limit, not detected: the depth test that picks each layer's nearest
+entry has 24 bits over [-lmax, lmax] (a quantum of about 1.2e-7 of the eye's
+distance), and the peel keeps only entries beyond the last layer's exact z.
+Two entries of one pixel within a quantum may therefore be kept farther
+first, and the nearer one is then never kept. For a mesh without
+overlapping cells that loses at most a quantum's length of the ray (an entry,
+an exit and an entry within it), except where the two are the same point (a
+ray exactly through an edge of the boundary) and the kept one's cell has
+its other face there on the boundary too: the walk then leaves at once and
+the ray misses the cells behind that point. None of the samples' views shows
+it (docs/performance.md); a float depth target (a second pass per layer that
+takes the face at the exact minimum z) would close it.
 """
 from __future__ import annotations
 
