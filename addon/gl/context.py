@@ -24,6 +24,15 @@ class GLUnavailableError(BivarError):
     """No usable OpenGL 3.3 context through EGL."""
 
 
+class GLRenderError(BivarError):
+    """Input the GL pass cannot render (limits of the context, unsupported settings)."""
+
+
+class RayPathRefused(GLRenderError):
+    """A view the ray path cannot draw exactly but projected tetrahedra can (overlapping cells):
+    ``method="auto"`` draws it with PT instead and says so in the stats."""
+
+
 _HINT = ("the gl backend renders headless through EGL: install Mesa's EGL and GL drivers "
          "(Debian/Ubuntu: apt-get install libegl1 libegl-mesa0 libgl1 libgl1-mesa-dri), or use --backend cpu")
 

@@ -135,7 +135,7 @@ class GLRayCaster:
         """Draw a `RayPlan` whose uniforms are in `ubo`; (h, w, 4) float32, row 0 at the top."""
         import moderngl
 
-        from .renderer import GLRenderError, RayPathRefused
+        from .context import GLRenderError, RayPathRefused
 
         stats = plan.stats
         _, _, width, height = plan.rect

@@ -17,25 +17,15 @@ import numpy as np
 
 from ..core import tables
 from ..core.camera import Camera
-from ..core.errors import BivarError
 from ..core.limits import check_image_cost
 from ..core.transfer import TransferFunction
 from ..plan import FramePlanner, FrameStats, View, interface
 from ..shaderlib import ShaderError, assemble
-from .context import Active, shared_context
+from .context import Active, GLRenderError, RayPathRefused, shared_context  # noqa: F401 (the backend's errors)
 from .raycast import GLRayCaster
 
 PREAMBLE = "#version 330 core"
 GLStats = FrameStats   # the name this backend's callers know
-
-
-class GLRenderError(BivarError):
-    """Input the GL pass cannot render (limits of the context, unsupported settings)."""
-
-
-class RayPathRefused(GLRenderError):
-    """A view the ray path cannot draw exactly but projected tetrahedra can (overlapping cells):
-    ``method="auto"`` draws it with PT instead and says so in the stats."""
 
 
 def build_sources(defines: dict) -> tuple:
