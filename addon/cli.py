@@ -147,19 +147,27 @@ def cmd_histogram(args) -> int:
     if mesh.degenerate.all():
         raise BivarError(f"{args.mesh or args.q}: all {mesh.n_tets:,} tetrahedra have zero volume: the "
                          "histogram counts the points of cells that are rendered, and there are none")
-    g_min = float(mesh.gmag.min())
+    g_min = float(mesh.gmag.min()) if args.g_min is None else _real_option("--g-min", args.g_min)
     if args.g_max is None:
         # A constant |grad| (a linear field) makes the default equal the minimum: histogram2d widens it.
-        g_max = float(np.percentile(mesh.gmag, 99.5))
+        g_max = max(float(np.percentile(mesh.gmag, 99.5)), g_min)
     else:
         g_max = _real_option("--g-max", args.g_max)
         if not g_max > g_min:
-            raise BivarError(f"--g-max {args.g_max}: the g axis must end above the smallest g, {g_min:.6g}")
-    counts, s_edges, g_edges = histogram2d(mesh, bins=(bins, max(1, bins // 2)),
+            raise BivarError(f"--g-max {args.g_max}: the g axis must end above its start, {g_min:.6g}")
+    s_range = None
+    if args.s_range is not None:   # a zoom onto part of the s axis
+        try:
+            s_range = [float(v) for v in args.s_range.split(",")]
+        except ValueError:
+            s_range = []
+        if len(s_range) != 2 or not all(math.isfinite(v) for v in s_range) or not s_range[1] > s_range[0]:
+            raise BivarError(f"--s-range {args.s_range!r}: give two finite numbers LO,HI with LO < HI, e.g. 0.2,0.6")
+    counts, s_edges, g_edges = histogram2d(mesh, bins=(bins, max(1, bins // 2)), s_range=s_range,
                                            g_range=(g_min, g_max))
     footprints = [] if tf is None else [w.footprint(k, float(s_edges[0]), float(s_edges[-1]))
                                         for k, w in enumerate(tf.widgets)]
-    histogram_figure(counts, s_edges, g_edges, footprints, out,
+    histogram_figure(counts, s_edges, g_edges, footprints, out, log=args.scale == "log",
                      title=f"{Path(args.mesh or args.q).name}: {mesh.scalar_name} x |grad|")
     print(f"wrote {args.out}")
     return 0
@@ -463,6 +471,10 @@ def build_parser() -> argparse.ArgumentParser:
     histogram.add_argument("--tf", help="transfer function whose widgets to draw over the histogram")
     histogram.add_argument("--bins", default="256", help="bins along s, 2 to 8192 (half as many along g)")
     histogram.add_argument("--g-max", help="end of the g axis (default: 99.5th percentile of g)")
+    histogram.add_argument("--g-min", help="start of the g axis (default: the smallest g)")
+    histogram.add_argument("--s-range", help="LO,HI: the s window to show (default: the data's s range)")
+    histogram.add_argument("--scale", choices=("log", "linear"), default="log",
+                           help="colour of a bin: log(1 + count) or the count itself")
     histogram.add_argument("--out", required=True, help="PNG file to write")
     histogram.set_defaults(run=cmd_histogram)
 

@@ -56,6 +56,7 @@ def _draw_footprints(ax, footprints, scale: float = 1.0) -> list:
     boxes, box_colors = [], []
     ellipses, ellipse_colors, centres = [], [], []
     peak_lines, peak_colors = [], []
+    profile_lines, profile_colors = [], []
     handles = []
     for i, fp in enumerate(footprints):
         kind = fp.get("kind", "box")
@@ -71,6 +72,9 @@ def _draw_footprints(ax, footprints, scale: float = 1.0) -> list:
             ellipses.append((s0, g0, 2 * ss, 2 * sg))
             ellipse_colors.append(color)
             centres.append((s0, g0))
+        if len(fp.get("profile", ())) >= 2:
+            profile_lines.append([(float(s), float(g)) for s, g in fp["profile"]])
+            profile_colors.append(color)
         if kind in ("triangle_bands", "sine_bands"):
             for p in fp.get("peaks", ()):
                 if s_lo <= p <= s_hi:
@@ -98,18 +102,22 @@ def _draw_footprints(ax, footprints, scale: float = 1.0) -> list:
                    rasterized=True)
     if peak_lines:
         _outlined(ax, LineCollection, (peak_lines,), {}, peak_colors, 0.8 * scale, 2.2 * scale, "-")
+    if profile_lines:
+        _outlined(ax, LineCollection, (profile_lines,), {}, profile_colors, 1.2 * scale, 2.6 * scale, ":")
 
     return handles
 
 
 def histogram_figure(counts, s_edges, g_edges, footprints, path=None, *, title=None,
-                     dpi: int = 120):
+                     dpi: int = 120, log: bool = True):
     """Draw an (s, g) histogram with transfer-function footprints over it; write a PNG (or return the figure).
 
-    The histogram is shown as ``log(1 + counts)`` (s along x, g along y).
+    The histogram is shown as ``log(1 + counts)`` (``log``, the default) or
+    as the counts themselves (s along x, g along y).
     Each footprint gets its support box outlined; a Gaussian also gets its
     1-sigma ellipse and a centre mark; band widgets get a thin vertical line
-    at each peak inside the box. Outlines carry a dark halo so that light
+    at each peak inside the box; trapezoids, tents and ramps a dotted line of
+    their opacity's shape across the box. Outlines carry a dark halo so that light
     colours stay visible on the bright end of the colour map. The view is
     the histogram's extent (footprints outside it are clipped).
 
@@ -122,9 +130,11 @@ def histogram_figure(counts, s_edges, g_edges, footprints, path=None, *, title=N
     footprints : list of dict
         Each with ``"label"`` (str), ``"color"`` (linear r, g, b in 0..1),
         ``"box"`` ((s_lo, s_hi, g_lo, g_hi)), ``"kind"`` (one of "box",
-        "gaussian", "triangle_bands", "sine_bands"); for gaussians
-        ``"center"`` ((s0, g0)) and ``"sigma"`` ((ss, sg)); for bands an
-        optional ``"peaks"`` (list of s values).
+        "gaussian", "triangle_bands", "sine_bands", "trapezoid", "tent",
+        "ramp"); for gaussians ``"center"`` ((s0, g0)) and ``"sigma"``
+        ((ss, sg)); for bands an optional ``"peaks"`` (list of s values);
+        for piecewise-linear widgets an optional ``"profile"`` (a polyline
+        of (s, g) points).
     path : str or path-like, optional
         Output PNG (written whole or not at all: `bivar.io.output`); without
         it the matplotlib ``Figure`` is returned instead (`bivar.histogram`).
@@ -154,9 +164,9 @@ def histogram_figure(counts, s_edges, g_edges, footprints, path=None, *, title=N
     fig = Figure(figsize=(8.0, 5.5), dpi=dpi)
     FigureCanvasAgg(fig)
     ax = fig.add_subplot(1, 1, 1)
-    mesh = ax.pcolormesh(s_edges, g_edges, np.log1p(counts).T, cmap="viridis", shading="flat")
+    mesh = ax.pcolormesh(s_edges, g_edges, (np.log1p(counts) if log else counts).T, cmap="viridis", shading="flat")
     cbar = fig.colorbar(mesh, ax=ax, pad=0.02)
-    cbar.set_label("log(1 + vertex count)")
+    cbar.set_label("log(1 + vertex count)" if log else "vertex count")
 
     handles = _draw_footprints(ax, footprints)
     ax.set_xlim(s_edges[0], s_edges[-1])

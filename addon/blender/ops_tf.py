@@ -163,13 +163,18 @@ class BIVAR_OT_knot_remove(bpy.types.Operator):
     index: IntProperty()
 
     def execute(self, context):
-        node = _knot_node(context, self.node_name)
-        if node is None or not 0 <= self.index < len(node.knots):
-            return {"CANCELLED"}
-        node.knots.remove(self.index)
-        from . import handlers
-        handlers.tree_changed(node.id_data)
-        return {"FINISHED"}
+        return _remove_knot(_knot_node(context, self.node_name), "knots", self.index)
+
+
+def _remove_knot(node, attribute: str, index: int) -> set:
+    """Remove knot ``index`` of ``node.<attribute>`` (a 1D node's knots, a widget's colour knots)."""
+    knots = getattr(node, attribute, None)
+    if knots is None or not 0 <= index < len(knots):
+        return {"CANCELLED"}
+    knots.remove(index)
+    from . import handlers
+    handlers.tree_changed(node.id_data)
+    return {"FINISHED"}
 
 
 def _widget_node(context, name):
@@ -220,13 +225,7 @@ class BIVAR_OT_ramp_knot_remove(bpy.types.Operator):
     index: IntProperty()
 
     def execute(self, context):
-        node = _widget_node(context, self.node_name)
-        if node is None or not 0 <= self.index < len(node.ramp_knots):
-            return {"CANCELLED"}
-        node.ramp_knots.remove(self.index)
-        from . import handlers
-        handlers.tree_changed(node.id_data)
-        return {"FINISHED"}
+        return _remove_knot(_widget_node(context, self.node_name), "ramp_knots", self.index)
 
 
 class BIVAR_OT_histogram_refresh(bpy.types.Operator):

@@ -54,6 +54,31 @@ def test_histogram(tmp_path):
     assert out.stat().st_size > 1000
 
 
+def test_histogram_of_extension_widgets_zoomed_and_linear(tmp_path, capsys):
+    """Trapezoid, tent and ramp footprints (with a colour ramp) draw; --scale and --s-range change the picture."""
+    from matplotlib.image import imread
+
+    tf = tmp_path / "tf.json"
+    tf.write_text(json.dumps({"format": "bivar-tf/1", "widgets": [
+        {"type": "trapezoid", "s": [0.6, 1.2], "top": [0.8, 1.0], "g": [0, 30], "color": [1, 0, 0], "opacity": 1},
+        {"type": "tent", "s": [0.9, 1.5], "g": [5, 40], "opacity": 1,
+         "color_ramp": {"s": [0.9, 1.5], "rgb": [[0, 1, 0], [0, 0, 1]]}},
+        {"type": "ramp", "s": [0.4, 1.6], "g": [0, 50], "axis": "g", "color": [1, 1, 0], "opacity": 1}]}))
+    pictures = {}
+    for name, extra in (("log", []), ("linear", ["--scale", "linear"]), ("zoom", ["--s-range", "0.8,1.1", "--g-min", "2"])):
+        out = tmp_path / f"{name}.png"
+        assert main(["histogram", LOX, "--tf", str(tf), "--bins", "64", "--out", str(out), *extra]) == 0
+        pictures[name] = imread(out)
+    assert pictures["log"].shape == pictures["linear"].shape == pictures["zoom"].shape
+    assert not np.array_equal(pictures["log"], pictures["linear"])
+    assert not np.array_equal(pictures["log"], pictures["zoom"])
+    for bad, message in ((["--s-range", "1.1,0.8"], "--s-range '1.1,0.8': give two finite numbers LO,HI with LO < HI"),
+                         (["--g-min", "9", "--g-max", "3"], "--g-max 3: the g axis must end above its start")):
+        capsys.readouterr()
+        assert main(["histogram", LOX, "--out", str(tmp_path / "x.png"), *bad]) == 2
+        assert message in error_line(capsys.readouterr().err)
+
+
 @pytest.mark.parametrize("args, message", [
     (["info", "missing.vtu"], "missing.vtu"),
     (["info", "--xyz", "a.bin"], "needs both --xyz and --q"),
