@@ -5,11 +5,14 @@
 mode, and which figure of Song et al. it stands in for. Everything else is
 derived from it:
 
-- ``bivar gallery docs/`` renders every entry through ``bivar render`` (the
-  same command line a user would type, printed as it runs) and draws each
-  entry's (s, g) histogram with the widgets' footprints, then writes
-  ``docs/gallery.md``, an index with the pictures, the captions and the
-  commands;
+- ``bivar gallery docs/`` renders every entry as its ``bivar render`` command
+  line would (printed as it runs), labels each picture with its transfer
+  function over the (s, g) histogram, measures each caption's claim
+  (``Claim``), adds the parameter strips, the front page's turntable and the
+  Blender scene, and writes the record (``docs/gallery/gallery.json``) and
+  from it ``docs/gallery.md``, the pictures with their captions and commands;
+- ``scripts/fit_gallery_cameras.py`` re-makes the cameras so that each
+  picture's subject fills its frame;
 - ``scripts/gallery_scene.py`` builds the same scenes in Blender (import,
   transfer function, camera, render settings).
 
