@@ -144,8 +144,9 @@ class Widget:
     def __post_init__(self):
         where = type(self).__name__
         if self.color_ramp is not None:
-            ramp = self.color_ramp if isinstance(self.color_ramp, ColorRamp) else \
-                _parse_color_ramp(f"{where}.color_ramp", self.color_ramp)
+            # A ColorRamp made in Python is checked as one read from a file.
+            ramp = self.color_ramp.to_dict() if isinstance(self.color_ramp, ColorRamp) else self.color_ramp
+            ramp = _parse_color_ramp(f"{where}.color_ramp", ramp)
             self._set("color_ramp", ramp)
             if self.color is None:
                 self._set("color", tuple(float(c) for c in np.mean(ramp.rgb, axis=0)))

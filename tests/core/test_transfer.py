@@ -305,5 +305,8 @@ def test_color_ramp_round_trips_and_interpolates(tmp_path):
 def test_bad_color_ramps_name_the_field(ramp, message):
     with pytest.raises(TransferFunctionError, match=r"widgets\[0\]\." + message):
         parse_transfer_function({"format": "bivar-tf/1", "widgets": [dict(BOX, color_ramp=ramp)]})
+    from bivar.core.transfer import BoxWidget, ColorRamp
+    with pytest.raises(TransferFunctionError, match=r"BoxWidget\.color_ramp\.s: knots must be strictly increasing"):
+        BoxWidget(color=None, opacity=1.0, color_ramp=ColorRamp((0.5, 0.2), ((1, 0, 0), (0, 0, 1))))
     with pytest.raises(TransferFunctionError, match=r"widgets\[0\] \(box\): missing field 'color'"):
         parse_transfer_function({"format": "bivar-tf/1", "widgets": [{k: v for k, v in BOX.items() if k != "color"}]})
