@@ -10,13 +10,15 @@ import atexit
 
 import bpy
 
-from . import compositing, engine, handlers, histogram, nodes, ops_import, ops_tf, panels, props, series, viewport
+from . import (compositing, engine, handlers, histogram, nodes, ops_import, ops_starter, ops_tf, panels, props,
+               series, viewport)
 
 classes = (
     *props.classes,
     *nodes.classes,
     *ops_import.classes,
     *ops_tf.classes,
+    *ops_starter.classes,
     *panels.classes,
     *engine.classes,
     *compositing.classes,

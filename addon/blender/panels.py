@@ -38,6 +38,9 @@ class OBJECT_PT_bivar_volume(bpy.types.Panel):
         layout = self.layout
         settings = context.object.bivar
         layout.template_ID(settings, "tree", new="bivar.tree_new")
+        row = layout.row(align=True)
+        row.operator("bivar.tree_starter", icon="SHADERFX")
+        row.operator("bivar.frame_camera", icon="VIEW_CAMERA")
         col = layout.column()
         col.prop(settings, "mode")
         sub = col.row()
@@ -112,6 +115,7 @@ class NODE_PT_bivar_histogram(bpy.types.Panel):
             row.operator("bivar.histogram_zoom", text="", icon="ZOOM_PREVIOUS").reset = True
             row = layout.row(align=True)
             row.operator("bivar.histogram_refresh", icon="FILE_REFRESH").object_name = obj.name
+        layout.operator("bivar.tree_starter", icon="SHADERFX")
         row = layout.row(align=True)
         row.operator("bivar.tf_import", text="Import JSON", icon="IMPORT")
         row.operator("bivar.tf_export", text="Export JSON", icon="EXPORT")

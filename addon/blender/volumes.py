@@ -201,23 +201,13 @@ def keep_all_out_of_renders(data=None) -> int:
 # Making volume objects (import of a mesh or of a time series)
 
 def default_tree(name, mesh, s_range=None, g_max=None):
-    """A starter transfer function: a box over the upper half of s, a 1D ramp, shading.
+    """A new tree holding the starter transfer function of `mesh` (`bivar.core.starter`).
 
     `s_range` and `g_max` (a time series' ranges over all steps) replace the mesh's own.
     """
-    from ..core.transfer import FORMAT
-    from .nodes.convert import dict_to_tree, f32
-    s_lo, s_hi = s_range if s_range is not None else (float(mesh.scalar.min()), float(mesh.scalar.max()))
-    g_hi = (float(mesh.gmag.max()) if g_max is None else float(g_max)) or 1.0
-    mid = s_lo + 0.5 * (s_hi - s_lo)
-    doc = {"format": FORMAT, "unit_distance": f32(max(mesh.bbox_diagonal, 1e-30) / 10.0),
-           "emission": "weighted",
-           "widgets": [{"type": "box", "s": [f32(mid), f32(s_hi)], "g": [0.0, f32(g_hi)],
-                        "color": [1.0, 0.55, 0.15], "opacity": 1.0}],
-           "transfer1d": {"s": [f32(s_lo), f32(s_hi)] if s_hi > s_lo else [f32(s_lo)],
-                          "rgba": [[0.0, 0.0, 0.0, 0.0], [1.0, 0.55, 0.15, 1.0]] if s_hi > s_lo
-                          else [[1.0, 0.55, 0.15, 1.0]]},
-           "shading": {"ambient": 0.6, "diffuse": 0.4, "specular": 0.0, "shininess": 32.0}}
+    from ..core.starter import starter_transfer_function
+    from .nodes.convert import dict_to_tree
+    doc = starter_transfer_function(mesh, s_range=s_range, g_max=g_max)
     tree = bpy.data.node_groups.new(name, "BivarTransferTree")
     tree.use_fake_user = True  # a tree no object uses any more is kept in the file
     try:
@@ -258,3 +248,46 @@ def create_volume_object(context, mesh, name: str, *, source: str = "", tree=Non
     obj.select_set(True)
     context.view_layer.objects.active = obj
     return obj
+
+
+def fit_scene_camera(context, objects, *, fill: float = 0.9):
+    """Point the scene camera (made if there is none) at `objects` (volumes) so that all of them are in view.
+
+    The camera keeps its view direction, lens and type (perspective or
+    orthographic); its position (and an orthographic camera's scale) is
+    `bivar.core.camera.fit_camera`'s for the volumes' world-space vertices,
+    through the projection Blender builds for the render (sensor fit, pixel
+    aspect). A lens shift is not taken into account. Returns the camera object.
+    """
+    from ..core.camera import fit_camera
+    from . import storage
+    scene = context.scene
+    points = [world_mesh(storage.load_object(obj), obj.matrix_world).points for obj in objects]
+    points = [p for p in points if len(p)]
+    if not points:
+        raise BivarError("no bivar volume to frame")
+    cam = scene.camera
+    if cam is None:
+        data = bpy.data.cameras.new("Camera")
+        cam = bpy.data.objects.new("Camera", data)
+        scene.collection.objects.link(cam)
+        scene.camera = cam
+        cam.rotation_euler = (1.1, 0.0, 0.56)   # a three-quarter view from above, like the CLI's
+        context.view_layer.update()
+    render = scene.render
+    width, height = render.resolution_x, render.resolution_y
+    # Blender's own projection (sensor fit, lens, pixel aspect): its y scale is 1 / tan(fov_y / 2)
+    # (perspective) or 1 / half height (orthographic).
+    depsgraph = context.evaluated_depsgraph_get()
+    P = cam.evaluated_get(depsgraph).calc_matrix_camera(depsgraph, x=width, y=height, scale_x=render.pixel_aspect_x,
+                                                         scale_y=render.pixel_aspect_y)
+    matrix = cam.matrix_world
+    forward, up = -np.array(matrix.col[2][:3]), np.array(matrix.col[1][:3])
+    ortho = cam.data.type == "ORTHO"
+    aspect = P[1][1] / P[0][0]    # the image's shape as the projection sees it (pixel aspect included)
+    fitted = fit_camera(np.concatenate(points), max(1, int(round(1000 * aspect))), 1000, direction=-forward, up=up,
+                        fov_y=float(np.degrees(2.0 * np.arctan(1.0 / P[1][1]))), ortho=ortho, fill=fill)
+    cam.location = [float(v) for v in fitted.position]
+    if ortho:   # scale Blender's ortho scale by the wanted over the present half height
+        cam.data.ortho_scale *= float(fitted.ortho_height / 2.0 * P[1][1])
+    return cam

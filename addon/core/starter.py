@@ -103,21 +103,26 @@ def _peaks(profile, populated, n_max, min_gap):
     return chosen
 
 
-def starter_transfer_function(mesh: TetMesh, *, max_widgets: int = MAX_WIDGETS) -> dict:
-    """A ``bivar-tf/1`` document (JSON-ready, validated) that shows `mesh`'s boundaries; see the module."""
+def starter_transfer_function(mesh: TetMesh, *, max_widgets: int = MAX_WIDGETS, s_range=None,
+                              g_max=None) -> dict:
+    """A ``bivar-tf/1`` document (JSON-ready, validated) that shows `mesh`'s boundaries; see the module.
+
+    `s_range` and `g_max` (a time series' ranges over all steps) replace the
+    histogram's own range, so that the function means the same at every step.
+    """
     s, g, volume = _samples(mesh)
     if len(s) == 0 or not volume.sum() > 0:
         raise TransferFunctionError("starter transfer function: the mesh has no cell with a volume to show")
     def distinct(lo, hi):
         return hi - lo > 1e-9 * max(abs(lo), abs(hi), 1e-300)
 
-    s_lo, s_hi = (float(v) for v in np.quantile(s, [0.002, 0.998]))
+    s_lo, s_hi = (float(v) for v in (np.quantile(s, [0.002, 0.998]) if s_range is None else s_range))
     if not distinct(s_lo, s_hi):
         s_lo, s_hi = float(s.min()), float(s.max())
     if not distinct(s_lo, s_hi):   # a constant field: one widget over its value, all gradients
         span = max(abs(s_lo), abs(s_hi), 1e-300) * 1e-3
         s_lo, s_hi = s_lo - span, s_hi + span
-    g_hi = float(np.quantile(g, 0.995)) or float(g.max()) or 1.0
+    g_hi = (float(np.quantile(g, 0.995)) or float(g.max()) if g_max is None else float(g_max)) or 1.0
     counts, s_edges, g_edges = np.histogram2d(s, g, bins=BINS, range=[[s_lo, s_hi], [0.0, g_hi]], weights=volume)
     s_mid, g_mid = 0.5 * (s_edges[1:] + s_edges[:-1]), 0.5 * (g_edges[1:] + g_edges[:-1])
     ds = s_edges[1] - s_edges[0]
@@ -180,7 +185,11 @@ def starter_transfer_function(mesh: TetMesh, *, max_widgets: int = MAX_WIDGETS) 
 
 def _transfer1d(peaks, s_lo, s_hi) -> dict:
     """Tents at the peaks (0 at +-2 sigma), their maximum where they overlap, as strictly increasing knots."""
-    xs = sorted({x for s0, sig, _, _ in peaks for x in (s0 - 2 * sig, s0, s0 + 2 * sig)} | {s_lo, s_hi})
+    xs = []
+    for x in sorted({x for s0, sig, _, _ in peaks for x in (s0 - 2 * sig, s0, s0 + 2 * sig)} | {s_lo, s_hi}):
+        # knots stay apart in float32 (Blender stores them so): 1e-5 of the range at least
+        if not xs or x - xs[-1] > 1e-5 * (s_hi - s_lo):
+            xs.append(x)
     rgba = []
     for x in xs:
         best = max(peaks, key=lambda p: p[3] * max(0.0, 1.0 - abs(x - p[0]) / (2 * p[1])))

@@ -52,8 +52,7 @@ settings = obj.data.bivar_series
 result["object"] = {"name": obj.name, "n_steps": settings.n_steps, "source": settings.source,
                     "times": list(settings["times"]), "objects": len(bpy.data.objects) - objects_before,
                     "histogram_s_range": list(obj.bivar.histogram_s_range)}
-result["starter_box"] = next(w for w in sub("blender.nodes.convert").tree_to_dict(obj.bivar.tree)["widgets"]
-                             if w["type"] == "box")
+result["starter_widgets"] = sub("blender.nodes.convert").tree_to_dict(obj.bivar.tree)["widgets"]
 frames = {}
 for frame in (1, 2, 3, 7, 0, -5, 2):
     scene.frame_set(frame)

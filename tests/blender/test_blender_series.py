@@ -35,10 +35,16 @@ def test_one_object_whose_step_follows_the_frame(series_sessions):
     assert obj["objects"] == 1 and obj["n_steps"] == 3 and obj["times"] == list(ss.TIMES)
     assert obj["source"] == "//series.pvd"
     np.testing.assert_allclose(obj["histogram_s_range"], (ss.s_range(0)[0], ss.s_range(1.25)[1]), rtol=1e-6)
-    # The starter box spans the upper half of s over all steps, its g range to the largest g of any step.
+    # The starter transfer function is made over the ranges of all steps (s, and g up to the largest of
+    # any step), not the first step's own: the same widgets mean the same at every step.
+    from bivar.core.starter import starter_transfer_function
+    from bivar.io.grid import grid_to_mesh
     s_lo, s_hi = ss.s_range(0)[0], ss.s_range(1.25)[1]
-    np.testing.assert_allclose(first["starter_box"]["s"], (s_lo + 0.5 * (s_hi - s_lo), s_hi), rtol=1e-6)
-    np.testing.assert_allclose(first["starter_box"]["g"], (0.0, ss.g_value(1.25)), rtol=1e-6)
+    expected = starter_transfer_function(grid_to_mesh(ss.tet_grid(0.0)), s_range=(s_lo, s_hi),
+                                         g_max=ss.g_value(1.25))["widgets"]
+    assert [w["type"] for w in first["starter_widgets"]] == [w["type"] for w in expected]
+    for got, want in zip(first["starter_widgets"], expected):   # stored as float32 in the tree
+        np.testing.assert_allclose(got["center"], want["center"], rtol=1e-6, atol=1e-6 * s_hi)
     expected = {"1": 0, "2": 1, "3": 2, "7": 2, "0": 0, "-5": 0}    # frame 1 shows step 0, the ends held
     for frame, step in expected.items():
         shown, matching, error = first["frames"][frame]
