@@ -13,7 +13,6 @@ from .core.errors import BivarError
 #: Optional module -> the extra of pyproject.toml's [project.optional-dependencies] that installs it.
 EXTRA_OF = {"moderngl": "gl", "pyvista": "vtk", "vtk": "vtk", "meshio": "vtk", "matplotlib": "plot", "PIL": "plot"}
 
-
 # Frame- and brick-parallel rendering (bivar.parallel) on Dask.
 EXTRA_OF.update({"distributed": "dask", "dask": "dask"})
 

@@ -1,8 +1,8 @@
 """Every file bivar writes goes through here: checked before the work, written whole or not at all.
 
 The command line (``render`` images and ``--stats-json``, ``histogram``,
-``convert``, ``gallery``), the Python API (`bivar.core.image.save_image`,
-`save_camera`, `save_transfer_function`, `bivar.plots.histogram_figure`,
+``convert``, ``gallery``), the Python API (`bivar.io.images.save_image`,
+`bivar.io.documents`' `save_camera` and `save_transfer_function`, `bivar.plots.histogram_figure`,
 `bivar.io.write_vtu`) and the Blender add-on's own JSON export write files
 with this module alone:
 
