@@ -144,7 +144,12 @@ def test_other_formats_name_the_convert_command(tmp_path, suffix, text):
     path.write_text(text)
     with pytest.raises(NotNative) as info:
         read_native(path)
-    assert f"bivar convert {path} " in str(info.value) and str(info.value).endswith(".vtu")
+    message = str(info.value)
+    assert f"bivar convert {path} {path.with_suffix('.vtu')}" in message
+    if suffix == ".exo":   # an Exodus file's time steps: the command that writes every one, and a .pvd
+        assert f"{path.with_name('other_####.vtu')} writes each" in message and "other.pvd" in message
+    else:
+        assert message.endswith(".vtu")
 
 
 PYVISTA_EXAMPLES = Path(pv.__file__).parent / "examples"
