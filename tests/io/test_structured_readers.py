@@ -2,6 +2,7 @@
 read by bivar's numpy reader, against VTK's own reader of the same VTK-written files."""
 from __future__ import annotations
 
+import shlex
 from pathlib import Path
 
 import numpy as np
@@ -147,7 +148,7 @@ def test_other_formats_name_the_convert_command(tmp_path, suffix, text):
     message = str(info.value)
     assert f"bivar convert {path} {path.with_suffix('.vtu')}" in message
     if suffix == ".exo":   # an Exodus file's time steps: the command that writes every one, and a .pvd
-        assert f"{path.with_name('other_####.vtu')} writes each" in message and "other.pvd" in message
+        assert f"{shlex.quote(str(path.with_name('other_####.vtu')))} writes each" in message and "other.pvd" in message
     else:
         assert message.endswith(".vtu")
 
