@@ -23,13 +23,11 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__
-from .api import BACKENDS, METHODS, MODES
+from .api import BACKENDS, DEFAULT_SIZE, METHODS, MODES, starter_tf
 from .core.camera import MAX_IMAGE_SIDE
 from .core.errors import BivarError, NumericRangeError
 from .io.images import IMAGE_SUFFIXES, PNG_BIT_DEPTHS
 from .io.output import check_output, write_output
-#: The image size of a camera fitted to the mesh (no --camera).
-FIT_SIZE = (1024, 768)
 
 
 def _mesh_arguments(parser: argparse.ArgumentParser) -> None:
@@ -321,7 +319,7 @@ def cmd_render(args) -> int:
     camera = None if args.camera is None else load_camera(args.camera)
     if camera is not None and (width is not None or height is not None):
         camera = dataclasses.replace(camera, width=width or camera.width, height=height or camera.height)
-    size = (camera.width, camera.height) if camera is not None else (width or FIT_SIZE[0], height or FIT_SIZE[1])
+    size = (camera.width, camera.height) if camera is not None else (width or DEFAULT_SIZE[0], height or DEFAULT_SIZE[1])
     reference = None if args.reference is None or camera is None else _reference_image(args.reference, camera)
     check_image_cost(*size, args.backend)   # before the mesh is read
     if args.backend == "gl":
@@ -336,12 +334,9 @@ def cmd_render(args) -> int:
         print(f"camera: framing the whole mesh, {size[0]}x{size[1]}; wrote {made['camera']}", file=sys.stderr)
         reference = None if args.reference is None else _reference_image(args.reference, camera)
     if tf is None:
-        from .core.starter import starter_transfer_function
-        from .core.transfer import parse_transfer_function
-        document = starter_transfer_function(mesh)
-        tf = parse_transfer_function(document)
-        where = ", ".join(f"s = {w['center'][0]:.4g}" for w in document["widgets"])
-        write_output(made["tf"], document_text(document), option="the starter transfer function")
+        tf = starter_tf(mesh)
+        where = ", ".join(f"s = {w.center[0]:.4g}" for w in tf.widgets)
+        write_output(made["tf"], document_text(tf), option="the starter transfer function")
         print(f"transfer function: starter, {len(tf.widgets)} widgets on {mesh.scalar_name!r} at {where}; "
               f"wrote {made['tf']}", file=sys.stderr)
     if args.mode != "1d":
