@@ -114,7 +114,10 @@ def signed_volumes(points: np.ndarray, tets: np.ndarray) -> np.ndarray:
     points = np.asarray(points, dtype=np.float64)
     tets = np.asarray(tets)
     e1, e2, e3 = _edges(points, tets)
-    return np.einsum("ij,ij->i", np.cross(e1, e2), e3) / 6.0
+    # Readers split cells before the finiteness checks, which refuse NaN or inf coordinates by name
+    # (`from_arrays`): their volumes are NaN then, without a warning on stderr.
+    with np.errstate(over="ignore", invalid="ignore"):
+        return np.einsum("ij,ij->i", np.cross(e1, e2), e3) / 6.0
 
 
 def degenerate_mask(points: np.ndarray, tets: np.ndarray, volumes=None) -> np.ndarray:

@@ -21,6 +21,10 @@ from bivar.core.errors import BivarError
 from bivar.io.native import read_native
 from bivar.io.readers import read_mesh
 
+#: numpy's RuntimeWarnings (overflow, invalid values) are failures too: a reader either accepts an
+#: input quietly or refuses it by name, never with a warning on stderr.
+pytestmark = pytest.mark.filterwarnings("error::RuntimeWarning")
+
 NUMPY_INPUTS = 8000
 VTK_INPUTS = 16
 NUMPY_SEEDS = [n for n, _ in fuzz.seed_files() if not n.endswith(".e")]
