@@ -108,33 +108,105 @@ GLSL_BLOCK = "BivarBlock"   # the uniform block's name in the plain-GLSL declara
 
 # ---------------------------------------------------------------------------
 # The ray caster (`bivar.plan.rays`, addon/shaders/rays_*): an entry program (the boundary faces,
-# depth-peeled into layers) and a compute program (the walk), GLSL 4.3.
+# depth-peeled into layers) and a compute program (the walk). The shader files read their data only
+# through the accessors below (`cell_geo(i)`, `cell_field(i)`, `cell_mask(i)`, `entry_z(k, px)`,
+# `entry_face(k, px)`, `report_add(slot, n)`), whose definitions depend on the backend: storage
+# buffers on moderngl (GLSL 4.3), textures and images on Blender's gpu module (storage buffers only
+# from 5.3, no integer upload: ints travel as float bits).
 
 #: Per-cell records (`bivar.plan.rays.GEO_FLOATS`, `FIELD_FLOATS`): planes and ``4 * neighbour + face``
 #: across each face; P0 and the five linear fields.
 RAY_STRUCTS = ("struct CellGeo { vec4 plane[4]; ivec4 next; };\n"
                "struct CellField { vec4 anchor; vec4 lin[5]; };\n")
-#: Storage buffers: (binding, member declaration, access, programs that read them).
+#: RGBA32F texels per cell of the geometry and field records (Blender's textures).
+RAY_GEO_TEXELS, RAY_FIELD_TEXELS = 5, 6
+#: Storage buffers (moderngl): (binding, member declaration, access, programs that read them).
 RAY_BUFFERS = (
-    (0, "CellGeo geo[];", "readonly", ("entry_fragment", "walk")),
-    (1, "CellField fld[];", "readonly", ("walk",)),
-    (2, "int cell_mask[];", "readonly", ("walk",)),     # 0: culled; else the widget mask (or 1)
-    (3, "float entry_z[];", "readonly", ("walk",)),     # layer-major: z of each pixel's k-th entry
-    (4, "int entry_face[];", "readonly", ("walk",)),    # 4 * cell + face; -1: no k-th entry
-    (5, "uint ray_report[];", "", ("walk",)),           # [0] rays lost, [1] cells visited, [2] overlapping
+    (0, "CellGeo geo_buf[];", "readonly", ("entry_fragment", "walk")),
+    (1, "CellField fld_buf[];", "readonly", ("walk",)),
+    (2, "int mask_buf[];", "readonly", ("walk",)),     # 0: culled; else the widget mask (or 1)
+    (3, "float entry_z_buf[];", "readonly", ("walk",)),     # layer-major: z of each pixel's k-th entry
+    (4, "int entry_face_buf[];", "readonly", ("walk",)),    # 4 * cell + face; -1: no k-th entry
+    (5, "uint report_buf[];", "", ("walk",)),           # [0] rays lost, [1] cells visited, [2] overlapping
 )
 RAY_BUFFER_BINDING = {"cell_geo": 0, "cell_field": 1, "cell_mask": 2, "entry_z": 3, "entry_face": 4,
                       "ray_report": 5}
-#: Plain uniforms: (name, type, programs).
+#: Report counters (`report_add` slots).
+RAY_REPORT_LOST, RAY_REPORT_VISITED, RAY_REPORT_OVERLAP = 0, 1, 2
+#: The accessors over storage buffers (moderngl): (programs, GLSL).
+RAY_ACCESSORS_BUFFERS = (
+    (("entry_fragment", "walk"), "CellGeo cell_geo(int i) { return geo_buf[i]; }"),
+    (("walk",), "CellField cell_field(int i) { return fld_buf[i]; }\n"
+                "int cell_mask(int i) { return mask_buf[i]; }\n"
+                "int entry_index(int k, ivec2 px) { ivec2 n = imageSize(out_color); "
+                "return (k * n.y + px.y) * n.x + px.x; }\n"
+                "float entry_z(int k, ivec2 px) { return entry_z_buf[entry_index(k, px)]; }\n"
+                "int entry_face(int k, ivec2 px) { return entry_face_buf[entry_index(k, px)]; }\n"
+                "void report_add(int slot, uint n) { atomicAdd(report_buf[slot], n); }"),
+)
+#: Blender's textures and images of the ray caster: (name, slot, gpu type, format, programs).
+#: Cell i's records sit in row i / CELLS_PER_ROW, at texel (i % CELLS_PER_ROW) * texels; the mask is
+#: an int as float bits (R32F); each entry layer k is layer k of an RG32F array (z, face as float bits).
+#: Image slots stay below 8 (Blender's slots 8 and up write nothing).
+RAY_TEXTURES = (
+    ("geo_tex", 3, "FLOAT_2D", "RGBA32F", ("entry_fragment", "walk")),
+    ("fld_tex", 4, "FLOAT_2D", "RGBA32F", ("walk",)),
+    ("mask_tex", 5, "FLOAT_2D", "R32F", ("walk",)),
+    ("entries", 6, "FLOAT_2D_ARRAY", "RG32F", ("walk",)),
+)
+RAY_REPORT_IMAGE = ("ray_report", 1)   # R32UI, 3 x 1: the counters (Blender)
+RAY_ACCESSORS_TEXTURES = (
+    (("entry_fragment", "walk"),
+     "ivec2 cell_texel(int i, int texels) "
+     "{ return ivec2((i % CELLS_PER_ROW_RAYS) * texels, i / CELLS_PER_ROW_RAYS); }\n"
+     "CellGeo cell_geo(int i) {\n"
+     "  ivec2 at = cell_texel(i, RAY_GEO_TEXELS);\n"
+     "  CellGeo c;\n"
+     "  for (int k = 0; k < 4; ++k) c.plane[k] = texelFetch(geo_tex, at + ivec2(k, 0), 0);\n"
+     "  c.next = floatBitsToInt(texelFetch(geo_tex, at + ivec2(4, 0), 0));\n"
+     "  return c;\n}"),
+    (("walk",),
+     "CellField cell_field(int i) {\n"
+     "  ivec2 at = cell_texel(i, RAY_FIELD_TEXELS);\n"
+     "  CellField f;\n"
+     "  f.anchor = texelFetch(fld_tex, at, 0);\n"
+     "  for (int k = 0; k < 5; ++k) f.lin[k] = texelFetch(fld_tex, at + ivec2(k + 1, 0), 0);\n"
+     "  return f;\n}\n"
+     "int cell_mask(int i) { return floatBitsToInt(texelFetch(mask_tex, cell_texel(i, 1), 0).x); }\n"
+     "float entry_z(int k, ivec2 px) { return texelFetch(entries, ivec3(px, k), 0).x; }\n"
+     "int entry_face(int k, ivec2 px) { return floatBitsToInt(texelFetch(entries, ivec3(px, k), 0).y); }\n"
+     "void report_add(int slot, uint n) { imageAtomicAdd(ray_report, ivec2(slot, 0), n); }"),
+)
+#: Plain uniforms: (name, type, programs). Blender declares them as FLOAT push constants (see
+#: `ray_push_constants`): its 5.3 writes sampler units into the INT uniform at location 0.
 RAY_UNIFORMS = (("u_peel", "int", ("entry_fragment",)), ("u_layers", "int", ("walk",)),
                 ("u_eye_cell", "int", ("walk",)))
 RAY_PREV_LAYER = ("prev_z", 3)   # sampler of the last entry layer's z (entry fragment program)
+RAY_PREV_LAYER_BLENDER = ("prev_z", 7)
 RAY_IMAGE = ("out_color", 0)     # rgba32f, the region drawn
 #: Entry program: vertex attributes (name, GLSL type, moderngl format), varying, outputs (name, type).
 RAY_ENTRY_ATTRIBUTES = (("in_pos", "vec3", "3f"), ("in_q", "vec3", "3f"), ("in_r", "vec3", "3f"),
                         ("in_face", "int", "1i"))
 RAY_ENTRY_OUTPUTS = (("entry_out_z", "float"), ("entry_out_face", "int"))
 RAY_LOCAL_SIZE = (8, 8)
+
+
+def ray_accessors(program: str, backend: str) -> str:
+    """The data accessors of a ray-caster program: ``backend`` "buffers" (moderngl) or "textures" (Blender)."""
+    if backend not in ("buffers", "textures"):
+        raise ValueError(f"unknown ray-caster backend {backend!r}")
+    table = RAY_ACCESSORS_BUFFERS if backend == "buffers" else RAY_ACCESSORS_TEXTURES
+    text = "\n".join(source for users, source in table if program in users)
+    if backend == "textures":
+        text = (f"#define CELLS_PER_ROW_RAYS {CELLS_PER_ROW}\n#define RAY_GEO_TEXELS {RAY_GEO_TEXELS}\n"
+                f"#define RAY_FIELD_TEXELS {RAY_FIELD_TEXELS}\n") + text
+    return text
+
+
+def ray_push_constants(program: str) -> list:
+    """[(name as declared, short name, expression)] of a program's plain uniforms on Blender: FLOAT push
+    constants ``<name>_f`` (exact for these small ints) and the ``#define`` that reads them as ints."""
+    return [(f"{name}_f", name, f"int({name}_f)") for name, _, users in RAY_UNIFORMS if program in users]
 
 
 def ray_declarations(program: str, defines: dict) -> str:
@@ -160,6 +232,7 @@ def ray_declarations(program: str, defines: dict) -> str:
         lines.append(f"layout(local_size_x = {RAY_LOCAL_SIZE[0]}, local_size_y = {RAY_LOCAL_SIZE[1]}) in;")
     else:
         raise ValueError(f"unknown ray-caster program {program!r}")
+    lines.append(ray_accessors(program, "buffers"))
     return "\n".join(lines)
 
 

@@ -12,7 +12,7 @@
 // Depth: the view depth (u_ray_depth + z) over [-u_ray_lmax, u_ray_lmax]:
 // orthographic rays start on the eye's plane, and enter the mesh behind it
 // when the eye is inside (the walk then integrates only from l = 0).
-// Expects: flat in int v_face, the geo[] records, sampler2D prev_z,
+// Expects: flat in int v_face, the accessor cell_geo(i), sampler2D prev_z,
 // int u_peel, outputs entry_out_z, entry_out_face; u_origin and what
 // camera_ray.glsl needs.
 #include "camera_ray.glsl"
@@ -22,13 +22,14 @@ void main()
     vec2 pixel = gl_FragCoord.xy + u_origin;
     CameraRay r = camera_ray(pixel);
     int cell = v_face >> 2, face = v_face & 3;
-    vec4 pf = geo[cell].plane[face];
+    CellGeo g = cell_geo(cell);
+    vec4 pf = g.plane[face];
     float slope = dot(pf.xyz, r.w);
     if (!(slope > 0.0)) discard;    // the ray does not enter the cell by this face
     float z = -(pf.w + dot(pf.xyz, r.Q)) / slope;
     vec3 x = r.Q + z * r.w;
     for (int k = 0; k < 4; ++k) {
-        vec4 p = geo[cell].plane[k];
+        vec4 p = g.plane[k];
         if (k == face) continue;
         if (dot(p.xyz, r.w) == 0.0) {
             if (parallel_outside(p.w + dot(p.xyz, r.Q), p.xyz)) discard;

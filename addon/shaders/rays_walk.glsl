@@ -27,12 +27,13 @@
 // plane is outside the mesh unless that face's inward normal is
 // lexicographically positive.
 // A ray that enters the mesh again while inside it (overlapping cells) is
-// counted in ray_report[2] (the backend refuses the image: PT draws those).
+// counted in report slot 2 (the backend refuses the image: PT draws those).
 // A ray that exceeds MAX_STEPS, or stalls for MAX_STALLED steps at one point,
-// is counted in ray_report[0] (the backend refuses the image then).
+// is counted in report slot 0 (the backend refuses the image then).
 //
-// Expects: geo[], fld[], cell_mask[], entry_z[], entry_face[], ray_report[],
-// image out_color (the region), u_layers, u_eye_cell (-1: none; perspective
+// Expects: the data accessors cell_geo(i), cell_field(i), cell_mask(i),
+// entry_z(k, px), entry_face(k, px), report_add(slot, n) (their definitions
+// per backend: bivar.plan.interface.ray_accessors), image out_color (the region), u_layers, u_eye_cell (-1: none; perspective
 // only), u_origin, u_reentry_slack, u_exit_tie; and what segment.glsl needs.
 int v_mask = 0;   // the cell's widget mask (what pt_vertex.glsl passes as a flat varying)
 #ifdef WIDGET_MASK
@@ -59,7 +60,7 @@ bool widget_on(int i) { return true; }
 // boundary face's plane runs on beyond its triangle).
 bool inside_triangle(int f, CameraRay r, float z)
 {
-    CellGeo d = geo[f >> 2];
+    CellGeo d = cell_geo(f >> 2);
     vec3 x = r.Q + z * r.w;
     for (int k = 0; k < 4; ++k) {
         if (k != (f & 3) && dot(d.plane[k].xyz, x) + d.plane[k].w < u_entry_slack) return false;
@@ -76,7 +77,6 @@ void main()
     CameraRay r = camera_ray(pixel);
     float z_start, z_end;
     ray_limits(r, pixel, z_start, z_end);
-    int npix = size.x * size.y, idx = px.y * size.x + px.x;
 
     vec3 C = vec3(0.0);
     float T = 1.0;
@@ -95,9 +95,9 @@ void main()
         if (cell < 0) {
             // The next entry into the mesh beyond z_cur (layers are sorted by z and dense).
             for (int j = layer + 1; j < u_layers; ++j) {
-                int f = entry_face[j * npix + idx];
+                int f = entry_face(j, px);
                 if (f < 0) break;
-                float z = entry_z[j * npix + idx];
+                float z = entry_z(j, px);
                 if (z > z_cur - u_reentry_slack) {
                     cell = f >> 2;
                     k_in = f & 3;
@@ -110,7 +110,7 @@ void main()
             if (cell < 0) break;
         }
         if (++steps > MAX_STEPS) { lost = true; break; }
-        CellGeo c = geo[cell];
+        CellGeo c = cell_geo(cell);
         // The nearest exit, and the last of the other entering planes (+inf for a
         // plane the ray runs parallel to and outside of, by the tie rule).
         float t_exit = BV_INF, slope_exit = 0.0, t_enter = -BV_INF;
@@ -152,11 +152,11 @@ void main()
         // accounted for; one strictly inside the step, into another cell, through
         // its triangle, is a second sheet of cells over this one (overlapping
         // cells), which a walk through face neighbours never sees: counted in
-        // ray_report[2], and the frame refused.
+        // report slot 2, and the frame refused.
         while (pending < u_layers) {
             if (pend_f == -2) {
-                pend_f = entry_face[pending * npix + idx];
-                pend_z = entry_z[pending * npix + idx];
+                pend_f = entry_face(pending, px);
+                pend_z = entry_z(pending, px);
             }
             if (pend_f < 0) { pending = u_layers; break; }
             if (pend_z >= z_exit - u_reentry_slack) break;
@@ -168,9 +168,9 @@ void main()
         }
         float a = max(z_cur, z_start), b = min(z_exit, z_end);
         if (b > a) {
-            v_mask = cell_mask[cell];
+            v_mask = cell_mask(cell);
             if (v_mask != 0) {
-                CellField f = fld[cell];
+                CellField f = cell_field(cell);
                 vec3 rgb;
                 float alpha;
                 segment_color(r, f.anchor.xyz, f.lin[0], f.lin[1], f.lin[2], f.lin[3], f.lin[4], a, b, rgb, alpha);
@@ -188,7 +188,7 @@ void main()
         k_in = next >= 0 ? next & 3 : -1;
     }
     imageStore(out_color, px, vec4(C, 1.0 - T));
-    if (lost) atomicAdd(ray_report[0], 1u);
-    if (overlap) atomicAdd(ray_report[2], 1u);
-    atomicAdd(ray_report[1], uint(steps));
+    if (lost) report_add(0, 1u);
+    if (overlap) report_add(2, 1u);
+    report_add(1, uint(steps));
 }
