@@ -83,11 +83,12 @@ class GPUPass:
     ----------
     mesh : TetMesh
     order : {"mpvo", "centroid"}
+    cells : CellTable, optional, `mesh`'s, prepared already (off the main thread)
     """
 
-    def __init__(self, mesh, order: str = "mpvo"):
+    def __init__(self, mesh, order: str = "mpvo", cells=None):
         self.mesh = mesh
-        self.planner = FramePlanner(mesh, order=order)
+        self.planner = FramePlanner(mesh, order=order, cells=cells)
         n = int(self.planner.cells.drawable.sum())
         rows = -(-n // interface.CELLS_PER_ROW)
         limit = gpu.capabilities.max_texture_size_get()

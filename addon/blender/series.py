@@ -16,9 +16,23 @@ the files draw it as they draw any volume; ``Mesh.bivar_series``
 
 `sync_scene` (on ``frame_change_post``, which F12 animations and
 ``blender -b file.blend -a`` run before each frame, and after edits of these
-settings) loads the step a frame needs through `bivar.io.series` (numpy
-only), keeping the last few steps in memory (`bivar.core.series.TimeSeries`),
-and stores it; the proxy surface is rebuilt only when the cells move.
+settings) shows the step a frame needs. A step is read through
+`bivar.io.series` (numpy only) and prepared for drawing (the frame planner's
+cell table, `bivar.io.series.prepare_for_rendering`: the geometry of the
+last step reused when the cells are the same), and the last few steps stay
+in memory (`bivar.core.series.TimeSeries`). Showing a step held in memory
+stores it and hands its cells to the volume's pass; the proxy surface is
+rebuilt only when the cells move.
+
+In Blender's interface a step not in memory is loaded on a worker thread
+(`background_loading`): the viewport keeps drawing the last step and says
+which one is loading (`loading_text`), and a timer on the main thread shows
+the step once it is ready (`poll_loads`), if the frame still wants it; the
+step after it is then loaded ahead. Renders never show a wrong step: in
+background mode (``blender -b ... -a``) and between ``render_init`` and the
+render's end every step is loaded before its frame draws, and
+``render_pre`` waits for the step of the frame being rendered (F12 while a
+step loads).
 
 `BIVAR_OT_pack_series` stores every step in the .blend (its size shown in
 the panel), so the file needs no source files; unpacking reads them again.
@@ -32,6 +46,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import threading
 
 import bpy
 import numpy as np
@@ -45,6 +60,17 @@ RANGE_ITEMS = (("global", "Global", "Every step's values as they are: one transf
 _series = {}   # (mesh session_uid, source, scalar, gmag, drop) -> TimeSeries
 _MAX_SERIES = 8
 _errors = {}   # mesh name -> the last error of loading a step (reported once)
+
+#: Load a step not in memory on a worker thread while the viewport draws the last one. None: on in
+#: Blender's interface, off in background mode (``blender -b``), where every frame waits for its step.
+#: Renders always wait for their step.
+background_loading = None
+#: Seconds between the main thread's looks at the loads under way.
+POLL_SECONDS = 0.05
+_rendering = False   # between render_init and the render's end: every step is loaded before its frame
+_jobs = {}           # object name -> (step, ranges) loading on a worker thread (one at a time per object)
+_finished = {}       # object name -> (step, ranges, error or None), written by the workers
+_jobs_lock = threading.Lock()
 
 
 class BivarSeriesSettings(bpy.types.PropertyGroup):
@@ -85,7 +111,7 @@ def step_for_frame(settings, frame: float) -> int:
 def series_of(me):
     """The `TimeSeries` behind mesh `me` (opened once per source and scalar, its ranges the stored ones)."""
     from ..core.series import SeriesRanges
-    from ..io.series import open_series
+    from ..io.series import open_series, prepare_for_rendering
     settings = me.bivar_series
     path = source_path(settings)
     key = (me.session_uid, path, settings.scalar, settings.gmag, settings.drop_nonfinite)
@@ -96,10 +122,12 @@ def series_of(me):
         if settings.packed_bytes:
             from ..core.series import TimeSeries
             series = TimeSeries(list(settings["times"]), lambda k: unpack_step(me, k), source=me.name,
-                                labels=[f"packed step {k}" for k in range(settings.n_steps)], ranges=stored)
+                                labels=[f"packed step {k}" for k in range(settings.n_steps)], ranges=stored,
+                                prepare=prepare_for_rendering)
         else:
             series = open_series(path, scalar=settings.scalar or None, gmag=settings.gmag or None,
-                                 drop_nonfinite=settings.drop_nonfinite, native=True, ranges=stored)
+                                 drop_nonfinite=settings.drop_nonfinite, native=True, ranges=stored,
+                                 prepare=prepare_for_rendering)
         for stale in [k for k in _series if k[0] == me.session_uid]:
             del _series[stale]
         while len(_series) >= _MAX_SERIES:
@@ -109,16 +137,20 @@ def series_of(me):
 
 
 def show_step(obj, step: int) -> None:
-    """Store step `step` of the object's series in its mesh (the proxy rebuilt only if the cells moved)."""
-    from . import storage
+    """Store step `step` of the object's series in its mesh (read and prepared here unless held already).
+
+    Its prepared cells go to the volume's pass (`volumes.offer_cells`); the
+    proxy is rebuilt only if the cells moved.
+    """
+    from . import storage, volumes
+    from ..io.series import same_geometry
     me = obj.data
     settings = me.bivar_series
-    mesh = series_of(me).mesh(step, ranges=settings.ranges)
+    mesh, cells = series_of(me).prepared(step, settings.ranges)
     old = storage.load(me)
-    same_cells = old is not None and old.n_points == mesh.n_points and old.n_tets == mesh.n_tets and \
-        np.array_equal(old.tets, mesh.tets) and np.array_equal(old.points, mesh.points)
-    storage.store(me, mesh, source=settings.source)
-    if not same_cells:
+    storage.store(me, mesh, source=settings.source, keep=True)
+    volumes.offer_cells(mesh, cells)
+    if old is None or not same_geometry(old, mesh):
         me.clear_geometry()
         storage.fill_proxy(me, mesh)
     settings.step = step
@@ -126,24 +158,144 @@ def show_step(obj, step: int) -> None:
     handlers.object_changed(obj)   # the viewport and the histogram draw the new step
 
 
-def sync_object(obj, frame: float) -> bool:
-    """Show the step `frame` needs; True if the mesh changed. A step that cannot be read keeps the one shown."""
+def loads_in_background() -> bool:
+    """Whether a step not in memory is loaded on a worker thread now (never for a render)."""
+    if _rendering:
+        return False
+    return not bpy.app.background if background_loading is None else bool(background_loading)
+
+
+def _report_error(obj, step, exc) -> None:
+    message = f"{obj.name}: step {step}: {exc}"
+    if _errors.get(obj.data.name_full) != message:
+        _errors[obj.data.name_full] = message
+        print(f"bivar: {message}")
+        from . import volumes
+        volumes.update_record(obj, error=message)
+
+
+def _start_load(obj, series, step: int, ranges: str) -> None:
+    """Load and prepare `step` on a worker thread (numpy only); `poll_loads` shows it when it is ready."""
+    name = obj.name
+    with _jobs_lock:
+        if name in _jobs:
+            return   # one at a time: when it ends, `poll_loads` looks at the step the frame wants then
+        _jobs[name] = (step, ranges)
+
+    def work():
+        error = None
+        try:
+            series.prepared(step, ranges)
+        except Exception as exc:   # noqa: BLE001 - reported on the main thread by poll_loads
+            error = exc
+        with _jobs_lock:
+            _finished[name] = (step, ranges, error)
+    threading.Thread(target=work, name=f"bivar {name} step {step}", daemon=True).start()
+    if not bpy.app.timers.is_registered(_poll_timer):
+        bpy.app.timers.register(_poll_timer, first_interval=POLL_SECONDS)
+
+
+def sync_object(obj, frame: float, *, wait: bool | None = None) -> bool:
+    """Show the step `frame` needs; True if the mesh changed. A step that cannot be read keeps the one shown.
+
+    With `wait` False (default: `loads_in_background`) a step that is not
+    in memory yet is loaded on a worker thread and the mesh keeps the step it
+    shows until `poll_loads` finds the new one ready.
+    """
     settings = obj.data.bivar_series
     step = step_for_frame(settings, frame)
     if step == settings.step:
         return False
+    background = loads_in_background() if wait is None else not wait
     try:
+        series = series_of(obj.data)
+        # A packed series is read out of the .blend's ID data: on the main thread only.
+        background = background and not settings.packed_bytes
+        if background and not series.is_prepared(step, settings.ranges):
+            _start_load(obj, series, step, settings.ranges)
+            return False
         show_step(obj, step)
     except Exception as exc:   # a missing or broken step file: the last step stays, the error is said once
-        message = f"{obj.name}: step {step}: {exc}"
-        if _errors.get(obj.data.name_full) != message:
-            _errors[obj.data.name_full] = message
-            print(f"bivar: {message}")
-            from . import volumes
-            volumes.update_record(obj, error=message)
+        _report_error(obj, step, exc)
         return False
     _errors.pop(obj.data.name_full, None)
+    if background:
+        ahead = step + (1 if settings.speed > 0 else -1)
+        if 0 <= ahead < series.n_steps:
+            series.prefetch(ahead, settings.ranges, prepared=True)
     return True
+
+
+def poll_loads(scene=None) -> int:
+    """Main thread: after each background load that ended, the object shows the step its frame wants now.
+
+    A step whose load failed is reported (once) and the last step stays.
+    Returns how many objects changed their step.
+    """
+    with _jobs_lock:
+        finished = list(_finished.items())
+        _finished.clear()
+        for name, _ in finished:
+            _jobs.pop(name, None)
+    scene = scene if scene is not None else bpy.context.scene
+    changed = 0
+    for name, (step, _ranges, error) in finished:
+        obj = bpy.data.objects.get(name)
+        if obj is None or not is_series(obj):
+            continue
+        if error is not None and step == step_for_frame(obj.data.bivar_series, _frame(scene)):
+            _report_error(obj, step, error)
+            continue
+        changed += sync_object(obj, _frame(scene))
+    if finished:
+        from . import handlers
+        for name, _ in finished:   # the viewport drops its "loading" line
+            obj = bpy.data.objects.get(name)
+            if obj is not None:
+                handlers.object_changed(obj)
+    return changed
+
+
+def loads_pending() -> bool:
+    with _jobs_lock:
+        return bool(_jobs) or bool(_finished)
+
+
+def wait_loads(timeout: float = 60.0) -> bool:
+    """Until every worker of `_start_load` has ended (tests, scripts); False on timeout."""
+    import time
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        with _jobs_lock:
+            if all(name in _finished for name in _jobs):
+                return True
+        time.sleep(0.01)
+    return False
+
+
+def _poll_timer():
+    try:
+        poll_loads()
+    except (RuntimeError, AttributeError, ReferenceError):   # no scene here (file loading): the next look
+        pass
+    return POLL_SECONDS if loads_pending() else None
+
+
+def loading_text() -> list:
+    """One line per volume whose step is loading in the background, for the viewport and the panel."""
+    with _jobs_lock:
+        jobs = dict(_jobs)
+    lines = []
+    for name, (step, _ranges) in sorted(jobs.items()):
+        obj = bpy.data.objects.get(name)
+        if obj is not None and is_series(obj):
+            settings = obj.data.bivar_series
+            lines.append(f"{name}: loading step {step} of {settings.n_steps} (showing step {settings.step})")
+    return lines
+
+
+def _frame(scene) -> float:
+    return scene.frame_current + scene.frame_subframe
 
 
 def is_series(obj) -> bool:
@@ -151,13 +303,16 @@ def is_series(obj) -> bool:
         obj.data.bivar_series.is_series and getattr(obj, "bivar", None) is not None and obj.bivar.is_volume
 
 
-def sync_scene(scene) -> int:
-    """Every series volume of the file shows the step of `scene`'s current frame; how many changed."""
-    frame = scene.frame_current + scene.frame_subframe
+def sync_scene(scene, *, wait: bool | None = None) -> int:
+    """Every series volume of the file shows the step of `scene`'s current frame; how many changed.
+
+    `wait` as in `sync_object`: True reads every step needed here (renders).
+    """
+    frame = _frame(scene)
     changed = 0
     for obj in bpy.data.objects:
         if is_series(obj) and obj.library is None:
-            changed += sync_object(obj, frame)
+            changed += sync_object(obj, frame, wait=wait)
     return changed
 
 
@@ -174,6 +329,31 @@ def on_frame_change(scene, depsgraph=None):
         sync_scene(scene)
     finally:
         _syncing = False
+
+
+@persistent
+def on_render_init(*_args):
+    global _rendering
+    _rendering = True   # F12 and animations: each frame waits for its step (frame_change_post, render_pre)
+
+
+@persistent
+def on_render_pre(scene, *_args):
+    """A render draws the step of its frame, even one that was still loading in the background."""
+    global _syncing
+    if _syncing:
+        return
+    _syncing = True
+    try:
+        sync_scene(scene, wait=True)
+    finally:
+        _syncing = False
+
+
+@persistent
+def on_render_end(*_args):
+    global _rendering
+    _rendering = False
 
 
 @persistent
@@ -208,6 +388,9 @@ def on_save(filepath, *_args):
 def on_load(*_args):
     _series.clear()
     _errors.clear()
+    with _jobs_lock:   # workers still running for the old file report into nothing
+        _jobs.clear()
+        _finished.clear()
 
 
 # ---------------------------------------------------------------------------
@@ -313,9 +496,10 @@ def import_series(context, path: str, *, scalar=None, gmag=None, drop_nonfinite=
     Raises `bivar.core.errors.BivarError` (nothing is created) for any bad
     step or collection.
     """
-    from ..io.series import open_series
+    from ..io.series import open_series, prepare_for_rendering
     from .volumes import create_volume_object
-    series = open_series(path, scalar=scalar, gmag=gmag, drop_nonfinite=drop_nonfinite, native=True)
+    series = open_series(path, scalar=scalar, gmag=gmag, drop_nonfinite=drop_nonfinite, native=True,
+                         prepare=prepare_for_rendering)
     ranges = series.ranges   # every step read once here: a bad one fails the import, before anything is made
     first = series.mesh(0)
     stem = os.path.basename(path).split("%")[0].split("*")[0].rstrip("_-.") or "series"
@@ -342,7 +526,7 @@ def import_series(context, path: str, *, scalar=None, gmag=None, drop_nonfinite=
     obj.data.bivar_series["times"] = np.asarray(series.times, dtype=np.float64)
     set_global_histogram(obj, ranges)
     _series[(obj.data.session_uid, source_path(settings), settings.scalar, settings.gmag, drop_nonfinite)] = series
-    sync_object(obj, context.scene.frame_current)
+    sync_object(obj, context.scene.frame_current, wait=True)
     return obj, series
 
 
@@ -399,9 +583,9 @@ def change_scalar(obj, scalar, gmag) -> str:
         raise ValueError(f"{obj.name}: the series is packed: unpack it (its source is read again) to change the "
                          "scalar")
     if is_series(obj):
-        from ..io.series import open_series
+        from ..io.series import open_series, prepare_for_rendering
         series = open_series(source_path(settings), scalar=scalar, gmag=gmag,
-                             drop_nonfinite=settings.drop_nonfinite, native=True)
+                             drop_nonfinite=settings.drop_nonfinite, native=True, prepare=prepare_for_rendering)
         if series.n_steps != settings.n_steps:
             raise ValueError(f"{settings.source}: has {series.n_steps} steps now, {settings.n_steps} at import")
         ranges = series.ranges   # every step read with the new arrays before anything changes
@@ -454,6 +638,9 @@ class OBJECT_PT_bivar_series(bpy.types.Panel):
         k = settings.step
         when = f", t = {times[k]:g}" if times is not None and 0 <= k < len(times) else ""
         layout.label(text=f"Step {k} of {settings.n_steps}{when}")
+        for line in loading_text():
+            if line.startswith(f"{obj.name}: "):
+                layout.label(text=line.split(": ", 1)[1], icon="SORTTIME")
         layout.prop(settings, "frame_offset")
         layout.prop(settings, "speed")
         layout.prop(settings, "ranges")
@@ -467,23 +654,56 @@ class OBJECT_PT_bivar_series(bpy.types.Panel):
 
 classes = (BivarSeriesSettings, BIVAR_OT_change_scalar, BIVAR_OT_pack_series, OBJECT_PT_bivar_series)
 HANDLERS = ((bpy.app.handlers.frame_change_post, on_frame_change),
+            (bpy.app.handlers.render_init, on_render_init),
+            (bpy.app.handlers.render_pre, on_render_pre),
+            (bpy.app.handlers.render_complete, on_render_end),
+            (bpy.app.handlers.render_cancel, on_render_end),
             (bpy.app.handlers.depsgraph_update_post, on_depsgraph_update),
             (bpy.app.handlers.save_pre, on_save),
             (bpy.app.handlers.load_post, on_load))
 
 
+_text_handle = None
+
+
+def _draw_loading():
+    """The viewport's corner line while a step loads in the background (the volume shows the last step)."""
+    lines = loading_text()
+    if not lines:
+        return
+    import blf
+    font = 0
+    blf.size(font, 12)
+    blf.color(font, 1.0, 0.8, 0.3, 1.0)
+    for k, line in enumerate(lines):
+        blf.position(font, 12, 40 + 16 * k, 0)
+        blf.draw(font, "bivar: " + line)
+
+
 def register():
+    global _text_handle
     from bpy.props import PointerProperty
     bpy.types.Mesh.bivar_series = PointerProperty(type=BivarSeriesSettings)
     for handler_list, func in HANDLERS:
         if func not in handler_list:
             handler_list.append(func)
+    if _text_handle is None:
+        _text_handle = bpy.types.SpaceView3D.draw_handler_add(_draw_loading, (), "WINDOW", "POST_PIXEL")
 
 
 def unregister():
+    global _text_handle
     for handler_list, func in HANDLERS:
         while func in handler_list:
             handler_list.remove(func)
+    if _text_handle is not None:
+        bpy.types.SpaceView3D.draw_handler_remove(_text_handle, "WINDOW")
+        _text_handle = None
+    if bpy.app.timers.is_registered(_poll_timer):
+        bpy.app.timers.unregister(_poll_timer)
     del bpy.types.Mesh.bivar_series
     _series.clear()
     _errors.clear()
+    with _jobs_lock:
+        _jobs.clear()
+        _finished.clear()

@@ -47,8 +47,12 @@ def fill_proxy(me, mesh) -> None:
     me.update()
 
 
-def store(me, mesh, *, source: str = "") -> None:
-    """Write the tetrahedral data of `mesh` (a TetMesh) into the Blender mesh `me`."""
+def store(me, mesh, *, source: str = "", keep: bool = False) -> None:
+    """Write the tetrahedral data of `mesh` (a TetMesh) into the Blender mesh `me`.
+
+    With `keep`, `load` gives back `mesh` itself for this data (no copy out of the ID arrays, no second
+    degeneracy test): a time series' step, whose prepared cells are matched to the mesh object.
+    """
     if mesh.n_points >= 2 ** 31:
         raise ValueError("more than 2^31 points cannot be stored as 32-bit indices")
     data = me.bivar_tets
@@ -65,6 +69,10 @@ def store(me, mesh, *, source: str = "") -> None:
     data.gmag_name = gname
     data.source = source
     data.notes = "\n".join(mesh.notes)
+    if keep:
+        for stale in [k for k in _cache if k[0] == me.session_uid]:
+            del _cache[stale]
+        _cache[(me.session_uid, data.revision, me.name_full)] = mesh
 
 
 def has_data(me) -> bool:

@@ -4,8 +4,10 @@ numpy only; the readers (`bivar.io.series.open_series`) give a `TimeSeries`
 a loader, one call per step, and nothing is read before a step is asked
 for. The last few steps asked for stay in memory (`cache_size`), so going
 back and forth between neighbouring steps, or rendering several views of
-one, reads each file once; `prefetch` reads the step to come on a
-background thread while the caller draws the one it has.
+one, reads each file once; `prefetch` reads a step on a background
+thread while the caller draws the one it has (and hands the mesh to a
+callback there, for what the caller prepares from it), and a step is
+never read twice at once: a second caller waits for the read under way.
 
 A transfer function is written in the units of s and g, so the same one
 means the same thing at every step: `ranges` gives the ranges of s and g
@@ -92,10 +94,11 @@ class TimeSeries:
     labels : the file (or entry) of each step, for messages and listings
     source : what the series was opened from
     ranges : SeriesRanges, optional, when already known (kept, not recomputed)
+    prepare : callable(mesh, last) -> table, optional, a renderer's per-mesh preparation (`prepared`)
     """
 
     def __init__(self, times, load: Callable[[int], TetMesh], *, labels=None, source: str = "",
-                 cache_size: int = CACHE_SIZE, ranges: SeriesRanges | None = None):
+                 cache_size: int = CACHE_SIZE, ranges: SeriesRanges | None = None, prepare: Callable | None = None):
         times = [float(t) for t in times]
         if not times:
             raise MeshError(f"{source}: a time series needs at least one step")
@@ -116,8 +119,11 @@ class TimeSeries:
         self._cache: OrderedDict = OrderedDict()
         self._ranges = ranges
         self.loads = 0   # how many times a step was read (the cache's misses)
-        self._lock = threading.Lock()       # the cache, between the caller and a prefetching thread
-        self._loading: dict = {}            # step -> Event set when its background load ends
+        self.prepare = prepare
+        self._prepared: OrderedDict = OrderedDict()   # (step, ranges) -> (mesh, prepared table)
+        self._last_prepared = None
+        self._lock = threading.Lock()       # the caches, between the caller and background threads
+        self._loading: dict = {}            # key -> Event set when its computation (on any thread) ends
 
     def __len__(self) -> int:
         return len(self.times)
@@ -144,63 +150,115 @@ class TimeSeries:
             return k - 1
         return k - 1 if time - self.times[k - 1] <= self.times[k] - time else k
 
-    def _keep(self, step: int, mesh: TetMesh) -> None:
+    def _once(self, key, cache: OrderedDict, compute: Callable, claimed: threading.Event | None = None):
+        """``cache[key]``, else ``compute()`` kept there (LRU of `cache_size`); a computation of `key` under way
+        on another thread is waited for, never run twice at once (a failed one leaves nothing: this one runs).
+        `claimed`: the caller has registered `key` as under way already (`prefetch`)."""
+        done = claimed
+        while done is None:
+            with self._lock:
+                if key in cache:
+                    cache.move_to_end(key)
+                    return cache[key]
+                pending = self._loading.get(key)
+                if pending is None:
+                    done = self._loading[key] = threading.Event()
+                    break
+            pending.wait()
+        try:
+            value = compute()
+            with self._lock:
+                cache[key] = value
+                cache.move_to_end(key)
+                while len(cache) > self.cache_size:
+                    cache.popitem(last=False)
+            return value
+        finally:
+            with self._lock:
+                del self._loading[key]
+            done.set()
+
+    def _read(self, step: int) -> TetMesh:
+        mesh = self._load(step)
         with self._lock:
             self.loads += 1
-            self._cache[step] = mesh
-            self._cache.move_to_end(step)
-            while len(self._cache) > self.cache_size:
-                self._cache.popitem(last=False)
-
-    def _step_mesh(self, step: int) -> TetMesh:
-        step = self.check_step(step)
-        with self._lock:
-            pending = self._loading.get(step)
-        if pending is not None:
-            pending.wait()   # a prefetch of this very step: its result, not a second read
-        with self._lock:
-            if step in self._cache:
-                self._cache.move_to_end(step)
-                return self._cache[step]
-        mesh = self._load(step)   # a failed prefetch lands here too, and raises in the caller
-        self._keep(step, mesh)
         return mesh
 
-    def prefetch(self, step: int) -> bool:
-        """Read `step` into the cache on a background thread (numpy work: no bpy, no GL); False if held or under way.
+    def _step_mesh(self, step: int, claimed=None) -> TetMesh:
+        step = self.check_step(step)
+        return self._once(step, self._cache, lambda: self._read(step), claimed)
 
-        A caller asking for the step meanwhile waits for that read instead
-        of reading it again; a read that fails leaves nothing, and the
-        caller's own read then raises the error.
+    def prepared(self, step: int, ranges: str = "global", _claimed=None) -> tuple:
+        """``(mesh, table)``: step `step`'s mesh (as `mesh` gives it) and what `prepare` makes of it, both kept.
+
+        ``prepare(mesh, last)`` is the renderer's per-mesh preparation, given
+        by whoever renders (core knows no renderer); `last` is ``(mesh,
+        table)`` of the step prepared before, or None, so that what the
+        steps share (their points and cells, in most series) is reused
+        rather than built again.
+        """
+        if self.prepare is None:
+            raise MeshError(f"{self.source}: this series was opened without a preparation (prepare=)")
+        step = self.check_step(step)
+
+        def build():
+            mesh = self.mesh(step, ranges=ranges)
+            with self._lock:
+                last = self._last_prepared
+            table = self.prepare(mesh, last)
+            with self._lock:
+                self._last_prepared = (mesh, table)
+            return mesh, table
+        return self._once((step, ranges), self._prepared, build, _claimed)
+
+    def prefetch(self, step: int, ranges: str = "global", *, prepared: bool = False) -> bool:
+        """Read `step` (with `prepared`, also prepare it: `prepared`) on a background thread; False if it is held
+        or under way already.
+
+        numpy work only: no bpy, no GL. A caller asking for the step
+        meanwhile waits for that work instead of doing it again; work that
+        fails leaves nothing, and the caller's own call then raises the error.
         """
         step = self.check_step(step)
+        if ranges not in RANGE_MODES:
+            raise MeshError(f"ranges {ranges!r}: one of {', '.join(RANGE_MODES)}")
+        if prepared and self.prepare is None:
+            raise MeshError(f"{self.source}: this series was opened without a preparation (prepare=)")
+        key, cache = ((step, ranges), self._prepared) if prepared else (step, self._cache)
         with self._lock:
-            if step in self._cache or step in self._loading:
+            if key in cache or key in self._loading:
                 return False
-            done = self._loading[step] = threading.Event()
+            # Claimed here, so a second prefetch of the key is refused before the thread has started.
+            claimed = self._loading[key] = threading.Event()
 
         def work():
             try:
-                self._keep(step, self._load(step))
-            except Exception:   # noqa: BLE001 - reported by the caller's own read of the step
+                if prepared:
+                    self.prepared(step, ranges, _claimed=claimed)
+                else:
+                    self._step_mesh(step, claimed)
+            except Exception:   # noqa: BLE001 - raised by the caller's own call of the step
                 pass
-            finally:
-                with self._lock:
-                    del self._loading[step]
-                done.set()
         threading.Thread(target=work, name=f"bivar step {step}", daemon=True).start()
         return True
 
     def wait(self) -> None:
         """Until every background read has ended."""
-        with self._lock:
-            pending = list(self._loading.values())
-        for event in pending:
-            event.wait()
+        while True:
+            with self._lock:
+                pending = list(self._loading.values())
+            if not pending:
+                return
+            for event in pending:
+                event.wait()
 
     def is_cached(self, step: int) -> bool:
         with self._lock:
             return step in self._cache
+
+    def is_prepared(self, step: int, ranges: str = "global") -> bool:
+        with self._lock:
+            return (step, ranges) in self._prepared
 
     def mesh(self, step: int, ranges: str = "global") -> TetMesh:
         """The mesh of `step`; with ``ranges="per-step"`` its s and g mapped onto the global ranges."""
@@ -229,7 +287,7 @@ class TimeSeries:
                 mesh = cached if cached is not None else self._load(k)
                 if cached is None:
                     with self._lock:
-                        self.loads += 1
+                        self.loads += 1   # read for its ranges only, not kept
                 per_step.append(mesh_ranges(mesh))
                 del mesh
             s = (min(r[0][0] for r in per_step), max(r[0][1] for r in per_step))

@@ -21,13 +21,16 @@ import glob
 import re
 from pathlib import Path
 
+import numpy as np
+
 from ..core.errors import MeshError
 from ..core.series import CACHE_SIZE, TimeSeries
 from .collection import pvd_steps, read_pvd_step
 from .grid import grid_to_mesh
 from .inputs import check_input_file
 
-__all__ = ["open_series", "series_grids", "sequence_files", "is_pattern", "EXODUS_SUFFIXES", "MAX_STEPS"]
+__all__ = ["open_series", "series_grids", "sequence_files", "is_pattern", "EXODUS_SUFFIXES", "MAX_STEPS",
+           "same_geometry", "prepare_for_rendering"]
 
 #: Exodus II files, whose time steps VTK reads.
 EXODUS_SUFFIXES = (".e", ".exo", ".ex2", ".exii")
@@ -133,13 +136,14 @@ def series_grids(source, *, blocks=None, native: bool = False, read_grid=None) -
 
 def open_series(source, *, scalar: str | None = None, gmag: str | None = None, drop_nonfinite: bool = False,
                 hex_tets: int = 6, blocks=None, native: bool = False, read_grid=None, cache_size: int = CACHE_SIZE,
-                ranges=None) -> TimeSeries:
+                ranges=None, prepare=None) -> TimeSeries:
     """The `TimeSeries` of `source` (a .pvd, a sequence pattern, an Exodus file, or one mesh file).
 
     `scalar`, `gmag`, `drop_nonfinite`, `hex_tets` and `blocks` apply to
     every step, as in `bivar.io.readers.read_mesh`; `ranges` (a
     `bivar.core.series.SeriesRanges` stored earlier) spares reading every
-    step for them again.
+    step for them again; `prepare` is the renderer's per-step preparation
+    (`TimeSeries.prepared`; `prepare_for_rendering` is the frame planner's).
 
     Raises
     ------
@@ -157,4 +161,23 @@ def open_series(source, *, scalar: str | None = None, gmag: str | None = None, d
                                 hex_tets=hex_tets, source=f"{labels[k]} (step {k}, t = {times[k]:g})")
         except MemoryError:
             raise MeshError(f"{labels[k]}: not enough memory to read this step") from None
-    return TimeSeries(times, load, labels=labels, source=str(source), cache_size=cache_size, ranges=ranges)
+    return TimeSeries(times, load, labels=labels, source=str(source), cache_size=cache_size, ranges=ranges,
+                      prepare=prepare)
+
+
+def same_geometry(a, b) -> bool:
+    """Whether meshes `a` and `b` have the same points and cells (bit for bit), as most steps of a series do."""
+    return a is b or (a.n_points == b.n_points and a.n_tets == b.n_tets and np.array_equal(a.tets, b.tets)
+                      and np.array_equal(a.points, b.points))
+
+
+def prepare_for_rendering(mesh, last=None):
+    """The frame planner's per-mesh cell table of a step (`bivar.plan.prepare_cells`), numpy only (any thread).
+
+    `last` is ``(mesh, table)`` of the step prepared before (`TimeSeries.prepared` passes it): when its points
+    and cells are this step's, only the fields are computed again and the geometry is the last table's.
+    """
+    from ..plan.cells import CellTable, prepare_cells
+    if last is not None and hasattr(CellTable, "with_fields") and same_geometry(last[0], mesh):
+        return last[1].with_fields(mesh)
+    return prepare_cells(mesh)

@@ -1,7 +1,8 @@
 """Time series in Blender (issue 17) on every Blender of the matrix: a .pvd imported as one object whose step
 follows the frame (offset, speed, held at the ends), each frame rendering as its step's own file, the scalar
 changed after import, a bad collection creating nothing, the saved .blend moved with its series and reopened
-('//' paths) rendering the same animation."""
+('//' paths) rendering the same animation, and steps loaded on a worker thread while the frame changes
+(renders waiting for theirs)."""
 from __future__ import annotations
 
 import json
@@ -22,15 +23,19 @@ def series_sessions(built, blender, tmp_path_factory):
         path.mkdir()
     ss.write_pvd(folder)
     run_session("session_series.py", built, folder, out, user=user, blender=blender)
+    background = base / "background"
+    shutil.copytree(folder, background)
+    run_session("session_series_background.py", background, out, user=user, blender=blender)
     moved = base / "moved"
     shutil.move(str(folder), str(moved))
     run_session("session_series_reload.py", moved, out, user=user, blender=blender)
     return (json.loads((out / "session_series.json").read_text()),
-            json.loads((out / "session_series_reload.json").read_text()), out)
+            json.loads((out / "session_series_reload.json").read_text()), out,
+            json.loads((out / "session_series_background.json").read_text()))
 
 
 def test_one_object_whose_step_follows_the_frame(series_sessions):
-    first, _, _ = series_sessions
+    first, *_ = series_sessions
     obj = first["object"]
     assert obj["objects"] == 1 and obj["n_steps"] == 3 and obj["times"] == list(ss.TIMES)
     assert obj["source"] == "//series.pvd"
@@ -53,7 +58,7 @@ def test_one_object_whose_step_follows_the_frame(series_sessions):
 
 
 def test_each_frame_renders_as_its_step_file(series_sessions):
-    _, _, out = series_sessions
+    _, _, out, _ = series_sessions
     for frame in (1, 2, 3):
         series, single = np.load(out / f"series_{frame}.npy"), np.load(out / f"single_{frame - 1}.npy")
         assert series[..., 3].max() > 0.05
@@ -62,7 +67,7 @@ def test_each_frame_renders_as_its_step_file(series_sessions):
 
 
 def test_scalar_changed_after_import(series_sessions):
-    first, _, _ = series_sessions
+    first, *_ = series_sessions
     for frame, t in zip(("1", "2", "3"), ss.TIMES):
         name, lo, hi = first["after_change"][frame]
         assert name == "t" and lo == pytest.approx(t, abs=1e-12) and hi == pytest.approx(t, abs=1e-12)
@@ -71,13 +76,13 @@ def test_scalar_changed_after_import(series_sessions):
 
 
 def test_bad_collection_creates_nothing(series_sessions):
-    first, _, _ = series_sessions
+    first, *_ = series_sessions
     assert "dataset 1 of 1 ('../escape.vtu') goes up with '..'" in first["bad_import"]
     assert first["bad_created"] == 0
 
 
 def test_moved_blend_reopens_and_renders_the_same_animation(series_sessions):
-    first, second, out = series_sessions
+    first, second, out, _ = series_sessions
     assert second["source"] == "//series.pvd" and second["engine"] == "BIVAR"
     for frame, step in (("3", 2), ("1", 0), ("2", 1)):
         assert second["steps"][frame] == [step, pytest.approx(ss.s_range(ss.TIMES[step])[1], abs=1e-12)]
@@ -86,7 +91,7 @@ def test_moved_blend_reopens_and_renders_the_same_animation(series_sessions):
 
 
 def test_packed_series_needs_no_source_files(series_sessions):
-    first, second, _ = series_sessions
+    first, second, *_ = series_sessions
     n_points = int(np.prod(ss.DIMS))
     n_tets = 6 * int(np.prod([d - 1 for d in ss.DIMS]))
     # Per step: points, scalar, gmag, gradient as float64 and the tets as int32.
@@ -95,3 +100,28 @@ def test_packed_series_needs_no_source_files(series_sessions):
     assert "the series is packed: unpack it" in first["change_while_packed"]
     for frame, step in (("3", 2), ("1", 0), ("2", 1)):
         assert second["packed_steps"][frame] == [step, pytest.approx(ss.s_range(ss.TIMES[step])[1], abs=1e-12)]
+
+
+def test_steps_load_in_the_background_and_renders_wait_for_theirs(series_sessions):
+    _, _, out, bg = series_sessions
+    slow = 0.5   # session_series_background.SLOW: each step's read takes this long there
+    assert bg["start"] == [0, 0]
+    # The frame change that needs an unread step returns before the read could have ended; the mesh
+    # keeps the last step and the viewport's line says which step is loading.
+    assert bg["change_s"] < slow
+    step, stored, loading = bg["while_loading"]
+    assert step == 0 and stored == 0 and len(loading) == 1 and "loading step 1 of 3 (showing step 0)" in loading[0]
+    assert bg["waited"] and bg["polled"] == 1
+    assert bg["after_poll"] == [1, 1, []]
+    assert bg["pass_took_the_cells"]          # the worker's cell table, not a second preparation
+    assert bg["ahead_prepared"] and bg["ahead_shown"] == [2, 2]
+    assert bg["moved_on"] == [2, 2]           # a load that ended after the frame moved on shows nothing stale
+    step, loading = bg["before_render"]
+    assert step == 2 and "loading step 0" in loading[0]
+    assert bg["after_render"] == [0, 0]       # F12 waited for frame 1's step
+    np.testing.assert_array_equal(np.load(out / "background_1.npy"), np.load(out / "series_1.npy"))
+    for frame in (1, 2, 3):                   # and an animation render for every frame's
+        np.testing.assert_array_equal(np.load(out / f"background_anim_{frame}.npy"),
+                                      np.load(out / f"series_{frame}.npy"))
+    step, stored, error = bg["failed"]
+    assert step == 2 and stored == 2 and "step 1" in error and "disk gone" in error
