@@ -8,8 +8,8 @@ derived from it:
 - ``bivar gallery docs/`` renders every entry as its ``bivar render`` command
   line would (printed as it runs), labels each picture with its transfer
   function over the (s, g) histogram, measures each caption's claim
-  (``Claim``), adds the parameter strips, the front page's turntable and the
-  Blender scene, and writes the record (``docs/gallery/gallery.json``) and
+  (``Claim``), adds the parameter strips, the front page's turntable, the
+  time series' animation and the Blender scene, and writes the record (``docs/gallery/gallery.json``) and
   from it ``docs/gallery.md``, the pictures with their captions and commands;
 - ``scripts/fit_gallery_cameras.py`` re-makes the cameras so that each
   picture's subject fills its frame;
@@ -148,6 +148,9 @@ GALLERY = (
 
 #: The front page's animation: one entry turned a full circle.
 TURNTABLE = {"entry": "notch_triangle", "frames": 24, "size": (320, 240), "milliseconds": 120}
+#: The animated time series: `bivar.series_cli.write_sample_series`' steps (written into the work folder),
+#: one frame a step, with this transfer function and camera of samples/gallery/ (the camera's size).
+SERIES = {"steps": 24, "tf": "wave_tf", "camera": "wave_camera", "milliseconds": 100}
 #: The Blender showcase: ``scripts/scene_renders.py``'s pictures (the bivar engine, and its volume in
 #: Cycles' render of the surfaces), remade at this size when bpy can be imported.
 SCENE_SIZE = (1024, 576)
@@ -351,17 +354,86 @@ def _turntable(samples: Path, pictures: Path, work: Path, backend: str) -> dict:
     images = [Image.fromarray(premultiplied_to_png_rgba(pixels, BACKGROUND)[..., :3])
               for pixels in render_entry(item, samples, backend=backend, width=width, height=height,
                                          frames=frames, degrees=360.0)]
-    palette = images[0].quantize(colors=64, method=Image.Quantize.MEDIANCUT)
-    frames_p = [image.quantize(palette=palette, dither=Image.Dither.NONE) for image in images]
+    data = _gif_bytes(images, TURNTABLE["milliseconds"])
+    with open_output(pictures / "turntable.gif") as handle:
+        handle.write(data)
+    return {"name": "turntable", "picture": f"{GALLERY_DIR}/turntable.gif", "command": _relative(_shell(argv)),
+            "bytes": len(data)}
+
+
+def _gif_bytes(images, milliseconds: int) -> bytes:
+    """RGB PIL images as a looping GIF, on one 64-colour palette taken from the first."""
     import io
 
+    from PIL import Image
+
+    palette = images[0].quantize(colors=64, method=Image.Quantize.MEDIANCUT)
+    frames_p = [image.quantize(palette=palette, dither=Image.Dither.NONE) for image in images]
     buffer = io.BytesIO()
     frames_p[0].save(buffer, format="gif", save_all=True, append_images=frames_p[1:],
-                     duration=TURNTABLE["milliseconds"], loop=0, optimize=True)
-    with open_output(pictures / "turntable.gif") as handle:
-        handle.write(buffer.getvalue())
-    return {"name": "turntable", "picture": f"{GALLERY_DIR}/turntable.gif", "command": _relative(_shell(argv)),
-            "bytes": len(buffer.getvalue())}
+                     duration=milliseconds, loop=0, optimize=True)
+    return buffer.getvalue()
+
+
+def series_commands(samples: Path, folder: str, out: Path, *, backend: str = "gl", width: int | None = None,
+                    height: int | None = None) -> tuple:
+    """The commands that make the time series' frames: the sample series written into `folder`, then
+    ``bivar render`` of it, one frame a step (`out` with a run of #). ``(python lines, render argv)``."""
+    from .series_cli import EVERY_STEP, SAMPLE_PATTERN
+
+    write = (f"python -c \"from bivar.series_cli import write_sample_series; "
+             f"write_sample_series('{folder}', steps={SERIES['steps']})\"")
+    argv = ["render", f"{folder}/{SAMPLE_PATTERN}", "--frames", EVERY_STEP,
+            "--tf", str(samples / GALLERY_DIR / f"{SERIES['tf']}.json"),
+            "--camera", str(samples / GALLERY_DIR / f"{SERIES['camera']}.json"), "--backend", backend, "--out", str(out)]
+    argv += [*(["--width", str(width)] if width else []), *(["--height", str(height)] if height else [])]
+    if Path(out).suffix.lower() == ".png":
+        argv += ["--background", ",".join(f"{c:g}" for c in BACKGROUND)]
+    return [write], argv
+
+
+def series_frames(pattern, samples: Path, *, backend: str = "gl", width: int | None = None,
+                  height: int | None = None) -> list:
+    """The time series' frames (premultiplied RGBA), one a step, as `series_commands`' render makes them."""
+    from dataclasses import replace
+
+    from .api import Renderer
+    from .io.documents import load_camera, load_transfer_function
+    from .io.readers import read_series
+
+    camera = load_camera(samples / GALLERY_DIR / f"{SERIES['camera']}.json")
+    camera = replace(camera, width=width or camera.width, height=height or camera.height)
+    tf = load_transfer_function(samples / GALLERY_DIR / f"{SERIES['tf']}.json")
+    series = read_series(pattern, cache_size=1)
+    frames = []
+    for k in range(series.n_steps):
+        with Renderer(series.mesh(k), backend=backend) as renderer:
+            frames.append(renderer.render(tf, camera).pixels)
+    return frames
+
+
+def _series_animation(samples: Path, pictures: Path, work: Path, backend: str) -> dict:
+    """The time-series GIF: `bivar.series_cli.write_sample_series` rendered a frame a step."""
+    from .core.image import premultiplied_to_png_rgba
+    from .extras import require
+    from .io.output import open_output
+    from .series_cli import write_sample_series
+
+    require("PIL", "the gallery's time series")
+    from PIL import Image
+
+    lines, argv = series_commands(samples, "wave", Path("wave_##.png"), backend=backend)
+    for line in lines:
+        print(f"$ {line}", flush=True)
+    print(f"$ {_shell(argv)}", flush=True)
+    pattern = write_sample_series(work / "wave", steps=SERIES["steps"])
+    images = [Image.fromarray(premultiplied_to_png_rgba(pixels, BACKGROUND)[..., :3])
+              for pixels in series_frames(pattern, samples, backend=backend)]
+    data = _gif_bytes(images, SERIES["milliseconds"])
+    with open_output(pictures / "series.gif") as handle:
+        handle.write(data)
+    return {"name": "series", "picture": f"{GALLERY_DIR}/series.gif",
+            "commands": [*lines, _relative(_shell(argv))], "bytes": len(data)}
 
 
 def _guide_histogram(item: Entry, samples: Path, pictures: Path, meshes: dict) -> str:
@@ -418,7 +490,7 @@ def render_gallery(out_dir, *, samples=None, backend: str = "gl", names=None, in
     background and, for ``light`` entries, the light one too. Each entry with
     a claim is measured against the entry it names, and a map of the
     difference is drawn. With ``strips``, the user guide's parameter strips
-    follow; with ``extras``, the front page's turntable and the Blender scene.
+    follow; with ``extras``, the front page's turntable, the time series and the Blender scene.
     Returns the record ``write_index`` turns into ``gallery.md`` (what the
     pictures are, the commands, the measurements, the seconds each took).
     """
@@ -449,7 +521,7 @@ def render_gallery(out_dir, *, samples=None, backend: str = "gl", names=None, in
     # The files written at the end are checked before the first (slow) render.
     for path in (out_dir / "gallery.md", pictures / "gallery.json", pictures / "timings.json"):
         check_output(path)
-    record = {"backend": backend, "entries": [], "strips": [], "turntable": None, "scene": None}
+    record = {"backend": backend, "entries": [], "strips": [], "turntable": None, "series": None, "scene": None}
     meshes, images = {}, {}
     with tempfile.TemporaryDirectory(prefix="bivar_gallery_") as work:
         work = Path(work)
@@ -506,6 +578,9 @@ def render_gallery(out_dir, *, samples=None, backend: str = "gl", names=None, in
             record["turntable"] = {**_turntable(samples, pictures, work, backend),
                                    "seconds": time.perf_counter() - clock}
             clock = time.perf_counter()
+            record["series"] = {**_series_animation(samples, pictures, work, backend),
+                                "seconds": time.perf_counter() - clock}
+            clock = time.perf_counter()
             scene = _scene(pictures, work)
             if scene is not None:
                 record["scene"] = {**scene, "seconds": time.perf_counter() - clock}
@@ -535,6 +610,13 @@ def index_text(record: dict) -> str:
         turn = record["turntable"]
         lines += ["![turntable](" + turn["picture"] + ")", "",
                   f"*The turntable* ({TURNTABLE['frames']} frames, GIF): `{_relative(turn['command'])}`", ""]
+    if record.get("series"):
+        animation = record["series"]
+        lines += ["![time series](" + animation["picture"] + ")", "",
+                  f"*A time series* ({SERIES['steps']} steps, a frame each, GIF): rings spreading from a point on "
+                  "the floor of a box, one period over the steps, rendered with one transfer function at every "
+                  "step (crests orange, troughs blue; [time series](series.md)). The series is generated, then "
+                  "rendered:", "", RUN_ELSEWHERE, "```sh", *animation["commands"], "```", ""]
     for item in record["entries"]:
         lines += [f"## {item['name']}", "", f"*{item['figure']}.* {item['caption']}.", ""]
         lines += [" ".join(f"![{Path(p).stem}]({p})" for p in item["pictures"]), ""]
@@ -581,7 +663,7 @@ def write_index(record: dict, path: Path) -> None:
 
 def _timings(record: dict) -> dict:
     named = [*record["entries"], *record["strips"]]
-    named += [{"name": k, **record[k]} for k in ("turntable", "scene") if record.get(k)]
+    named += [{"name": k, **record[k]} for k in ("turntable", "series", "scene") if record.get(k)]
     return {item["name"]: item["seconds"] for item in named}
 
 
@@ -601,7 +683,8 @@ def cmd_gallery(args) -> int:
     pictures = out_dir / GALLERY_DIR
     # The record without the seconds (machine noise) is what gallery.md is made from: the timings go apart.
     timings = _timings(record)
-    for item in [*record["entries"], *record["strips"], record.get("turntable") or {}, record.get("scene") or {}]:
+    for item in [*record["entries"], *record["strips"], record.get("turntable") or {}, record.get("series") or {},
+                 record.get("scene") or {}]:
         item.pop("seconds", None)
     if whole:
         write_output(pictures / "gallery.json", json.dumps(record, indent=1) + "\n")
@@ -631,5 +714,5 @@ def add_gallery_parser(commands) -> None:
     gallery.add_argument("--no-insets", action="store_true", help="no transfer-function inset on the pictures")
     gallery.add_argument("--no-strips", action="store_true", help="skip the user guide's parameter strips")
     gallery.add_argument("--no-extras", action="store_true",
-                         help="skip the turntable and the Blender scene (which needs bpy)")
+                         help="skip the turntable, the time series and the Blender scene (which needs bpy)")
     gallery.set_defaults(run=cmd_gallery)

@@ -221,3 +221,47 @@ class FrameRenderers:
     def __exit__(self, *exc):
         self._retire()
         return False
+
+
+# ---------------------------------------------------------------------------
+# A sample series (the gallery's animation)
+
+#: The sample series' files, a numbered sequence: one step per file, its number the step's time count.
+SAMPLE_PATTERN = "wave_%04d.vtu"
+
+
+def write_sample_series(folder, *, steps: int = 24, dims=(33, 33, 17)) -> Path:
+    """Write a generated time series into `folder`: rings spreading from a point on the floor of a box.
+
+    The box [0, 2] x [0, 2] x [0, 1], `dims` points a side split into
+    tetrahedra (Freudenthal, 6 per cell), holds ``s = cos(2 pi (r / 0.5 - t))
+    exp(-r / 1.2)`` with ``r`` the distance from (1, 1, 0) and ``t = k /
+    steps`` at step k: one period over the steps, so an animation of them
+    loops. Every step shares its points and cells. Returns the sequence's
+    pattern (``folder/wave_%04d.vtu``), which `bivar.io.readers.read_series`
+    and ``bivar render`` take.
+    """
+    import numpy as np
+
+    from .core.tetrahedralize import freudenthal_structured
+    from .io.grid import RawGrid
+    from .io.write_vtu import write_vtu
+
+    folder = Path(folder)
+    if steps < 2:
+        raise BivarError(f"a sample series of {steps} steps: give at least 2")
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise BivarError(f"{folder}: cannot make the folder ({error.strerror or error})") from None
+    axes = [np.linspace(0.0, size, n) for size, n in zip((2.0, 2.0, 1.0), dims)]
+    z, y, x = np.meshgrid(axes[2], axes[1], axes[0], indexing="ij")   # x fastest, as structured points run
+    points = np.stack([x.ravel(), y.ravel(), z.ravel()], axis=1)
+    tets = freudenthal_structured(tuple(dims))
+    r = np.linalg.norm(points - (1.0, 1.0, 0.0), axis=1)
+    vtk_tetra = 10
+    for k in range(steps):
+        s = np.cos(2.0 * np.pi * (r / 0.5 - k / steps)) * np.exp(-r / 1.2)
+        write_vtu(RawGrid(points, np.full(len(tets), vtk_tetra, np.int64), 4 * np.arange(len(tets) + 1),
+                          tets.ravel().astype(np.int64), {"s": s}, {}, "s"), folder / (SAMPLE_PATTERN % k))
+    return folder / SAMPLE_PATTERN

@@ -34,6 +34,7 @@ def test_every_entry_loads_and_every_gallery_file_is_used():
         assert item.mode != "1d" or tf.transfer1d is not None, item.name
         assert all((SAMPLES / f).is_file() for f in gallery.MESHES[item.mesh].files), item.name
         used |= {item.tf_path(SAMPLES).name, item.camera_path(SAMPLES).name}
+    used |= {f"{gallery.SERIES['tf']}.json", f"{gallery.SERIES['camera']}.json"}   # the time series' animation
     assert used == {p.name for p in (SAMPLES / gallery.GALLERY_DIR).glob("*.json")}
     assert len({e.name for e in gallery.GALLERY}) == len(gallery.GALLERY)
     figures = {e.figure.split(" (")[0].split(",")[0] for e in gallery.GALLERY}
@@ -111,3 +112,45 @@ def test_bad_output_folder_and_missing_inputs(tmp_path, capsys):
     assert len(err) == 1 and "lox_box" in err[0] and "not found" in err[0]
     with pytest.raises(SystemExit):   # argparse: an unknown entry is refused with the list of names
         cli.main(["gallery", str(tmp_path), "--only", "no_such_entry"])
+
+
+def test_time_series_animation_is_what_its_commands_make(tmp_path, monkeypatch):
+    """The time series' frames (`series_frames`, the GIF's) against its recorded commands run here: the
+    sample series written, then ``bivar render`` of it a frame a step, at a small size."""
+    from bivar.series_cli import write_sample_series
+
+    monkeypatch.chdir(tmp_path)
+    lines, argv = gallery.series_commands(SAMPLES, "wave", tmp_path / "f_##.npy", width=48, height=36)
+    assert lines == [f"python -c \"from bivar.series_cli import write_sample_series; "
+                     f"write_sample_series('wave', steps={gallery.SERIES['steps']})\""]
+    pattern = write_sample_series(tmp_path / "wave", steps=4, dims=(9, 9, 5))   # the command's, small
+    assert cli.main(argv) == 0
+    frames = gallery.series_frames(pattern, SAMPLES, width=48, height=36)
+    assert len(frames) == 4 and all(f.shape == (36, 48, 4) for f in frames)
+    for k, frame in enumerate(frames):
+        np.testing.assert_allclose(np.load(tmp_path / f"f_{k + 1:02d}.npy"), frame, rtol=0, atol=1e-6)
+    assert frames[0][..., 3].max() > 0.2                         # the rings are on screen
+    assert np.abs(frames[1] - frames[0]).max() > 0.05           # and they move from step to step
+    # One period over the steps: the step after the last would be the first again.
+    s = [gallery_series_scalar(pattern, k) for k in (0, 2)]
+    assert np.abs(s[0] + s[1]).max() < 1e-12                    # half a period apart: the field negated
+
+
+def gallery_series_scalar(pattern, k):
+    from bivar.io.readers import read_series
+    return read_series(pattern).mesh(k).scalar
+
+
+def test_time_series_gif_is_small_and_loops(tmp_path):
+    from bivar.series_cli import write_sample_series
+
+    pattern = write_sample_series(tmp_path / "wave", steps=3, dims=(9, 9, 5))
+    stripes = np.repeat(np.array([[200, 40, 10], [10, 90, 220], [240, 240, 240], [0, 0, 0]], np.uint8), 8, axis=0)
+    images = [Image.fromarray(np.ascontiguousarray(np.broadcast_to(np.roll(stripes, 8 * k, axis=0)[None],
+                                                                   (24, 32, 3)))) for k in range(3)]
+    data = gallery._gif_bytes(images, gallery.SERIES["milliseconds"])
+    (tmp_path / "a.gif").write_bytes(data)
+    with Image.open(tmp_path / "a.gif") as gif:
+        assert gif.n_frames == 3 and gif.info["loop"] == 0
+        assert gif.info["duration"] == gallery.SERIES["milliseconds"]
+    assert pattern.name == "wave_%04d.vtu" and len(list((tmp_path / "wave").glob("wave_*.vtu"))) == 3

@@ -22,7 +22,7 @@ from support import ROOT, SAMPLES
 
 DOCS = ROOT / "docs"
 RECORD = DOCS / gallery.GALLERY_DIR / "gallery.json"
-# The size the committed pictures may take together (PNG palettes, one small GIF).
+# The size the committed pictures may take together (PNG palettes, two small GIFs).
 MAX_GALLERY_BYTES = 5_000_000
 
 
@@ -44,19 +44,20 @@ def test_record_has_every_entry_as_defined(record):
             item, SAMPLES, ROOT / "docs" / gallery.GALLERY_DIR / f"{item.name}.png")).replace(f"{ROOT}/", ""), \
             f"{item.name}: the recorded command is not the entry's (rerun bivar gallery docs/)"
     assert [s["name"] for s in record["strips"]] == [s.name for s in gallery.STRIPS]
-    assert record["turntable"] and record["scene"]
+    assert record["turntable"] and record["series"] and record["scene"]
 
 
 def test_every_picture_is_there_wide_and_small(record):
     pictures = [p for e in record["entries"] for p in e["pictures"]]
     pictures += [e["difference"] for e in record["entries"] if "difference" in e]
-    pictures += record["scene"]["pictures"] + [record["turntable"]["picture"]]
+    pictures += record["scene"]["pictures"] + [record["turntable"]["picture"], record["series"]["picture"]]
     for name in pictures:
         with Image.open(DOCS / name) as image:
             assert image.width >= (300 if name.endswith(".gif") else 1024), name
     total = sum(p.stat().st_size for p in (DOCS / gallery.GALLERY_DIR).iterdir())
     assert total <= MAX_GALLERY_BYTES, f"docs/gallery holds {total:,} bytes"
     assert (DOCS / record["turntable"]["picture"]).stat().st_size <= 600_000
+    assert (DOCS / record["series"]["picture"]).stat().st_size <= 600_000
 
 
 def test_each_claim_holds_against_its_measurement(record):
