@@ -38,8 +38,9 @@ from .mesh import TetMesh
 BRICK_TOLERANCE = 1e-5
 
 # Cells within this fraction of the mesh's size of a brick's box count as overlapping it:
-# a segment lying in a face plane at a brick face has its midpoint rounded to either side.
-_OVERLAP_MARGIN = 1e-9
+# a segment lying in a face plane at a brick face has its midpoint rounded to either side, and
+# the GL walk computes midpoints in float32 (cell frame, a few ulps of the mesh's size: 2e-7).
+_OVERLAP_MARGIN = 1e-6
 
 
 @dataclass(frozen=True)
@@ -86,24 +87,21 @@ class KdPartition:
         return order
 
 
-def kd_partition(mesh: TetMesh, k: int) -> KdPartition:
-    """``k`` bricks, split at cell-centroid quantiles along the widest axis of each box, so
-    each holds about ``1/k`` of the cells (plus those crossing its faces)."""
+def kd_tree(centroid: np.ndarray, extent_lo: np.ndarray, extent_hi: np.ndarray, k: int) -> tuple:
+    """``(nodes, leaves)`` of a k-d tree of ``k`` leaves over the points ``centroid`` (n, 3): each
+    cut at the quantile of the points along the widest axis of its box that gives each side its
+    share of the leaves (the box's infinite faces taken at the extent of (n, 3) ``extent_lo`` /
+    ``extent_hi``, the cells' boxes). ``nodes`` as `KdPartition.nodes`, ``leaves`` the (lo, hi) boxes."""
     if not 1 <= int(k) <= 4096:
         raise ValueError(f"bricks {k!r}: give a whole number from 1 to 4,096")
-    points = np.asarray(mesh.points, dtype=np.float64)
-    corners = points[np.asarray(mesh.tets, dtype=np.int64)]
-    cell_lo, cell_hi = corners.min(axis=1), corners.max(axis=1)
-    centroid = corners.mean(axis=1)
-    margin = _OVERLAP_MARGIN * float(np.max(points.max(axis=0) - points.min(axis=0), initial=0.0))
     nodes, leaves = [], []
 
     def build(cells, lo, hi, count):
         if count == 1:
             leaves.append((np.asarray(lo), np.asarray(hi)))
             return -len(leaves)
-        finite_lo = np.where(np.isfinite(lo), lo, cell_lo[cells].min(axis=0) if len(cells) else 0.0)
-        finite_hi = np.where(np.isfinite(hi), hi, cell_hi[cells].max(axis=0) if len(cells) else 0.0)
+        finite_lo = np.where(np.isfinite(lo), lo, extent_lo[cells].min(axis=0) if len(cells) else 0.0)
+        finite_hi = np.where(np.isfinite(hi), hi, extent_hi[cells].max(axis=0) if len(cells) else 0.0)
         axis = int(np.argmax(finite_hi - finite_lo))
         left_count = count // 2
         values = centroid[cells, axis]
@@ -120,21 +118,62 @@ def kd_partition(mesh: TetMesh, k: int) -> KdPartition:
         return node
 
     build(np.arange(len(centroid)), np.full(3, -np.inf), np.full(3, np.inf), int(k))
+    return tuple(nodes), leaves
+
+
+def kd_partition(mesh: TetMesh, k: int) -> KdPartition:
+    """``k`` bricks, split at cell-centroid quantiles along the widest axis of each box, so
+    each holds about ``1/k`` of the cells (plus those crossing its faces)."""
+    points = np.asarray(mesh.points, dtype=np.float64)
+    corners = points[np.asarray(mesh.tets, dtype=np.int64)]
+    cell_lo, cell_hi = corners.min(axis=1), corners.max(axis=1)
+    nodes, leaves = kd_tree(corners.mean(axis=1), cell_lo, cell_hi, k)
+    margin = overlap_margin(points.min(axis=0), points.max(axis=0)) if len(points) else 0.0
     bricks = []
     for index, (lo, hi) in enumerate(leaves):
         overlap = np.all((cell_hi >= lo - margin) & (cell_lo <= hi + margin), axis=1)
         bricks.append(Brick(index, lo, hi, np.flatnonzero(overlap)))
-    return KdPartition(tuple(bricks), tuple(nodes))
+    return KdPartition(tuple(bricks), nodes)
+
+
+def overlap_margin(lo, hi) -> float:
+    """How far outside a brick's box a cell may lie and still count as overlapping it (a
+    fraction of the mesh's size: a segment in a face plane at a brick face rounds to either side)."""
+    return _OVERLAP_MARGIN * float(np.max(np.asarray(hi, float) - np.asarray(lo, float), initial=0.0))
 
 
 def brick_mesh(mesh: TetMesh, cells: np.ndarray) -> TetMesh:
     """The sub-mesh of ``cells``, with only the points they use, renumbered in their global
-    order (so every face's sorted point indices, hence its canonical plane, are the same)."""
+    order (so every face's sorted point indices, hence its canonical plane, are the same),
+    in the whole mesh's frame (`keep_frame`)."""
     tets = np.asarray(mesh.tets, dtype=np.int64)[cells]
     used = np.unique(tets)                       # ascending: the renumbering keeps the order
-    return replace(mesh, points=np.ascontiguousarray(mesh.points[used]), tets=np.searchsorted(used, tets),
+    part = replace(mesh, points=np.ascontiguousarray(mesh.points[used]), tets=np.searchsorted(used, tets),
                    scalar=mesh.scalar[used], gradient=mesh.gradient[used], gmag=mesh.gmag[used],
                    degenerate=np.asarray(mesh.degenerate)[cells], notes=list(mesh.notes))
+    points = np.asarray(mesh.points, np.float64)
+    return keep_frame(part, points.min(axis=0), points.max(axis=0)) if len(points) else part
+
+
+def keep_frame(part: TetMesh, lo, hi) -> TetMesh:
+    """``part`` with two points no cell uses appended, at the corners ``lo`` and ``hi`` of the
+    whole mesh's bounding box.
+
+    Both renderers take their frame from the bounding box of a mesh's points: the GL
+    planner puts its float32 cell frame's origin at the box's centre and scales its
+    tolerances (the entry slack, exit ties, the near plane) by its diagonal, the CPU
+    tracer its margins. With the whole box a brick's cells get the float32 records, and
+    their segments the numbers, of the same cells in the whole mesh and in every other
+    brick holding them: so each segment's midpoint, hence its owner, is one number for
+    all of them. Appended last, the corners keep the cells' point order."""
+    if len(part.points) == 0:
+        return part
+    corners = np.array([lo, hi], np.float64)
+    first = [0, 0]
+    return replace(part, points=np.concatenate([np.asarray(part.points, np.float64), corners]),
+                   scalar=np.concatenate([part.scalar, part.scalar[first]]),
+                   gradient=np.concatenate([part.gradient, part.gradient[first]]),
+                   gmag=np.concatenate([part.gmag, part.gmag[first]]))
 
 
 def owned_segments(segments, origins: np.ndarray, directions: np.ndarray, brick: Brick):

@@ -19,7 +19,7 @@ from ..core import tables
 from ..core.camera import Camera
 from ..core.limits import check_image_cost
 from ..core.transfer import TransferFunction
-from ..plan import FramePlanner, FrameStats, View, interface
+from ..plan import FramePlanner, FrameStats, PlanError, View, interface
 from ..shaderlib import ShaderError, assemble
 from .context import Active, GLRenderError, RayPathRefused, shared_context  # noqa: F401 (the backend's errors)
 from .raycast import GLRayCaster
@@ -173,7 +173,8 @@ class GLRenderer:
 
     # ------------------------------------------------------------------ frame
     def render(self, tf: TransferFunction, camera: Camera | View, *, mode: str = "analytic", n_parts: int = 10,
-               model=None, preview: bool = False, stats: FrameStats | None = None, method: str = "pt") -> np.ndarray:
+               model=None, preview: bool = False, stats: FrameStats | None = None, method: str = "pt",
+               brick=None) -> np.ndarray:
         """Render one frame; same arguments and result as :func:`bivar.core.render.render_cpu`.
 
         `camera` may also be a `bivar.plan.View` (a region of an image is
@@ -182,8 +183,12 @@ class GLRenderer:
         `method`: "pt" (projected tetrahedra), "rays" (the ray caster, OpenGL 4.3) or "auto"
         (the planner's cost model, `bivar.plan.rays.choose_method`); ``stats.method`` and
         ``stats.method_reason`` say which ran and why.
+        `brick` (a `bivar.core.bricks.Brick`, ray path only): the segments whose midpoint its box holds.
         """
         stats = stats if stats is not None else FrameStats()
+        if brick is not None and method != "rays":
+            raise PlanError("a brick is drawn on the ray path only (method='rays'): projected tetrahedra would "
+                            "need each cell clipped at the brick's faces")
         view = camera if isinstance(camera, View) else View.from_camera(camera)
         if mode in ("analytic", "approx", "1d") and (mode != "1d" or tf.transfer1d is not None):
             self._check_tf_limits(tf, mode)
@@ -196,7 +201,7 @@ class GLRenderer:
                 raise GLRenderError("the ray path needs OpenGL 4.3 (compute shaders), which this context lacks; "
                                     "use --method pt")
             try:
-                return self._render_rays(tf, view, mode, n_parts, model, stats)
+                return self._render_rays(tf, view, mode, n_parts, model, stats, brick)
             except RayPathRefused as refusal:
                 if method != "auto":
                     raise
@@ -252,8 +257,8 @@ class GLRenderer:
                                 "float32 (a driver or shader fault); use --backend cpu and report this")
         return image
 
-    def _render_rays(self, tf, view, mode, n_parts, model, stats):
-        plan = self.planner.plan_rays(tf, view, mode=mode, n_parts=n_parts, model=model, stats=stats)
+    def _render_rays(self, tf, view, mode, n_parts, model, stats, brick=None):
+        plan = self.planner.plan_rays(tf, view, mode=mode, n_parts=n_parts, model=model, stats=stats, brick=brick)
         ubo = fb_table = None
         if not plan.empty:
             ubo = self._upload_uniforms(plan.uniforms)

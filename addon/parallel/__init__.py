@@ -3,7 +3,10 @@
 - `bivar.parallel.frames`: many frames (a turntable, time steps), one frame a task,
   each worker keeping its own renderer (GL context, uploaded mesh) between frames;
 - `bivar.parallel.bricks`: one frame of a mesh cut into k-d bricks, one brick a
-  worker, the brick images composited front to back (sort-last).
+  worker (the CPU reference or the GL ray path), the brick images composited front
+  to back (sort-last);
+- `bivar.parallel.pieces`: the same from a partitioned file (.pvtu pieces, .vtm
+  blocks), each piece read by one worker and re-bricked on the workers.
 
 Both take ``workers=K`` (a LocalCluster on this machine) or ``scheduler=ADDRESS``
 (a running Dask cluster) and give the single-process image: bit for bit for

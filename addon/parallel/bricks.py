@@ -1,17 +1,20 @@
-"""Brick-parallel (sort-last) rendering of one frame on Dask, with the CPU reference.
+"""Brick-parallel (sort-last) rendering of one frame on Dask, on the CPU reference or the GL ray path.
 
 The client cuts the mesh into k-d bricks (`bivar.core.bricks`) and sends each brick's
-sub-mesh to a worker, which renders the segments its box owns (`render_cpu(brick=...)`).
+sub-mesh to a worker, which renders the segments its box owns: `render_cpu(brick=...)`,
+or the GL ray caster's walk with the same midpoint rule (``BRICK_BOX``,
+`GLRenderer.render(method="rays", brick=...)`). `bivar.parallel.pieces` builds the
+bricks from a partitioned file on the workers instead.
+
 The brick images are composited by direct send: the image is cut into ``k`` bands of
 rows, each band composited by one task from that band of every brick image, front to
 back in the k-d order from the camera. Every worker so sends ``(k - 1) / k`` of its
 image (16 bytes a pixel, float32 RGBA) and receives as much: ``pixels x 16 B x (k - 1)``
-moved per frame in all. The result equals the one-process image within
-`bivar.core.bricks.BRICK_TOLERANCE`.
+moved per frame in all. The result equals the one-process image (of the same backend)
+within `bivar.core.bricks.BRICK_TOLERANCE`.
 
-The GL backend has no brick path yet: its ray walk would need the same midpoint test in
-its shader (the planner's view_range planes clip segments, which shading does not allow;
-`bivar.core.bricks` says why).
+Projected tetrahedra have no brick path: a cell crossing a brick face would have to
+be clipped there, which the per-segment shading does not allow (`bivar.core.bricks`).
 """
 from __future__ import annotations
 
@@ -25,13 +28,17 @@ import numpy as np
 from ..core.bricks import brick_mesh, composite_bricks, kd_partition
 from . import require_dask
 
+BACKENDS = ("cpu", "gl")
+
 
 @dataclass
 class BrickReport:
-    """What a brick-parallel frame did: per brick its cells, segments, seconds and the peak
-    of the memory numpy and Python allocated while it rendered (tracemalloc, plus its
-    sub-mesh), and direct send's traffic with one brick per worker, pixels x 16 B x (k - 1)
-    (fewer bytes move where a worker holds several bricks)."""
+    """What a brick-parallel frame did: per brick its cells, segments (CPU) or cell visits (GL),
+    seconds, ``peak_bytes`` (the memory numpy and Python allocated while it rendered,
+    tracemalloc, plus its sub-mesh) and ``peak_rss`` (the worker process's resident peak
+    during the task, GL buffers included; 0 where the system does not say), and direct
+    send's traffic with one brick per worker, pixels x 16 B x (k - 1) (fewer bytes move
+    where a worker holds several bricks)."""
 
     bricks: list
     seconds: float
@@ -41,23 +48,68 @@ class BrickReport:
     def peak_bytes(self) -> int:
         return max(b["peak_bytes"] for b in self.bricks)
 
+    @property
+    def peak_rss(self) -> int:
+        return max(b["peak_rss"] for b in self.bricks)
 
-def render_brick_task(mesh, brick, tf, camera, mode: str, n_parts: int):
+
+def _reset_peak_rss() -> bool:
+    """Restart the process's resident peak (Linux: ``clear_refs`` 5); False where that is not possible."""
+    try:
+        with open("/proc/self/clear_refs", "w") as handle:
+            handle.write("5")
+        return True
+    except OSError:
+        return False
+
+
+def peak_rss() -> int:
+    """The process's resident peak in bytes since the last reset (VmHWM), 0 where unknown."""
+    try:
+        with open("/proc/self/status") as handle:
+            for line in handle:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    return 0
+
+
+def render_brick(mesh, brick, tf, camera, mode: str, n_parts: int, backend: str):
+    """One brick's premultiplied RGBA (float32) and the count of its work (segments or cell visits)."""
+    if backend == "cpu":
+        from ..core.render import RenderStats, render_cpu
+        stats = RenderStats()
+        return render_cpu(mesh, tf, camera, mode=mode, n_parts=n_parts, stats=stats, brick=brick).astype(
+            np.float32), stats.segments
+    if backend == "gl":
+        from ..gl import GLRenderer
+        from ..plan import FrameStats
+        renderer = GLRenderer(mesh)
+        try:
+            stats = FrameStats()
+            image = renderer.render(tf, camera, mode=mode, n_parts=n_parts, stats=stats, method="rays", brick=brick)
+        finally:
+            renderer.release()
+        return image, stats.cells_visited
+    raise ValueError(f"backend {backend!r}: bricks render on {' or '.join(BACKENDS)}")
+
+
+def render_brick_task(mesh, brick, tf, camera, mode: str, n_parts: int, backend: str = "cpu"):
     """Render one brick; returns (image, record)."""
-    from ..core.render import RenderStats, render_cpu
-
-    stats = RenderStats()
+    resettable = _reset_peak_rss()
     tracemalloc.start()
     clock = time.perf_counter()
     try:
-        image = render_cpu(mesh, tf, camera, mode=mode, n_parts=n_parts, stats=stats, brick=brick)
+        image, work = render_brick(mesh, brick, tf, camera, mode, n_parts, backend)
         peak = tracemalloc.get_traced_memory()[1]
     finally:
         tracemalloc.stop()
     mesh_bytes = sum(np.asarray(a).nbytes for a in (mesh.points, mesh.tets, mesh.scalar, mesh.gradient,
                                                     mesh.gmag, mesh.degenerate))
-    return image, {"brick": brick.index, "cells": mesh.n_tets, "segments": stats.segments,
-                   "seconds": time.perf_counter() - clock, "peak_bytes": int(peak + mesh_bytes)}
+    return image, {"brick": brick.index, "cells": mesh.n_tets, "segments": int(work),
+                   "seconds": time.perf_counter() - clock, "peak_bytes": int(peak + mesh_bytes),
+                   "peak_rss": peak_rss() if resettable else 0}
 
 
 def _band(result, rows: slice) -> np.ndarray:
@@ -68,24 +120,10 @@ def _composite_band(*bands) -> np.ndarray:
     return composite_bricks(list(bands))
 
 
-def render_bricks(client, mesh, tf, camera, *, bricks: int, mode: str = "analytic", n_parts: int = 10,
-                  timeout: float | None = None):
-    """The frame of ``camera`` rendered as ``bricks`` k-d bricks on the workers of ``client``.
-
-    Returns ``(image, BrickReport)``: image (height, width, 4) float32 premultiplied RGBA.
-    """
+def composite_direct_send(client, results: list, order: list, camera, workers: list, timeout=None):
+    """``(image, records, bytes moved)`` from the brick futures ``results`` (each (image, record)),
+    composited front to back in ``order`` by direct send: band n of the rows on worker n mod W."""
     distributed = require_dask()
-    clock = time.perf_counter()
-    partition = kd_partition(mesh, bricks)
-    workers = list(client.scheduler_info().get("workers", {}))
-    results = []
-    for n, brick in enumerate(partition.bricks):
-        # Brick n to worker n mod W: its sub-mesh is sent there and rendered there.
-        where = [workers[n % len(workers)]] if workers else None
-        part = client.scatter(brick_mesh(mesh, brick.cells), workers=where, hash=False)
-        results.append(client.submit(render_brick_task, part, brick, tf, camera, mode, n_parts, pure=False,
-                                     workers=where))
-    order = partition.order(camera)
     edges = np.linspace(0, camera.height, len(results) + 1).round().astype(int)
     composites = []
     for n, (r0, r1) in enumerate(zip(edges[:-1], edges[1:])):
@@ -96,7 +134,29 @@ def render_bricks(client, mesh, tf, camera, *, bricks: int, mode: str = "analyti
     distributed.wait(composites + results, timeout=timeout)     # a hang ends here, not in gather
     image = np.concatenate(client.gather(composites), axis=0)
     records = client.gather([client.submit(operator.itemgetter(1), f, pure=False) for f in results])
-    seconds = time.perf_counter() - clock
-    k = len(results)
-    moved = camera.width * camera.height * 16 * (k - 1)       # direct send: each band of each brick but one
-    return image, BrickReport(records, seconds, moved)
+    moved = camera.width * camera.height * 16 * (len(results) - 1)   # each band of each brick but one
+    return image, records, moved
+
+
+def render_bricks(client, mesh, tf, camera, *, bricks: int, mode: str = "analytic", n_parts: int = 10,
+                  backend: str = "cpu", timeout: float | None = None):
+    """The frame of ``camera`` rendered as ``bricks`` k-d bricks on the workers of ``client``,
+    on the CPU reference or the GL ray path (``backend``).
+
+    Returns ``(image, BrickReport)``: image (height, width, 4) float32 premultiplied RGBA.
+    """
+    if backend not in BACKENDS:
+        raise ValueError(f"backend {backend!r}: bricks render on {' or '.join(BACKENDS)}")
+    clock = time.perf_counter()
+    partition = kd_partition(mesh, bricks)
+    workers = list(client.scheduler_info().get("workers", {}))
+    results = []
+    for n, brick in enumerate(partition.bricks):
+        # Brick n to worker n mod W: its sub-mesh is sent there and rendered there.
+        where = [workers[n % len(workers)]] if workers else None
+        part = client.scatter(brick_mesh(mesh, brick.cells), workers=where, hash=False)
+        results.append(client.submit(render_brick_task, part, brick, tf, camera, mode, n_parts, backend,
+                                     pure=False, workers=where))
+    image, records, moved = composite_direct_send(client, results, partition.order(camera), camera, workers,
+                                                  timeout)
+    return image, BrickReport(records, time.perf_counter() - clock, moved)

@@ -69,6 +69,9 @@ BLOCK = (
     # boundary face's crossing may lie outside its cell's other planes; z: how far (z) behind the exit
     # point a re-entry may start; w: exits this close (z) are a tie.
     ("rays", "vec4", 1, "RAY_CAST"),
+    # Sort-last bricks (bivar.core.bricks): xyz the brick's half-open box in the cell frame (+-inf outside).
+    ("brick_lo", "vec4", 1, "BRICK_BOX"),
+    ("brick_hi", "vec4", 1, "BRICK_BOX"),
 )
 
 #: Names the shader files use -> block expressions.
@@ -86,7 +89,7 @@ NAMES = {
     "u_wramp": "bv.wramp", "u_cramp_s": "bv.cramp_s", "u_cramp_rgb": "bv.cramp_rgb",
     "u_knot_s": "bv.knot_s", "u_knot_rgba": "bv.knot_rgba",
     "u_ray_lmax": "bv.rays.x", "u_entry_slack": "bv.rays.y", "u_reentry_slack": "bv.rays.z",
-    "u_exit_tie": "bv.rays.w",
+    "u_exit_tie": "bv.rays.w", "u_brick_lo": "bv.brick_lo.xyz", "u_brick_hi": "bv.brick_hi.xyz",
 }
 
 #: Samplers: (name, binding, present when).

@@ -494,7 +494,7 @@ class FramePlanner:
         stats.seconds["pack"] = time.perf_counter() - clock
         return table
 
-    def _uniforms(self, tf, view: View, mode, n_parts, defines, A, t, to_local, rays=None) -> np.ndarray:
+    def _uniforms(self, tf, view: View, mode, n_parts, defines, A, t, to_local, rays=None, brick=None) -> np.ndarray:
         forward, right, up = view.basis()
         eye_cell = to_local @ (np.asarray(view.position, float) - t) - self.cells.origin
         sx, sy = view.proj
@@ -546,6 +546,11 @@ class FramePlanner:
             values.update(color_ramp_values(tf))
         if rays is not None:
             values["rays"] = rays
+        if "BRICK_BOX" in defines:
+            # The brick's half-open box in the cell frame (float64 here, rounded to float32 once,
+            # the same numbers in every brick: each midpoint falls in exactly one box).
+            values["brick_lo"] = (*(np.asarray(brick.lo, float) - self.cells.origin), 0.0)
+            values["brick_hi"] = (*(np.asarray(brick.hi, float) - self.cells.origin), 0.0)
         if "N_KNOTS" in defines:
             values["knot_s"] = np.asarray(tf.transfer1d.s, float)
             values["knot_rgba"] = np.asarray(tf.transfer1d.rgba, float)
@@ -623,14 +628,21 @@ class FramePlanner:
                              rays_available)
 
     def plan_rays(self, tf: TransferFunction, view: View, *, mode: str = "analytic", n_parts: int = 10,
-                  model=None, stats: FrameStats | None = None) -> RayPlan:
-        """Plan one frame of the ray caster; the same checks and errors as `plan`. No sort, no per-view pack."""
+                  model=None, stats: FrameStats | None = None, brick=None) -> RayPlan:
+        """Plan one frame of the ray caster; the same checks and errors as `plan`. No sort, no per-view pack.
+
+        ``brick`` (a `bivar.core.bricks.Brick`, its box in the mesh's frame): sort-last rendering of
+        one brick, the walk integrating only the segments whose midpoint lies in its box
+        (``BRICK_BOX``), as the CPU reference's bricks do.
+        """
         stats = stats if stats is not None else FrameStats()
         A, t, to_local, cull_key, defines = self._prepare(tf, view, mode, n_parts, model, stats)
         tables = self.rays
         if not defines:
             return RayPlan({}, tables, None, np.zeros((0, 4), np.float32), -1, view.rect, stats)
         defines = dict(defines, RAY_CAST=True)
+        if brick is not None:
+            defines["BRICK_BOX"] = True
         clock = time.perf_counter()
         mask_key = (cull_key, "WIDGET_MASK" in defines)
         mask = None
@@ -654,5 +666,5 @@ class FramePlanner:
             + 0.5 * self.cells.diagonal * scale
         rays = (1.01 * reach, 4e-6 * self.cells.diagonal, 1e-5 * self.cells.diagonal * scale,
                 1e-7 * self.cells.diagonal * scale)
-        uniforms = self._uniforms(tf, view, mode, int(n_parts), defines, A, t, to_local, rays=rays)
+        uniforms = self._uniforms(tf, view, mode, int(n_parts), defines, A, t, to_local, rays=rays, brick=brick)
         return RayPlan(defines, tables, mask, uniforms, eye_cell, view.rect, stats)

@@ -34,7 +34,8 @@
 // Expects: the data accessors cell_geo(i), cell_field(i), cell_mask(i),
 // entry_z(k, px), entry_face(k, px), report_add(slot, n) (their definitions
 // per backend: bivar.plan.interface.ray_accessors), image out_color (the region), u_layers, u_eye_cell (-1: none; perspective
-// only), u_origin, u_reentry_slack, u_exit_tie; and what segment.glsl needs.
+// only), u_origin, u_reentry_slack, u_exit_tie; with BRICK_BOX u_brick_lo, u_brick_hi;
+// and what segment.glsl needs.
 int v_mask = 0;   // the cell's widget mask (what pt_vertex.glsl passes as a flat varying)
 #ifdef WIDGET_MASK
 bool widget_on(int i) { return ((v_mask >> i) & 1) != 0; }
@@ -167,7 +168,16 @@ void main()
             pend_f = -2;
         }
         float a = max(z_cur, z_start), b = min(z_exit, z_end);
-        if (b > a) {
+#ifdef BRICK_BOX
+        // Sort-last bricks (bivar.core.bricks): a brick counts a segment, whole, only where its
+        // midpoint lies in the brick's half-open box. The midpoint only grows along the ray (each
+        // rounding is monotone), so the bricks' segments come brick by brick in the k-d order.
+        vec3 mid = r.Q + (0.5 * (a + b)) * r.w;
+        bool owned = all(greaterThanEqual(mid, u_brick_lo)) && all(lessThan(mid, u_brick_hi));
+#else
+        const bool owned = true;
+#endif
+        if (b > a && owned) {
             v_mask = cell_mask(cell);
             if (v_mask != 0) {
                 CellField f = cell_field(cell);

@@ -7,7 +7,6 @@ import pytest
 from bivar.core.bricks import BRICK_TOLERANCE
 from bivar.core.camera import camera_from_dict
 from bivar.core.render import render_cpu
-from bivar.parallel import close_client, open_client
 from bivar.parallel.bricks import render_brick_task, render_bricks
 from support import grid_mesh, make_tf
 
@@ -19,13 +18,6 @@ RUN_TIMEOUT = 120
 def camera(**view):
     return camera_from_dict({"format": "bivar-camera/1", "target": [0.5, 0.5, 0.5], "up": [0, 0, 1],
                              "width": 48, "height": 36, **view})
-
-
-@pytest.fixture(scope="module")
-def client():
-    client = open_client(workers=2)
-    yield client
-    close_client(client)
 
 
 @pytest.mark.parametrize("view", [{"position": [2.6, -1.9, 1.7], "fov_y": 40.0},

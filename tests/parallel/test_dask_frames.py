@@ -31,14 +31,6 @@ def small_camera(width=24, height=18):
     return replace(load_camera(CAMERA), width=width, height=height)
 
 
-@pytest.fixture(scope="module")
-def client():
-    """Two worker processes, one thread each (the GL context is per process)."""
-    client = open_client(workers=2)
-    yield client
-    close_client(client)
-
-
 def one_process_frames(backend, cameras):
     mesh = read_mesh(LOX)
     tf = load_transfer_function(TF)
