@@ -18,16 +18,32 @@ vertex, so evaluating them never cancels).
 The field gradients come from the face planes (``grad f = sum_k (f_k - f_0)
 n_k / d_k``, ``d_k`` the distance of vertex k from its opposite face), and
 the adjacency from the same sorted faces: no 3x3 inverses, one face sort.
+
+How it stays cheap (about 0.1-0.3 s per million cells on 2 cores): the
+per-cell arithmetic runs over blocks of `BLOCK` cells, components in
+separate rows, so its temporaries stay in the caches instead of costing page
+faults; the faces are matched by one `np.sort` of integer keys that pack the
+face's three point indices and the face's own index (no argsort, no
+lexsort), and the adjacency's float64 planes, which only the projected
+tetrahedra's visibility order reads, are computed when it first asks.
+`CellTable.with_fields` reuses all of the geometry for a mesh with the same
+points and cells and another field (a time series' next step).
 """
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 
 import numpy as np
 
 from ..core.visibility import CellAdjacency
 
-_FACE_VERTS = np.array([[1, 2, 3], [0, 2, 3], [0, 1, 3], [0, 1, 2]], dtype=np.int64)
+#: Cells per block of the per-cell pass: its temporaries (about 1.2 KB a cell) fit in the caches.
+BLOCK = 8192
+#: The three sorted positions of the face opposite sorted position k (in increasing order).
+_OTHERS = np.array([[1, 2, 3], [0, 2, 3], [0, 1, 3], [0, 1, 2]])
+#: An odd 64-bit multiplier (2^64 / golden ratio): hashes face keys that do not fit beside their index.
+_MIX = np.uint64(0x9E3779B97F4A7C15)
 
 
 @dataclass
@@ -41,10 +57,12 @@ class CellTable:
     drawable : (m,) bool, cells the pass can draw (non-degenerate, finite, flat-free)
     centroids : (m, 3) float64, mesh frame
     boxes : (s_min, s_max, g_min, g_max), each (m,)
-    adjacency : CellAdjacency over the drawable cells
-    arc_faces : (arcs, 2) int8, the local face (opposite local vertex f) of each arc's cells a and b
     diagonal : float, the bounding box's diagonal (mesh frame)
-    seconds : float, preparation time
+    arc_a, arc_b : (arcs,) int64, the two drawable cells of each shared face (and of each seam pair)
+    arc_faces : (arcs, 2) int8, the local face (opposite local vertex f) of each arc's cells a and b
+    n_boundary_faces : int, faces of drawable cells without a drawable cell beyond them
+    seconds : float, preparation time (the lazy adjacency's included once built)
+    adjacency : CellAdjacency over the drawable cells (a property, built on first use)
     """
 
     records: np.ndarray
@@ -52,149 +70,294 @@ class CellTable:
     drawable: np.ndarray
     centroids: np.ndarray
     boxes: tuple
-    adjacency: CellAdjacency
     diagonal: float
-    arc_faces: np.ndarray | None = None
-    seconds: float = 0.0
+    arc_a: np.ndarray
+    arc_b: np.ndarray
+    arc_faces: np.ndarray
+    n_boundary_faces: int
+    seconds: float
+    _geometry: "_Geometry"
 
     @property
     def n_cells(self) -> int:
         return len(self.records)
 
+    @property
+    def adjacency(self) -> CellAdjacency:
+        """The shared faces as `CellAdjacency` (float64 planes, for the visibility order), built once."""
+        g = self._geometry
+        if g.adjacency is None:
+            clock = time.perf_counter()
+            plane = _instance_planes(g.points_t, g.sorted_tets[self.arc_a], g.arc_sorted[:, 0])
+            # The normal from a into b is minus a's inward normal; the foot of the origin is on the face's plane.
+            g.adjacency = CellAdjacency(self.arc_a, self.arc_b, -plane[:, :3],
+                                        self.origin - plane[:, 3:] * plane[:, :3], self.n_cells,
+                                        self.n_boundary_faces)
+            self.seconds += time.perf_counter() - clock
+        return g.adjacency
 
-def _sort4(tets: np.ndarray) -> np.ndarray:
-    """(m, 4) local vertex order that sorts each cell's point indices (a sorting network on packed keys)."""
-    packed = [tets[:, k] * 4 + k for k in range(4)]
+    @property
+    def ray_geometry(self):
+        """What `bivar.plan.rays.build_ray_tables` derives from the geometry alone (shared with `with_fields`)."""
+        return self._geometry.ray_geometry
+
+    @ray_geometry.setter
+    def ray_geometry(self, value):
+        self._geometry.ray_geometry = value
+
+    def with_fields(self, mesh) -> "CellTable":
+        """The table of `mesh`, which has this table's points and cells and other point fields.
+
+        The positions, planes, adjacency, seams and (once built) the ray
+        path's neighbour slots and boundary faces are shared; only the linear
+        fields, the value boxes and the drawable cells are computed anew. Where
+        the new fields make other cells undrawable (non-finite values), the
+        adjacency changes with them and the table is built afresh.
+        """
+        g = self._geometry
+        if not g.same_cells(mesh):
+            raise ValueError("with_fields: the mesh's points or cells differ from the table's; prepare_cells it")
+        clock = time.perf_counter()
+        m = self.n_cells
+        records, drawable, boxes = np.empty((m, 48), np.float32), np.empty(m, bool), np.empty((4, m))
+        _cell_pass(mesh, g.points_t, self.origin, records, drawable, boxes)
+        if not np.array_equal(drawable, self.drawable):
+            return prepare_cells(mesh)
+        return CellTable(records, self.origin, drawable, self.centroids, tuple(boxes), self.diagonal, self.arc_a,
+                         self.arc_b, self.arc_faces, self.n_boundary_faces, time.perf_counter() - clock, g)
+
+
+class _Geometry:
+    """What `with_fields` and the lazy adjacency need from the geometry pass (shared by every step)."""
+
+    def __init__(self, mesh, points_t, sorted_tets, arc_sorted):
+        self.mesh_points, self.mesh_tets, self.mesh_degenerate = mesh.points, mesh.tets, mesh.degenerate
+        self.points_t = points_t          # (3, n) float64, relative to the origin
+        self.sorted_tets = sorted_tets    # (m, 4) int64, each cell's point indices, increasing
+        self.arc_sorted = arc_sorted      # (arcs, 2) int8, the sorted face position in a and in b
+        self.adjacency = None             # CellAdjacency, built on first use
+        self.ray_geometry = None          # the ray tables' geometric part, built on first use
+
+    def same_cells(self, mesh) -> bool:
+        for mine, theirs in ((self.mesh_points, mesh.points), (self.mesh_tets, mesh.tets),
+                             (self.mesh_degenerate, mesh.degenerate)):
+            if mine is not theirs and not (np.shape(mine) == np.shape(theirs) and np.array_equal(mine, theirs)):
+                return False
+        return True
+
+
+def _fields_t(mesh) -> np.ndarray:
+    """(5, n) float64: s, g and the per-vertex gradient's components, one row each."""
+    fields = np.empty((5, len(mesh.scalar)))
+    fields[0], fields[1] = mesh.scalar, mesh.gmag
+    fields[2:] = np.asarray(mesh.gradient, np.float64).T
+    return fields
+
+
+def _sort4(t: np.ndarray) -> np.ndarray:
+    """(4, c) the local vertex at each sorted position of each cell's point indices (a sorting network)."""
+    packed = [t[k] * 4 + k for k in range(4)]
     for i, j in ((0, 1), (2, 3), (0, 2), (1, 3), (1, 2)):
-        lo, hi = np.minimum(packed[i], packed[j]), np.maximum(packed[i], packed[j])
-        packed[i], packed[j] = lo, hi
-    return np.stack([k & 3 for k in packed], axis=1)
+        packed[i], packed[j] = np.minimum(packed[i], packed[j]), np.maximum(packed[i], packed[j])
+    return np.stack([k & 3 for k in packed])
 
 
-def _cross(u, v):
-    return np.stack([u[..., 1] * v[..., 2] - u[..., 2] * v[..., 1], u[..., 2] * v[..., 0] - u[..., 0] * v[..., 2],
-                     u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0]], axis=-1)
+def _plane(pa, pb, pc, popp):
+    """Inward planes of faces (pa, pb, pc) (sorted point order) towards popp; each (3, c) float64.
+
+    Returns (n (3, c), w (c,), the opposite vertex's distance (c,), ok (c,)): ``n`` is the unit
+    normal of the face's canonical plane (lexicographically positive, from its sorted vertices
+    only, so the two cells of a face get it bit for bit alike) turned towards popp.
+    """
+    ux, uy, uz = pb[0] - pa[0], pb[1] - pa[1], pb[2] - pa[2]
+    vx, vy, vz = pc[0] - pa[0], pc[1] - pa[1], pc[2] - pa[2]
+    n = np.stack([uy * vz - uz * vy, uz * vx - ux * vz, ux * vy - uy * vx])
+    norm = np.sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2])
+    ok = norm > 0
+    n /= np.where(ok, norm, 1.0)
+    lead = np.where(n[0] != 0, n[0], np.where(n[1] != 0, n[1], n[2]))
+    n *= np.where(lead < 0, -1.0, 1.0)
+    w = -(n[0] * pa[0] + n[1] * pa[1] + n[2] * pa[2])
+    opp = n[0] * popp[0] + n[1] * popp[1] + n[2] * popp[2] + w
+    ok &= opp != 0
+    inward = np.where(opp > 0, 1.0, -1.0)
+    n *= inward
+    return n, w * inward, np.abs(opp), ok
+
+
+def _instance_planes(points_t, sorted_rows, k) -> np.ndarray:
+    """(f, 4) float64 inward planes of the face opposite sorted position k of cells with sorted_rows (f, 4)."""
+    rows = np.arange(len(k))
+    q = points_t[:, sorted_rows.T]                                          # (3, 4, f)
+    pa, pb, pc = (q[:, _OTHERS[k, j], rows] for j in range(3))
+    n, w, _, _ = _plane(pa, pb, pc, q[:, k, rows])
+    return np.concatenate([n.T, w[:, None]], axis=1)
 
 
 def prepare_cells(mesh) -> CellTable:
-    import time
-
     clock = time.perf_counter()
     points = np.asarray(mesh.points, np.float64)
     lo, hi = (points.min(axis=0), points.max(axis=0)) if len(points) else (np.zeros(3), np.zeros(3))
     origin = 0.5 * (lo + hi)
-    p = points - origin
-    tets = np.asarray(mesh.tets, np.int64)
-    m = len(tets)
+    points_t = np.ascontiguousarray((points - origin).T)                   # (3, n), a row per component
+    m = len(mesh.tets)
+    records, drawable, boxes = np.empty((m, 48), np.float32), np.empty(m, bool), np.empty((4, m))
+    sorted_tets, perm, centroids = np.empty((m, 4), np.int64), np.empty((m, 4), np.int8), np.empty((m, 3))
+    _cell_pass(mesh, points_t, origin, records, drawable, boxes, sorted_tets, perm, centroids)
 
-    pos = p[tets]                                                   # (m, 4, 3)
-    det = np.einsum("ij,ij->i", pos[:, 1] - pos[:, 0], _cross(pos[:, 2] - pos[:, 0], pos[:, 3] - pos[:, 0]))
-    flip = det < 0
-    if flip.any():
-        tets = tets.copy()
-        tets[flip, 2], tets[flip, 3] = tets[flip, 3].copy(), tets[flip, 2].copy()
-        pos[flip, 2], pos[flip, 3] = pos[flip, 3].copy(), pos[flip, 2].copy()
-
-    # Canonical faces: the face opposite sorted position k has the other three
-    # sorted positions, in order; its plane comes from those positions alone,
-    # so the two cells of a face compute it bit for bit alike.
-    perm = _sort4(tets)                                             # local vertex at sorted position k
-    spos = np.take_along_axis(pos, perm[:, :, None], axis=1)        # positions in sorted-index order
-    others = ((1, 2, 3), (0, 2, 3), (0, 1, 3), (0, 1, 2))
-    # Filled in place, one face at a time: on this kind of machine every large
-    # temporary costs more in page faults than its arithmetic.
-    planes_sorted = np.empty((m, 4, 4))                             # inward (n, w), face opposite sorted k
-    height = np.empty((m, 4))                                       # distance of sorted vertex k from its face
-    ok = ~np.asarray(mesh.degenerate, bool) & (det != 0)
-    for k, (a, b, c) in enumerate(others):
-        n = _cross(spos[:, b] - spos[:, a], spos[:, c] - spos[:, a])
-        norm = np.sqrt(np.einsum("ij,ij->i", n, n))
-        ok &= norm > 0
-        n /= np.where(norm > 0, norm, 1.0)[:, None]
-        # Lexicographically positive normal (raycast.py's canonical plane).
-        lead = np.where(n[:, 0] != 0, n[:, 0], np.where(n[:, 1] != 0, n[:, 1], n[:, 2]))
-        n[lead < 0] *= -1.0
-        w = -np.einsum("ij,ij->i", n, spos[:, a])
-        opp = np.einsum("ij,ij->i", n, spos[:, k]) + w
-        ok &= opp != 0
-        inward = np.where(opp > 0, 1.0, -1.0)
-        planes_sorted[:, k, :3] = n * inward[:, None]
-        planes_sorted[:, k, 3] = w * inward
-        height[:, k] = np.where(ok, np.abs(opp), 1.0)
-    good = ok
-
-    # grad f = sum_k (f_k - f_0) n_k / d_k over the sorted vertices (the term of local vertex 0 is 0),
-    # for the five fields at once: (m, 5, 4) @ (m, 4, 3).
-    sorted_tets = np.take_along_axis(tets, perm, axis=1)
-    fields = np.column_stack([mesh.scalar, mesh.gmag, mesh.gradient]).astype(np.float64)   # (n, 5)
-    v = fields[sorted_tets]                                         # (m, 4, 5)
-    v0 = fields[tets[:, 0]]                                         # (m, 5)
-    grad = np.matmul(np.transpose(v - v0[:, None], (0, 2, 1)), planes_sorted[:, :, :3] / height[:, :, None])
-    grad[~good] = 0.0
-    s_box = (v[:, :, 0].min(axis=1), v[:, :, 0].max(axis=1))
-    g_box = (v[:, :, 1].min(axis=1), v[:, :, 1].max(axis=1))
-
-    # Cast each block to float32 before the strided write into the records (numpy's casting copy is slow there).
-    records = np.empty((m, 48), np.float32)
-    records[:, :12] = pos.reshape(m, 12).astype(np.float32)
-    cell_planes = np.empty((m, 4, 4), np.float32)                   # by local vertex: face f opposite vertex f
-    np.put_along_axis(cell_planes, perm[:, :, None], planes_sorted.astype(np.float32), axis=1)
-    records[:, 12:28] = cell_planes.reshape(m, 16)
-    lin = np.empty((m, 5, 4), np.float32)                           # (gradient, value at P0) per field
-    lin[:, :, :3] = grad
-    lin[:, :, 3] = v0
-    records[:, 28:] = lin.reshape(m, 20)
-    drawable = good & np.isfinite(records).all(axis=1)
-
-    centroids = pos.mean(axis=1) + origin
-    adjacency, arc_sorted = _adjacency(sorted_tets, planes_sorted, points, origin, drawable)
+    arcs, arc_sorted, boundary = _match_faces(sorted_tets, drawable, len(points))
+    seam_a, seam_b, seam_k = _seam_pairs(boundary, sorted_tets, points_t)
+    a = np.concatenate([arcs[:, 0] >> 2, seam_a])
+    b = np.concatenate([arcs[:, 1] >> 2, seam_b])
+    arc_sorted = np.concatenate([arc_sorted, seam_k]).astype(np.int8)
     # Sorted face positions -> local faces (face f is opposite local vertex f).
-    arc_faces = np.stack([perm[adjacency.a, arc_sorted[:, 0]], perm[adjacency.b, arc_sorted[:, 1]]], axis=1)
-    return CellTable(records, origin, drawable, centroids, (*s_box, *g_box), adjacency,
-                     float(np.linalg.norm(hi - lo)) or 1.0, arc_faces.astype(np.int8), time.perf_counter() - clock)
+    arc_faces = np.stack([perm[a, arc_sorted[:, 0]], perm[b, arc_sorted[:, 1]]], axis=1)
+    return CellTable(records, origin, drawable, centroids, tuple(boxes), float(np.linalg.norm(hi - lo)) or 1.0,
+                     a, b, arc_faces, int(len(boundary)), time.perf_counter() - clock,
+                     _Geometry(mesh, points_t, sorted_tets, arc_sorted))
 
 
-def _adjacency(sorted_tets, planes_sorted, points, origin, active) -> tuple:
-    """Interior faces between two active cells (equal face keys from the sorted point indices), and seams.
+def _cell_pass(mesh, points_t, origin, records, drawable, boxes, sorted_tets=None, perm=None, centroids=None):
+    """Fill the per-cell outputs block by block (sorted_tets, perm, centroids: only where given)."""
+    tets = np.asarray(mesh.tets, np.int64)
+    degenerate = np.asarray(mesh.degenerate, bool)
+    fields_t = _fields_t(mesh)
+    points32 = points_t.T.astype(np.float32)                                 # (n, 3), rows for the gather
+    for start in range(0, len(tets), BLOCK):
+        cut = slice(start, min(start + BLOCK, len(tets)))
+        _cell_block(points_t, points32, fields_t, tets[cut].T, degenerate[cut], origin, records[cut], drawable[cut],
+                    boxes[:, cut], *(None if out is None else out[cut] for out in (sorted_tets, perm, centroids)))
 
-    Returns the `CellAdjacency` and (arcs, 2) the sorted face position of each arc's face in a and in b.
+
+def _cell_block(points_t, points32, fields_t, t, degenerate, origin, records, drawable, boxes, sorted_tets, perm, centroids):
+    """The records, boxes and drawable flags of a block of cells (t: (4, c) point indices)."""
+    c = t.shape[1]
+    q = points_t[:, t]                                                      # (3, 4, c)
+    e1, e2, e3 = q[:, 1] - q[:, 0], q[:, 2] - q[:, 0], q[:, 3] - q[:, 0]
+    det = (e1[0] * (e2[1] * e3[2] - e2[2] * e3[1]) + e1[1] * (e2[2] * e3[0] - e2[0] * e3[2])
+           + e1[2] * (e2[0] * e3[1] - e2[1] * e3[0]))
+    flip = det < 0
+    if flip.any():        # swap vertices 2 and 3: the faces' winding turns outward
+        t = t.copy()
+        t[2], t[3] = np.where(flip, t[3], t[2]), np.where(flip, t[2], t[3])
+        q[:, 2], q[:, 3] = np.where(flip, q[:, 3], q[:, 2]), np.where(flip, q[:, 2], q[:, 3])
+    order = _sort4(t)                                                       # (4, c) local vertex per sorted k
+    st = np.take_along_axis(t, order, axis=0)
+    sq = np.take_along_axis(q, order[None], axis=1)                         # (3, 4, c) in sorted order
+    planes = np.empty((4, 4, c))                                            # (sorted k, n + w, cell)
+    height = np.empty((4, c))
+    ok = ~degenerate & (det != 0)
+    for k, (i, j, l) in enumerate(_OTHERS):
+        n, w, height[k], face_ok = _plane(sq[:, i], sq[:, j], sq[:, l], sq[:, k])
+        planes[k, :3], planes[k, 3] = n, w
+        ok &= face_ok
+    # grad f = sum_k (f_k - f_0) n_k / d_k over the sorted vertices, the five fields at once.
+    v = fields_t[:, st]                                                     # (5, 4, c)
+    v0 = fields_t[:, t[0]]                                                  # (5, c)
+    basis = planes[:, :3] / np.where(ok, height, 1.0)[:, None]              # (4, 3, c)
+    grad = np.einsum("fkc,kdc->fdc", v - v0[:, None], basis)                # (5, 3, c)
+    grad[:, :, ~ok] = 0.0
+    rec = records.reshape(c, 12, 4)
+    records[:, :12] = points32[t.T].reshape(c, 12)                           # P0..P3, local order
+    local = np.empty_like(planes)
+    np.put_along_axis(local, order[:, None], planes, axis=0)                # face f opposite local vertex f
+    # Cast, then transpose: numpy's casting copy is slow into strided rows.
+    rec[:, 3:7] = local.astype(np.float32).transpose(2, 0, 1)
+    rec[:, 7:, :3] = grad.astype(np.float32).transpose(2, 0, 1)             # (gradient, value at P0) per field
+    rec[:, 7:, 3] = v0.astype(np.float32).T
+    drawable[:] = ok & np.isfinite(records).all(axis=1)
+    boxes[0], boxes[1] = v[0].min(axis=0), v[0].max(axis=0)
+    boxes[2], boxes[3] = v[1].min(axis=0), v[1].max(axis=0)
+    if sorted_tets is not None:
+        sorted_tets[:] = st.T
+        perm[:] = order.T
+        centroids[:] = ((q[:, 0] + q[:, 1] + q[:, 2] + q[:, 3]) / 4).T + origin
+
+
+def _bits(value: int) -> int:
+    return max(int(value), 0).bit_length()
+
+
+def _match_faces(sorted_tets, active, n_points, hashed: bool = False):
+    """Faces shared by two active cells, by one sort of packed integer keys.
+
+    Returns (arcs (q, 2) int64 the two faces ``4 * cell + sorted position``,
+    (q, 2) their sorted positions, boundary (f,) the faces without a partner).
+    A face is its three point indices x < y < z; where x, y - x, z - y and
+    the face's own index fit in 64 bits together (meshes whose cells' point
+    indices are near each other, as a reader writes them), the sorted keys
+    are the match. Elsewhere the key is a hash of (x, y, z), and keys equal
+    by the hash are checked against the indices. Three or more faces on one
+    triangle (non-manifold) pair up consecutively, by face index.
     """
-    m, n_points = len(sorted_tets), len(points)
     cells = np.nonzero(active)[0]
-    t = sorted_tets[cells]
-    a_, b_, c_, d_ = t[:, 0], t[:, 1], t[:, 2], t[:, 3]
-    faces = ((b_, c_, d_), (a_, c_, d_), (a_, b_, d_), (a_, b_, c_))   # opposite sorted position k
-    if n_points ** 3 < 2 ** 63:
-        keys = np.stack([(x * n_points + y) * n_points + z for x, y, z in faces], axis=1).reshape(-1)
-        order = np.argsort(keys)   # equal keys end up adjacent; their order does not matter
-        ks = keys[order]
-        same = ks[1:] == ks[:-1]
-    else:
-        tri = np.stack([np.stack(f, axis=1) for f in faces], axis=1).reshape(-1, 3)
-        order = np.lexsort((tri[:, 2], tri[:, 1], tri[:, 0]))
-        fs = tri[order]
-        same = np.all(fs[1:] == fs[:-1], axis=1)
+    m = len(sorted_tets)
+    st = sorted_tets[cells].astype(np.uint64)
+    index_bits = _bits(4 * m - 1)
+    # Mixed radix: x, y - x and z - y (every face's spreads are within its cell's) then the face index.
+    span_y = int((sorted_tets[cells, 2] - sorted_tets[cells, 0]).max(initial=0)) + 1
+    span_z = int((sorted_tets[cells, 3] - sorted_tets[cells, 1]).max(initial=0)) + 1
+    exact = not hashed and _bits(n_points * span_y * span_z - 1) + index_bits <= 64
+    u = np.uint64
+    keys = np.empty((len(cells), 4), np.uint64)
+    face_index = cells.astype(np.uint64) * u(4)
+    full = None if exact or n_points ** 3 > 2 ** 64 else np.empty((m, 4), np.uint64)
+    for k, (i, j, l) in enumerate(_OTHERS):
+        x, y, z = st[:, i], st[:, j], st[:, l]
+        if exact:
+            key = (x * u(span_y) + (y - x)) * u(span_z) + (z - y)
+        else:
+            key = (x * u(n_points) + y) * u(n_points) + z        # exact where n^3 <= 2^64, else wraps
+            if full is not None:
+                full[cells, k] = key
+            key = key * _MIX >> u(index_bits)
+        keys[:, k] = (key << u(index_bits)) | (face_index + u(k))
+    keys = np.sort(keys.reshape(-1))
+    faces = (keys & u((1 << index_bits) - 1)).astype(np.int64)
+    key = keys >> u(index_bits)
+    same = key[1:] == key[:-1]
+    if not exact:
+        same = _confirm(same, faces, sorted_tets, full)
     first = np.nonzero(same)[0]
-    i, j = order[first], order[first + 1]   # non-manifold faces keep consecutive pairs
-    shared = np.zeros(len(order), bool)
+    arcs = np.stack([faces[first], faces[first + 1]], axis=1)
+    shared = np.zeros(len(faces), bool)
     shared[first] = shared[first + 1] = True
-    boundary = order[~shared]
-    a, b = cells[i // 4], cells[j // 4]
-    plane = planes_sorted[a, i % 4]          # a's inward plane of the face, relative to the origin
-    seam_a, seam_b, seam_plane, seam_k = _seam_pairs(boundary, cells, t, planes_sorted, points, origin)
-    a, b, plane = np.concatenate([a, seam_a]), np.concatenate([b, seam_b]), np.concatenate([plane, seam_plane])
-    sorted_k = np.concatenate([np.stack([i % 4, j % 4], axis=1), seam_k])
-    # The normal from a into b is minus a's inward normal; the foot of the origin is on the face's plane.
-    return (CellAdjacency(a, b, -plane[:, :3], origin - plane[:, 3:] * plane[:, :3], m, int(len(boundary))),
-            sorted_k)
+    return arcs, arcs & 3, faces[~shared]
 
 
-_OTHERS = np.array([[1, 2, 3], [0, 2, 3], [0, 1, 3], [0, 1, 2]])
+def _face_points(sorted_tets, faces):
+    """(f, 3) the sorted point indices of faces ``4 * cell + sorted position``."""
+    return np.take_along_axis(sorted_tets[faces >> 2], _OTHERS[faces & 3], axis=1)
 
 
-def _seam_pairs(boundary, cells, t, planes_sorted, points, origin):
-    """Cells facing each other across a non-conforming seam: (a, b, a's inward plane of its face, (q, 2) the
-    sorted face positions of the two faces).
+def _confirm(same, faces, sorted_tets, full):
+    """Neighbours in hash order that are one face: the runs of equal hashes re-sorted by their points.
+
+    A run of two is one face or two (a collision); a longer run (a collision
+    beside a pair, or a non-manifold face) is sorted by (points, face index),
+    which puts equal faces next to each other as the exact keys would.
+    """
+    run = np.concatenate([[False], same, [False]])
+    starts = np.nonzero(run[1:] & ~run[:-1])[0]
+    ends = np.nonzero(~run[1:] & run[:-1])[0] + 1               # runs of equal hashes: faces[starts:ends]
+    long = ends - starts > 2
+    if long.any():
+        for s, e in zip(starts[long], ends[long]):          # rare: collisions and non-manifold faces
+            tri = _face_points(sorted_tets, faces[s:e])
+            order = np.lexsort((faces[s:e], tri[:, 2], tri[:, 1], tri[:, 0]))
+            faces[s:e] = faces[s:e][order]
+    confirmed = np.zeros_like(same)
+    hit = np.nonzero(same)[0]
+    if full is not None:      # the (x, y, z) key without the hash's wrap: equal keys, equal faces
+        flat = full.reshape(-1)
+        confirmed[hit] = flat[faces[hit]] == flat[faces[hit + 1]]
+    else:
+        confirmed[hit] = (_face_points(sorted_tets, faces[hit]) == _face_points(sorted_tets, faces[hit + 1])).all(axis=1)
+    return confirmed
+
+
+def _seam_pairs(boundary, sorted_tets, points_t):
+    """Cells facing each other across a non-conforming seam: (a, b, (q, 2) the sorted face positions).
 
     Two boundary faces of different cells that share an edge (by position:
     seams often duplicate their points), lie in one plane with opposite
@@ -204,16 +367,16 @@ def _seam_pairs(boundary, cells, t, planes_sorted, points, origin):
     needs an arc between them, or the order across the seam falls back to
     centroid distance (LOx post: 1.2e-4 max abs in 1d mode at 512x512).
     """
-    empty = (np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros((0, 4)), np.zeros((0, 2), np.int64))
+    empty = (np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros((0, 2), np.int64))
     if len(boundary) < 2:
         return empty
-    owner = cells[boundary // 4]
-    k = boundary % 4
-    verts = np.take_along_axis(t[boundary // 4], _OTHERS[k], axis=1)          # (f, 3) point ids
+    owner, k = boundary >> 2, boundary & 3
+    verts = _face_points(sorted_tets, boundary)                                # (f, 3) point ids
     # Points by position (relative 1e-9 of the mesh's extent), only the boundary's.
     ids, inverse = np.unique(verts, return_inverse=True)
-    scale = float(np.abs(points[ids] - origin).max()) or 1.0
-    rounded = np.round((points[ids] - origin) / (scale * 1e-9)).astype(np.int64)
+    p_ids = points_t[:, ids].T
+    scale = float(np.abs(p_ids).max()) or 1.0
+    rounded = np.round(p_ids / (scale * 1e-9)).astype(np.int64)
     _, canon = np.unique(rounded, axis=0, return_inverse=True)
     cv = canon.reshape(-1)[inverse.reshape(-1)].reshape(-1, 3)
     n_canon = int(cv.max()) + 1
@@ -236,9 +399,10 @@ def _seam_pairs(boundary, cells, t, planes_sorted, points, origin):
     fi, fj, ti, tj = map(np.concatenate, (fi, fj, ti, tj))
     keep = owner[fi] != owner[fj]
     fi, fj, ti, tj = fi[keep], fj[keep], ti[keep], tj[keep]
-    pi, pj = planes_sorted[owner[fi], k[fi]], planes_sorted[owner[fj], k[fj]]
+    pi = _instance_planes(points_t, sorted_tets[owner[fi]], k[fi])
+    pj = _instance_planes(points_t, sorted_tets[owner[fj]], k[fj])
     opposite = np.einsum("ij,ij->i", pi[:, :3], pj[:, :3]) < -1.0 + 1e-9
-    p = points - origin
+    p = points_t.T
     vj = p[verts[fj]]                                                         # (q, 3, 3)
     coplanar = np.abs(np.einsum("qc,qvc->qv", pi[:, :3], vj) + pi[:, 3:]).max(axis=1) <= 1e-9 * scale
     # The shared edge (face i's two other vertices) and the two third vertices.
@@ -254,4 +418,4 @@ def _seam_pairs(boundary, cells, t, planes_sorted, points, origin):
     # Face i's outward normal points into j's cell: the arc's plane is i's inward plane.
     pairs = np.unique(np.stack([owner[fi[ok]], owner[fj[ok]]], axis=1), axis=0, return_index=True)[1]
     sel = np.nonzero(ok)[0][pairs]
-    return owner[fi[sel]], owner[fj[sel]], pi[sel], np.stack([k[fi[sel]], k[fj[sel]]], axis=1)
+    return owner[fi[sel]], owner[fj[sel]], np.stack([k[fi[sel]], k[fj[sel]]], axis=1)

@@ -82,30 +82,52 @@ def neighbour_slots(cells: CellTable) -> np.ndarray:
     the next entry into the mesh, as at the boundary.
     """
     m = cells.n_cells
-    adj = cells.adjacency
-    a, b = np.asarray(adj.a, np.int64), np.asarray(adj.b, np.int64)
-    ka, kb = (cells.arc_faces[:, k].astype(np.int64) for k in (0, 1))
-    slot = np.concatenate([a * 4 + ka, b * 4 + kb])
-    other = np.concatenate([b * 4 + kb, a * 4 + ka])
-    count = np.bincount(slot, minlength=4 * m)
-    unique = count[slot] == 1
+    a, b = np.asarray(cells.arc_a, np.int64), np.asarray(cells.arc_b, np.int64)
+    slot_a = a * 4 + cells.arc_faces[:, 0]
+    slot_b = b * 4 + cells.arc_faces[:, 1]
+    count = np.bincount(slot_a, minlength=4 * m) + np.bincount(slot_b, minlength=4 * m)
     nb = np.full(4 * m, -1, np.int32)
-    nb[slot[unique]] = other[unique]
+    for here, there in ((slot_a, slot_b), (slot_b, slot_a)):
+        unique = count[here] == 1
+        nb[here[unique]] = there[unique]
     return nb.reshape(m, 4)
 
 
+@dataclass
+class _RayGeometry:
+    """The part of the ray tables that depends on the cells alone (shared by every time step's table)."""
+
+    geo: np.ndarray
+    faces: np.ndarray
+    n_faces: int
+    lo: np.ndarray
+    hi: np.ndarray
+
+
 def build_ray_tables(cells: CellTable) -> RayTables:
+    """The ray caster's tables of `cells`; the geometric part is built once per mesh geometry
+    (`CellTable.ray_geometry`, which `CellTable.with_fields` tables share)."""
     clock = time.perf_counter()
+    rec = cells.records
+    m = cells.n_cells
+    shape = cells.ray_geometry
+    if shape is None:
+        shape = cells.ray_geometry = _ray_geometry(cells)
+    fields = np.empty((m, FIELD_FLOATS), np.float32)
+    fields[:, :3] = rec[:, :3]
+    fields[:, 3] = 0.0
+    fields[:, 4:] = rec[:, 28:48]
+    return RayTables(shape.geo, fields, shape.faces, shape.n_faces, shape.lo, shape.hi,
+                     shape.geo[:, :16].reshape(m, 4, 4), cells.drawable, time.perf_counter() - clock)
+
+
+def _ray_geometry(cells: CellTable) -> _RayGeometry:
     rec = cells.records
     m = cells.n_cells
     nb = neighbour_slots(cells)
     geo = np.empty((m, GEO_FLOATS), np.float32)
     geo[:, :16] = rec[:, 12:28]
     geo[:, 16:] = nb.view(np.float32)
-    fields = np.empty((m, FIELD_FLOATS), np.float32)
-    fields[:, :3] = rec[:, :3]
-    fields[:, 3] = 0.0
-    fields[:, 4:] = rec[:, 28:48]
     pos = rec[:, :12].reshape(m, 4, 3)
     lo = np.minimum(np.minimum(pos[:, 0], pos[:, 1]), np.minimum(pos[:, 2], pos[:, 3]))
     hi = np.maximum(np.maximum(pos[:, 0], pos[:, 1]), np.maximum(pos[:, 2], pos[:, 3]))
@@ -117,8 +139,7 @@ def build_ray_tables(cells: CellTable) -> RayTables:
         faces["q"][:, corner] = tri[:, (corner + 1) % 3]
         faces["r"][:, corner] = tri[:, (corner + 2) % 3]
     faces["face"] = (4 * cell + k).astype(np.int32)[:, None]
-    return RayTables(geo, fields, faces.reshape(-1), len(cell), lo, hi, rec[:, 12:28].reshape(m, 4, 4),
-                     cells.drawable, time.perf_counter() - clock)
+    return _RayGeometry(geo, faces.reshape(-1), len(cell), lo, hi)
 
 
 def covered_pixels(lo, hi, view, A, t) -> float:
