@@ -58,3 +58,53 @@ T1D = {"s": [0.0, 0.5, 1.0], "rgba": [[0, 0, 0, 0], [1, 0.4, 0, 4], [1, 1, 1, 0]
 #: Colour ramps along s (bivar's extension) for the GL tests: knots inside and beyond the field's range.
 COLOR_RAMPS = {"warm": {"s": [0.2, 0.55, 1.1], "rgb": [[1, 0.1, 0], [1, 0.9, 0.2], [0.2, 0.4, 1]]},
                "cool": {"s": [0.4, 0.8, 2.0], "rgb": [[0, 0.3, 1], [0.8, 1, 1], [0.1, 0.1, 0.1]]}}
+
+
+def holes_mesh(n: int = 6):
+    """The `grid_mesh` with cells taken out (a tunnel through it along y, a pocket inside around
+    (0.3, 0.75, 0.7)): a non-convex mesh whose rays leave and re-enter it."""
+    from bivar.core.mesh import build_mesh
+
+    full = grid_mesh(n)
+    centroids = full.points[full.tets].mean(axis=1)
+    tunnel = (np.abs(centroids[:, 0] - 0.5) < 0.2) & (np.abs(centroids[:, 2] - 0.5) < 0.2)
+    pocket = np.linalg.norm(centroids - [0.3, 0.75, 0.7], axis=1) < 0.15
+    return build_mesh(full.points, full.tets[~(tunnel | pocket)], curved_field(full.points), scalar_name="f")
+
+
+def vertex_views(n: int) -> dict:
+    """Axis-aligned orthographic views of the n^3 `grid_mesh` whose 19 x 19 pixel centres are grid
+    vertices k/n (k = (n - 18)/2 ... (n + 18)/2): every ray runs along grid edges, through vertices,
+    in face planes, and the view lies inside the mesh (n > 18)."""
+    from bivar.core.camera import Camera
+
+    h = 19.0 / n
+    return {"z": Camera([0.5, 0.5, 3.0], [0.5, 0.5, 0.0], [0, 1, 0], ortho_height=h, width=19, height=19),
+            "x": Camera([3.0, 0.5, 0.5], [0.0, 0.5, 0.5], [0, 0, 1], ortho_height=h, width=19, height=19),
+            "y": Camera([0.5, -3.0, 0.5], [0.5, 0.0, 0.5], [0, 0, 1], ortho_height=h, width=19, height=19)}
+
+
+def beside(camera, distance: float = 1e-6):
+    """The same camera moved `distance` along a generic direction: every ray 1e-6 beside the original."""
+    import dataclasses
+
+    step = distance * np.array([0.31, 0.74, 0.6]) / np.linalg.norm([0.31, 0.74, 0.6])
+    return dataclasses.replace(camera, position=np.asarray(camera.position) + step,
+                               target=np.asarray(camera.target) + step)
+
+
+def ray_cameras() -> dict:
+    """The ray path's hard views of the unit-cube meshes: outside, inside (perspective and orthographic:
+    rays entering behind the eye), orthographic along face diagonals, and `holes_mesh`'s views across
+    the tunnel, from inside the pocket (an eye in no cell) and orthographic through the tunnel."""
+    from bivar.core.camera import Camera
+
+    return {
+        "perspective": Camera([2.5, -1.7, 1.9], [0.5, 0.5, 0.5], [0, 0, 1], fov_y=40.0, width=48, height=40),
+        "inside": Camera([0.45, 0.4, 0.42], [1.0, 0.9, 0.6], [0, 0, 1], fov_y=70.0, width=40, height=40),
+        "ortho-inside": Camera([0.45, 0.4, 0.42], [1.0, 0.9, 0.6], [0, 0, 1], ortho_height=0.6, width=32, height=32),
+        "ortho-diagonal": Camera([3.0, 3.0, 3.0], [0.0, 0.0, 0.0], [0, 0, 1], ortho_height=1.6, width=32, height=32),
+        "holes-across": Camera([0.5, -2.0, 0.5], [0.5, 0.5, 0.5], [0, 0, 1], fov_y=30.0, width=40, height=40),
+        "holes-pocket": Camera([0.3, 0.75, 0.7], [0.9, 0.2, 0.4], [0, 0, 1], fov_y=80.0, width=32, height=32),
+        "holes-ortho": Camera([0.5, 3.0, 0.5], [0.5, 0.0, 0.5], [0, 0, 1], ortho_height=1.2, width=32, height=32),
+    }

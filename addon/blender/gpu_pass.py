@@ -24,6 +24,7 @@ from ..core import tables
 from ..core.errors import BivarError
 from ..plan import FramePlanner, FrameStats, View, interface
 from ..shaderlib import ShaderError, assemble
+from .gpu_rays import GPURayCaster, RayPathRefused, compute_available
 
 _GPU_TYPES = {"vec4": "VEC4", "vec3": "VEC3", "int": "INT"}
 
@@ -99,6 +100,7 @@ class GPUPass:
         self._shaders = {}
         self._cell_tex = None
         self._batch = None
+        self.rays = GPURayCaster(self)
 
     def shader(self, defines):
         key = tuple(sorted((k, str(v)) for k, v in defines.items()))
@@ -113,15 +115,61 @@ class GPUPass:
                                              buf=gpu.types.GPUVertBuf(fmt, interface.VERTICES_PER_CELL))
         return self._batch
 
+    # ------------------------------------------------------------------ choosing the path
+    def choose(self, tf, view: View, *, method: str, mode: str, model, stats: FrameStats,
+               depth_output: bool = False) -> str:
+        """Which path draws this frame ("pt" or "rays"), recorded with why in `stats` (as `bivar.gl.renderer`)."""
+        available = compute_available()
+        stats.method, stats.method_reason = self.planner.choose(tf, view, method=method, mode=mode, model=model,
+                                                                rays_available=available)
+        if stats.method == "rays" and not available:
+            raise BivarError("the ray path needs compute shaders, which this GPU context lacks; use method pt")
+        if stats.method == "rays" and depth_output:
+            # The walk writes colour only; the Depth pass's alpha-weighted depth comes from PT (exact too).
+            stats.method, stats.method_reason = "pt", f"{stats.method_reason}; the Depth pass is drawn by PT"
+        return stats.method
+
+    def _ray_frame(self, tf, view, mode, n_parts, model, stats, method):
+        """The ray path's frame: (image texture, its framebuffer), None when nothing is drawn, or False
+        when the ray path refused the view and auto draws it with PT (``stats`` says so)."""
+        self.rays.prepare(self.planner.rays)
+        plan = self.planner.plan_rays(tf, view, mode=mode, n_parts=n_parts, model=model, stats=stats)
+        if plan.empty:
+            return None
+        depth_texture = self._depth_texture(view.scene_depth) if "SCENE_DEPTH_CLIP" in plan.defines else None
+        try:
+            return self.rays.render(plan, fb_table=fb_texture() if plan.needs_fb_table else None,
+                                    scene_depth=depth_texture)
+        except RayPathRefused as refusal:
+            if method != "auto":
+                raise
+            stats.method = "pt"
+            stats.method_reason = f"{stats.method_reason}; then refused by the ray path: {refusal}"
+            return False
+
     # ------------------------------------------------------------------ drawing
     def draw(self, tf, view: View, *, mode: str = "analytic", n_parts: int = 10, model=None, preview=False,
-             stats: FrameStats | None = None, depth_output: bool = False) -> FrameStats:
+             stats: FrameStats | None = None, depth_output: bool = False, method: str = "pt",
+             decided: bool = False) -> FrameStats:
         """Draw into the bound framebuffer (blend, cull and depth state set here, restored after).
 
         The framebuffer is the view's region (`View.rect`), or the whole image;
-        with `depth_output` it has a second colour target for ``frag_depth``.
+        `method`: "pt", "rays" or "auto" (`bivar.plan.rays.choose_method`): the ray path's
+        image is composited over the framebuffer with premultiplied blending; `decided`: the
+        caller (`render`) chose PT already and ``stats`` says why.
+        With `depth_output` it has a second colour target for ``frag_depth``.
         """
         stats = stats if stats is not None else FrameStats()
+        if not decided and self.choose(tf, view, method=method, mode=mode, model=model, stats=stats,
+                                       depth_output=depth_output) == "rays":
+            target = gpu.state.active_framebuffer_get()
+            frame = self._ray_frame(tf, view, mode, n_parts, model, stats, method)
+            if frame is not False:
+                if frame is not None:
+                    with target.bind():
+                        gpu.state.viewport_set(0, 0, *view.rect[2:])
+                        composite_texture(frame[0])
+                return stats
         plan = self.planner.plan(tf, view, mode=mode, n_parts=n_parts, model=model, preview=preview, stats=stats)
         if plan.empty:
             return stats
@@ -165,15 +213,28 @@ class GPUPass:
         return gpu.types.GPUTexture((depth.shape[1], depth.shape[0]), format="R32F", data=_float_buffer(depth))
 
     def render(self, tf, view: View, *, mode: str = "analytic", n_parts: int = 10, model=None, preview=False,
-               stats: FrameStats | None = None, depth_output: bool = False):
+               stats: FrameStats | None = None, depth_output: bool = False, method: str = "pt"):
         """Render offscreen; (h, w, 4) float32 premultiplied RGBA of the view's region, row 0 at the top.
 
         With `depth_output`, (image, depth) where depth is (h, w, 4) with
         the alpha-weighted view depth in red and the alpha in alpha, composited
-        like the colour (`mean_depth` turns it into a depth).
+        like the colour (`mean_depth` turns it into a depth); PT draws those.
+        `method`: "pt", "rays" or "auto"; ``stats.method`` and ``stats.method_reason``
+        say which ran and why (auto falls back to PT where the ray path refuses a view).
         """
         stats = stats if stats is not None else FrameStats()
         _, _, width, height = view.rect
+        if self.choose(tf, view, method=method, mode=mode, model=model, stats=stats,
+                       depth_output=depth_output) == "rays":
+            frame = self._ray_frame(tf, view, mode, n_parts, model, stats, method)
+            if frame is None:
+                return np.zeros((height, width, 4), np.float32)
+            if frame is not False:
+                clock = time.perf_counter()
+                with frame[1].bind():
+                    image = read_pixels(frame[1], width, height)
+                stats.seconds["readback"] = time.perf_counter() - clock
+                return image
         if depth_output:
             targets = [make_texture(width, height) for _ in range(2)]
             fb = gpu.types.GPUFrameBuffer(color_slots=targets)
@@ -181,7 +242,7 @@ class GPUPass:
                 fb.clear(color=(0.0, 0.0, 0.0, 0.0))
                 with gpu.matrix.push_pop(), gpu.matrix.push_pop_projection():
                     self.draw(tf, view, mode=mode, n_parts=n_parts, model=model, preview=preview, stats=stats,
-                              depth_output=True)
+                              depth_output=True, decided=True)
                 clock = time.perf_counter()
                 images = [read_pixels(fb, width, height, slot) for slot in range(2)]
                 stats.seconds["readback"] = time.perf_counter() - clock
@@ -192,7 +253,8 @@ class GPUPass:
                 fb = gpu.state.active_framebuffer_get()
                 fb.clear(color=(0.0, 0.0, 0.0, 0.0), depth=1.0)
                 with gpu.matrix.push_pop(), gpu.matrix.push_pop_projection():
-                    self.draw(tf, view, mode=mode, n_parts=n_parts, model=model, preview=preview, stats=stats)
+                    self.draw(tf, view, mode=mode, n_parts=n_parts, model=model, preview=preview, stats=stats,
+                              decided=True)
                 clock = time.perf_counter()
                 image = read_pixels(fb, width, height)
                 stats.seconds["readback"] = time.perf_counter() - clock
@@ -235,6 +297,33 @@ def make_offscreen(width: int, height: int):
         raise GPUUnavailableError(gpu_unavailable_message(error)) from None
 
 
+_COMPOSITE = {}
+
+
+def composite_texture(texture):
+    """Blend an image texture of the bound framebuffer's size over it, premultiplied (ONE, ONE_MINUS_SRC_ALPHA)."""
+    from gpu_extras.batch import batch_for_shader
+    shader = _COMPOSITE.get("shader")
+    if shader is None:
+        info = gpu.types.GPUShaderCreateInfo()
+        info.vertex_in(0, "VEC2", "pos")
+        info.sampler(0, "FLOAT_2D", "image")
+        info.fragment_out(0, "VEC4", "color")
+        info.vertex_source("void main() { gl_Position = vec4(pos, 0.0, 1.0); }")
+        info.fragment_source("void main() { color = texelFetch(image, ivec2(gl_FragCoord.xy), 0); }")
+        shader = _COMPOSITE["shader"] = gpu.shader.create_from_info(info)
+        _COMPOSITE["batch"] = batch_for_shader(shader, "TRI_STRIP", {"pos": ((-1, -1), (1, -1), (-1, 1), (1, 1))})
+    shader.bind()
+    shader.uniform_sampler("image", texture)
+    gpu.state.blend_set("ALPHA_PREMULT")
+    gpu.state.depth_test_set("NONE")
+    try:
+        _COMPOSITE["batch"].draw(shader)
+    finally:
+        gpu.state.blend_set("NONE")
+        gpu.shader.unbind()
+
+
 _FB = {}
 
 
@@ -251,3 +340,4 @@ def fb_texture():
 def free_all():
     """Drop the shared GPU objects (unregister, file load)."""
     _FB.clear()
+    _COMPOSITE.clear()

@@ -20,31 +20,13 @@ import pytest
 from bivar.core.camera import Camera
 from bivar.core.mesh import build_mesh
 from bivar.core.render import image_error, render_cpu
-from support import SAMPLES, T1D, WIDGETS, curved_field, grid_mesh, make_tf as tf
+from support import SAMPLES, T1D, WIDGETS, beside, curved_field, grid_mesh, holes_mesh, make_tf as tf, ray_cameras, vertex_views
 
 EVERYWHERE = {"type": "box", "s": [-10, 10], "g": [-10, 100], "color": [1.0, 0.5, 0.25], "opacity": 1.0}
 TOL = {"analytic": 1e-4, "1d": 1e-4, "approx": 1e-3}
-PERSP = Camera([2.5, -1.7, 1.9], [0.5, 0.5, 0.5], [0, 0, 1], fov_y=40.0, width=48, height=40)
-INSIDE = Camera([0.45, 0.4, 0.42], [1.0, 0.9, 0.6], [0, 0, 1], fov_y=70.0, width=40, height=40)
-ORTHO_INSIDE = Camera([0.45, 0.4, 0.42], [1.0, 0.9, 0.6], [0, 0, 1], ortho_height=0.6, width=32, height=32)
-ORTHO_DIAG = Camera([3.0, 3.0, 3.0], [0.0, 0.0, 0.0], [0, 0, 1], ortho_height=1.6, width=32, height=32)
-
-
-def vertex_views(n: int) -> dict:
-    """Axis-aligned orthographic views of the n^3 grid whose 19 x 19 pixel centres are grid vertices
-    k/n (k = (n - 18)/2 ... (n + 18)/2): every ray runs along grid edges, through vertices, in face
-    planes, and the view lies inside the mesh (n > 18)."""
-    h = 19.0 / n
-    return {"z": Camera([0.5, 0.5, 3.0], [0.5, 0.5, 0.0], [0, 1, 0], ortho_height=h, width=19, height=19),
-            "x": Camera([3.0, 0.5, 0.5], [0.0, 0.5, 0.5], [0, 0, 1], ortho_height=h, width=19, height=19),
-            "y": Camera([0.5, -3.0, 0.5], [0.5, 0.0, 0.5], [0, 0, 1], ortho_height=h, width=19, height=19)}
-
-
-def beside(camera: Camera, distance: float = 1e-6) -> Camera:
-    """The same camera moved `distance` along a generic direction: every ray 1e-6 beside the original."""
-    step = distance * np.array([0.31, 0.74, 0.6]) / np.linalg.norm([0.31, 0.74, 0.6])
-    return dataclasses.replace(camera, position=np.asarray(camera.position) + step,
-                               target=np.asarray(camera.target) + step)
+CAMERAS = ray_cameras()
+PERSP, INSIDE, ORTHO_INSIDE, ORTHO_DIAG = (CAMERAS[k] for k in ("perspective", "inside", "ortho-inside",
+                                                                "ortho-diagonal"))
 
 
 @pytest.fixture(scope="module")
@@ -180,17 +162,10 @@ def test_slivers(gl):
 def test_non_convex_mesh_with_holes(gl):
     """Cells taken out of the grid (a tunnel through it and a pocket inside): rays leave and re-enter, the
     walk goes on at the next entry layer; a perspective eye in the pocket starts from the entry layers."""
-    full = grid_mesh(6)
-    centroids = full.points[full.tets].mean(axis=1)
-    tunnel = (np.abs(centroids[:, 0] - 0.5) < 0.2) & (np.abs(centroids[:, 2] - 0.5) < 0.2)
-    pocket = np.linalg.norm(centroids - [0.3, 0.75, 0.7], axis=1) < 0.15
-    keep = ~(tunnel | pocket)
-    mesh = build_mesh(full.points, full.tets[keep], curved_field(full.points), scalar_name="f")
+    mesh = holes_mesh()
     renderer = gl.GLRenderer(mesh)
     t = tf(list(WIDGETS.values()), transfer1d=T1D)
-    across = Camera([0.5, -2.0, 0.5], [0.5, 0.5, 0.5], [0, 0, 1], fov_y=30.0, width=40, height=40)
-    in_pocket = Camera([0.3, 0.75, 0.7], [0.9, 0.2, 0.4], [0, 0, 1], fov_y=80.0, width=32, height=32)
-    ortho = Camera([0.5, 3.0, 0.5], [0.5, 0.0, 0.5], [0, 0, 1], ortho_height=1.2, width=32, height=32)
+    across, in_pocket, ortho = (CAMERAS[k] for k in ("holes-across", "holes-pocket", "holes-ortho"))
     for camera in (across, in_pocket, ortho, PERSP):
         for mode in ("analytic", "1d"):
             ref = render_cpu(mesh, t, camera, mode=mode)

@@ -1,0 +1,86 @@
+"""Ray path session: the installed extension's `GPUPass` draws the test's cases with method rays/auto.
+
+argv: zip, cases folder (cases.json, meshes.npz from test_blender_rays.py), out folder. Each case
+is rendered through `GPUPass.render` (and one through `GPUPass.draw` onto an offscreen); the
+images go to out/images.npz, what each frame recorded (method, why, layers, errors) to
+out/session_rays.json.
+"""
+import json
+import os
+import sys
+import time
+
+import numpy as np
+
+sys.path.insert(0, os.path.dirname(__file__))
+from common import bpy, install, report, sub  # noqa: E402
+
+import gpu  # noqa: E402
+
+zip_path, cases_dir, out = sys.argv[-3:]
+result = {"install_s": install(zip_path)}
+scene = bpy.context.scene
+scene.render.engine = "BIVAR"   # the extension's engine (bl_use_gpu_context)
+scene.render.resolution_x = scene.render.resolution_y = 4
+bpy.ops.render.render()   # makes the GPU context (4.2-5.0: nothing in gpu works before a render)
+
+gpu_pass = sub("blender.gpu_pass")
+gpu_rays = sub("blender.gpu_rays")
+build_mesh = sub("core.mesh").build_mesh
+read_mesh = sub("io.readers").read_mesh
+parse_tf = sub("core.transfer").parse_transfer_function
+camera_from_dict = sub("core.camera").camera_from_dict
+plan = sub("plan")
+
+with open(os.path.join(cases_dir, "cases.json")) as handle:
+    spec = json.load(handle)
+arrays = np.load(os.path.join(cases_dir, "meshes.npz"))
+passes = {}
+
+
+def drawer(key):
+    if key not in passes:
+        source = spec["meshes"][key]
+        if source is not None:   # a file the extension reads itself
+            mesh = read_mesh(source)
+        else:
+            mesh = build_mesh(arrays[f"{key}_points"], arrays[f"{key}_tets"], arrays[f"{key}_scalar"],
+                              scalar_name="f")
+        passes[key] = gpu_pass.GPUPass(mesh)
+    return passes[key]
+
+
+images, cases = {}, {}
+result["compute"] = gpu_rays.compute_available()
+for case in spec["cases"]:
+    name = case["name"]
+    view = plan.View.from_camera(camera_from_dict(case["camera"]))
+    stats = plan.FrameStats()
+    entry = {}
+    clock = time.perf_counter()
+    try:
+        images[name] = drawer(case["mesh"]).render(parse_tf(case["tf"]), view, mode=case["mode"],
+                                                   n_parts=case["n_parts"], method=case["method"], stats=stats)
+    except Exception as error:   # recorded: the test checks which cases refuse and with what message
+        entry["error"], entry["error_type"] = str(error), type(error).__name__
+    entry.update(seconds=time.perf_counter() - clock, method=stats.method, reason=stats.method_reason,
+                 layers=stats.ray_layers, visited=stats.cells_visited)
+    cases[name] = entry
+
+# GPUPass.draw composites the ray image over the bound framebuffer (premultiplied).
+first = spec["cases"][0]
+view = plan.View.from_camera(camera_from_dict(first["camera"]))
+width, height = view.rect[2:]
+offscreen = gpu.types.GPUOffScreen(width, height, format="RGBA32F")
+with offscreen.bind():
+    fb = gpu.state.active_framebuffer_get()
+    fb.clear(color=(0.0, 0.0, 0.0, 0.0))
+    stats = plan.FrameStats()
+    drawer(first["mesh"]).draw(parse_tf(first["tf"]), view, mode=first["mode"], n_parts=first["n_parts"],
+                               method="rays", stats=stats)
+    images["draw"] = gpu_pass.read_pixels(fb, width, height)
+offscreen.free()
+result["draw_method"] = stats.method
+np.savez(os.path.join(out, "images.npz"), **images)
+result["cases"] = cases
+report(result, os.path.join(out, "session_rays.json"))

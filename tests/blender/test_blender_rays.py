@@ -1,0 +1,204 @@
+"""The ray path in Blender's gpu module (`bivar.blender.gpu_rays`) against the exact CPU reference, on
+every Blender of the matrix.
+
+`session_rays.py` renders each case through the installed extension's `GPUPass` with method
+"rays" (compute shaders, textures and images: no storage buffers before 5.3); here each image is
+compared with `render_cpu` for the same mesh, transfer function and camera. The cases are the
+moderngl ray path's hard ones (tests/gl/test_gl_rays.py, the scenes of tests/support.py): every
+widget type with shading and silhouette from outside, from inside (perspective, and orthographic
+rays entering behind the eye), orthographic along face diagonals; a non-convex mesh with a tunnel
+and a pocket (rays that leave and re-enter; an eye in no cell); the Blunt Fin sample; and the
+watertight views of a 20^3 grid (axis-aligned orthographic views whose pixel centres are grid
+vertices, and a diagonal one).
+
+Tolerances: the issue's targets, 1e-4 max abs in analytic and 1d, 1e-3 in approx (its parts
+approximate the integral by design; what is left is float32), and 1e-5 on the watertight views,
+where a cell counted twice or skipped costs 0.05..0.6 in alpha. Measured on llvmpipe (the same
+as the moderngl path, to the digit, on 4.2-5.3): grid cases <= 3e-5, holes <= 2e-5, Blunt Fin
+analytic/1d 5e-6 and approx 7.3e-4, watertight <= 2e-6.
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+
+import numpy as np
+import pytest
+
+from bivar.core.render import image_error, render_cpu
+from bivar.core.transfer import parse_transfer_function
+
+from harness import run_session
+from support import SAMPLES, T1D, WIDGETS, beside, grid_mesh, holes_mesh, ray_cameras, vertex_views
+
+TOL = {"analytic": 1e-4, "1d": 1e-4, "approx": 1e-3}
+WATERTIGHT_TOL = 1e-5
+EVERYWHERE = {"type": "box", "s": [-10, 10], "g": [-10, 100], "color": [1.0, 0.5, 0.25], "opacity": 1.0}
+
+
+def tf_dict(widgets, **extra):
+    return {"format": "bivar-tf/1", "widgets": widgets, **extra}
+
+
+ALL = tf_dict(list(WIDGETS.values()), transfer1d=T1D,
+              shading={"ambient": 0.3, "diffuse": 0.5, "specular": 0.4, "shininess": 8.0}, silhouette={"power": 1.5})
+HOLES = tf_dict(list(WIDGETS.values()), transfer1d=T1D)
+TIGHT = tf_dict([EVERYWHERE, WIDGETS["gaussian"]])
+
+
+def bluntfin_case():
+    from bivar.io.documents import load_camera
+
+    with open(SAMPLES / "bluntfin_tf.json") as handle:
+        tf = json.load(handle)
+    return tf, dataclasses.replace(load_camera(SAMPLES / "bluntfin_camera.json"), width=64, height=48)
+
+
+def overlapping_mesh():
+    """Two grids through each other: cells overlap with no shared faces (the ray path refuses it)."""
+    from bivar.core.mesh import build_mesh
+    from support import curved_field
+
+    one = grid_mesh(4)
+    points = np.concatenate([one.points, one.points + [0.5, 0.3, 0.2]])
+    return build_mesh(points, np.concatenate([one.tets, one.tets + len(one.points)]), curved_field(points),
+                      scalar_name="f")
+
+
+def cases():
+    """[(name, mesh key, tf dict, camera, mode, n_parts, method)]."""
+    cams = ray_cameras()
+    out = []
+    for cam in ("perspective", "inside", "ortho-inside", "ortho-diagonal"):
+        for mode in ("analytic", "approx", "1d"):
+            out.append((f"grid-{cam}-{mode}", "grid", ALL, cams[cam], mode, 4, "rays"))
+    for cam in ("holes-across", "holes-pocket", "holes-ortho", "perspective"):
+        for mode in ("analytic", "1d"):
+            out.append((f"holes-{cam}-{mode}", "holes", HOLES, cams[cam], mode, 10, "rays"))
+    tf, camera = bluntfin_case()
+    for mode in ("analytic", "approx", "1d"):
+        out.append((f"bluntfin-{mode}", "bluntfin", tf, camera, mode, 10, "rays"))
+    for name, cam in (*vertex_views(20).items(), ("diagonal", cams["ortho-diagonal"])):
+        out.append((f"tight-{name}", "grid20", TIGHT, cam, "analytic", 10, "rays"))
+        out.append((f"tight-{name}-beside", "grid20", TIGHT, beside(cam), "analytic", 10, "rays"))
+    small = dataclasses.replace(cams["perspective"], width=8, height=6)
+    out.append(("auto-pt", "grid", TIGHT, cams["perspective"], "analytic", 10, "auto"))
+    out.append(("auto-rays", "grid", TIGHT, small, "analytic", 10, "auto"))
+    overlap = dataclasses.replace(cams["perspective"], position=[0.7, -3.0, 0.6], target=[0.75, 0.65, 0.6],
+                                  width=12, height=10)
+    out.append(("overlap-rays", "overlap", tf_dict([EVERYWHERE]), overlap, "analytic", 10, "rays"))
+    out.append(("overlap-auto", "overlap", tf_dict([EVERYWHERE]), overlap, "analytic", 10, "auto"))
+    return out
+
+
+CASES = cases()
+MESHES = {"grid": lambda: grid_mesh(4), "holes": holes_mesh, "grid20": lambda: grid_mesh(20),
+          "overlap": overlapping_mesh}
+
+
+@pytest.fixture(scope="session")
+def scenes(tmp_path_factory):
+    """The cases' folder (cases.json, meshes.npz), the meshes and the CPU references (once for all Blenders)."""
+    from bivar.io.readers import read_mesh
+
+    folder = tmp_path_factory.mktemp("ray_cases")
+    meshes = {key: make() for key, make in MESHES.items()}
+    meshes["bluntfin"] = read_mesh(SAMPLES / "bluntfin" / "bluntfin_tets.vtu")
+    arrays = {}
+    for key, mesh in meshes.items():
+        if key != "bluntfin":
+            arrays.update({f"{key}_points": mesh.points, f"{key}_tets": mesh.tets.astype(np.int64),
+                           f"{key}_scalar": mesh.scalar})
+    np.savez(folder / "meshes.npz", **arrays)
+    spec = {"meshes": {key: str(SAMPLES / "bluntfin" / "bluntfin_tets.vtu") if key == "bluntfin" else None
+                       for key in meshes},
+            "cases": [{"name": name, "mesh": key, "tf": tf, "camera": camera.to_dict(), "mode": mode,
+                       "n_parts": n_parts, "method": method}
+                      for name, key, tf, camera, mode, n_parts, method in CASES]}
+    (folder / "cases.json").write_text(json.dumps(spec))
+    references = {name: render_cpu(meshes[key], parse_transfer_function(tf), camera, mode=mode, n_parts=n_parts)
+                  for name, key, tf, camera, mode, n_parts, method in CASES if not name.startswith("overlap-rays")}
+    return folder, references
+
+
+@pytest.fixture(scope="module")
+def rendered(built, blender, scenes, tmp_path_factory):
+    folder, references = scenes
+    out, user = tmp_path_factory.mktemp("rays_out"), tmp_path_factory.mktemp("rays_user")
+    run_session("session_rays.py", built, folder, out, user=user, blender=blender, timeout=600)
+    info = json.loads((out / "session_rays.json").read_text())
+    with np.load(out / "images.npz") as images:
+        return info, {k: images[k] for k in images.files}, references
+
+
+def _case(name):
+    return next(c for c in CASES if c[0] == name)
+
+
+@pytest.mark.parametrize("name", [c[0] for c in CASES if c[0].split("-")[0] in ("grid", "holes", "bluntfin")])
+def test_ray_path_matches_cpu_reference(rendered, name):
+    info, images, references = rendered
+    entry = info["cases"][name]
+    assert "error" not in entry, entry
+    assert entry["method"] == "rays" and entry["reason"] == "asked for"
+    ref, image = references[name], images[name]
+    assert ref[..., 3].max() > 0.1   # the case shows something
+    mode = _case(name)[4]
+    error = image_error(image, ref)
+    print(f"\n{name} (Blender {info['blender_version']}): max {error['max_abs']:.1e}, {entry['seconds']:.2f} s")
+    assert image.shape == ref.shape and image.dtype == np.float32
+    assert error["max_abs"] <= TOL[mode], error
+    if name.startswith("holes-"):
+        assert entry["layers"] >= 2   # some rays left the mesh and entered it again
+
+
+@pytest.mark.parametrize("view", ["x", "y", "z", "diagonal"])
+def test_watertight_views(rendered, view):
+    """Rays through vertices, along edges and in shared faces: the CPU reference's image, and the image
+    of rays 1e-6 beside them (the fields change by ~1e-6 there; a cell counted twice or skipped by 0.05+)."""
+    info, images, references = rendered
+    on, off = images[f"tight-{view}"], images[f"tight-{view}-beside"]
+    ref = references[f"tight-{view}"]
+    assert on[..., 3].max() > 0.5
+    to_ref, to_beside = image_error(on, ref), image_error(on, off)
+    print(f"\ntight-{view} (Blender {info['blender_version']}): {to_ref['max_abs']:.1e} to the reference, "
+          f"{to_beside['max_abs']:.1e} to rays beside")
+    assert to_ref["max_abs"] <= WATERTIGHT_TOL, to_ref
+    assert to_beside["max_abs"] <= WATERTIGHT_TOL, to_beside
+
+
+def test_auto_records_its_choice(rendered):
+    """method auto: the frame planner's cost model (`FramePlanner.choose`) picks the path, recorded with why
+    in the stats; a small and a large image of one mesh, both exact whichever path ran."""
+    from bivar.plan import FramePlanner, View
+
+    info, images, references = rendered
+    planner = FramePlanner(grid_mesh(4))
+    for name in ("auto-pt", "auto-rays"):
+        _, _, tf, camera, mode, _, _ = _case(name)
+        expected = planner.choose(parse_transfer_function(tf), View.from_camera(camera), method="auto", mode=mode,
+                                  rays_available=True)
+        entry = info["cases"][name]
+        assert (entry["method"], entry["reason"]) == expected and entry["reason"].startswith("auto:")
+        assert image_error(images[name], references[name])["max_abs"] <= TOL["analytic"]
+    assert info["cases"]["auto-rays"]["method"] == "rays"   # 384 cells over 48 pixels
+
+
+def test_overlapping_cells_are_refused_by_name(rendered):
+    """Overlapping cells: the walk counts rays entering the mesh while inside it and refuses the frame, as
+    on moderngl; auto then draws it with PT, exactly, and says why."""
+    info, images, references = rendered
+    refused, auto = info["cases"]["overlap-rays"], info["cases"]["overlap-auto"]
+    assert refused["error_type"] == "RayPathRefused" and "overlapping cells" in refused["error"], refused
+    assert auto["method"] == "pt" and "refused by the ray path" in auto["reason"], auto
+    assert image_error(images["overlap-auto"], references["overlap-auto"])["max_abs"] <= TOL["analytic"]
+
+
+def test_draw_composites_the_ray_image(rendered):
+    """`GPUPass.draw` with method rays blends the walk's image over the bound framebuffer (cleared to 0 here:
+    the image itself, to float32 rounding of the blend)."""
+    info, images, _ = rendered
+    assert info["draw_method"] == "rays" and info["compute"]
+    first = CASES[0][0]
+    assert images[first][..., 3].max() > 0.1
+    assert image_error(images["draw"], images[first])["max_abs"] <= 1e-6
