@@ -187,11 +187,16 @@ def _plane(pa, pb, pc, popp):
 
 def _instance_planes(points_t, sorted_rows, k) -> np.ndarray:
     """(f, 4) float64 inward planes of the face opposite sorted position k of cells with sorted_rows (f, 4)."""
-    rows = np.arange(len(k))
-    q = points_t[:, sorted_rows.T]                                          # (3, 4, f)
-    pa, pb, pc = (q[:, _OTHERS[k, j], rows] for j in range(3))
-    n, w, _, _ = _plane(pa, pb, pc, q[:, k, rows])
-    return np.concatenate([n.T, w[:, None]], axis=1)
+    planes = np.empty((len(k), 4))
+    for start in range(0, len(k), 4 * BLOCK):      # in blocks, as the cell pass: temporaries in the caches
+        cut = slice(start, start + 4 * BLOCK)
+        rows, at = sorted_rows[cut], k[cut]
+        face = np.take_along_axis(rows, _OTHERS[at], axis=1)                  # (b, 3) point ids, increasing
+        opposite = np.take_along_axis(rows, at[:, None].astype(np.int64), axis=1)[:, 0]
+        n, w, _, _ = _plane(points_t[:, face[:, 0]], points_t[:, face[:, 1]], points_t[:, face[:, 2]],
+                            points_t[:, opposite])
+        planes[cut, :3], planes[cut, 3] = n.T, w
+    return planes
 
 
 def prepare_cells(mesh) -> CellTable:
