@@ -1,26 +1,37 @@
-"""A time series of a ~616k-tet mesh: reading a step against preparing it, and switching to a cached step.
+"""A time series of a ~616k-tet mesh: reading a step, preparing it for rendering, and switching between steps.
 
 Usage::
 
     python benchmarks/bench_series.py [--steps N] [--rounds R] [--gl]
 
 Writes N steps of a 47 x 47 x 46 hexahedral box split into 609,684 tets
-(the size of the 616k-tet mesh of issue 17) as .vtu files and a .pvd into a
-temporary folder, then times, best of R (``time.perf_counter``):
+(the size of the 616k-tet mesh of issue 17; every step the same points and
+cells, another field) as .vtu files and a .pvd into a temporary folder,
+then times, best of R (``time.perf_counter``):
 
 - reading a step's file (`bivar.io.readers.read_grid`: the bytes, the
   decoding, the arrays);
-- loading a step as a `bivar.core.series.TimeSeries` does it, uncached: the
-  read, then the tetrahedra, orientation, degeneracy and gradients
-  (`grid_to_mesh`); and apart, the frame planner's per-mesh tables that
-  every renderer of a new mesh builds (`bivar.plan.FramePlanner`);
-- switching to a step the cache holds;
-- with ``--gl``, one 512 x 512 frame of that mesh, the yardstick of "a switch
-  costs no more than a frame".
+- loading a step (the read, then the tetrahedra, orientation, degeneracy and
+  gradients: `grid_to_mesh`);
+- preparing a step for rendering (the frame planner's cell table,
+  `bivar.io.series.prepare_for_rendering`): the first step's from scratch,
+  a later step's with the geometry of the step before reused;
+- a later step loaded and prepared as the Blender add-on does it on its
+  worker thread (`TimeSeries.prepared`, the step before prepared): the
+  issue's "at most twice the read";
+- switching to a step held in memory (read and prepared already);
+- with ``--gl``, 512 x 512 frames (GL, projected tetrahedra): a frame of one
+  renderer, and the first frame after a switch (a new renderer on the held
+  step's cells: the upload and the visibility sort included), for "a switch
+  costs no more than one frame"; and the first frame of a step not yet read.
+
+The load average (``os.getloadavg``) is printed before and after: this is a
+shared 2-core machine, so only ratios within one run mean much.
 """
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import tempfile
 import time
@@ -40,17 +51,26 @@ def best(function, rounds: int) -> tuple:
     return min(times), value
 
 
+def load_average() -> str:
+    return "load average " + ", ".join(f"{v:.2f}" for v in os.getloadavg())
+
+
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=3)
     ap.add_argument("--rounds", type=int, default=3)
-    ap.add_argument("--gl", action="store_true", help="also one 512x512 GL frame, the yardstick of a switch")
+    ap.add_argument("--gl", action="store_true", help="also 512x512 GL frames, the yardstick of a switch")
     args = ap.parse_args(argv)
+    if args.steps < 3:
+        ap.error("--steps: at least 3 (a step prepared after another, and a third to switch to)")
 
     import series_samples as ss
     from bivar.io.readers import read_grid, read_series
+    from bivar.io.series import prepare_for_rendering
     from bivar.io.write_vtu import write_vtu
+    from bivar.plan.cells import prepare_cells
 
+    print(load_average(), "(before)")
     times = [0.25 * k for k in range(args.steps)]
     with tempfile.TemporaryDirectory(prefix="bivar-series-") as folder:
         folder = Path(folder)
@@ -58,27 +78,42 @@ def main(argv=None) -> None:
         for k, t in enumerate(times):
             files.append(folder / f"flow_{k:04d}.vtu")
             write_vtu(ss.tet_grid(t, dims=DIMS), files[-1])
-        (folder / "series.pvd").write_text(ss.pvd_text([(t, f.name) for t, f in zip(times, files)]))
+        pvd = folder / "series.pvd"
+        pvd.write_text(ss.pvd_text([(t, f.name) for t, f in zip(times, files)]))
         size = files[0].stat().st_size
+
+        def opened(cache_size=2):
+            return read_series(pvd, cache_size=cache_size, prepare=prepare_for_rendering)
+
         read_s, _ = best(lambda: read_grid(files[1]), args.rounds)
+        load_s, mesh1 = best(lambda: opened().mesh(1), args.rounds)
+        mesh0 = opened().mesh(0)
+        fresh_s, _ = best(lambda: prepare_cells(mesh1), args.rounds)
+        table0 = prepare_cells(mesh0)
+        reuse_s, _ = best(lambda: prepare_for_rendering(mesh1, (mesh0, table0)), args.rounds)
 
-        def uncached():   # what a TimeSeries does for a step it does not hold: read, then grid_to_mesh
-            return read_series(folder / "series.pvd", cache_size=1).mesh(1)
+        def later_step():   # step 0 prepared (untimed), then step 1 read and prepared
+            series = opened()
+            series.prepared(0)
+            clock = time.perf_counter()
+            series.prepared(1)
+            return time.perf_counter() - clock
 
-        load_s, mesh = best(uncached, args.rounds)
-        from bivar.plan import FramePlanner
-        planner_s, _ = best(lambda: FramePlanner(mesh), args.rounds)
-        series = read_series(folder / "series.pvd", cache_size=args.steps)
+        step_s = min(later_step() for _ in range(args.rounds))
+        held = opened(cache_size=args.steps)
         for k in range(args.steps):
-            series.mesh(k)
-        switch_s, _ = best(lambda: [series.mesh(k) for k in range(args.steps)], args.rounds)
+            held.prepared(k)
+        switch_s, _ = best(lambda: [held.prepared(k) for k in range(args.steps)], args.rounds)
         switch_s /= args.steps
-        print(f"{mesh.n_tets:,} tets, {mesh.n_points:,} points, {size / 2 ** 20:.1f} MiB a step file")
-        print(f"read a step's file                 {read_s:8.3f} s")
-        print(f"load a step (read + grid_to_mesh)  {load_s:8.3f} s  ({load_s / read_s:.2f}x the read)")
-        print(f"  + the planner's per-mesh tables  {planner_s:8.3f} s  ({(load_s + planner_s) / read_s:.2f}x "
-              "the read in all)")
-        print(f"switch to a cached step            {1e3 * switch_s:8.3f} ms")
+
+        print(f"{mesh1.n_tets:,} tets, {mesh1.n_points:,} points, {size / 2 ** 20:.1f} MiB a step file")
+        print(f"read a step's file                        {read_s:8.3f} s")
+        print(f"load a step (read + grid_to_mesh)         {load_s:8.3f} s  ({load_s / read_s:.2f}x the read)")
+        print(f"prepare a step, from scratch              {fresh_s:8.3f} s")
+        print(f"prepare a later step, geometry reused     {reuse_s:8.3f} s")
+        print(f"load + prepare a later step (worker)      {step_s:8.3f} s  ({step_s / read_s:.2f}x the read; "
+              f"from scratch it would be {(load_s + fresh_s) / read_s:.2f}x)")
+        print(f"switch to a held step                     {1e3 * switch_s:8.3f} ms")
         if args.gl:
             from bivar.core.camera import Camera
             from bivar.core.transfer import parse_transfer_function
@@ -87,14 +122,36 @@ def main(argv=None) -> None:
                 {"type": "gaussian", "center": [1.5, 2.0], "sigma": [0.8, 2.0], "color": [1.0, 0.6, 0.2],
                  "opacity": 1.5}]})
             camera = Camera([5.0, -4.0, 3.5], [1.0, 0.75, 0.5], [0, 0, 1], fov_y=40.0, width=512, height=512)
-            renderer = GLRenderer(series.mesh(1))
+
+            def first_frame(mesh, cells):
+                renderer = GLRenderer(mesh, cells=cells)
+                try:
+                    renderer.render(tf, camera)
+                finally:
+                    renderer.release()
+
+            mesh, cells = held.prepared(1)
+            renderer = GLRenderer(mesh, cells=cells)
             try:
                 renderer.render(tf, camera)   # the first frame compiles and uploads
                 frame_s, _ = best(lambda: renderer.render(tf, camera), args.rounds)
             finally:
                 renderer.release()
-            print(f"one 512x512 frame (GL, PT)         {frame_s:8.3f} s  (a cached switch is "
-                  f"{switch_s / frame_s:.1e} of it)")
+            switched_s, _ = best(lambda: first_frame(*held.prepared(2)), args.rounds)
+
+            def unread():
+                series = opened()
+                series.prepared(0)
+                clock = time.perf_counter()
+                first_frame(*series.prepared(1))
+                return time.perf_counter() - clock
+
+            unread_s = min(unread() for _ in range(args.rounds))
+            print(f"a 512x512 frame (GL, PT)                  {frame_s:8.3f} s")
+            print(f"switch to a held step + its first frame   {switched_s:8.3f} s  ({switched_s / frame_s:.2f} "
+                  "frames)")
+            print(f"an unread step's first frame              {unread_s:8.3f} s  ({unread_s / frame_s:.2f} frames)")
+    print(load_average(), "(after)")
 
 
 if __name__ == "__main__":

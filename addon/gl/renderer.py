@@ -58,12 +58,14 @@ class GLRenderer:
         Visibility order (:mod:`bivar.core.visibility`).
     context : moderngl.Context, optional
         Default: one shared standalone EGL context per process.
+    cells : CellTable, optional
+        `mesh`'s, prepared already (a time series' step, `bivar.core.series.TimeSeries.prepared`).
     """
 
-    def __init__(self, mesh, *, order: str = "mpvo", context=None):
+    def __init__(self, mesh, *, order: str = "mpvo", context=None, cells=None):
         self.ctx = context if context is not None else shared_context()
         self._active = Active(self.ctx)
-        self.planner = FramePlanner(mesh, order=order)
+        self.planner = FramePlanner(mesh, order=order, cells=cells)
         self.mesh = mesh
         self._programs = {}
         self._fbo = self._color = self._fbo_size = None

@@ -177,7 +177,7 @@ def prepare_for_rendering(mesh, last=None):
     `last` is ``(mesh, table)`` of the step prepared before (`TimeSeries.prepared` passes it): when its points
     and cells are this step's, only the fields are computed again and the geometry is the last table's.
     """
-    from ..plan.cells import CellTable, prepare_cells
-    if last is not None and hasattr(CellTable, "with_fields") and same_geometry(last[0], mesh):
+    from ..plan.cells import prepare_cells
+    if last is not None and same_geometry(last[0], mesh):
         return last[1].with_fields(mesh)
     return prepare_cells(mesh)
