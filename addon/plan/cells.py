@@ -327,7 +327,15 @@ def _match_faces(sorted_tets, active, n_points, hashed: bool = False):
     arcs = np.stack([faces[first], faces[first + 1]], axis=1)
     shared = np.zeros(len(faces), bool)
     shared[first] = shared[first + 1] = True
-    return arcs, arcs & 3, faces[~shared]
+    boundary = faces[~shared]
+    if not exact and 2 * index_bits <= 64:
+        # Hash order is random: back to the cells' order, so that what gathers along the arcs
+        # (neighbour slots, the adjacency's planes) reads memory in sequence.
+        packed = np.sort((arcs[:, 0].astype(np.uint64) << u(index_bits)) | arcs[:, 1].astype(np.uint64))
+        arcs = np.stack([(packed >> u(index_bits)).astype(np.int64),
+                         (packed & u((1 << index_bits) - 1)).astype(np.int64)], axis=1)
+        boundary = np.sort(boundary)
+    return arcs, arcs & 3, boundary
 
 
 def _face_points(sorted_tets, faces):
