@@ -236,8 +236,8 @@ class Renderer:
         return self._gl
 
     def render(self, tf: TransferFunction | None = None, camera: Camera | None = None, *, size=None,
-               mode: str = "analytic", method: str = "pt", segments: int = 10, progress=None,
-               warn_bands: bool = True) -> Image:
+               mode: str = "analytic", method: str = "pt", segments: int = 10, approx_error: float | None = None,
+               progress=None, warn_bands: bool = True) -> Image:
         """One frame; see `bivar.render` for the arguments."""
         _check_choice("mode", mode, MODES)
         _check_choice("method", method, METHODS)
@@ -261,18 +261,25 @@ class Renderer:
         if self.backend == "gl":
             from .gl import GLStats
             stats = GLStats()
-            pixels = self._gl_renderer().render(tf, camera, mode=mode, n_parts=segments, stats=stats, method=method)
+            pixels = self._gl_renderer().render(tf, camera, mode=mode, n_parts=segments, stats=stats, method=method,
+                                                approx_error=approx_error)
             split = stats.as_ms()
             del split["total_ms"]
             extra = {"method": stats.method, "method_reason": stats.method_reason, "order": stats.order,
                      "ray_layers": stats.ray_layers}
+            if mode == "approx" and approx_error is not None:
+                extra.update(approx_error=float(approx_error), approx_capped_cells=stats.approx_capped_cells)
         else:
             from .core.render import RenderStats, render_cpu
             stats = RenderStats()
-            pixels = render_cpu(self.mesh, tf, camera, mode=mode, n_parts=segments, stats=stats, progress=progress)
+            pixels = render_cpu(self.mesh, tf, camera, mode=mode, n_parts=segments, approx_error=approx_error,
+                                stats=stats, progress=progress)
             split = _cpu_split_ms(stats.seconds)
             extra = {"method": "exact", "method_reason": "the CPU reference traces every pixel's ray",
                      "segments": stats.segments}
+            if mode == "approx" and approx_error is not None:
+                extra.update(approx_error=float(approx_error), approx_bound=stats.approx_bound,
+                             approx_capped=stats.approx_capped, approx_parts=stats.approx_parts)
         seconds = time.perf_counter() - clock
         record = {"backend": self.backend, "mode": mode, **extra, "width": camera.width, "height": camera.height,
                   "cells_total": stats.cells_total, "cells_drawn": stats.cells_drawn, "total_ms": 1e3 * seconds,
@@ -296,7 +303,7 @@ _LAST: dict = {}
 
 
 def render(mesh, tf=None, camera=None, *, size=None, mode: str = "analytic", backend: str = "gl",
-           method: str = "pt", segments: int = 10, progress=None) -> Image:
+           method: str = "pt", segments: int = 10, approx_error: float | None = None, progress=None) -> Image:
     """Render `mesh` with `tf` seen by `camera`; returns an `Image`.
 
     Parameters
@@ -315,6 +322,12 @@ def render(mesh, tf=None, camera=None, *, size=None, mode: str = "analytic", bac
         GL only: projected tetrahedra, ray casting through the cells, or the planner's choice.
     segments : int
         Parts per segment in ``approx`` mode.
+    approx_error : float in (0, 1], optional
+        ``approx`` mode: instead of `segments`, each segment takes the parts that keep every
+        pixel within this error of the exact image (an a-priori bound, at most
+        `bivar.core.integrate.APPROX_MAX_PARTS` parts; the stats say where that cap was
+        reached: ``approx_capped`` segments on the CPU, ``approx_capped_cells`` that may be on the GL
+        backend).
     progress : callable, optional
         CPU only: ``progress(stage, fraction)`` as the render goes.
 
@@ -333,7 +346,8 @@ def render(mesh, tf=None, camera=None, *, size=None, mode: str = "analytic", bac
             renderer = _LAST["renderer"] = Renderer(mesh, backend="gl")
     else:
         renderer = Renderer(mesh, backend="cpu")
-    return renderer.render(tf, camera, size=size, mode=mode, method=method, segments=segments, progress=progress)
+    return renderer.render(tf, camera, size=size, mode=mode, method=method, segments=segments,
+                           approx_error=approx_error, progress=progress)
 
 
 def histogram(mesh, tf=None, *, bins: int = 256, g_max: float | None = None, title: str | None = None):

@@ -3,7 +3,7 @@
     bivar info MESH
     bivar histogram MESH [--tf TF.json] --out hist.png
     bivar render MESH [--tf TF.json] [--camera CAM.json] --out OUT.npy|OUT.png
-                 [--backend gl|cpu] [--mode analytic|approx|1d] [--segments N]
+                 [--backend gl|cpu] [--mode analytic|approx|1d] [--segments N] [--approx-error E]
                  [--frames N --orbit DEGREES] [--stats-json stats.json]
 
 MESH is any file pyvista reads, or PLOT3D given as ``--xyz F --q F``. Bad input
@@ -229,6 +229,34 @@ def _whole_number(option: str, text, lo: int, hi: int) -> int:
     return value
 
 
+def _approx_error(args) -> float:
+    """``--approx-error`` as a bound in (0, 1], for approx mode on one machine."""
+    if args.mode != "approx":
+        raise BivarError(f"--approx-error {args.approx_error}: the error bound is approx mode's; add --mode approx")
+    if args.workers is not None or args.scheduler is not None:
+        raise BivarError("--approx-error: the frames on Dask (--workers, --scheduler) take --segments; "
+                         "render without them")
+    value = _real_option("--approx-error", args.approx_error)
+    if not 0.0 < value <= 1.0:
+        raise BivarError(f"--approx-error {args.approx_error}: give the bound on a pixel's error, "
+                         "above 0 and at most 1 (such as 0.01)")
+    return value
+
+
+def _approx_report(stats: dict, frame: int) -> None:
+    """Say where approx mode's error bound may not hold (segments capped at the most parts)."""
+    from .core.integrate import APPROX_MAX_PARTS
+
+    if stats.get("approx_capped") and stats["approx_bound"] > stats["approx_error"]:
+        print(f"warning: frame {frame}: {stats['approx_capped']:,} segments needed more than {APPROX_MAX_PARTS} "
+              f"parts for --approx-error {stats['approx_error']:g}; the bound reached is "
+              f"{stats['approx_bound']:.3g} (use --mode analytic for the exact image)", file=sys.stderr)
+    elif stats.get("approx_capped_cells") and "approx_bound" not in stats:
+        print(f"warning: frame {frame}: in {stats['approx_capped_cells']:,} cells a segment may need more than "
+              f"{APPROX_MAX_PARTS} parts for --approx-error {stats['approx_error']:g}; their pixels may exceed "
+              "it (--backend cpu gives the bound reached; --mode analytic the exact image)", file=sys.stderr)
+
+
 def _real_option(option: str, text: str) -> float:
     """``text`` as a finite float, or one line naming the option."""
     try:
@@ -306,6 +334,7 @@ def cmd_render(args) -> int:
         frames = {f"the --out image of frame {k}": frame_path(out, k) for k in range(1, n_frames + 1)}
         check_output(stats_json, option="--stats-json", inputs={**inputs, **frames})
     n_parts = _whole_number("--segments", args.segments, 1, MAX_SEGMENTS)
+    approx_error = None if args.approx_error is None else _approx_error(args)
     width = None if args.width is None else _whole_number("--width", args.width, 1, MAX_IMAGE_SIDE)
     height = None if args.height is None else _whole_number("--height", args.height, 1, MAX_IMAGE_SIDE)
     background = None if args.background is None else _background(args.background)
@@ -359,9 +388,11 @@ def cmd_render(args) -> int:
             view = orbit_camera(camera, angle)  # angle 0: the camera itself, bit for bit
             path = frame_path(out, frame)
             image = renderer.render(tf, view, mode=args.mode, method=args.method, segments=n_parts,
-                                    progress=progress, warn_bands=False)
+                                    approx_error=approx_error, progress=progress, warn_bands=False)
             stats = image.stats
             total_seconds += 1e-3 * stats["total_ms"]
+            if approx_error is not None:
+                _approx_report(stats, frame)
             image.save(path, background=background, bit_depth=bit_depth)
             records.append({"frame": frame, "file": str(path), "degrees": angle, **renderers.record(), **stats})
             steps = ", ".join(f"{name.removesuffix('_ms')} {1e-3 * v:.2f} s" for name, v in stats.items()
@@ -494,6 +525,9 @@ def build_parser() -> argparse.ArgumentParser:
     render.add_argument("--segments", default="10", metavar="N",
                         help=f"parts per segment in approx mode (1 to {MAX_SEGMENTS:,}; the gl backend takes "
                              "up to 1024)")
+    render.add_argument("--approx-error", metavar="E",
+                        help="approx mode: instead of --segments, each segment takes the parts that keep every "
+                             "pixel within E (0 < E <= 1) of the exact image, by an a-priori bound")
     render.add_argument("--width", metavar="W", help="override the camera's width")
     render.add_argument("--height", metavar="H", help="override the camera's height")
     render.add_argument("--background", help="PNG only: composite over this linear RGB colour, e.g. 1,1,1 "

@@ -27,6 +27,8 @@ by the tests and the benchmarks, not assumed.
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .errors import NumericRangeError
@@ -46,7 +48,8 @@ _QUADRATURE_INTERVALS = 1 << 17
 
 
 def integrate_segments(tf: TransferFunction, length, s_front, g_front, s_back, g_back, *,
-                       mode: str = "analytic", n_parts: int = 10, progress=None):
+                       mode: str = "analytic", n_parts=10, approx_error: float | None = None,
+                       ray_length: float | None = None, progress=None):
     """Optical depth and colour of each segment.
 
     Parameters
@@ -55,8 +58,14 @@ def integrate_segments(tf: TransferFunction, length, s_front, g_front, s_back, g
     length, s_front, g_front, s_back, g_back : (k,) float arrays
         Segment length ``D`` (world units) and entry / exit values.
     mode : {"analytic", "approx", "1d"}
-    n_parts : int
-        Number of equal parts per segment in ``approx`` mode.
+    n_parts : int or (k,) ints
+        Equal parts per segment in ``approx`` mode (one count, or one per segment).
+    approx_error : float, optional
+        ``approx`` mode: instead of `n_parts`, each segment takes the parts that keep a pixel
+        within this error (`approx_parts`, capped at `APPROX_MAX_PARTS`); needs `ray_length`.
+    ray_length : float, optional
+        The longest a ray runs through the mesh (world units; the bounding box's diagonal),
+        over which `approx_error` is shared out.
     progress : callable, optional
         Called with the fraction of segments done after each chunk.
 
@@ -77,19 +86,31 @@ def integrate_segments(tf: TransferFunction, length, s_front, g_front, s_back, g
     D, sf, gf, sb, gb = (np.atleast_1d(np.asarray(x, float)) for x in (length, s_front, g_front, s_back, g_back))
     if mode not in MODES:
         raise ValueError(f"unknown mode {mode!r}; expected one of {', '.join(MODES)}")
-    if mode == "approx" and not (isinstance(n_parts, (int, np.integer)) and n_parts >= 1):
-        raise TransferFunctionError(f"approx mode needs a whole number of parts per segment >= 1, got {n_parts!r}")
+    if mode == "approx" and approx_error is not None:
+        if ray_length is None:
+            raise ValueError("approx mode with an error bound needs ray_length (the mesh's diagonal)")
+        n_parts = approx_parts(tf, sf, gf, sb, gb, approx_error, ray_length)[0]
+    if mode == "approx":
+        parts = np.asarray(n_parts)
+        if not (parts.dtype.kind in "iu" and parts.ndim <= 1 and (parts.ndim == 0 or len(parts) == len(D)) and np.all(parts >= 1)):
+            raise TransferFunctionError(f"approx mode needs a whole number of parts per segment >= 1, got {n_parts!r}")
+        n_parts = parts.astype(np.int64)
     if mode == "1d" and tf.transfer1d is None:
         raise TransferFunctionError("mode 1d needs a 'transfer1d' in the transfer function")
     # Refused here when one segment's arrays or the whole work would not fit (bivar.core.limits).
     cost = segment_costs(tf, mode, n_parts, sf, sb, gf, gb)
     check_segment_cost(tf, mode, n_parts, cost)
-    kernel = {"analytic": _analytic, "approx": lambda *a: _approx(*a, int(n_parts)), "1d": _transfer1d}[mode]
+    if mode == "approx":
+        per_segment = np.broadcast_to(n_parts, D.shape)
+        return _chunked(lambda tf, *a, part: _approx(tf, *a, per_segment[part]), tf, D, sf, gf, sb, gb, cost,
+                        progress, sliced=True)
+    kernel = {"analytic": _analytic, "1d": _transfer1d}[mode]
     return _chunked(kernel, tf, D, sf, gf, sb, gb, cost, progress)
 
 
-def _chunked(kernel, tf, D, sf, gf, sb, gb, cost, progress=None):
-    """Run ``kernel`` over runs of segments whose summed ``cost`` stays bounded."""
+def _chunked(kernel, tf, D, sf, gf, sb, gb, cost, progress=None, sliced=False):
+    """Run ``kernel`` over runs of segments whose summed ``cost`` stays bounded (``sliced``: it is
+    also told the run, ``part=``, to pick its own per-segment values)."""
     tau = np.zeros(len(D))
     rgb = np.zeros((len(D), 3))
     running = np.cumsum(cost)
@@ -98,7 +119,8 @@ def _chunked(kernel, tf, D, sf, gf, sb, gb, cost, progress=None):
     bounds = np.unique(np.concatenate([[0], cuts, [len(D)]]).astype(int))
     for start, stop in zip(bounds[:-1], bounds[1:]):
         part = slice(start, stop)
-        tau[part], rgb[part] = kernel(tf, D[part], sf[part], gf[part], sb[part], gb[part])
+        args = (tf, D[part], sf[part], gf[part], sb[part], gb[part])
+        tau[part], rgb[part] = kernel(*args, part=part) if sliced else kernel(*args)
         if progress is not None:
             progress(stop / len(D))
     return tau, rgb
@@ -385,7 +407,240 @@ def adaptive_integrate(integrand, owners, lo, hi, *, scale, rtol=1e-13, max_dept
 # ----------------------------------------------------------------------------
 # Approximated pre-integration (pre-classification)
 
+#: Parts one segment may take in approx mode with an error bound, on the CPU reference and in the GL
+#: pass alike (addon/shaders/integrate.glsl defines MAX_PARTS to it then); a segment whose bound needs
+#: more is capped, and counted (`approx_parts`).
+APPROX_MAX_PARTS = 256
+_SLOPE_AT_INFLECTION = math.exp(-0.5)   # max |f'| of exp(-x^2 / 2)
+
+
+def approx_budget(tf: TransferFunction, error: float, ray_length: float) -> tuple:
+    """``(eps, w_sigma, w_q)``: the per-unit-density budget and weights of `approx_parts`' rule.
+
+    A pixel composites its segments front to back, so its error is at most the
+    sum over its segments of ``S |dC_k| + B |dtau_k|`` (colour; ``|dtau_k|``
+    alone for alpha), with ``S`` the largest shading factor and ``B`` the largest
+    colour behind a segment. With ``rho = D / unit`` and ``e_sigma``, ``e_q`` the
+    L1 errors of the linear interpolants of the extinction and the emission over
+    the segment parameter, ``|dtau| <= rho e_sigma`` and
+    ``|dC| <= rho e_q + c_max rho e_sigma e^(rho e_sigma) W`` (``W`` = 1 for weighted
+    emission, ``rho`` for paper emission). Giving each segment the share
+    ``error * rho / rho_L`` of the budget, where ``rho_L`` is the optical length
+    of the longest ray through the mesh, every pixel stays within `error`
+    when ``w_q e_q + w_sigma e_sigma <= eps = error / rho_L`` on every segment
+    (then ``rho e_sigma <= error``, which bounds the exponential by ``e^error``).
+    """
+    error = float(error)
+    if not (math.isfinite(error) and 0.0 < error <= 1.0):
+        raise TransferFunctionError(f"approx mode's error bound must be in (0, 1] (a pixel's value), got {error!r}")
+    length = float(ray_length) / tf.unit_distance
+    if not (math.isfinite(length) and length > 0.0):
+        raise ValueError(f"approx mode's error bound needs the longest ray's length (> 0), got {ray_length!r}")
+    shading = tf.shading
+    shade = 1.0 if shading.is_identity else shading.ambient + shading.diffuse + shading.specular
+    c_max = max([_ramp_terms(w)[0] for w in tf.widgets if w.opacity > 0], default=0.0)
+    paper = tf.emission == "paper"
+    behind = shade * c_max * (length if paper else 1.0)
+    w_sigma = max(1.0, shade * c_max * math.exp(error) * (length if paper else 1.0) + behind)
+    return error / length, w_sigma, shade
+
+
+def _ramp_terms(widget) -> tuple:
+    """``(c_max, slope, curvature)`` of a widget's colour in ``s``: its largest component, the largest
+    |dc/ds| of a component and the largest total variation of a component's dc/ds (its kinks; 0 and 0
+    for a constant colour)."""
+    if widget.color_ramp is None:
+        return float(max(widget.color)), 0.0, 0.0
+    s, rgb = np.asarray(widget.color_ramp.s, float), np.asarray(widget.color_ramp.rgb, float)
+    slopes = np.zeros((len(s) + 1, 3))      # 0 beyond the end knots (the ramp is clamped there)
+    if len(s) > 1:
+        slopes[1:-1] = np.diff(rgb, axis=0) / np.diff(s)[:, None]
+    return (float(rgb.max()), float(np.abs(slopes).max()),
+            float(np.abs(np.diff(slopes, axis=0)).sum(axis=0).max()))
+
+
+def approx_widget_rows(tf: TransferFunction) -> list:
+    """Per widget ``(c_max, slope, curvature, 0)`` of `_ramp_terms`: the GL pass's ``wapprox`` rows."""
+    return [(*_ramp_terms(w), 0.0) for w in tf.widgets]
+
+
+def _crossings(lo, hi, period, phase, offset):
+    """How many of ``phase + offset + k period`` lie in ``(lo, hi]``."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        return np.floor((hi - phase - offset) / period) - np.floor((lo - phase - offset) / period)
+
+
+def approx_parts(tf: TransferFunction, s_front, g_front, s_back, g_back, error: float, ray_length: float,
+                 max_parts: int = APPROX_MAX_PARTS) -> tuple:
+    """Parts per segment that keep every pixel of approx mode within `error`, from an a-priori bound.
+
+    Per widget and segment (parameter ``t`` in [0, 1], ``h = 1/n``): the linear
+    interpolant of a function ``f`` on ``n`` equal parts errs in L1 by at most
+    ``h^2/8 K + h/2 J``, where ``K`` is the total variation of ``f'`` (its
+    curvature and kinks) and ``J`` the sum of its jumps (the Peano kernel of
+    linear interpolation integrates to ``(t - a)(b - t)/2 <= h^2/8`` over a
+    part; a jump costs at most ``J h/2``). ``K`` and ``J`` of each widget's
+    opacity along the segment are bounded in closed form (`_widget_terms`): a
+    box jumps where the segment crosses its edges, a Gaussian curves at most
+    ``4 e^-1/2 a_peak sqrt(2A)`` over the line (``A`` its exponent's quadratic
+    coefficient in ``t``), triangle bands and trapezoids kink where ``s``
+    crosses their features, sine bands curve by ``op pi^2 ds^2 / 2h^2``; the
+    emission adds the colour ramp's slope and kinks. Summed with the weights of
+    `approx_budget`, ``n = ceil(max(sqrt(K / 4 eps), J / eps))`` meets the share
+    of every segment. The GL pass computes the same rule per fragment
+    (addon/shaders/integrate.glsl, ``approx_parts``).
+
+    Returns
+    -------
+    parts : (k,) int64, in ``[1, max_parts]``
+    bound : (k,) float64
+        The rule's error bound per unit optical length (``rho``) at ``parts``:
+        a pixel errs by at most the sum of ``rho * bound`` over its segments
+        (``error * rho / rho_L`` where no segment was capped).
+    capped : (k,) bool
+        Segments whose bound needed more than `max_parts` parts.
+    """
+    sf, gf, sb, gb = (np.atleast_1d(np.asarray(x, float)) for x in (s_front, g_front, s_back, g_back))
+    eps, w_sigma, w_q = approx_budget(tf, error, ray_length)
+    ds, dg = sb - sf, gb - gf
+    curve, jumps = np.zeros(len(sf)), np.zeros(len(sf))
+    for widget in tf.widgets:
+        if widget.opacity <= 0:
+            continue
+        lo, hi = _region_interval(widget.region(), sf, ds, gf, dg)
+        k = np.nonzero(hi > lo)[0]
+        if len(k) == 0:
+            continue
+        lo, hi, s0, g0, dsk, dgk = lo[k], hi[k], sf[k], gf[k], ds[k], dg[k]
+        r = widget.region()
+        enter, leave = lo > 0.0, hi < 1.0
+
+        def inside(t):   # the opacity just inside the box where the segment crosses its edge
+            return widget._profile_value(np.clip(s0 + dsk * t, r[0], r[1]), np.clip(g0 + dgk * t, r[2], r[3]))
+
+        peak = None
+        if widget.kind == "gaussian":   # the Gaussian's largest value on the segment's line
+            (cs, cg), (ss, sg) = widget.center, widget.sigma
+            zs0, zs1, zg0, zg1 = (s0 - cs) / ss, dsk / ss, (g0 - cg) / sg, dgk / sg
+            quad, lin = 0.5 * (zs1 * zs1 + zg1 * zg1), zs0 * zs1 + zg0 * zg1
+            with np.errstate(divide="ignore", invalid="ignore"):
+                least = 0.5 * (zs0 * zs0 + zg0 * zg0) - np.where(quad > 0, lin * lin / (4.0 * quad), 0.0)
+            peak = widget.opacity * np.exp(-np.maximum(least, 0.0))
+        s_a, s_b = s0 + dsk * lo, s0 + dsk * hi
+        kinks, jump, q_kinks, q_jumps = _widget_terms(
+            widget, tf.emission == "paper", dsk, dgk, np.minimum(s_a, s_b), np.maximum(s_a, s_b), hi - lo,
+            np.where(enter, inside(lo), 0.0) + np.where(leave, inside(hi), 0.0), enter.astype(float) + leave, peak)
+        curve[k] += w_sigma * kinks + w_q * q_kinks
+        jumps[k] += w_sigma * jump + w_q * q_jumps
+    return _parts_for(curve, jumps, eps, max_parts)
+
+
+def _parts_for(curve, jumps, eps, max_parts):
+    """(parts, bound, capped) of `approx_parts` from the weighted K and J sums."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        need = np.ceil(np.maximum(np.sqrt(curve / (4.0 * eps)), jumps / eps))
+    need = np.where(np.isfinite(need), need, np.inf)
+    parts = np.clip(need, 1, max_parts).astype(np.int64)
+    bound = curve / (8.0 * parts * parts) + jumps / (2.0 * parts)
+    return parts, bound, need > max_parts
+
+
+def approx_cells_capped(tf: TransferFunction, boxes, hits, error: float, ray_length: float,
+                        max_parts: int = APPROX_MAX_PARTS) -> np.ndarray:
+    """Cells in which some segment may need more than `max_parts` parts (the GL pass caps there).
+
+    The rule of `approx_parts` for the worst segment a cell can hold: its ``s``
+    and ``g`` spans the cell's (``boxes``: s_min, s_max, g_min, g_max per cell),
+    its features all those in the cell's s range, two edge crossings of the
+    widget's full opacity, a Gaussian's peak its opacity. ``hits``: per widget,
+    the cells its support box meets (`bivar.core.transfer.widget_hits`).
+    """
+    s_min, s_max, g_min, g_max = (np.asarray(b, float) for b in boxes)
+    eps, w_sigma, w_q = approx_budget(tf, error, ray_length)
+    curve, jumps = np.zeros(len(s_min)), np.zeros(len(s_min))
+    for widget, hit in zip(tf.widgets, hits):
+        k = np.nonzero(hit)[0]
+        if widget.opacity <= 0 or len(k) == 0:
+            continue
+        r = widget.region()
+        ones = np.ones(len(k))
+        # A Gaussian's box edges lie `support` deviations out: its jumps there are that much smaller.
+        edge = widget.opacity * (math.exp(-0.5 * widget.support ** 2) if widget.kind == "gaussian" else 1.0)
+        kinks, jump, q_kinks, q_jumps = _widget_terms(
+            widget, tf.emission == "paper", s_max[k] - s_min[k], g_max[k] - g_min[k],
+            np.maximum(s_min[k], r[0]), np.minimum(s_max[k], r[1]), ones, 2.0 * edge * ones, 2.0 * ones,
+            widget.opacity * ones)
+        curve[k] += w_sigma * kinks + w_q * q_kinks
+        jumps[k] += w_sigma * jump + w_q * q_jumps
+    return _parts_for(curve, jumps, eps, max_parts)[2]
+
+
+def _widget_terms(widget, paper, ds, dg, s_lo, s_hi, span, jump, crossings, peak=None) -> tuple:
+    """``(K, J, K_q, J_q)`` of one widget on segments: the total variation of the opacity's slope in
+    t and its jumps, and the same of the emission (for its largest colour component).
+
+    ``ds``, ``dg``: the segments' value changes; ``[s_lo, s_hi]``: the s range they cover inside the
+    widget's box, over ``span`` of t; ``jump``: the opacity jumps where they cross the box's edges,
+    ``crossings`` times; ``peak``: a Gaussian's largest value on their lines.
+    """
+    op = widget.opacity
+    ads = np.abs(ds)
+    zero = np.zeros(len(ads))
+    kinks, slope, vary, edges = zero, zero, zero, zero    # edges: support edges inside the box (paper)
+    if widget.kind == "gaussian":
+        (ss, sg) = widget.sigma
+        quad = 0.5 * ((ds / ss) ** 2 + (dg / sg) ** 2)
+        root = np.sqrt(2.0 * quad)
+        kinks = peak * np.minimum(4.0 * _SLOPE_AT_INFLECTION * root, 2.0 * quad * span)
+        slope, vary = peak * root * _SLOPE_AT_INFLECTION, 2.0 * peak
+    elif widget.is_banded:
+        period, phase, half = widget.period, widget.phase, widget.h
+        peaks = _crossings(s_lo, s_hi, period, phase, 0.0)
+        narrow = half < 0.5 * period
+        others = (_crossings(s_lo, s_hi, period, phase, -half) + _crossings(s_lo, s_hi, period, phase, half)
+                  if narrow else _crossings(s_lo, s_hi, period, phase, 0.5 * period))
+        if narrow:
+            edges = others
+        if widget.kind == "triangle_bands":
+            slope = op * ads / half
+            kinks = slope * (2.0 * peaks + (others if narrow else 2.0 * others))
+        else:
+            slope = op * np.pi * ads / (2.0 * half)
+            kinks = op * np.pi ** 2 * ds * ds / (2.0 * half * half) * span
+            if half > 0.5 * period:
+                kinks = kinks + others * op * np.pi * ads * math.sin(np.pi * period / (2.0 * half)) / half
+        vary = op * (peaks + others + 1.0)
+    elif widget.kind in ("trapezoid", "tent"):
+        (foot0, foot1), (top0, top1) = widget.s, widget.top
+        widths = [w for w in (top0 - foot0, foot1 - top1) if w > 0]
+        for a, b, width in ((foot0, top0, top0 - foot0), (top1, foot1, foot1 - top1)):
+            if width > 0:
+                for point in (a, b):
+                    kinks = kinks + ((s_lo <= point) & (point <= s_hi)) * (op * ads / width)
+        slope = op * ads / min(widths) if widths else zero
+        vary = np.full(len(ads), 2.0 * op)
+    elif widget.kind == "ramp":
+        slope = np.abs(widget.line()[2] * (ds if widget.axis == "s" else dg))
+        vary = slope * span
+    kinks = kinks + crossings * slope
+    c_max, c_slope, c_curve = _ramp_terms(widget)
+    if paper:
+        support = crossings + edges
+        return kinks, jump, ads * (c_curve + c_slope * support), c_max * support
+    return kinks, jump, c_max * kinks + op * c_curve * ads + c_slope * ads * (2.0 * vary + jump), c_max * jump
+
+
 def _approx(tf, D, sf, gf, sb, gb, n_parts):
+    """Approx mode with ``n_parts`` parts per segment (an int, or one per segment)."""
+    n_parts = np.broadcast_to(np.asarray(n_parts, np.int64), D.shape)
+    tau, rgb = np.zeros(len(D)), np.zeros((len(D), 3))
+    for n in np.unique(n_parts):
+        k = np.nonzero(n_parts == n)[0]
+        tau[k], rgb[k] = _approx_equal(tf, D[k], sf[k], gf[k], sb[k], gb[k], int(n))
+    return tau, rgb
+
+
+def _approx_equal(tf, D, sf, gf, sb, gb, n_parts):
     t = np.linspace(0.0, 1.0, n_parts + 1)
     s = sf[:, None] + (sb - sf)[:, None] * t
     g = gf[:, None] + (gb - gf)[:, None] * t

@@ -152,7 +152,8 @@ def segment_costs(tf, mode: str, n_parts: int, s_front, s_back, g_front, g_back)
     every widget against every segment).
     """
     if mode == "approx":
-        return np.full(len(s_front), (float(n_parts) + 1.0) * (len(tf.widgets) + 1.0))
+        # n_parts: one count, or one per segment (approx mode with an error bound)
+        return np.broadcast_to((np.asarray(n_parts, float) + 1.0) * (len(tf.widgets) + 1.0), (len(s_front),)).copy()
     if mode == "1d":
         return np.full(len(s_front), len(tf.transfer1d.s) + 2.0)
     widgets = [w for w in tf.widgets if w.opacity > 0]

@@ -14,7 +14,7 @@ import numpy as np
 
 from .camera import Camera
 from .errors import NumericRangeError
-from .integrate import MODES, composite_front_to_back, integrate_segments
+from .integrate import MODES, approx_parts, composite_front_to_back, integrate_segments
 from .limits import (SECONDS_PER_SHADED_SEGMENT, check_image_cost, check_ranges, check_sampled_time,
                      check_segment_cost, check_segments_memory, integration_what, segment_advice, segment_costs)
 from .mesh import TetMesh
@@ -32,6 +32,12 @@ class RenderStats:
     seconds: dict = field(default_factory=dict)
     #: The whole render's time as estimated before the integration (`bivar.core.limits.check_sampled_time`).
     estimated_seconds: float = 0.0
+    #: Approx mode with an error bound: the largest error any pixel may have by the a-priori bound
+    #: (at most the asked-for bound unless segments were capped), and the segments capped at
+    #: `bivar.core.integrate.APPROX_MAX_PARTS` parts, the mean parts per segment.
+    approx_bound: float = 0.0
+    approx_capped: int = 0
+    approx_parts: float = 0.0
 
     @property
     def cells_culled(self) -> int:
@@ -87,7 +93,8 @@ def ray_batches(ray: np.ndarray, size: int) -> list:
 
 
 def render_cpu(mesh: TetMesh, tf: TransferFunction, camera: Camera, *, mode: str = "analytic",
-               n_parts: int = 10, stats: RenderStats | None = None, progress=None, brick=None) -> np.ndarray:
+               n_parts: int = 10, approx_error: float | None = None, stats: RenderStats | None = None,
+               progress=None, brick=None) -> np.ndarray:
     """Render the spec's image with exact ray tracing and integration.
 
     Parameters
@@ -98,6 +105,11 @@ def render_cpu(mesh: TetMesh, tf: TransferFunction, camera: Camera, *, mode: str
     mode : {"analytic", "approx", "1d"}
     n_parts : int
         Parts per segment in ``approx`` mode.
+    approx_error : float, optional
+        ``approx`` mode: each segment takes the parts that keep every pixel within this error of
+        the exact image (`bivar.core.integrate.approx_parts`) instead of `n_parts`;
+        ``stats.approx_bound`` is the bound reached (above it only where segments were capped,
+        ``stats.approx_capped``).
     stats : RenderStats, optional
         Filled in with counts and timings when given.
     progress : callable, optional
@@ -150,13 +162,25 @@ def render_cpu(mesh: TetMesh, tf: TransferFunction, camera: Camera, *, mode: str
         o, d = origins[segments.ray[part]], directions[segments.ray[part]]
         s_f[part], g_f[part], _ = interpolate(segments.tet[part], o + segments.l_in[part, None] * d)
         s_b[part], g_b[part], _ = interpolate(segments.tet[part], o + segments.l_out[part, None] * d)
+    if mode == "approx" and approx_error is not None:
+        # Every ray through the mesh is a chord of its bounding box (a brick's rays too).
+        points = np.asarray(mesh.points, float)
+        diagonal = float(np.linalg.norm(points.max(axis=0) - points.min(axis=0))) if len(points) else 1.0
+        n_parts, bound, capped = approx_parts(tf, s_f, g_f, s_b, g_b, approx_error, diagonal or 1.0)
+        pixel_bound = np.bincount(segments.ray, weights=segments.length / tf.unit_distance * bound,
+                                  minlength=camera.n_rays)
+        stats.approx_bound = float(pixel_bound.max()) if len(pixel_bound) else 0.0
+        stats.approx_capped = int(capped.sum())
+        stats.approx_parts = float(n_parts.mean()) if len(n_parts) else 0.0
     cost = segment_costs(tf, mode, n_parts, s_f, s_b, g_f, g_b)
     check_segment_cost(tf, mode, n_parts, cost)
+    per_segment = np.ndim(n_parts) > 0
     # The whole render's time: what it took so far, the integration from a timed sample of the
     # segments, their shading and compositing (refused here when over the limit).
     lengths = segments.length
     stats.estimated_seconds = check_sampled_time(
-        lambda i: integrate_segments(tf, lengths[i], s_f[i], g_f[i], s_b[i], g_b[i], mode=mode, n_parts=n_parts),
+        lambda i: integrate_segments(tf, lengths[i], s_f[i], g_f[i], s_b[i], g_b[i], mode=mode,
+                                     n_parts=n_parts[i] if per_segment else n_parts),
         len(segments), integration_what(len(segments), mode, float(cost.sum())), segment_advice(mode),
         per_item=SECONDS_PER_SHADED_SEGMENT, calls=len(batches), seconds_so_far=time.perf_counter() - start)
     stats.seconds["integrate"] = time.perf_counter() - clock     # interpolation (and the sample) count here
@@ -173,8 +197,8 @@ def render_cpu(mesh: TetMesh, tf: TransferFunction, camera: Camera, *, mode: str
         _, _, grad_mid = interpolate(segments.tet[part], middle)
         done, total = part.start, max(len(segments), 1)
         tau, rgb = integrate_segments(
-            tf, length, s_f[part], g_f[part], s_b[part], g_b[part], mode=mode, n_parts=n_parts,
-            progress=lambda fraction: report("integrate", (done + fraction * len(length)) / total))
+            tf, length, s_f[part], g_f[part], s_b[part], g_b[part], mode=mode,
+            n_parts=n_parts[part] if per_segment else n_parts, progress=lambda fraction: report("integrate", (done + fraction * len(length)) / total))
         stats.seconds["integrate"] += time.perf_counter() - clock
         clock = time.perf_counter()
         rgb, alpha = shade_segments(tf, rgb, tau, grad_mid, d)

@@ -176,7 +176,8 @@ class GLRenderer:
     # ------------------------------------------------------------------ frame
     def render(self, tf: TransferFunction, camera: Camera | View, *, mode: str = "analytic", n_parts: int = 10,
                model=None, preview: bool = False, stats: FrameStats | None = None, method: str = "pt",
-               brick=None) -> np.ndarray:
+               brick=None,
+               approx_error: float | None = None) -> np.ndarray:
         """Render one frame; same arguments and result as :func:`bivar.core.render.render_cpu`.
 
         `camera` may also be a `bivar.plan.View` (a region of an image is
@@ -184,7 +185,8 @@ class GLRenderer:
         `preview` lets the planner keep the last order for a slightly turned view.
         `method`: "pt" (projected tetrahedra), "rays" (the ray caster, OpenGL 4.3) or "auto"
         (the planner's cost model, `bivar.plan.rays.choose_method`); ``stats.method`` and
-        ``stats.method_reason`` say which ran and why.
+        ``stats.method_reason`` say which ran and why. `approx_error` (approx mode): each segment
+        takes the parts that keep every pixel within it (`bivar.core.integrate.approx_parts`).
         `brick` (a `bivar.core.bricks.Brick`, ray path only): the segments whose midpoint its box holds.
         """
         stats = stats if stats is not None else FrameStats()
@@ -203,12 +205,13 @@ class GLRenderer:
                 raise GLRenderError("the ray path needs OpenGL 4.3 (compute shaders), which this context lacks; "
                                     "use --method pt")
             try:
-                return self._render_rays(tf, view, mode, n_parts, model, stats, brick)
+                return self._render_rays(tf, view, mode, n_parts, model, stats, brick, approx_error=approx_error)
             except RayPathRefused as refusal:
                 if method != "auto":
                     raise
                 stats.method, stats.method_reason = "pt", f"{stats.method_reason}; then refused by the ray path: {refusal}"
-        plan = self.planner.plan(tf, view, mode=mode, n_parts=n_parts, model=model, preview=preview, stats=stats)
+        plan = self.planner.plan(tf, view, mode=mode, n_parts=n_parts, model=model, preview=preview, stats=stats,
+                                 approx_error=approx_error)
         _, _, width, height = plan.rect
         fbo = self._framebuffer(width, height)
         if not plan.empty:
@@ -259,8 +262,9 @@ class GLRenderer:
                                 "float32 (a driver or shader fault); use --backend cpu and report this")
         return image
 
-    def _render_rays(self, tf, view, mode, n_parts, model, stats, brick=None):
-        plan = self.planner.plan_rays(tf, view, mode=mode, n_parts=n_parts, model=model, stats=stats, brick=brick)
+    def _render_rays(self, tf, view, mode, n_parts, model, stats, brick=None, approx_error=None):
+        plan = self.planner.plan_rays(tf, view, mode=mode, n_parts=n_parts, model=model, stats=stats, brick=brick,
+                                      approx_error=approx_error)
         ubo = fb_table = None
         if not plan.empty:
             ubo = self._upload_uniforms(plan.uniforms)
@@ -288,7 +292,8 @@ _RENDERERS: dict = {}
 
 
 def render_gl(mesh, tf: TransferFunction, camera: Camera, *, mode: str = "analytic", n_parts: int = 10,
-              stats: FrameStats | None = None, order: str = "mpvo", method: str = "pt") -> np.ndarray:
+              stats: FrameStats | None = None, order: str = "mpvo", method: str = "pt",
+              approx_error: float | None = None) -> np.ndarray:
     """Render with the GL pass; a renderer per mesh is kept for the next call.
 
     Parameters
@@ -299,6 +304,8 @@ def render_gl(mesh, tf: TransferFunction, camera: Camera, *, mode: str = "analyt
     mode : {"analytic", "approx", "1d"}
     n_parts : int
         Parts per segment in ``approx`` mode (1..1024).
+    approx_error : float, optional
+        ``approx`` mode: the error bound each segment picks its parts for, instead of `n_parts`.
     stats : FrameStats, optional
         Filled with cell counts and the time split (cull, sort, pack, upload, draw, readback).
     order : {"mpvo", "centroid"}
@@ -324,4 +331,4 @@ def render_gl(mesh, tf: TransferFunction, camera: Camera, *, mode: str = "analyt
                 old.release()
             _RENDERERS.clear()
         entry = _RENDERERS[key] = GLRenderer(mesh, order=order)
-    return entry.render(tf, camera, mode=mode, n_parts=n_parts, stats=stats, method=method)
+    return entry.render(tf, camera, mode=mode, n_parts=n_parts, stats=stats, method=method, approx_error=approx_error)

@@ -63,6 +63,10 @@ BLOCK = (
     ("wramp", "vec4", "N_WIDGETS", "COLOR_RAMP"),
     ("cramp_s", "float", "N_CRAMP", "COLOR_RAMP"),
     ("cramp_rgb", "vec4", "N_CRAMP", "COLOR_RAMP"),
+    # Approx mode with an error bound: eps, w_sigma, w_q (bivar.core.integrate.approx_budget); per
+    # widget its colour's largest component, slope and curvature in s (approx_widget_rows).
+    ("approx", "vec4", 1, "APPROX_ERROR"),
+    ("wapprox", "vec4", "N_WIDGETS", "APPROX_ERROR"),
     ("knot_s", "float", "N_KNOTS", "N_KNOTS"),   # std140: a float array's stride is a vec4 row
     ("knot_rgba", "vec4", "N_KNOTS", "N_KNOTS"),
     # The ray caster: x: view depth scale of the entry layers' depth test; y: how far (cell frame) a
@@ -88,12 +92,14 @@ NAMES = {
     "u_wcolor": "bv.wcolor", "u_wregion": "bv.wregion", "u_wparam": "bv.wparam",
     "u_wramp": "bv.wramp", "u_cramp_s": "bv.cramp_s", "u_cramp_rgb": "bv.cramp_rgb",
     "u_knot_s": "bv.knot_s", "u_knot_rgba": "bv.knot_rgba",
+    "u_approx": "bv.approx", "u_wapprox": "bv.wapprox",
     "u_ray_lmax": "bv.rays.x", "u_entry_slack": "bv.rays.y", "u_reentry_slack": "bv.rays.z",
     "u_exit_tie": "bv.rays.w", "u_brick_lo": "bv.brick_lo.xyz", "u_brick_hi": "bv.brick_hi.xyz",
 }
 
 #: Samplers: (name, binding, present when).
-SAMPLERS = (("cell_table", 0, None), ("fb_table", 1, "NEEDS_FB_TABLE"), ("scene_depth", 2, "SCENE_DEPTH_CLIP"))
+SAMPLERS = (("cell_table", 0, None), ("fb_table", 1, "NEEDS_FB_TABLE"), ("scene_depth", 2, "SCENE_DEPTH_CLIP"),
+            ("clip_depths", 3, "THRESHOLD_DEPTH"))
 SAMPLER_BINDING = {name: binding for name, binding, _ in SAMPLERS}
 
 #: Flat varyings from the vertex to the fragment stage: (name, GLSL type, present when).

@@ -30,7 +30,7 @@ import numpy as np
 
 from ..core import tables
 from ..core.errors import BivarError
-from ..core.integrate import MODES
+from ..core.integrate import APPROX_MAX_PARTS, MODES, approx_budget, approx_cells_capped, approx_widget_rows
 from ..core.limits import check_ranges
 from ..core.transfer import TransferFunction, TransferFunctionError, boxes_visible, widget_hits
 from ..core.visibility import ORDERS, OrderInfo, visibility_order
@@ -72,6 +72,9 @@ class FrameStats:
     method_reason: str = ""     # why that one ("asked for", or auto's cost model)
     ray_layers: int = 0         # rays: entry layers peeled
     cells_visited: int = 0      # rays: cell visits of all rays together
+    #: approx mode with an error bound: drawn cells where a segment may need more parts than the
+    #: shader's MAX_PARTS (`bivar.core.integrate.approx_cells_capped`): their pixels may exceed the bound
+    approx_capped_cells: int = 0
     seconds: dict = field(default_factory=dict)
 
     @property
@@ -232,7 +235,7 @@ def _power_of_two(n: int, floor: int) -> int:
 
 
 def program_defines(tf: TransferFunction, mode: str, view, *, max_pieces: int = MIN_PIECES,
-                    n_parts: int = 10) -> dict:
+                    n_parts: int = 10, approx_error: float | None = None) -> dict:
     """The ``#define``\\ s of the pass for a transfer function, mode and view ({} if nothing can show)."""
     defines = {"MODE_" + {"analytic": "ANALYTIC", "approx": "APPROX", "1d": "1D"}[mode]: True,
                "CELLS_PER_ROW": interface.CELLS_PER_ROW, "CELL_TEXELS": interface.CELL_TEXELS}
@@ -258,6 +261,8 @@ def program_defines(tf: TransferFunction, mode: str, view, *, max_pieces: int = 
                 needs_table = True
         else:
             defines["MAX_PARTS"] = _power_of_two(n_parts, 64)
+            if approx_error is not None:   # each segment its own parts (integrate.glsl, approx_parts)
+                defines.update(APPROX_ERROR=True, MAX_PARTS=APPROX_MAX_PARTS)
         if len(tf.widgets) <= MAX_MASK_WIDGETS:
             defines["WIDGET_MASK"] = True
         knots = sum(len(w.color_ramp.s) for w in tf.widgets if w.color_ramp is not None)
@@ -357,6 +362,7 @@ class FramePlanner:
         self._ray_mask_key = None    # the mask the ray backend holds now
         self._eye_key = self._eye_cell = None
         self._bounds = None
+        self._approx_key = self._approx_capped = None
 
     @property
     def rays(self) -> RayTables:
@@ -494,7 +500,8 @@ class FramePlanner:
         stats.seconds["pack"] = time.perf_counter() - clock
         return table
 
-    def _uniforms(self, tf, view: View, mode, n_parts, defines, A, t, to_local, rays=None, brick=None) -> np.ndarray:
+    def _uniforms(self, tf, view: View, mode, n_parts, defines, A, t, to_local, rays=None, brick=None,
+                  approx_error=None) -> np.ndarray:
         forward, right, up = view.basis()
         eye_cell = to_local @ (np.asarray(view.position, float) - t) - self.cells.origin
         sx, sy = view.proj
@@ -544,6 +551,11 @@ class FramePlanner:
             values["wparam"] = [widget_parameters(w) for w in tf.widgets]
         if "COLOR_RAMP" in defines:
             values.update(color_ramp_values(tf))
+        if "APPROX_ERROR" in defines:
+            # Every ray through the mesh is a chord of its bounding box, scaled by the transform.
+            values["approx"] = (*approx_budget(tf, approx_error, self.cells.diagonal * float(np.linalg.norm(A, 2))),
+                                0.0)
+            values["wapprox"] = approx_widget_rows(tf)
         if rays is not None:
             values["rays"] = rays
         if "BRICK_BOX" in defines:
@@ -557,7 +569,7 @@ class FramePlanner:
         return interface.pack_uniforms(values, defines)
 
     # ------------------------------------------------------------------ the plan
-    def _prepare(self, tf, view, mode, n_parts, model, stats):
+    def _prepare(self, tf, view, mode, n_parts, model, stats, approx_error=None):
         """What both paths check and derive first: (A, t, A^-1, culling key, defines ({}: nothing to draw))."""
         if mode not in MODES:
             raise ValueError(f"unknown mode {mode!r}; expected one of {', '.join(MODES)}")
@@ -565,6 +577,8 @@ class FramePlanner:
             raise TransferFunctionError("mode 1d needs a 'transfer1d' in the transfer function")
         if mode == "approx" and not 1 <= int(n_parts) <= 1024:
             raise PlanError(f"approx mode takes 1 to 1024 parts per segment, got {n_parts}")
+        if mode == "approx" and approx_error is not None:
+            approx_budget(tf, approx_error, 1.0)   # the bound's range, checked before any work
         stats.cells_total = self.mesh.n_tets
         A, t, to_local = _affine(model)
         # Input that would overflow float32 in the shaders is refused here, by name, for both backends.
@@ -575,17 +589,28 @@ class FramePlanner:
             raise PlanError(f"the bands are too dense for the GPU pass: a segment may have up to {self._pieces:,} "
                             f"pieces, over the {MAX_PIECES_LIMIT:,} one fragment integrates; widen the band "
                             "period or use --backend cpu")
-        defines = program_defines(tf, mode, view, max_pieces=self._pieces, n_parts=int(n_parts))
+        defines = program_defines(tf, mode, view, max_pieces=self._pieces, n_parts=int(n_parts),
+                                  approx_error=approx_error if mode == "approx" else None)
         stats.cells_drawn = int(self._keep.sum()) if defines else 0
+        if "APPROX_ERROR" in defines:
+            key = (cull_key, float(approx_error), float(np.linalg.norm(A, 2)))
+            if key != self._approx_key:
+                capped = approx_cells_capped(tf, self.cells.boxes, widget_hits(self.cells.boxes, tf), approx_error,
+                                             self.cells.diagonal * key[2])
+                self._approx_key, self._approx_capped = key, int((capped & self._keep).sum())
+            stats.approx_capped_cells = self._approx_capped
         return A, t, to_local, cull_key, defines if stats.cells_drawn else {}
 
     def plan(self, tf: TransferFunction, view: View, *, mode: str = "analytic", n_parts: int = 10,
-             model=None, preview: bool = False, stats: FrameStats | None = None) -> FramePlan:
+             model=None, preview: bool = False, stats: FrameStats | None = None,
+             approx_error: float | None = None) -> FramePlan:
         """Plan one frame of `tf` seen by `view`, the mesh placed by `model` (4x4, default identity).
 
         With `preview`, the last visibility order is kept while the view has
         turned less than `PREVIEW_TURN` degrees (``stats.order_stale``): a
-        quick approximate picture, never a final one.
+        quick approximate picture, never a final one. With `approx_error` (approx mode) each
+        segment takes the parts that keep every pixel within it of the exact image
+        (`bivar.core.integrate.approx_parts`, in the shader) instead of `n_parts`.
 
         Raises
         ------
@@ -596,7 +621,7 @@ class FramePlanner:
             singular transform, more pieces per segment than a fragment may take).
         """
         stats = stats if stats is not None else FrameStats()
-        A, t, to_local, cull_key, defines = self._prepare(tf, view, mode, n_parts, model, stats)
+        A, t, to_local, cull_key, defines = self._prepare(tf, view, mode, n_parts, model, stats, approx_error)
         if not defines or not stats.cells_drawn:
             return FramePlan({}, 0, None, np.zeros((0, 4), np.float32), view.rect, stats)
         order_key = self._sort(view, to_local, t, stats, preview)
@@ -606,7 +631,7 @@ class FramePlanner:
         texture = self._texture((order_key, cull_key, "WIDGET_MASK" in defines,
                                  None if region is None else (view.rect, self._bbox_key)), tf, mode, defines,
                                 region, stats)
-        uniforms = self._uniforms(tf, view, mode, int(n_parts), defines, A, t, to_local)
+        uniforms = self._uniforms(tf, view, mode, int(n_parts), defines, A, t, to_local, approx_error=approx_error)
         stats.instances = self._n_instances
         return FramePlan(defines, self._n_instances, texture, uniforms, view.rect, stats)
 
@@ -628,7 +653,7 @@ class FramePlanner:
                              rays_available)
 
     def plan_rays(self, tf: TransferFunction, view: View, *, mode: str = "analytic", n_parts: int = 10,
-                  model=None, stats: FrameStats | None = None, brick=None) -> RayPlan:
+                  model=None, stats: FrameStats | None = None, brick=None, approx_error: float | None = None) -> RayPlan:
         """Plan one frame of the ray caster; the same checks and errors as `plan`. No sort, no per-view pack.
 
         ``brick`` (a `bivar.core.bricks.Brick`, its box in the mesh's frame): sort-last rendering of
@@ -636,7 +661,7 @@ class FramePlanner:
         (``BRICK_BOX``), as the CPU reference's bricks do.
         """
         stats = stats if stats is not None else FrameStats()
-        A, t, to_local, cull_key, defines = self._prepare(tf, view, mode, n_parts, model, stats)
+        A, t, to_local, cull_key, defines = self._prepare(tf, view, mode, n_parts, model, stats, approx_error)
         tables = self.rays
         if not defines:
             return RayPlan({}, tables, None, np.zeros((0, 4), np.float32), -1, view.rect, stats)
@@ -666,5 +691,6 @@ class FramePlanner:
             + 0.5 * self.cells.diagonal * scale
         rays = (1.01 * reach, 4e-6 * self.cells.diagonal, 1e-5 * self.cells.diagonal * scale,
                 1e-7 * self.cells.diagonal * scale)
-        uniforms = self._uniforms(tf, view, mode, int(n_parts), defines, A, t, to_local, rays=rays, brick=brick)
+        uniforms = self._uniforms(tf, view, mode, int(n_parts), defines, A, t, to_local, rays=rays, brick=brick,
+                                  approx_error=approx_error)
         return RayPlan(defines, tables, mask, uniforms, eye_cell, view.rect, stats)

@@ -6,7 +6,9 @@
 //                  per piece: one lit widget (weighted emission) -> c (1 - e^-tau);
 //                  only linear profiles (box, triangle, trapezoid/tent, ramp) -> F/B ramp weights (table);
 //                  otherwise composite Gauss-Legendre on the closed-form tau(t).
-//   MODE_APPROX    u_n_parts equal parts, sigma and q linear in each (F/B table).
+//   MODE_APPROX    u_n_parts equal parts, sigma and q linear in each (F/B table); with
+//                  APPROX_ERROR each segment takes its own count from an a-priori bound
+//                  (approx_parts, the rule of bivar.core.integrate.approx_parts).
 //   MODE_1D        the 1D transfer function, pieces split at its knots.
 // EMISSION_PAPER selects q = c [a > 0] (default: q = c a).
 // COLOR_RAMP: colours piecewise linear in s (pieces also end at their knots); a piece that one
@@ -18,7 +20,9 @@
 // when the transfer function can produce such pieces. On a SIMD rasterizer
 // (llvmpipe) a branch that no fragment takes still costs its masked
 // execution, so leaving it out is what makes simple transfer functions fast.
-// Expects: uniform float u_unit; MODE_APPROX: uniform int u_n_parts;
+// Expects: uniform float u_unit; MODE_APPROX: uniform int u_n_parts; APPROX_ERROR: uniform vec4
+// u_approx (eps, w_sigma, w_q: bivar.core.integrate.approx_budget), u_wapprox[N_WIDGETS] (c_max,
+// colour slope, colour curvature: approx_widget_rows);
 // MODE_1D: N_KNOTS, uniform float u_knot_s[N_KNOTS], uniform vec4 u_knot_rgba[N_KNOTS].
 // Analytic / approx: bool widget_on(int i), false for widgets whose support
 // box misses the current cell's (s, g) box (the per-cell culling mask), so
@@ -291,9 +295,101 @@ void sample_tf(float s, float g, out float sigma, out vec3 q)
     }
 }
 
+#ifdef APPROX_ERROR
+// How many of phase + offset + k period lie in (lo, hi].
+float band_crossings(vec4 p, float lo, float hi, float offset)
+{
+    return floor((hi - p.y - offset) / p.x) - floor((lo - p.y - offset) / p.x);
+}
+
+// The parts that keep this segment within its share of the pixel's error bound: per widget the
+// total variation K of the opacity's slope along t (curvature, kinks) and its jumps J bound the
+// linear interpolant's L1 error by K / 8n^2 + J / 2n; the emission adds its colour ramp's terms.
+// Summed with the weights of u_approx, n = ceil(max(sqrt(K / 4 eps), J / eps)), at most MAX_PARTS.
+// The same rule, term for term, as bivar.core.integrate.approx_parts (which derives it).
+int approx_parts(float sf, float gf, float sb, float gb)
+{
+    float ds = sb - sf, dg = gb - gf, ads = abs(ds);
+    float curve = 0.0, jumps = 0.0;
+    for (int i = 0; i < N_WIDGETS; ++i) {
+        float op = u_wcolor[i].a;
+        if (!widget_on(i) || !(op > 0.0)) continue;
+        vec2 lohi = region_interval(i, sf, ds, gf, dg);
+        if (!(lohi.y > lohi.x)) continue;
+        vec4 r = u_wregion[i], p = u_wparam[i];
+        int type = WTYPE[i];
+        float span = lohi.y - lohi.x;
+        float s0 = sf + ds * lohi.x, s1 = sf + ds * lohi.y;
+        float s_lo = min(s0, s1), s_hi = max(s0, s1);
+        bool enter = lohi.x > 0.0, leave = lohi.y < 1.0;
+        // the opacity just inside the box where the segment crosses its edge
+        float jump = 0.0;
+        if (enter) jump += widget_opacity(i, clamp(s0, r.x, r.y), clamp(gf + dg * lohi.x, r.z, r.w));
+        if (leave) jump += widget_opacity(i, clamp(s1, r.x, r.y), clamp(gf + dg * lohi.y, r.z, r.w));
+        float crossings = float(enter) + float(leave);
+        float kinks = 0.0, slope = 0.0, vary = 0.0, edges = 0.0;
+        if (type == W_GAUSSIAN) {
+            float zs0 = (sf - p.x) / p.z, zs1 = ds / p.z, zg0 = (gf - p.y) / p.w, zg1 = dg / p.w;
+            float quad = 0.5 * (zs1 * zs1 + zg1 * zg1), lin = zs0 * zs1 + zg0 * zg1;
+            float least = 0.5 * (zs0 * zs0 + zg0 * zg0) - (quad > 0.0 ? lin * lin / (4.0 * quad) : 0.0);
+            float peak = op * exp(-max(least, 0.0)), root = sqrt(2.0 * quad);
+            kinks = peak * min(4.0 * 0.6065306597 * root, 2.0 * quad * span);
+            slope = peak * root * 0.6065306597;
+            vary = 2.0 * peak;
+        } else if (type == W_TRIANGLE || type == W_SINE) {
+            float peaks = band_crossings(p, s_lo, s_hi, 0.0);
+            bool narrow = p.z < 0.5 * p.x;
+            float others = narrow ? band_crossings(p, s_lo, s_hi, -p.z) + band_crossings(p, s_lo, s_hi, p.z)
+                                  : band_crossings(p, s_lo, s_hi, 0.5 * p.x);
+            if (narrow) edges = others;
+            if (type == W_TRIANGLE) {
+                slope = op * ads / p.z;
+                kinks = slope * (2.0 * peaks + (narrow ? others : 2.0 * others));
+            } else {
+                slope = op * BV_PI * ads / (2.0 * p.z);
+                kinks = op * BV_PI * BV_PI * ds * ds / (2.0 * p.z * p.z) * span;
+                if (p.z > 0.5 * p.x) kinks += others * op * BV_PI * ads * sin(BV_PI * p.x / (2.0 * p.z)) / p.z;
+            }
+            vary = op * (peaks + others + 1.0);
+        } else if (type == W_TRAPEZOID) {
+            float w0 = p.x - r.x, w1 = r.y - p.y;
+            if (w0 > 0.0) {
+                kinks += (float(s_lo <= r.x && r.x <= s_hi) + float(s_lo <= p.x && p.x <= s_hi)) * (op * ads / w0);
+            }
+            if (w1 > 0.0) {
+                kinks += (float(s_lo <= p.y && p.y <= s_hi) + float(s_lo <= r.y && r.y <= s_hi)) * (op * ads / w1);
+            }
+            float narrowest = w0 > 0.0 ? (w1 > 0.0 ? min(w0, w1) : w0) : w1;
+            slope = narrowest > 0.0 ? op * ads / narrowest : 0.0;
+            vary = 2.0 * op;
+        } else if (type == W_RAMP) {
+            slope = abs(p.z * (p.x > 0.5 ? dg : ds));
+            vary = slope * span;
+        }
+        kinks += crossings * slope;
+        vec4 c = u_wapprox[i];   // c_max, colour slope, colour curvature (per unit s)
+#ifdef EMISSION_PAPER
+        float support = crossings + edges;
+        float q_kinks = ads * (c.z + c.y * support), q_jumps = c.x * support;
+#else
+        float q_kinks = c.x * kinks + op * c.z * ads + c.y * ads * (2.0 * vary + jump);
+        float q_jumps = c.x * jump;
+#endif
+        curve += u_approx.y * kinks + u_approx.z * q_kinks;
+        jumps += u_approx.y * jump + u_approx.z * q_jumps;
+    }
+    float need = ceil(max(sqrt(curve / (4.0 * u_approx.x)), jumps / u_approx.x));
+    return need < float(MAX_PARTS) ? max(int(need), 1) : MAX_PARTS;
+}
+#endif
+
 void integrate_segment(float D, float sf, float gf, float sb, float gb, out float tau_total, out vec3 rgb)
 {
+#ifdef APPROX_ERROR
+    int n = approx_parts(sf, gf, sb, gb);
+#else
     int n = clamp(u_n_parts, 1, MAX_PARTS);
+#endif
     float part = D / float(n) / u_unit;
 #if !defined(EMISSION_PAPER) && defined(WIDGET_MASK)
     // One widget lights the cell: q = c sigma, and for sigma linear on a part
