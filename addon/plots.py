@@ -318,3 +318,40 @@ def difference_picture(difference, path, *, title: str, vmax: float) -> Path:
     with open_output(path) as handle:
         handle.write(compact_png(_png_bytes(fig)))
     return path
+
+
+def frame_time_figure(series, path, *, title: str, note: str | None = None) -> Path:
+    """ms per frame against the cell count, log-log, one line per renderer.
+
+    ``series``: ``{label: [(cells, ms), ...]}`` (benchmarks/bench_gl.py: bivar's
+    projected tetrahedra and ray casting per mode, VTK's projected tetrahedra).
+    A label ending in "VTK ..." is drawn dashed, rays solid, projected tetrahedra dotted.
+    """
+    from .extras import require
+
+    require("matplotlib", "the benchmark plot")
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(6.4, 4.4), dpi=100)
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot()
+    for label, points in series.items():
+        points = sorted(points)
+        if not points:
+            continue
+        style = "--" if label.startswith("VTK") else ("-" if "rays" in label else ":")
+        marker = "s" if label.startswith("VTK") else ("o" if "rays" in label else "D")
+        ax.loglog([c for c, _ in points], [ms for _, ms in points], style, marker=marker, label=label)
+    ax.set_xlabel("tetrahedra")
+    ax.set_ylabel("ms per frame (median, camera turning)")
+    ax.set_title(title, fontsize=10)
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    if note:
+        fig.text(0.01, 0.01, note, fontsize=7, ha="left", va="bottom")
+    fig.tight_layout(rect=(0, 0.04 if note else 0, 1, 1))
+    path = Path(path)
+    with open_output(path) as handle:
+        handle.write(compact_png(_png_bytes(fig), colors=64))
+    return path

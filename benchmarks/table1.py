@@ -1,7 +1,8 @@
 """The paper's Table 1, our way: frame times of 1d, 2D analytic and 2D approx (N = 10) at 512x512.
 
     .venv/bin/python benchmarks/table1.py [--sizes bluntfin cylinder_size x38_size deltawing_size]
-                                          [--frames 2] [--no-vtk] [--out out/table1] [--md docs/table1.md]
+                                          [--frames 2] [--method pt|rays|auto] [--no-vtk]
+                                          [--out out/table1] [--md docs/table1.md]
 
 Rows: every row of the paper's table, in its order. The Blunt Fin (224,874
 tets) is the paper's own data set, with the gallery's Gaussian transfer
@@ -18,7 +19,9 @@ each mode's first frame against the exact CPU reference (``analytic`` for the
 ``reference``. VTK's ``vtkProjectedTetrahedraMapper`` renders the same turning
 frames with the 1D transfer function in another process (bench_gl's
 ``VTKPeer``). The paper's FPS (GeForce 8800 GTS) are printed beside ours
-(this machine: Mesa llvmpipe on 2 shared CPU cores). Writes ``--md``.
+(this machine: Mesa llvmpipe on 2 shared CPU cores). ``--method`` picks
+the GL path (``pt``, the paper's projected tetrahedra; ``rays``; ``auto``,
+the planner's choice, which the table names per row). Writes ``--md``.
 """
 from __future__ import annotations
 
@@ -114,7 +117,7 @@ def references(out: Path, case: str, mesh, tf, camera):
     raise SystemExit(f"{case}: no CPU reference fits this machine")
 
 
-def measure(case: str, frames: int, out: Path) -> dict:
+def measure(case: str, frames: int, out: Path, method: str = "pt") -> dict:
     """One size, in this process: import, preparation, frames and errors of every mode."""
     from bivar.core.render import image_error
     from bivar.gl import GLRenderer, GLStats
@@ -131,17 +134,19 @@ def measure(case: str, frames: int, out: Path) -> dict:
     renderer = GLRenderer(mesh)
     rows = []
     for label, mode, n_parts in MODES:
-        first = renderer.render(tf, error_camera, mode=mode, n_parts=n_parts)
+        first = renderer.render(tf, error_camera, mode=mode, n_parts=n_parts, method=method)
         stats = []
         for view in cameras[1:]:
             frame = GLStats()
-            renderer.render(tf, view, mode=mode, n_parts=n_parts, stats=frame)
+            renderer.render(tf, view, mode=mode, n_parts=n_parts, stats=frame, method=method)
             stats.append(frame)
         error = image_error(first, refs["1d" if mode == "1d" else "analytic"])
         ms = 1e3 * statistics.median(f.frame for f in stats)
+        ran = "/".join(sorted({f.method for f in stats}))
         rows.append({"mode": label, "ms": ms, "rmse": error["rmse"], "max_abs": error["max_abs"],
-                     "cells_drawn": stats[-1].cells_drawn})
-        print(f"  {label:15s} {ms:8.0f} ms  RMSE {error['rmse']:.1e}  max {error['max_abs']:.1e}", flush=True)
+                     "cells_drawn": stats[-1].cells_drawn, "method": method, "ran": ran})
+        print(f"  {label:15s} {method} ({ran}) {ms:8.0f} ms  RMSE {error['rmse']:.1e}  max {error['max_abs']:.1e}",
+              flush=True)
     result = {"case": case, "paper": paper_name(case), "n_tets": mesh.n_tets, "import_s": import_s,
               "load_average": [load_before, os.getloadavg()[0]],
               "error_size": [error_camera.width, error_camera.height],
@@ -173,15 +178,22 @@ def vtk_measure(case: str, frames: int, out: Path) -> dict:
             "max_abs": error["max_abs"]}
 
 
-def child(flag: str, case: str, frames: int, out: Path) -> dict | None:
+def child(flag: str, case: str, frames: int, out: Path, method: str = "pt") -> dict | None:
     """Run one measurement in a fresh process; None (and the reason printed) if it failed."""
     path = out / f"{case}{'_vtk' if flag == '--vtk' else ''}.json"
     path.unlink(missing_ok=True)
-    proc = subprocess.run([sys.executable, __file__, flag, case, "--frames", str(frames), "--out", str(out)])
+    proc = subprocess.run([sys.executable, __file__, flag, case, "--frames", str(frames), "--out", str(out),
+                           "--method", method])
     if proc.returncode != 0 or not path.exists():
         print(f"{case}: {flag} exited with {proc.returncode}", flush=True)
         return None
     return json.loads(path.read_text())
+
+
+def _path(row: dict) -> str:
+    """The GL path of a row: the method asked for, and with auto what it ran (rows of old runs: pt)."""
+    method = row.get("method", "pt")
+    return f"auto: {row['ran']}" if method == "auto" else method
 
 
 def _fps(ms: float) -> str:
@@ -207,7 +219,9 @@ def markdown(results: dict, failed: dict, out: Path) -> str:
              "so FPS are not comparable in absolute terms; the ratios between modes are. Each frame time "
              f"is the median of {', '.join(sorted({str(r['frames']) for r in results.values()})) or '-'} "
              "frames after an untimed one, the camera turning 1 degree per frame (a new visibility order "
-             "each time, as VTK sorts every frame). " + _load_note(results),
+             "each time, as VTK sorts every frame). The last column names the GL path: `pt` (the paper's "
+             "projected tetrahedra), `rays` (ray casting through the cells) or `auto` with what the planner "
+             "ran (`--method`). " + _load_note(results),
              "",
              "Generated by `benchmarks/table1.py`. Only the Blunt Fin is the paper's data set (with the "
              "transfer function and camera of the gallery's two-Gaussian entry, `bluntfin_gaussian`). "
@@ -218,8 +232,8 @@ def markdown(results: dict, failed: dict, out: Path) -> str:
              "ramp) and one 2D Gaussian on the front. They match the paper's meshes in size only.",
              "",
              "| data | tets in the paper | tets here | mode | paper FPS | FPS here | ms/frame | / VTK | RMSE "
-             "| max abs | cells drawn |",
-             "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+             "| max abs | cells drawn | GL path |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     for case in CASES:
         if case not in results and case not in failed:
             continue
@@ -228,7 +242,7 @@ def markdown(results: dict, failed: dict, out: Path) -> str:
         label = name if case == "bluntfin" else f"stand-in ({name} size)"
         if case in failed:
             lines.append(f"| {label} | {paper[0]:,} | - | - | {paper[1]} / {paper[2]} / {paper[3]} | "
-                         f"not measured: {failed[case]} | | | | | |")
+                         f"not measured: {failed[case]} | | | | | | |")
             continue
         r = results[case]
         vtk = r.get("vtk")
@@ -238,13 +252,14 @@ def markdown(results: dict, failed: dict, out: Path) -> str:
             lines.append(f"| {label if k == 0 else ''} | {paper[0]:,} | {r['n_tets']:,} | {row['mode']} | "
                          f"{paper[1 + k]} | "
                          f"{_fps(row['ms'])} | {row['ms']:.0f} | {ratio} | {row['rmse']:.1e}{mark} | "
-                         f"{row['max_abs']:.1e}{mark} | {row['cells_drawn']:,} |")
+                         f"{row['max_abs']:.1e}{mark} | {row['cells_drawn']:,} | {_path(row)} |")
         if vtk:
             lines.append(f"| | | | VTK PT 1d | - | {_fps(vtk['ms'])} | {vtk['ms']:.0f} (first {vtk['first_ms']:.0f}) "
-                         f"| 1.00 | {vtk['rmse']:.1e}{mark} | {vtk['max_abs']:.1e}{mark} | {r['n_tets']:,} |")
+                         f"| 1.00 | {vtk['rmse']:.1e}{mark} | {vtk['max_abs']:.1e}{mark} | {r['n_tets']:,} | "
+                         "VTK PT |")
         else:
             lines.append(f"| | | | VTK PT 1d | - | not measured: {r.get('vtk_failed', 'skipped (--no-vtk)')} "
-                         "| | | | | |")
+                         "| | | | | | |")
     small = [paper_name(c) for c, r in results.items() if tuple(r["error_size"]) != SIZE]
     if small:
         lines += ["", f"\\* Errors at {SIZE[0] // 2}x{SIZE[1] // 2} (the same camera and mode, the GL frame "
@@ -298,6 +313,8 @@ def main(argv=None) -> int:
     parser.add_argument("--sizes", nargs="*", default=list(CASES), choices=CASES,
                         help="sizes to measure (none, with --reuse: only rebuild the table)")
     parser.add_argument("--frames", type=int, default=2, help="timed turning frames per mode (after one untimed)")
+    parser.add_argument("--method", default="pt", choices=["pt", "rays", "auto"],
+                        help="the GL path: projected tetrahedra (the paper's), ray casting, or the planner's choice")
     parser.add_argument("--no-vtk", action="store_true")
     parser.add_argument("--out", default=str(ROOT / "out" / "table1"))
     parser.add_argument("--md", default=str(ROOT / "docs" / "table1.md"))
@@ -310,7 +327,8 @@ def main(argv=None) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     if args.measure:
-        (out / f"{args.measure}.json").write_text(json.dumps(measure(args.measure, args.frames, out), indent=1))
+        (out / f"{args.measure}.json").write_text(json.dumps(measure(args.measure, args.frames, out, args.method),
+                                                             indent=1))
         return 0
     if args.vtk:
         (out / f"{args.vtk}_vtk.json").write_text(json.dumps(vtk_measure(args.vtk, args.frames, out), indent=1))
@@ -322,7 +340,7 @@ def main(argv=None) -> int:
                 results[case] = json.loads((out / f"{case}_table1.json").read_text())
             continue
         clock = time.perf_counter()
-        result = child("--measure", case, args.frames, out)
+        result = child("--measure", case, args.frames, out, args.method)
         if result is None:
             failed[case] = "the run failed (see the benchmark's output)"
             continue

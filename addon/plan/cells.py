@@ -227,14 +227,13 @@ def _cell_pass(mesh, points_t, origin, records, drawable, boxes, sorted_tets=Non
     tets = np.asarray(mesh.tets, np.int64)
     degenerate = np.asarray(mesh.degenerate, bool)
     fields_t = _fields_t(mesh)
-    points32 = points_t.T.astype(np.float32)                                 # (n, 3), rows for the gather
     for start in range(0, len(tets), BLOCK):
         cut = slice(start, min(start + BLOCK, len(tets)))
-        _cell_block(points_t, points32, fields_t, tets[cut].T, degenerate[cut], origin, records[cut], drawable[cut],
+        _cell_block(points_t, fields_t, tets[cut].T, degenerate[cut], origin, records[cut], drawable[cut],
                     boxes[:, cut], *(None if out is None else out[cut] for out in (sorted_tets, perm, centroids)))
 
 
-def _cell_block(points_t, points32, fields_t, t, degenerate, origin, records, drawable, boxes, sorted_tets, perm, centroids):
+def _cell_block(points_t, fields_t, t, degenerate, origin, records, drawable, boxes, sorted_tets, perm, centroids):
     """The records, boxes and drawable flags of a block of cells (t: (4, c) point indices)."""
     c = t.shape[1]
     q = points_t[:, t]                                                      # (3, 4, c)
@@ -263,7 +262,7 @@ def _cell_block(points_t, points32, fields_t, t, degenerate, origin, records, dr
     grad = np.einsum("fkc,kdc->fdc", v - v0[:, None], basis)                # (5, 3, c)
     grad[:, :, ~ok] = 0.0
     rec = records.reshape(c, 12, 4)
-    records[:, :12] = points32[t.T].reshape(c, 12)                           # P0..P3, local order
+    records[:, :12].reshape(c, 4, 3)[...] = q.transpose(2, 1, 0)             # P0..P3, local order
     local = np.empty_like(planes)
     np.put_along_axis(local, order[:, None], planes, axis=0)                # face f opposite local vertex f
     # Cast, then transpose: numpy's casting copy is slow into strided rows.
