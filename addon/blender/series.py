@@ -149,7 +149,7 @@ def show_step(obj, step: int) -> None:
     mesh, cells = series_of(me).prepared(step, settings.ranges)
     old = storage.load(me)
     storage.store(me, mesh, source=settings.source, keep=True)
-    volumes.offer_cells(mesh, cells)
+    volumes.offer_cells(obj, mesh, cells)
     if old is None or not same_geometry(old, mesh):
         me.clear_geometry()
         storage.fill_proxy(me, mesh)
@@ -219,10 +219,8 @@ def sync_object(obj, frame: float, *, wait: bool | None = None) -> bool:
         _report_error(obj, step, exc)
         return False
     _errors.pop(obj.data.name_full, None)
-    if background:
-        ahead = step + (1 if settings.speed > 0 else -1)
-        if 0 <= ahead < series.n_steps:
-            series.prefetch(ahead, settings.ranges, prepared=True)
+    if background and step + 1 < series.n_steps:   # playing forward finds the next step ready
+        series.prefetch(step + 1, settings.ranges, prepared=True)
     return True
 
 

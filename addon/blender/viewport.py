@@ -123,8 +123,9 @@ class ProgressiveView:
     def _key(self, view, found, tfs):
         import zlib
         depth = zlib.crc32(view.scene_depth.tobytes()) if view.scene_depth is not None else None
-        objects = tuple((v.name, v.matrix.tobytes(), id(tf), v.original.bivar.mode, v.original.bivar.segments)
-                        for v, tf in zip(found, tfs))
+        # The stored data's revision: a time series' new step (or any new tetrahedra) is drawn anew.
+        objects = tuple((v.name, v.matrix.tobytes(), id(tf), v.original.bivar.mode, v.original.bivar.segments,
+                         v.original.data.bivar_tets.revision) for v, tf in zip(found, tfs))
         return (view.key(), view.proj, view.width, view.height, depth, objects)
 
     def _render(self, view, found, tfs, preview=False):

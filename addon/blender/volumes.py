@@ -24,7 +24,7 @@ STATS: dict = {}
 
 _PASSES: dict = {}   # (object name, order) -> (mesh, GPUPass)
 _MAX_PASSES = 6
-_OFFERED: dict = {}  # id(mesh) -> (mesh, CellTable prepared elsewhere for it)
+_OFFERED: dict = {}  # object name -> (mesh, its CellTable prepared elsewhere): one per object, the step shown
 
 
 def matrix4(m) -> np.ndarray:
@@ -115,17 +115,16 @@ def get_pass(obj, mesh, order: str = "mpvo"):
     _PASSES.pop(key, None)
     while len(_PASSES) >= _MAX_PASSES:
         _PASSES.pop(next(iter(_PASSES)))
-    offered = _OFFERED.get(id(mesh))
+    offered = _OFFERED.get(obj.name_full)
     drawer = gpu_pass.GPUPass(mesh, order=order, cells=offered[1] if offered and offered[0] is mesh else None)
     _PASSES[key] = (mesh, drawer)
     return drawer
 
 
-def offer_cells(mesh, cells) -> None:
-    """`mesh`'s cell table, prepared already (a time series' step, on a worker thread): its passes take it."""
-    while len(_OFFERED) >= _MAX_PASSES:
-        _OFFERED.pop(next(iter(_OFFERED)))
-    _OFFERED[id(mesh)] = (mesh, cells)
+def offer_cells(obj, mesh, cells) -> None:
+    """The cell table of `mesh`, the mesh `obj` shows now, prepared already (a time series' step, on a worker
+    thread): the object's next passes take it instead of preparing their own."""
+    _OFFERED[obj.name_full] = (mesh, cells)
 
 
 def clear_passes():

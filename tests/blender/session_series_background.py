@@ -4,6 +4,7 @@ argv: a copy of session 1's folder (series.blend with its camera, engine and tra
 step files), out. Background loading is switched on as in Blender's interface (background mode has it off).
 Each step's read is slowed to `SLOW` seconds, so that a frame change that waited for it would show.
 """
+import gc
 import os
 import sys
 import time
@@ -13,11 +14,14 @@ import numpy as np
 sys.path.insert(0, os.path.dirname(__file__))
 from common import bpy, enable, read_exr, render_exr, report, sub  # noqa: E402
 
+import gpu  # noqa: E402
+
 SLOW = 0.5
 folder, out = sys.argv[-2:]
 result = {"enable_s": enable()}
 bpy.ops.wm.open_mainfile(filepath=os.path.join(folder, "series.blend"))
 storage, series_module, volumes = sub("blender.storage"), sub("blender.series"), sub("blender.volumes")
+viewport, gpu_pass = sub("blender.viewport"), sub("blender.gpu_pass")
 obj = next(o for o in bpy.data.objects if o.type == "MESH" and o.data.bivar_series.is_series)
 settings = obj.data.bivar_series
 scene = bpy.context.scene
@@ -56,11 +60,41 @@ result["polled"] = series_module.poll_loads(scene)
 result["after_poll"] = [settings.step, stored_step(), series_module.loading_text()]
 mesh = storage.load_object(obj)
 result["pass_took_the_cells"] = volumes.get_pass(obj, mesh).planner.cells is series.prepared(1)[1]
+# The viewport's drawing (the draw handler's ProgressiveView, on an offscreen): a new step is drawn anew.
+W, H = 32, 24
+dg = bpy.context.evaluated_depsgraph_get()
+V = scene.camera.matrix_world.normalized().inverted()
+P = scene.camera.evaluated_get(dg).calc_matrix_camera(dg, x=W, y=H)
+offscreen = gpu.types.GPUOffScreen(W, H, format="RGBA32F")
+
+
+def viewport_image(view):
+    with offscreen.bind():
+        fb = gpu.state.active_framebuffer_get()
+        fb.clear(color=(0.0, 0.0, 0.0, 0.0), depth=1.0)
+        state = view.redraw(bpy.context.evaluated_depsgraph_get(), V, P, W, H, depth=False)["state"]
+        return state, gpu_pass.read_pixels(fb, W, H)
+
+
+shown_view = viewport.ProgressiveView(budget=10.0)
+shown_view.PREVIEW_PIXELS = W * H   # no preview: the full image at once
+step1 = viewport_image(shown_view)[1]
 # Step 2 was loaded ahead after step 1 was shown: frame 3 shows it at once.
 series.wait()
 result["ahead_prepared"] = series.is_prepared(2)
 result["ahead_change_s"] = frame_set(3)
 result["ahead_shown"] = [settings.step, stored_step()]
+state, step2 = viewport_image(shown_view)
+fresh = viewport.ProgressiveView(budget=10.0)
+fresh.PREVIEW_PIXELS = W * H
+result["viewport"] = {"state": state, "differs_from_step_1": float(np.abs(step2 - step1).max()),
+                      "off_a_fresh_view": float(np.abs(step2 - viewport_image(fresh)[1]).max())}
+# Their GPU objects freed here, with the context current: Blender 4.5 aborts when the garbage collector frees
+# them during the animation render below ("Couldn't find current GLX or EGL context").
+shown_view.texture = fresh.texture = None
+offscreen.free()
+del shown_view, fresh, offscreen
+gc.collect()
 # A load that ends after the frame has moved on shows nothing stale: step 0 starts loading for frame 1,
 # the frame goes back to 3 (step 2, shown) before the load ends.
 frame_set(1)

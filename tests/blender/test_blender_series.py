@@ -115,6 +115,10 @@ def test_steps_load_in_the_background_and_renders_wait_for_theirs(series_session
     assert bg["after_poll"] == [1, 1, []]
     assert bg["pass_took_the_cells"]          # the worker's cell table, not a second preparation
     assert bg["ahead_prepared"] and bg["ahead_shown"] == [2, 2]
+    # The viewport draws the new step anew (not its last image), as a fresh view draws it.
+    viewport = bg["viewport"]
+    assert viewport["state"] == "complete" and viewport["differs_from_step_1"] > 1e-3
+    assert viewport["off_a_fresh_view"] == 0.0
     assert bg["moved_on"] == [2, 2]           # a load that ended after the frame moved on shows nothing stale
     step, loading = bg["before_render"]
     assert step == 2 and "loading step 0" in loading[0]
