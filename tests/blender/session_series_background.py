@@ -93,7 +93,7 @@ result["viewport"] = {"state": state, "differs_from_step_1": float(np.abs(step2 
 # them during the animation render below ("Couldn't find current GLX or EGL context").
 shown_view.texture = fresh.texture = None
 offscreen.free()
-del shown_view, fresh, offscreen
+del shown_view, fresh   # the offscreen is freed: its object may outlive the context
 gc.collect()
 # A load that ends after the frame has moved on shows nothing stale: step 0 starts loading for frame 1,
 # the frame goes back to 3 (step 2, shown) before the load ends.
