@@ -1,6 +1,7 @@
 """How long the viewport blocks Blender: the draw handler's code (ProgressiveView) headless.
 
     .venv/bin/python benchmarks/bench_viewport.py [--sample bluntfin] [--size 1280x720] [--budget 0.1]
+        [--method auto|pt|rays]
 
 Runs bpy in module mode with the repository's add-on, imports the sample and
 its transfer function, and drives `bivar.blender.viewport.ProgressiveView` on
@@ -13,12 +14,15 @@ each redraw (scene depth read, preview or tiles, blit):
   one more with nothing changed (the cached image).
 
 Prints, per phase, the longest and median redraw (the time Blender is
-blocked), and the time from the last change to the complete exact image.
+blocked), the first preview's time and the longest block of all phases, the
+path that drew the last frame, the load average before and after, and the
+time from the last change to the complete exact image.
 """
 from __future__ import annotations
 
 import argparse
 import math
+import os
 import statistics
 import sys
 import time
@@ -32,9 +36,13 @@ def main(argv=None) -> int:
     parser.add_argument("--size", default="1280x720")
     parser.add_argument("--budget", type=float, default=0.1, help="refinement seconds per redraw")
     parser.add_argument("--tile-pixels", type=int, help="pixels per refinement tile (default: the add-on's)")
+    parser.add_argument("--method", choices=("auto", "pt", "rays"), default="auto",
+                        help="the volume's drawing method (its Method setting)")
     args = parser.parse_args(argv)
     width, height = map(int, args.size.lower().split("x"))
+    load_before = os.getloadavg()
     obj, cam, target = sample_scene(args.sample)
+    obj.bivar.method = args.method
     import bpy
     import gpu
     import mathutils
@@ -101,6 +109,13 @@ def main(argv=None) -> int:
         print(f"| {name} | {len(ms)} | {max(ms):.0f} | {statistics.median(ms):.0f} | {split} | {', '.join(states)} |")
     print(f"time from the last change to the complete exact image: {to_full:.2f} s "
           f"({len(refine)} refinement redraws)")
+    longest = max((r["ms"], name) for name, results in phases.items() for r in results)
+    print(f"first preview: {phases['first draw'][0]['ms']:.0f} ms; longest block: {longest[0]:.0f} ms ({longest[1]})")
+    from bivar.blender import volumes
+    record = volumes.STATS.get(obj.name_full, {})
+    print(f"method {args.method}: drawn by {record.get('method', '?')} ({record.get('method_reason', '')})")
+    print("load average before / after: " + " / ".join(", ".join(f"{v:.2f}" for v in load)
+                                                      for load in (load_before, os.getloadavg())))
     return 0
 
 

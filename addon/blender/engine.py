@@ -318,7 +318,7 @@ def render_depsgraph(depsgraph, width: int, height: int, *, rect=None, engine=No
             stats = FrameStats()
             tile = drawer.render(tf, view.tile(x0, ty, w, th), mode=volume.original.bivar.mode,
                                  n_parts=volume.original.bivar.segments, model=volume.matrix, stats=stats,
-                                 depth_output=depth)
+                                 depth_output=depth, method=volume.original.bivar.method)
             top = y0 + h - (ty + th)   # rows from the top of the rect
             if depth:
                 tile, weighted[top:top + th] = tile
@@ -331,7 +331,8 @@ def render_depsgraph(depsgraph, width: int, height: int, *, rect=None, engine=No
             if engine is not None:
                 engine.update_progress((k + (ty - y0) / h) / len(found))
         volumes.record(volume.original, cells_drawn=drawn, cells_culled=stats.cells_total - drawn,
-                       frame_ms=1e3 * (time.perf_counter() - clock), where="render")
+                       frame_ms=1e3 * (time.perf_counter() - clock), where="render", method=stats.method,
+                       method_reason=stats.method_reason)
         images.append(image)
         depths.append(weighted)
     if any(holdout):

@@ -100,7 +100,7 @@ class GPUPass:
         self._shaders = {}
         self._cell_tex = None
         self._batch = None
-        self.rays = GPURayCaster(self)
+        self.rays = GPURayCaster(self.planner)
 
     def shader(self, defines):
         key = tuple(sorted((k, str(v)) for k, v in defines.items()))
@@ -162,13 +162,11 @@ class GPUPass:
         stats = stats if stats is not None else FrameStats()
         if not decided and self.choose(tf, view, method=method, mode=mode, model=model, stats=stats,
                                        depth_output=depth_output) == "rays":
-            target = gpu.state.active_framebuffer_get()
             frame = self._ray_frame(tf, view, mode, n_parts, model, stats, method)
             if frame is not False:
-                if frame is not None:
-                    with target.bind():
-                        gpu.state.viewport_set(0, 0, *view.rect[2:])
-                        composite_texture(frame[0])
+                if frame is not None:   # the ray path's own framebuffers are unbound again: the caller's is bound
+                    gpu.state.viewport_set(0, 0, *view.rect[2:])
+                    composite_texture(frame[0])
                 return stats
         plan = self.planner.plan(tf, view, mode=mode, n_parts=n_parts, model=model, preview=preview, stats=stats)
         if plan.empty:

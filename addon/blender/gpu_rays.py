@@ -173,10 +173,15 @@ def _read_uint(texture, count: int) -> np.ndarray:
 # ---------------------------------------------------------------------------
 
 class GPURayCaster:
-    """The ray path for one `GPUPass` (its planner, its mesh's tables)."""
+    """The ray path for one `GPUPass`: its planner (`FramePlanner`), its mesh's tables.
 
-    def __init__(self, gpu_pass):
-        self.gpu_pass = gpu_pass
+    It holds the planner, not the pass: no reference cycle, so dropping the pass frees the GPU
+    objects at once, while the GPU context lives (a cycle left them to the garbage collector at
+    interpreter exit, after Blender freed the GPU module: SIGSEGV).
+    """
+
+    def __init__(self, planner):
+        self.planner = planner
         self._programs = {}
         self._copy = None
         self._tables = None     # {"tables", "geo", "fld", "mask", "batch"}
@@ -232,7 +237,7 @@ class GPURayCaster:
                             "geo": self._cell_texture(tables.geo, interface.RAY_GEO_TEXELS, "RGBA32F"),
                             "fld": self._cell_texture(tables.fields, interface.RAY_FIELD_TEXELS, "RGBA32F"),
                             "mask": None, "batch": gpu.types.GPUBatch(type="TRIS", buf=vbo) if tables.n_faces else None}
-            self.gpu_pass.planner._ray_mask_key = None   # a new mask texture: the next plan sends the mask
+            self.planner._ray_mask_key = None   # a new mask texture: the next plan sends the mask
 
     def _size_targets(self, width: int, height: int):
         limit = gpu.capabilities.max_texture_size_get()
@@ -247,11 +252,9 @@ class GPURayCaster:
                 depth = gpu.types.GPUTexture((width, height), format="DEPTH_COMPONENT32F")
             except (ValueError, TypeError):   # an older Blender without the 32-bit float depth format
                 depth = gpu.types.GPUTexture((width, height), format="DEPTH_COMPONENT24")
-            fbos = [gpu.types.GPUFrameBuffer(depth_slot=depth, color_slots=(z[k], face[k])) for k in range(2)]
             image = gpu.types.GPUTexture((width, height), format="RGBA32F")
             self._targets = {"size": (width, height), "layers": self._layers, "z": z, "face": face,
-                             "depth": depth, "fbo": fbos, "image": image,
-                             "image_fb": gpu.types.GPUFrameBuffer(color_slots=(image,)),
+                             "depth": depth, "image": image,
                              "entries": gpu.types.GPUTexture((width, height), layers=self._layers, format="RG32F"),
                              "hit": gpu.types.GPUTexture((1, 1), format="R32UI"),
                              "report": gpu.types.GPUTexture((3, 1), format="R32UI")}
@@ -265,8 +268,12 @@ class GPURayCaster:
         if batch is None:
             return 0
         gx, gy = _groups(width, height)
+        # Frame buffers are made per frame: unlike textures, GL does not share them between contexts, and
+        # renders (the engine's GPU context) and the viewport (the window's) draw in different ones.
+        fbos = [gpu.types.GPUFrameBuffer(depth_slot=targets["depth"], color_slots=(targets["z"][k], targets["face"][k]))
+                for k in range(2)]
         for k in range(MAX_LAYERS + 1):
-            fbo = targets["fbo"][k % 2]
+            fbo = fbos[k % 2]
             # z beyond every entry (a pixel without one this layer stays without one), face -1.
             targets["z"][k % 2].clear(format="FLOAT", value=(3.0e38,))
             targets["face"][k % 2].clear(format="INT", value=(-1,))
@@ -365,4 +372,4 @@ class GPURayCaster:
             raise RayPathRefused(f"the ray path cannot draw this view: {overlapping} rays enter the mesh again "
                                  "while inside it (overlapping cells, which a walk through face neighbours does not "
                                  "see); use method pt")
-        return targets["image"], targets["image_fb"]
+        return targets["image"], gpu.types.GPUFrameBuffer(color_slots=(targets["image"],))

@@ -46,6 +46,7 @@ class OBJECT_PT_bivar_volume(bpy.types.Panel):
         sub = col.row()
         sub.active = settings.mode == "approx"
         sub.prop(settings, "segments")
+        col.prop(settings, "method")
         if settings.tree is not None:
             box = layout.box()
             box.label(text="Transfer function settings")
@@ -75,6 +76,8 @@ class OBJECT_PT_bivar_stats(bpy.types.Panel):
             col.label(text=f"cells drawn {live.get('cells_drawn', 0):,}, "
                            f"culled {live.get('cells_culled', 0):,}")
             col.label(text=f"last frame {live.get('frame_ms', 0.0):.1f} ms")
+            if live.get("method"):
+                col.label(text=f"drawn by {live['method']}: {live.get('method_reason', '')}")
             if live.get("refining"):
                 col.label(text=f"refining: {live['refining']} tiles to go", icon="SORTTIME")
         else:

@@ -1,7 +1,8 @@
 """Properties the add-on adds to Blender's data: per object, per mesh.
 
 - ``Object.bivar`` (`BivarObjectSettings`): the transfer-function tree the
-  object uses (several objects may share one) and the render mode.
+  object uses (several objects may share one), the render mode and the
+  drawing method (projected tetrahedra, ray casting, or auto).
 - ``Mesh.bivar_tets`` (`BivarTetData`): the tetrahedral data saved in the
   .blend (see `storage`). The arrays are ID properties inside this group,
   so they are saved and reloaded with the file, and, being under a
@@ -17,6 +18,11 @@ from .. import TREE_IDNAME, is_bivar_tree, object_settings_changed  # noqa: F401
 MODES = (("analytic", "Analytic", "Exact pre-integration of every widget (post-classification)"),
          ("approx", "Approximate", "N linear parts per segment (pre-classification, the paper's approximation)"),
          ("1d", "1D", "The 1D transfer function node, standard pre-integration"))
+#: The drawing path (`bivar.plan.rays.METHODS`): both exact; auto picks per frame by the planner's cost model.
+METHODS = (("auto", "Auto", "Per frame, the faster path by the planner's cost model (rays where visible cells "
+                            "outnumber covered pixels)"),
+           ("pt", "Projected Tetrahedra", "Every visible cell sorted and rasterized (the paper's pass)"),
+           ("rays", "Ray Casting", "Each pixel's ray walked through the cells (compute shaders)"))
 
 
 class BivarObjectSettings(bpy.types.PropertyGroup):
@@ -28,6 +34,9 @@ class BivarObjectSettings(bpy.types.PropertyGroup):
                           update=object_settings_changed,
                           description="bivar Transfer Function node tree (objects may share one)")
     mode: EnumProperty(name="Mode", items=MODES, default="analytic", update=object_settings_changed)
+    method: EnumProperty(name="Method", items=METHODS, default="auto", update=object_settings_changed,
+                         description="How the volume is drawn (renders and viewport); the Statistics panel says "
+                                     "which path drew the last frame and why")
     segments: IntProperty(name="Segments", default=10, min=1, soft_max=64, max=1024,
                           update=object_settings_changed,
                           description="Linear parts per ray segment in Approximate mode")

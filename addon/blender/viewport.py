@@ -77,13 +77,14 @@ def draw_view(depsgraph, view_matrix, window_matrix, width: int, height: int, *,
         try:
             tf = handlers.transfer_function(original.bivar.tree)
             volume.drawer().draw(tf, view, mode=original.bivar.mode, n_parts=original.bivar.segments,
-                                 model=volume.matrix, stats=stats)
+                                 model=volume.matrix, stats=stats, method=original.bivar.method)
         except Exception as error:  # a broken tree must not break the viewport's drawing
             _report(original, error)
             continue
         entry = {"cells_drawn": stats.cells_drawn, "cells_culled": stats.cells_culled,
                  "frame_ms": 1e3 * (time.perf_counter() - clock), "resorted": stats.resorted,
-                 "reuploaded": stats.reuploaded, "where": "viewport"}
+                 "reuploaded": stats.reuploaded, "where": "viewport", "method": stats.method,
+                 "method_reason": stats.method_reason}
         volumes.record(original, **entry)
         out[original.name_full] = entry
     return out
@@ -125,25 +126,29 @@ class ProgressiveView:
         depth = zlib.crc32(view.scene_depth.tobytes()) if view.scene_depth is not None else None
         # The stored data's revision: a time series' new step (or any new tetrahedra) is drawn anew.
         objects = tuple((v.name, v.matrix.tobytes(), id(tf), v.original.bivar.mode, v.original.bivar.segments,
-                         v.original.data.bivar_tets.revision) for v, tf in zip(found, tfs))
+                         v.original.bivar.method, v.original.data.bivar_tets.revision) for v, tf in zip(found, tfs))
         return (view.key(), view.proj, view.width, view.height, depth, objects)
 
     def _render(self, view, found, tfs, preview=False):
         """Composite of every volume for `view` (its region), back to front."""
         import numpy as np
 
+        from ..plan import FrameStats
         _, _, w, h = view.rect
         images = [np.zeros((h, w, 4), np.float32)]
         for volume, tf in zip(found, tfs):
             if tf is None:
                 continue
             original = volume.original
+            stats = FrameStats()
             try:
                 images.append(volume.drawer().render(tf, view, mode=original.bivar.mode,
                                                      n_parts=original.bivar.segments, model=volume.matrix,
-                                                     preview=preview))
+                                                     preview=preview, stats=stats, method=original.bivar.method))
             except Exception as error:
                 _report(original, error)
+                continue
+            volumes.update_record(original, method=stats.method, method_reason=stats.method_reason)
         return volumes.composite(images)
 
     def redraw(self, depsgraph, view_matrix, window_matrix, width: int, height: int, *, depth: bool = True,
@@ -220,9 +225,7 @@ class ProgressiveView:
 
     def _show(self, changed: bool):
         import gpu
-        from gpu_extras.batch import batch_for_shader
-
-        from .gpu_pass import _float_buffer
+        from .gpu_pass import _float_buffer, composite_texture
         if self.image is None:
             return
         h, w = self.image.shape[:2]
@@ -230,32 +233,7 @@ class ProgressiveView:
         if changed or self.texture is None:
             # Rows from the bottom, as the framebuffer has them.
             self.texture = gpu.types.GPUTexture((w, h), format="RGBA32F", data=_float_buffer(self.image[::-1]))
-        shader = _blit_shader()
-        batch = batch_for_shader(shader, "TRI_STRIP", {"pos": ((-1, -1), (1, -1), (-1, 1), (1, 1))})
-        shader.bind()
-        shader.uniform_sampler("volume_image", self.texture)
-        gpu.state.blend_set("ALPHA_PREMULT")
-        gpu.state.depth_test_set("NONE")
-        batch.draw(shader)
-        gpu.state.blend_set("NONE")
-
-
-_BLIT = {}
-
-
-def _blit_shader():
-    """A full-screen textured quad (the view's image, premultiplied)."""
-    import gpu
-    shader = _BLIT.get("shader")
-    if shader is None:
-        info = gpu.types.GPUShaderCreateInfo()
-        info.vertex_in(0, "VEC2", "pos")
-        info.sampler(0, "FLOAT_2D", "volume_image")
-        info.fragment_out(0, "VEC4", "color")
-        info.vertex_source("void main() { gl_Position = vec4(pos, 0.0, 1.0); }")
-        info.fragment_source("void main() { color = texelFetch(volume_image, ivec2(gl_FragCoord.xy), 0); }")
-        shader = _BLIT["shader"] = gpu.shader.create_from_info(info)
-    return shader
+        composite_texture(self.texture)
 
 
 _views: dict = {}   # RegionView3D pointer -> ProgressiveView
@@ -319,7 +297,6 @@ def unregister():
         bpy.types.SpaceView3D.draw_handler_remove(_handle, "WINDOW")
         _handle = None
     _views.clear()
-    _BLIT.clear()
     while _on_change in handlers.listeners:
         handlers.listeners.remove(_on_change)
     _errors_shown.clear()

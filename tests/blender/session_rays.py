@@ -1,9 +1,10 @@
 """Ray path session: the installed extension's `GPUPass` draws the test's cases with method rays/auto.
 
-argv: zip, cases folder (cases.json, meshes.npz from test_blender_rays.py), out folder. Each case
-is rendered through `GPUPass.render` (and one through `GPUPass.draw` onto an offscreen); the
-images go to out/images.npz, what each frame recorded (method, why, layers, errors) to
-out/session_rays.json.
+argv: zip, cases folder (cases.json, meshes.npz from test_blender_rays.py), samples folder (the LOX
+sample), out folder. Each case is rendered through `GPUPass.render` (and one through `GPUPass.draw`
+onto an offscreen); the images go to out/images.npz, what each frame recorded (method, why,
+layers, errors) to out/session_rays.json. Then the volume's Method setting: the LOX sample
+imported, rendered (F12) with Method "Ray Casting", saved and reopened.
 """
 import json
 import os
@@ -17,7 +18,7 @@ from common import bpy, install, report, sub  # noqa: E402
 
 import gpu  # noqa: E402
 
-zip_path, cases_dir, out = sys.argv[-3:]
+zip_path, cases_dir, samples, out = sys.argv[-4:]
 result = {"install_s": install(zip_path)}
 scene = bpy.context.scene
 scene.render.engine = "BIVAR"   # the extension's engine (bl_use_gpu_context)
@@ -81,6 +82,31 @@ with offscreen.bind():
     images["draw"] = gpu_pass.read_pixels(fb, width, height)
 offscreen.free()
 result["draw_method"] = stats.method
+
+# The volume's Method setting: default auto; Ray Casting used by F12; saved in the .blend.
+from common import render_exr  # noqa: E402
+from lox_scene import lox_scene  # noqa: E402
+
+engine, volumes, storage = sub("blender.engine"), sub("blender.volumes"), sub("blender.storage")
+convert = sub("blender.nodes.convert")
+W, H = 48, 40
+scene, obj, cam = lox_scene(samples, W, H)
+result["method_default"] = obj.bivar.method
+obj.bivar.method = "rays"
+images["lox_rays"] = render_exr(scene, os.path.join(out, "lox_rays.exr"))
+result["lox_record"] = {k: v for k, v in volumes.STATS.get(obj.name_full, {}).items()
+                        if k in ("method", "method_reason", "where")}
+dg = bpy.context.evaluated_depsgraph_get()
+result["lox_camera"] = engine.camera_view(cam.evaluated_get(dg), dg, W, H).to_camera().to_dict()
+result["lox_tf"] = convert.tree_to_dict(obj.bivar.tree)
+world = volumes.world_mesh(storage.load_object(obj), obj.matrix_world)
+np.savez(os.path.join(out, "lox_world_mesh.npz"),
+         **{k: getattr(world, k) for k in ("points", "tets", "scalar", "gmag", "gradient", "degenerate")})
+name = obj.name
+bpy.ops.wm.save_as_mainfile(filepath=os.path.join(out, "rays.blend"))
+bpy.ops.wm.open_mainfile(filepath=os.path.join(out, "rays.blend"))
+result["method_reloaded"] = bpy.data.objects[name].bivar.method
+
 np.savez(os.path.join(out, "images.npz"), **images)
 result["cases"] = cases
 report(result, os.path.join(out, "session_rays.json"))

@@ -165,6 +165,10 @@ def draw_again():
         return viewport.draw_view(bpy.context.evaluated_depsgraph_get(), V, P, W, H, depth=False)[obj.name_full]
 
 
+# What an edit re-sorts and re-uploads is the PT pass's policy (the ray path neither sorts nor packs
+# cells): checked with Method Projected Tetrahedra, after one PT draw of this view.
+obj.bivar.method = "pt"
+draw_again()
 vp["same_view"] = draw_again()
 gauss.color = (0.9, 0.1, 0.1)
 vp["colour_edit"] = draw_again()
@@ -172,6 +176,7 @@ gauss.sigma = (gauss.sigma[0] * 0.5, gauss.sigma[1])
 vp["range_edit"] = draw_again()
 V = mathutils.Matrix.Rotation(0.1, 4, "Y") @ V
 vp["view_change"] = draw_again()
+obj.bivar.method = "auto"
 
 # The handler's drawing (ProgressiveView): a preview, tiles until complete, then the cached image.
 progressive = viewport.ProgressiveView(budget=0.0)   # one tile per redraw

@@ -28,6 +28,7 @@ import pytest
 from bivar.core.render import image_error, render_cpu
 from bivar.core.transfer import parse_transfer_function
 
+from cpu_reference import load_world_mesh, lox_folders
 from harness import run_session
 from support import SAMPLES, T1D, WIDGETS, beside, grid_mesh, holes_mesh, ray_cameras, vertex_views
 
@@ -124,11 +125,17 @@ def scenes(tmp_path_factory):
 @pytest.fixture(scope="module")
 def rendered(built, blender, scenes, tmp_path_factory):
     folder, references = scenes
-    out, user = tmp_path_factory.mktemp("rays_out"), tmp_path_factory.mktemp("rays_user")
-    run_session("session_rays.py", built, folder, out, user=user, blender=blender, timeout=600)
+    samples, out, user = lox_folders(tmp_path_factory, "rays")
+    run_session("session_rays.py", built, folder, samples, out, user=user, blender=blender, timeout=600)
     info = json.loads((out / "session_rays.json").read_text())
+    info["out"] = str(out)
     with np.load(out / "images.npz") as images:
         return info, {k: images[k] for k in images.files}, references
+
+
+def _session_out(rendered):
+    from pathlib import Path
+    return Path(rendered[0]["out"])
 
 
 def _case(name):
@@ -202,3 +209,22 @@ def test_draw_composites_the_ray_image(rendered):
     first = CASES[0][0]
     assert images[first][..., 3].max() > 0.1
     assert image_error(images["draw"], images[first])["max_abs"] <= 1e-6
+
+
+def test_method_setting_renders_and_is_saved(rendered):
+    """The volume's Method (default Auto): Ray Casting draws F12's image (the LOX sample moved and turned,
+    the engine's camera), exact against the CPU reference; the Statistics record says which path ran
+    and why; the setting survives a save and reopen."""
+    from bivar.core.camera import camera_from_dict
+
+    info, images, _ = rendered
+    assert info["method_default"] == "auto"
+    assert info["lox_record"]["method"] == "rays" and info["lox_record"]["method_reason"] == "asked for"
+    assert info["method_reloaded"] == "rays"
+    out = _session_out(rendered)
+    reference = render_cpu(load_world_mesh(out / "lox_world_mesh.npz"), parse_transfer_function(info["lox_tf"]),
+                           camera_from_dict(info["lox_camera"]))
+    assert reference[..., 3].max() > 0.5
+    error = image_error(images["lox_rays"], reference)
+    print(f"\nLOX F12 with rays (Blender {info['blender_version']}): max {error['max_abs']:.1e}")
+    assert error["max_abs"] <= TOL["analytic"], error
