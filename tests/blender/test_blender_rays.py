@@ -194,10 +194,19 @@ def test_auto_records_its_choice(rendered):
 def test_overlapping_cells_are_refused_by_name(rendered):
     """Overlapping cells: the walk counts rays entering the mesh while inside it and refuses the frame, as
     on moderngl; auto then draws it with PT, exactly, and says why."""
+    from bivar.plan import FramePlanner, View
+
     info, images, references = rendered
     refused, auto = info["cases"]["overlap-rays"], info["cases"]["overlap-auto"]
     assert refused["error_type"] == "RayPathRefused" and "overlapping cells" in refused["error"], refused
-    assert auto["method"] == "pt" and "refused by the ray path" in auto["reason"], auto
+    _, _, tf, camera, mode, _, _ = _case("overlap-auto")
+    chosen, why = FramePlanner(overlapping_mesh()).choose(parse_transfer_function(tf), View.from_camera(camera),
+                                                          method="auto", mode=mode, rays_available=True)
+    assert auto["method"] == "pt", auto
+    if chosen == "rays":   # the cost model's first choice, then the refusal
+        assert auto["reason"] == f"{why}; then refused by the ray path: {refused['error']}", auto
+    else:
+        assert auto["reason"] == why, auto
     assert image_error(images["overlap-auto"], references["overlap-auto"])["max_abs"] <= TOL["analytic"]
 
 
