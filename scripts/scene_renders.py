@@ -30,13 +30,12 @@ def material(bpy, name, rgb):
     return mat
 
 
-def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--size", default="640x360")
-    parser.add_argument("--samples", type=int, default=32)
-    parser.add_argument("--out", default=str(ROOT / "docs"))
-    args = parser.parse_args(argv)
-    width, height = map(int, args.size.lower().split("x"))
+def showcase_scene(width: int, height: int):
+    """The LOX sample with a ground plane, a red box in front of it, a white box inside it and a sun.
+
+    Returns (volume object, camera, target, red box); the scene renders at width x height, the
+    Standard view transform, over a dark World.
+    """
     obj, cam, target = sample_scene("lox")
     import bpy
     import mathutils
@@ -60,13 +59,28 @@ def main(argv=None) -> int:
     bpy.context.active_object.data.materials.append(material(bpy, "ground", (0.35, 0.33, 0.3)))
     bpy.ops.mesh.primitive_cube_add(size=1.0, location=target + 3.2 * to_eye + 1.1 * side - mathutils.Vector((0, 0, 0.6)),
                                     rotation=(0.0, 0.0, 0.5))
-    bpy.context.active_object.data.materials.append(material(bpy, "front", (0.8, 0.12, 0.08)))
+    front = bpy.context.active_object
+    front.data.materials.append(material(bpy, "front", (0.8, 0.12, 0.08)))
     bpy.ops.mesh.primitive_cube_add(size=1.6, location=target - 1.0 * side, rotation=(0.3, 0.4, 0.2))
     bpy.context.active_object.data.materials.append(material(bpy, "inside", (0.85, 0.85, 0.8)))
     bpy.ops.object.light_add(type="SUN", rotation=(0.7, 0.2, 0.9))
     bpy.context.active_object.data.energy = 3.0
     bpy.context.view_layer.objects.active = obj
+    return obj, cam, target, front
 
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--size", default="640x360")
+    parser.add_argument("--samples", type=int, default=32)
+    parser.add_argument("--out", default=str(ROOT / "docs"))
+    args = parser.parse_args(argv)
+    width, height = map(int, args.size.lower().split("x"))
+    obj, cam, target, _ = showcase_scene(width, height)
+    import bpy
+
+    scene = bpy.context.scene
+    render = scene.render
     out = Path(args.out)
     clock = time.perf_counter()
     render.filepath = str(out / "scene_bivar.png")

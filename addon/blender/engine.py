@@ -36,6 +36,7 @@ import time
 
 import bpy
 import numpy as np
+from bpy.props import BoolProperty, FloatProperty, PointerProperty
 
 from ..core.errors import BivarError
 from .. import ENGINE_ID
@@ -107,7 +108,7 @@ def camera_view(cam_obj, depsgraph, width: int, height: int, *, engine=None, vie
 def with_surfaces(view, depsgraph, cam_obj, *, engine=None, view_name: str = ""):
     """`view` with the depth of the scene's opaque surfaces from the camera (`bivar.blender.surfaces`)."""
     from . import surfaces
-    geometry = surfaces.surface_geometry(depsgraph, volumes.is_volume)
+    geometry = surfaces.surface_geometry(depsgraph, volumes.is_volume, flags_layer(depsgraph))
     if geometry is None:
         return view
     V, P = camera_matrices(cam_obj, depsgraph, view.width, view.height, engine=engine, view_name=view_name)
@@ -247,16 +248,98 @@ def _first_rows(name: str, width: int) -> int:
 
 
 #: The passes a render writes when the view layer has them, in writing order (View Layer > Passes:
-#: Z gives Depth, Emission gives Emit and Volume, Object Index gives IndexOB).
-PASSES = ("Depth", "Emit", "Volume", "IndexOB", "Combined")
+#: Z gives Depth, Emission gives Emit and Volume, Object Index gives IndexOB; bivar's own Volume
+#: Depth toggle gives VolumeDepth; a composite's companion also writes HoldoutMask, which
+#: `compositing` multiplies the scene's render by).
+PASSES = ("Depth", "VolumeDepth", "Emit", "Volume", "IndexOB", "HoldoutMask", "Combined")
+#: The Volume Depth pass's search: the first round tries 16 depths spread over the volumes' depth
+#: range, each later round 16 inside the bracket the last one found (17 times narrower), and the
+#: depth is then interpolated inside the last bracket (the log of the transmittance, linear there).
+#: 5 rounds narrow the range 16 x 17^4 = 1.3 million times: a 10 m volume is bracketed to 8 um.
+VOLUME_DEPTH_ROUNDS = 5
+#: Trial depths per round: 4 RGBA32F targets of `gpu_pass.GPUPass.transmittance`.
+VOLUME_DEPTH_TRIALS = 16
 
 
 class RenderCancelled(Exception):
     """Esc during a render (`RenderEngine.test_break`)."""
 
 
+def _depth_range(found, view) -> tuple:
+    """(nearest, farthest) view depth of the volumes' bounding boxes, within the camera's clip range."""
+    lo, hi = np.inf, -np.inf
+    for volume in found:
+        a, b = volume.mesh.points.min(axis=0), volume.mesh.points.max(axis=0)
+        corners = np.array([[x, y, z, 1.0] for x in (a[0], b[0]) for y in (a[1], b[1]) for z in (a[2], b[2])])
+        world = corners @ np.asarray(volume.matrix, float).T
+        depth = (world[:, :3] - view.position) @ np.asarray(view.forward, float)
+        lo, hi = min(lo, float(depth.min())), max(hi, float(depth.max()))
+    if view.view_range is not None:
+        lo, hi = max(lo, view.view_range[0]), min(hi, view.view_range[1])
+    return lo, hi
+
+
+def volume_depth(found, view, threshold: float, *, engine=None, order: str = "mpvo") -> np.ndarray:
+    """The Volume Depth pass of `view`'s region: (h, w) float32, row 0 at the top.
+
+    The first view depth where the opacity accumulated from the eye through
+    every volume of `found` reaches `threshold` (rays ending at the scene's
+    surfaces and the clip range as in the image): the exact transmittance at
+    trial depths (`gpu_pass.GPUPass.transmittance`, every volume multiplied
+    in, whatever their order) searched in `VOLUME_DEPTH_ROUNDS` rounds, then
+    interpolated in the last bracket. `gpu_pass.BACKGROUND_DEPTH` where the
+    threshold is never reached. `bivar.core.render.threshold_depth` is its
+    CPU reference. Esc is checked before each volume of each round.
+    """
+    from .gpu_pass import BACKGROUND_DEPTH
+    x0, y0, w, h = view.rect
+    limit = 1.0 - float(threshold)
+    near, far = _depth_range(found, view)
+    if not found or not far > near:
+        return np.full((h, w), BACKGROUND_DEPTH, np.float32)
+    lo, hi = np.full((h, w), near), np.full((h, w), far)
+    t_lo, t_hi = np.ones((h, w)), np.ones((h, w))
+    live = np.ones((h, w), bool)
+    n = VOLUME_DEPTH_TRIALS
+    for round_ in range(VOLUME_DEPTH_ROUNDS):
+        # The first round's last trial is the far end (does the ray pass the threshold at all?).
+        steps = np.arange(1, n + 1) / (n if round_ == 0 else n + 1)
+        trial = lo[..., None] + (hi - lo)[..., None] * steps
+        trial[~live] = -1e30   # settled pixels: every segment lies behind, nothing to integrate
+        through = np.ones((h, w, n))
+        for volume in found:
+            if engine is not None and engine.test_break():
+                raise RenderCancelled()
+            tf = evaluated_tf(volume.evaluated, volume.original)
+            through *= volume.drawer(order).transmittance(tf, view, trial, mode=volume.original.bivar.mode,
+                                                          n_parts=volume.original.bivar.segments,
+                                                          model=volume.matrix)
+        if round_ == 0:
+            live &= through[..., -1] <= limit
+        # The bracket's new ends: the trials either side of the first one that passes (the old
+        # ends where that is the first trial, or where none does: then it lies past the last).
+        passed = through <= limit
+        none = ~passed.any(axis=-1)
+        j = np.where(none, n, np.argmax(passed, axis=-1))[..., None]
+        before = np.maximum(j - 1, 0)
+        first = (j == 0)[..., 0]
+        at_j = np.minimum(j, n - 1)
+        new_hi = np.where(none, hi, np.take_along_axis(trial, at_j, -1)[..., 0])
+        new_t_hi = np.where(none, t_hi, np.take_along_axis(through, at_j, -1)[..., 0])
+        new_lo = np.where(first, lo, np.take_along_axis(trial, before, -1)[..., 0])
+        new_t_lo = np.where(first, t_lo, np.take_along_axis(through, before, -1)[..., 0])
+        lo, hi = np.where(live, new_lo, lo), np.where(live, new_hi, hi)
+        t_lo, t_hi = np.where(live, new_t_lo, t_lo), np.where(live, new_t_hi, t_hi)
+    # ln T is smooth inside a segment: linear in the last bracket (T itself where T_hi is 0).
+    log_lo, log_hi = np.log(np.maximum(t_lo, 1e-300)), np.log(np.maximum(t_hi, 1e-300))
+    span = np.where(log_lo > log_hi, log_lo - log_hi, 1.0)
+    at = lo + (hi - lo) * np.clip((log_lo - np.log(limit)) / span, 0.0, 1.0)
+    return np.where(live, at, BACKGROUND_DEPTH).astype(np.float32)
+
+
 def render_depsgraph(depsgraph, width: int, height: int, *, rect=None, engine=None, order: str = "mpvo",
-                     surfaces: bool = True, depth: bool = False, view_name: str = "", extra: dict | None = None):
+                     surfaces: bool = True, depth: bool = False, view_name: str = "", extra: dict | None = None,
+                     depth_threshold: float | None = None):
     """The bivar image of the scene camera's view: (h, w, 4) float32 of `rect` (default all), row 0 at the top.
 
     Each volume is drawn in full-width bands sized to take about
@@ -270,7 +353,8 @@ def render_depsgraph(depsgraph, width: int, height: int, *, rect=None, engine=No
     segment (`combined_depth`). `view_name`: a stereo or multiview view
     (`camera_matrices`). `extra`, a dict, receives the other passes
     (`PASSES`): "Volume" (the volumes alone, premultiplied RGBA, no World)
-    and "IndexOB" (the Pass Index of the nearest volume a pixel sees).
+    and "IndexOB" (the Pass Index of the nearest volume a pixel sees), and
+    with a `depth_threshold` "VolumeDepth" (`volume_depth`).
 
     Per view layer (Blender's flags): a volume in a holdout collection (or an
     object set to holdout) cuts its coverage out of everything behind it and
@@ -287,10 +371,12 @@ def render_depsgraph(depsgraph, width: int, height: int, *, rect=None, engine=No
     rect = tuple(rect) if rect is not None else (0, 0, width, height)
     x0, y0, w, h = rect
     view = camera_view(cam_eval, depsgraph, width, height, engine=engine, view_name=view_name)
-    from .compositing import companion_draws
+    from .compositing import companion_draws, source_scene
     # A composite's companion adds nothing when its scene renders the volumes itself (never twice).
     found = volumes.far_to_near(volumes.instances(depsgraph), view) if companion_draws(scene) else []
-    layer = depsgraph.view_layer
+    layer = flags_layer(depsgraph)
+    if layer is not depsgraph.view_layer:   # a companion's layer: its scene's layer of that name decides
+        found = [v for v in found if v.original.name in layer.objects]
     found = [v for v in found if not v.original.indirect_only_get(view_layer=layer)]
     holdout = [bool(getattr(v.original, "is_holdout", False) or v.original.holdout_get(view_layer=layer))
                for v in found]
@@ -351,6 +437,15 @@ def render_depsgraph(depsgraph, width: int, height: int, *, rect=None, engine=No
         for volume, image in zip(found, images):   # far to near: the nearest seen volume wins
             index[image[..., 3] >= DEPTH_ALPHA_MIN] = volume.original.pass_index
         extra["IndexOB"] = index
+        if depth_threshold is not None:
+            extra["VolumeDepth"] = volume_depth(found, view.tile(x0, y0, w, h), depth_threshold, engine=engine,
+                                                order=order)
+    if extra is not None and source_scene(scene) is not None:
+        # A companion's HoldoutMask: what the scene's render is multiplied by (Set Alpha) before the
+        # volumes go over it, so that it keeps 1 - cover, as behind a Cycles holdout:
+        # (1 - cover) / (1 - volume alpha), 1 where the volumes are opaque or nothing is held out.
+        left = 1.0 - out[..., 3]
+        extra["HoldoutMask"] = np.where(left > 1e-6, (1.0 - cover[..., 0]) / np.maximum(left, 1e-6), 1.0)
     if not scene.render.film_transparent:
         out[..., :3] += (1.0 - cover) * world_background(scene.world)
         out[..., 3:4] += 1.0 - cover   # 1, less what holdouts cut out
@@ -358,6 +453,23 @@ def render_depsgraph(depsgraph, width: int, height: int, *, rect=None, engine=No
         weighted = volumes.composite(depths) if depths else np.zeros((h, w, 4), np.float32)
         return out, combined_depth(weighted, view, rect)
     return out
+
+
+def flags_layer(depsgraph):
+    """The view layer whose exclusion, holdout and indirect-only flags a render of `depsgraph` follows.
+
+    The depsgraph's own layer; for a composite's companion scene, the layer
+    of the same name of the scene it composites for (`compositing`), so
+    every layer of the composite shows the volumes as the bivar engine would
+    render that layer (the companion's own layers hold nothing: the scene is
+    its background set, seen through the companion's one set of flags).
+    """
+    layer = depsgraph.view_layer
+    from .compositing import source_scene
+    source = source_scene(depsgraph.scene)
+    if source is not None:
+        return source.view_layers.get(layer.name, layer)
+    return layer
 
 
 def combined_depth(weighted, view, rect):
@@ -443,12 +555,15 @@ class BivarRenderEngine(bpy.types.RenderEngine):
         layer = result.layers[0]
         names = [view.name for view in result.views] or [""]
         depth = layer.passes.find_by_name("Depth", names[0]) is not None
+        threshold = None
+        if layer.passes.find_by_name("VolumeDepth", names[0]) is not None:
+            threshold = flags_layer(depsgraph).bivar.depth_threshold
         for name in names:
             if name:
                 self.active_view_set(name)   # camera_model_matrix and camera_shift_x follow the view
             extra = {}
             image = render_depsgraph(depsgraph, width, height, rect=rect, engine=self, depth=depth,
-                                     view_name=name, extra=extra)
+                                     view_name=name, extra=extra, depth_threshold=threshold)
             if depth:
                 image, extra["Depth"] = image
             extra["Emit"] = extra["Volume"][..., :3]
@@ -478,6 +593,11 @@ class BivarRenderEngine(bpy.types.RenderEngine):
             self.register_pass(scene, renderlayer, "Volume", 4, "RGBA", "COLOR")
         if renderlayer.use_pass_object_index:
             self.register_pass(scene, renderlayer, "IndexOB", 1, "X", "VALUE")
+        if renderlayer.bivar.volume_depth:
+            self.register_pass(scene, renderlayer, "VolumeDepth", 1, "Z", "VALUE")
+        from .compositing import source_scene
+        if source_scene(scene) is not None:
+            self.register_pass(scene, renderlayer, "HoldoutMask", 1, "X", "VALUE")
 
     def _fail(self, message):
         self.report({"ERROR"}, message)
@@ -509,11 +629,68 @@ class RENDER_PT_bivar_film(bpy.types.Panel):
         self.layout.prop(context.scene.render, "film_transparent", text="Transparent")
 
 
-classes = (BivarRenderEngine, RENDER_PT_bivar_film)
+class BivarLayerPasses(bpy.types.PropertyGroup):
+    """bivar's own passes of a view layer (``ViewLayer.bivar``)."""
+
+    # No update= callback here (Blender 4.2 crashes at exit on one defined in a sub-module): the
+    # toggle is an operator, which asks for the layer's passes again (`BIVAR_OT_volume_depth`).
+    volume_depth: BoolProperty(name="Volume Depth", default=False,
+                               description="Write the VolumeDepth pass (use bivar.volume_depth to switch "
+                                           "it, so the compositor sees the new pass)")
+    depth_threshold: FloatProperty(name="Depth Threshold", default=0.5, min=1e-4, max=0.9999, precision=4,
+                                   description="The Volume Depth pass is the first view depth where the "
+                                               "opacity accumulated from the camera reaches this value")
+
+
+class BIVAR_OT_volume_depth(bpy.types.Operator):
+    """Write the VolumeDepth pass (the first depth where the volumes' accumulated opacity reaches the layer's threshold), or stop writing it"""
+
+    bl_idname = "bivar.volume_depth"
+    bl_label = "Volume Depth Pass"
+    bl_options = {"REGISTER", "UNDO"}
+
+    enable: BoolProperty(name="Enable", default=True)
+
+    def execute(self, context):
+        layer = context.view_layer
+        layer.bivar.volume_depth = self.enable
+        layer.update_render_passes()   # the Render Layers node gets (or loses) its socket
+        return {"FINISHED"}
+
+
+class VIEWLAYER_PT_bivar_passes(bpy.types.Panel):
+    bl_label = "bivar Passes"
+    bl_space_type = "PROPERTIES"
+    bl_region_type = "WINDOW"
+    bl_context = "view_layer"
+
+    @classmethod
+    def poll(cls, context):
+        from .compositing import is_set_up
+        return context.scene is not None and (context.engine == ENGINE_ID or is_set_up(context.scene))
+
+    def draw(self, context):
+        layer = context.view_layer
+        col = self.layout.column()
+        col.prop(layer, "use_pass_z", text="Z (Depth)")
+        col.prop(layer, "use_pass_emit", text="Emission (Emit, Volume)")
+        col.prop(layer, "use_pass_object_index", text="Object Index (IndexOB)")
+        on = layer.bivar.volume_depth
+        op = col.operator(BIVAR_OT_volume_depth.bl_idname, text="Volume Depth: " + ("On" if on else "Off"),
+                          icon="CHECKBOX_HLT" if on else "CHECKBOX_DEHLT", depress=on)
+        op.enable = not on
+        sub = col.row()
+        sub.active = on
+        sub.prop(layer.bivar, "depth_threshold")
+
+
+classes = (BivarRenderEngine, RENDER_PT_bivar_film, BivarLayerPasses, BIVAR_OT_volume_depth,
+           VIEWLAYER_PT_bivar_passes)
 _added_compat = []
 
 
 def register():
+    bpy.types.ViewLayer.bivar = PointerProperty(type=BivarLayerPasses)
     for panel in _compat_panels():
         engines = getattr(panel, "COMPAT_ENGINES", None)
         if engines is not None and ENGINE_ID not in engines:
@@ -526,5 +703,6 @@ def unregister():
     for panel in _added_compat:
         panel.COMPAT_ENGINES.discard(ENGINE_ID)
     _added_compat.clear()
+    del bpy.types.ViewLayer.bivar
     volumes.clear_passes()
     surfaces.free()

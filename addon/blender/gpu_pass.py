@@ -149,7 +149,7 @@ class GPUPass:
 
     # ------------------------------------------------------------------ drawing
     def draw(self, tf, view: View, *, mode: str = "analytic", n_parts: int = 10, model=None, preview=False,
-             stats: FrameStats | None = None, depth_output: bool = False, method: str = "pt",
+             stats: FrameStats | None = None, depth_output: bool = False, clip_depths=None, method: str = "pt",
              decided: bool = False) -> FrameStats:
         """Draw into the bound framebuffer (blend, cull and depth state set here, restored after).
 
@@ -157,11 +157,12 @@ class GPUPass:
         `method`: "pt", "rays" or "auto" (`bivar.plan.rays.choose_method`): the ray path's
         image is composited over the framebuffer with premultiplied blending; `decided`: the
         caller (`render`) chose PT already and ``stats`` says why.
-        With `depth_output` it has a second colour target for ``frag_depth``.
+        With `depth_output` it has a second colour target for ``frag_depth``;
+        with `clip_depths` (`transmittance`) four targets of transmittances.
         """
         stats = stats if stats is not None else FrameStats()
         if not decided and self.choose(tf, view, method=method, mode=mode, model=model, stats=stats,
-                                       depth_output=depth_output) == "rays":
+                                       depth_output=depth_output or clip_depths is not None) == "rays":
             frame = self._ray_frame(tf, view, mode, n_parts, model, stats, method)
             if frame is not False:
                 if frame is not None:   # the ray path's own framebuffers are unbound again: the caller's is bound
@@ -171,7 +172,12 @@ class GPUPass:
         plan = self.planner.plan(tf, view, mode=mode, n_parts=n_parts, model=model, preview=preview, stats=stats)
         if plan.empty:
             return stats
-        shader = self.shader(dict(plan.defines, DEPTH_OUTPUT=True) if depth_output else plan.defines)
+        defines = plan.defines
+        if depth_output:
+            defines = dict(defines, DEPTH_OUTPUT=True)
+        if clip_depths is not None:
+            defines = dict(defines, THRESHOLD_DEPTH=True)
+        shader = self.shader(defines)
         clock = time.perf_counter()
         if plan.cell_texture is not None:
             rows, floats = plan.cell_texture.shape
@@ -181,6 +187,11 @@ class GPUPass:
         # creating one after binding the shader left nothing drawn.
         depth_texture = self._depth_texture(view.scene_depth) if "SCENE_DEPTH_CLIP" in plan.defines else None
         fb_table = fb_texture() if plan.needs_fb_table else None
+        clip_texture = None
+        if clip_depths is not None:   # (h, w, 16) -> 4 RGBA texels per pixel, rows from the bottom
+            rows, cols = clip_depths.shape[:2]
+            clip_texture = gpu.types.GPUTexture((4 * cols, rows), format="RGBA32F",
+                                                data=_float_buffer(clip_depths[::-1]))
         ubo = gpu.types.GPUUniformBuf(_float_buffer(plan.uniforms))
         stats.seconds["upload"] = time.perf_counter() - clock
         clock = time.perf_counter()
@@ -191,7 +202,10 @@ class GPUPass:
             shader.uniform_sampler("fb_table", fb_table)
         if depth_texture is not None:
             shader.uniform_sampler("scene_depth", depth_texture)
-        gpu.state.blend_set("ALPHA_PREMULT")
+        if clip_texture is not None:
+            shader.uniform_sampler("clip_depths", clip_texture)
+        # Transmittances multiply (dst x src, order-free); colours blend back to front.
+        gpu.state.blend_set("MULTIPLY" if clip_texture is not None else "ALPHA_PREMULT")
         gpu.state.face_culling_set("FRONT")
         gpu.state.front_facing_set(False)
         gpu.state.depth_mask_set(False)
@@ -259,6 +273,31 @@ class GPUPass:
         finally:
             offscreen.free()
         return image
+
+
+    def transmittance(self, tf, view: View, clip_depths: np.ndarray, *, mode: str = "analytic", n_parts: int = 10,
+                      model=None, stats: FrameStats | None = None) -> np.ndarray:
+        """The transmittance from the eye to 16 view depths per pixel: (h, w, 16) float32, row 0 at the top.
+
+        `clip_depths` (h, w, 16) are view depths of the view's region (row 0 at
+        the top). Each is this mesh's exact prod (1 - alpha_k) over the ray's
+        segments in front of it, the segment it falls in cut there
+        (``THRESHOLD_DEPTH`` in pt_fragment.glsl): the accumulation
+        `bivar.core.render.threshold_depth` searches on the CPU. Used by the
+        renders' Volume Depth pass (`bivar.blender.engine.volume_depth`).
+        """
+        stats = stats if stats is not None else FrameStats()
+        _, _, width, height = view.rect
+        targets = [make_texture(width, height) for _ in range(4)]
+        fb = gpu.types.GPUFrameBuffer(color_slots=targets)
+        with fb.bind():
+            fb.clear(color=(1.0, 1.0, 1.0, 1.0))
+            with gpu.matrix.push_pop(), gpu.matrix.push_pop_projection():
+                self.draw(tf, view, mode=mode, n_parts=n_parts, model=model, stats=stats,
+                          clip_depths=np.ascontiguousarray(clip_depths, np.float32))
+            out = np.concatenate([read_pixels(fb, width, height, slot) for slot in range(4)], axis=-1)
+        gpu.shader.unbind()   # a stale program must not outlive this draw (blender-notes: "stale program")
+        return out
 
 
 def read_pixels(fb, width: int, height: int, slot: int = 0) -> np.ndarray:

@@ -18,7 +18,8 @@ See-through materials (`see_through`: a Principled BSDF with transmission or
 alpha below 1, a Glass, Refraction or Transparent BSDF in the material,
 Eevee's Blended render method) do not end the rays: their
 triangles are left out, so the volume behind a glass pane is drawn, not
-deleted. It is drawn over the pane, neither refracted nor tinted (the engine
+deleted. Objects the view layer does not show to the camera (an excluded
+collection, Indirect Only) do not end the rays either. It is drawn over the pane, neither refracted nor tinted (the engine
 does not shade materials); `see_through_objects` names them so the render
 can say so.
 """
@@ -135,14 +136,35 @@ def _triangles(obj):
             obj.to_mesh_clear()
 
 
-def surface_geometry(depsgraph, is_volume):
-    """World-space (points, triangles) of every surface the camera sees, concatenated; None if none."""
+def seen_in_layer(inst, view_layer) -> bool:
+    """Whether the camera of `view_layer` sees a depsgraph instance's object: in the layer (no
+    excluded collection holds it) and not indirect only there. An instance of a collection or of
+    particles counts as its instancer does (the depsgraph had it from the layer)."""
+    if view_layer is None or inst.is_instance:
+        return True
+    obj = inst.object.original
+    if obj.name not in view_layer.objects:
+        return False
+    return not obj.indirect_only_get(view_layer=view_layer)
+
+
+def surface_geometry(depsgraph, is_volume, view_layer=None):
+    """World-space (points, triangles) of every surface the camera sees, concatenated; None if none.
+
+    `view_layer`: the layer whose exclusion and indirect-only flags count
+    (`seen_in_layer`; a composite companion renders for its scene's layer of
+    the same name), default the depsgraph's own (already applied by Blender,
+    save indirect only).
+    """
     points, tris, base = [], [], 0
+    view_layer = view_layer if view_layer is not None else depsgraph.view_layer
     for inst in depsgraph.object_instances:
         obj = inst.object
         if obj.type not in SURFACE_TYPES or is_volume(obj.original):
             continue
         if not getattr(obj, "visible_camera", True):   # Cycles / Eevee: hidden from camera rays
+            continue
+        if not seen_in_layer(inst, view_layer):
             continue
         found = _triangles(obj)
         if found is None:

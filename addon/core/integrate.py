@@ -141,19 +141,37 @@ def composite_front_to_back(group, n_groups: int, color, transmit):
     group = np.asarray(group)
     out = np.zeros((n_groups, color.shape[1]))
     through = np.ones(n_groups)
+    for items in _depth_ranks(group):
+        owners = group[items]
+        out[owners] += through[owners, None] * color[items]
+        through[owners] *= transmit[items]
+    return out, through
+
+
+def transmittance_in_front(group, n_groups: int, transmit) -> np.ndarray:
+    """``T_k`` of `composite_front_to_back` for every item: the product of the earlier ``transmit``
+    of its group (1 for a group's first item)."""
+    group = np.asarray(group)
+    before = np.ones(len(group))
+    through = np.ones(n_groups)
+    for items in _depth_ranks(group):
+        owners = group[items]
+        before[items] = through[owners]
+        through[owners] *= transmit[items]
+    return before
+
+
+def _depth_ranks(group):
+    """The items of a sorted `group` array one depth rank at a time: every group's first item, then
+    every group's second item, and so on."""
     if len(group) == 0:
-        return out, through
+        return []
     first = np.r_[True, group[1:] != group[:-1]]
     start = np.maximum.accumulate(np.where(first, np.arange(len(group)), 0))
     rank = np.arange(len(group)) - start
     order = np.argsort(rank, kind="stable")
     edges = np.searchsorted(rank[order], np.arange(rank.max() + 2))
-    for r in range(rank.max() + 1):
-        items = order[edges[r]:edges[r + 1]]
-        owners = group[items]
-        out[owners] += through[owners, None] * color[items]
-        through[owners] *= transmit[items]
-    return out, through
+    return [order[edges[r]:edges[r + 1]] for r in range(rank.max() + 1)]
 
 
 # ----------------------------------------------------------------------------

@@ -14,7 +14,7 @@ import numpy as np
 
 from .camera import Camera
 from .errors import NumericRangeError
-from .integrate import MODES, approx_parts, composite_front_to_back, integrate_segments
+from .integrate import MODES, approx_parts, composite_front_to_back, integrate_segments, transmittance_in_front
 from .limits import (SECONDS_PER_SHADED_SEGMENT, check_image_cost, check_ranges, check_sampled_time,
                      check_segment_cost, check_segments_memory, integration_what, segment_advice, segment_costs)
 from .mesh import TetMesh
@@ -211,6 +211,77 @@ def render_cpu(mesh: TetMesh, tf: TransferFunction, camera: Camera, *, mode: str
     image = image.reshape(camera.height, camera.width, 4).astype(np.float32)
     check_finite_image(image, "the CPU reference")
     return image
+
+
+def threshold_depth(mesh: TetMesh, tf: TransferFunction, camera: Camera, threshold: float, *,
+                    mode: str = "analytic", n_parts: int = 10, start=None, end=None,
+                    iterations: int = 60) -> np.ndarray:
+    """The first view depth along each pixel's ray where the composited opacity reaches `threshold`.
+
+    The opacity accumulated from the eye to distance l is ``1 - T(l)``, T the
+    product of ``1 - alpha_k`` over the ray's segments in front of l (the
+    spec's front-to-back composite of the image's alpha), the segment that
+    holds l cut there: its optical depth integrated exactly from its entry to
+    l, its silhouette factor that of the whole segment. The crossing segment
+    is found from the segments' composite, the point inside it by bisection
+    on the cut segment's integral (`iterations` halvings of its length).
+
+    Parameters
+    ----------
+    threshold : float in (0, 1)
+    start, end : (n_rays,) distances along the rays, optional
+        Where the rays begin and end (a camera's clip range, scene surfaces).
+
+    Returns
+    -------
+    (height, width) float64 view depth (distance x the ray's cosine to the
+    view axis), row 0 at the top; inf where the opacity never reaches the
+    threshold.
+    """
+    if not 0.0 < threshold < 1.0:
+        raise ValueError(f"the depth threshold must lie between 0 and 1 (exclusive), got {threshold}")
+    check_image_cost(camera.width, camera.height, "cpu")
+    keep = visible_cells(mesh, tf, mode)
+    visible = replace(mesh, tets=mesh.tets[keep], degenerate=mesh.degenerate[keep])
+    segments = trace_camera(visible, camera)
+    origins, directions = camera.rays()
+    ray, tet, l_in, l_out = segments.ray, segments.tet, segments.l_in, segments.l_out
+    if start is not None:
+        l_in = np.maximum(l_in, np.asarray(start, float)[ray])
+    if end is not None:
+        l_out = np.minimum(l_out, np.asarray(end, float)[ray])
+    live = l_out > l_in
+    ray, tet, l_in, l_out = ray[live], tet[live], l_in[live], l_out[live]
+    o, d = origins[ray], directions[ray]
+    fields = TetInterpolator(visible)
+    s_f, g_f, _ = fields(tet, o + l_in[:, None] * d)
+    s_b, g_b, _ = fields(tet, o + l_out[:, None] * d)
+    _, _, grad = fields(tet, o + (0.5 * (l_in + l_out))[:, None] * d)
+    tau, rgb = integrate_segments(tf, l_out - l_in, s_f, g_f, s_b, g_b, mode=mode, n_parts=n_parts)
+    _, alpha = shade_segments(tf, rgb, tau, grad, d)
+    _, silhouette = shade_segments(tf, rgb, np.full_like(tau, np.inf), grad, d)   # alpha of an opaque segment
+    before = transmittance_in_front(ray, camera.n_rays, 1.0 - alpha)   # T in front of each segment
+    after = before * (1.0 - alpha)
+    limit = 1.0 - threshold
+    crossing = (before > limit) & (after <= limit)
+    depth = np.full(camera.n_rays, np.inf)
+    index = np.flatnonzero(crossing)
+    index = index[np.r_[True, ray[index][1:] != ray[index][:-1]]] if len(index) else index   # first per ray
+    if len(index):
+        k_ray, target = ray[index], 1.0 - limit / before[index]   # the cut segment's alpha at the crossing
+        lo, hi = l_in[index].copy(), l_out[index].copy()
+        entry, kt, ko, kd = l_in[index], tet[index], o[index], d[index]
+        sf, gf, factor = s_f[index], g_f[index], silhouette[index]
+        for _ in range(iterations):
+            mid = 0.5 * (lo + hi)
+            s_m, g_m, _ = fields(kt, ko + mid[:, None] * kd)
+            tau_m, _ = integrate_segments(tf, mid - entry, sf, gf, s_m, g_m, mode=mode,
+                                          n_parts=n_parts)
+            passed = factor * -np.expm1(-tau_m) >= target
+            hi, lo = np.where(passed, mid, hi), np.where(passed, lo, mid)
+        forward = camera.basis()[0]
+        depth[k_ray] = 0.5 * (lo + hi) * (kd @ forward)
+    return depth.reshape(camera.height, camera.width)
 
 
 def check_finite_image(image: np.ndarray, where: str) -> None:

@@ -110,7 +110,10 @@ VARYINGS = (
 )
 #: Fragment outputs: (name, GLSL type, present when). ``frag_depth`` (renders' Depth pass): the
 #: segment's view depth times its alpha, and its alpha, blended like the colour.
-OUTPUTS = (("frag_color", "vec4", None), ("frag_depth", "vec4", "DEPTH_OUTPUT"))
+#: With THRESHOLD_DEPTH (renders' Volume Depth pass) frag_color and frag_t1..3 hold the segment's
+#: transmittance up to 16 trial depths (`bivar.blender.gpu_pass.GPUPass.transmittance`).
+OUTPUTS = (("frag_color", "vec4", None), ("frag_depth", "vec4", "DEPTH_OUTPUT"), ("frag_t1", "vec4", "THRESHOLD_DEPTH"),
+           ("frag_t2", "vec4", "THRESHOLD_DEPTH"), ("frag_t3", "vec4", "THRESHOLD_DEPTH"))
 BLOCK_TYPE, BLOCK_NAME = "BivarParams", "bv"
 GLSL_BLOCK = "BivarBlock"   # the uniform block's name in the plain-GLSL declarations (moderngl)
 

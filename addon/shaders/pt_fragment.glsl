@@ -19,6 +19,8 @@
 // shading.glsl need. SCENE_DEPTH_CLIP (Blender's viewport and renders) also needs
 // sampler2D scene_depth (u_depth_scale texels per pixel), vec4 u_clip_z, u_clip_w, vec2 u_depth_map;
 // VIEW_RANGE (a render camera's clip start and end) vec2 u_view_range.
+// THRESHOLD_DEPTH (the renders' volume-depth search) needs sampler2D clip_depths (4 RGBA texels per
+// pixel: 16 trial view depths) and outputs frag_t1..frag_t3 beside frag_color.
 #include "special.glsl"
 
 #ifdef WIDGET_MASK
@@ -78,6 +80,48 @@ void main()
     vec3 rgb;
     float alpha;
     segment_color(r, v_anchor, v_s, v_g, v_nx, v_ny, v_nz, z_in, z_out, rgb, alpha);
+#ifdef THRESHOLD_DEPTH
+    // The renders' volume-depth search: this segment's transmittance up to each of the pixel's
+    // 16 trial view depths (4 per texel of clip_depths), multiplied into the targets
+    // (blend MULTIPLY, cleared to 1): the product over the segments is the transmittance from the
+    // eye to that depth, whatever the drawing order. A segment cut short keeps the silhouette
+    // factor of the whole segment (as its alpha has it), so the product is the composited alpha
+    // at every segment end and continuous in between.
+    float silhouette = 1.0;
+    vec3 unused = vec3(0.0);
+    {
+        vec3 q_mid = r.Q - v_anchor + (0.5 * (z_in + z_out)) * r.w;
+        vec3 grad_mid = transpose(u_to_local) * vec3(field_at(v_nx, q_mid), field_at(v_ny, q_mid),
+                                                     field_at(v_nz, q_mid));
+        shade_segment(grad_mid, r.dir_w, unused, silhouette);
+    }
+    vec3 q0 = r.Q - v_anchor;
+    float sf_t = field_at(v_s, q0 + z_in * r.w), gf_t = field_at(v_g, q0 + z_in * r.w);
+    vec4 through[4];
+    ivec2 at = ivec2(gl_FragCoord.xy);
+    for (int t = 0; t < 4; ++t) {
+        vec4 trial = texelFetch(clip_depths, ivec2(4 * at.x + t, at.y), 0) - u_ray_depth;
+        for (int c = 0; c < 4; ++c) {
+            float zc = trial[c];
+            float keep = 1.0;
+            if (zc >= z_out) {
+                keep = 1.0 - alpha;
+            } else if (zc > z_in) {
+                float tau_c;
+                vec3 rgb_c;
+                integrate_segment((zc - z_in) * r.per_z, sf_t, gf_t, field_at(v_s, q0 + zc * r.w),
+                                  field_at(v_g, q0 + zc * r.w), tau_c, rgb_c);
+                keep = 1.0 - silhouette * one_minus_exp(tau_c);
+            }
+            through[t][c] = keep;
+        }
+    }
+    frag_color = through[0];
+    frag_t1 = through[1];
+    frag_t2 = through[2];
+    frag_t3 = through[3];
+    return;
+#endif
     frag_color = vec4(rgb, alpha);
 #ifdef DEPTH_OUTPUT
     // The view depth of the segment's middle, weighted by its alpha and blended like the
