@@ -4,7 +4,8 @@ time and memory against bricks, each with its exactness check beside it.
 Usage::
 
     python benchmarks/bench_parallel.py [--grid N] [--frames F] [--size W] [--bricks 1,2,4]
-                                        [--brick-grid N] [--brick-size W] [--skip-frames] [--skip-bricks]
+                                        [--brick-grid N] [--brick-size W] [--brick-backend gl|cpu]
+                                        [--skip-frames] [--skip-bricks]
 
 Frames: a turntable of F frames of the stand-in grid of N^3 hexahedra (6 N^3 tets; ``--grid 47``
 is the ~616k-tet mesh of issue 20) at W x W on the GL backend (llvmpipe here), three ways:
@@ -18,11 +19,15 @@ worker's one-off mesh transfer, GL context and upload. "cores" is the CPU time a
 spent over the wall time. Every frame of the Dask runs is compared with the one-process frame bit
 for bit.
 
-Bricks: one frame of the grid of ``--brick-grid`` (CPU reference, exact) rendered whole and as
-k = 1, 2, 4, ... k-d bricks on a LocalCluster of min(k, 2) workers, with the wall time, the peak
-memory one brick's render allocates (tracemalloc, with its sub-mesh) against the whole render's,
-the bytes direct send moves, and the max abs difference from the one-process image (bound
-`BRICK_TOLERANCE`).
+Bricks: one frame of the grid of ``--brick-grid`` rendered whole in this process (the reference
+image, and its resident peak over the mesh already read), then as k = 1, 2, 4, ... k-d bricks on a
+LocalCluster of k workers (one brick each, ``LP_NUM_THREADS=1``), on the GL ray path (default) or the
+CPU reference (``--brick-backend cpu``). Per k: the wall time (sending the sub-meshes included), the
+slowest brick's time, the slowest brick's frame alone (without building its tables), the largest resident peak of a worker during its brick (VmHWM, GL buffers
+included) and that peak over the idle worker's memory ("working": the sub-mesh, the planner's and
+ray caster's tables, the frame), the cells of the largest brick, what the client sent (points and
+cells of the sub-meshes with their fields), the bytes direct send moves, and the max abs difference from the
+one-process image (bound `BRICK_TOLERANCE`). The load average is printed on every row.
 
 The machine has 2 cores shared with other work: numbers move between runs by 10-20%; compare ratios
 within one run.
@@ -80,7 +85,7 @@ def frames_table(args, mesh, tf, cameras) -> None:
             for k, camera in enumerate(cameras):
                 save_image(folder / f"one_{k + 1}.npy", renderer.render(tf, camera, warn_bands=False).pixels)
         wall = time.perf_counter() - clock
-        rows.append(("1 process, all cores", wall, (cpu_seconds_here() - cpu) / wall, "reference"))
+        rows.append(("1 process, all cores", wall, (cpu_seconds_here() - cpu) / wall, "reference", load()))
         for workers in (1, 2):
             client = open_client(workers=workers, env={"LP_NUM_THREADS": "1"})
             try:
@@ -96,46 +101,97 @@ def frames_table(args, mesh, tf, cameras) -> None:
                        for k in range(1, len(cameras) + 1))
             failed = f", {len(summary.failed)} failed" if summary.failed else ""
             rows.append((f"{workers} worker{'s' if workers > 1 else ''}, LP_NUM_THREADS=1", summary.seconds, used,
-                         ("bit-identical" if same else "DIFFERENT") + failed))
+                         ("bit-identical" if same else "DIFFERENT") + failed, load()))
     print(f"\nTurntable: {len(cameras)} frames, {mesh.n_tets:,} tets, {args.size}x{args.size}, GL backend (PT), "
           f"{os.cpu_count()} cores here")
-    print(f"{'configuration':<32} {'seconds':>8} {'frames/s':>9} {'cores':>6}  frames against one process")
-    for name, seconds, cores, check in rows:
-        print(f"{name:<32} {seconds:8.2f} {len(cameras) / seconds:9.2f} {cores:6.2f}  {check}")
+    print(f"{'configuration':<32} {'seconds':>8} {'frames/s':>9} {'cores':>6}  {'frames against one process':<27}"
+          "load after")
+    for name, seconds, cores, check, after in rows:
+        print(f"{name:<32} {seconds:8.2f} {len(cameras) / seconds:9.2f} {cores:6.2f}  {check:<27}{after}")
     one_worker, two_workers, single = (len(cameras) / rows[k][1] for k in (1, 2, 0))
     print(f"2 workers / 1 worker: {two_workers / one_worker:.2f}x (target >= 1.7); "
           f"2 workers / 1 process: {two_workers / single:.2f}x (target >= 0.95)")
 
 
-def bricks_table(args) -> None:
-    from dataclasses import replace
+def one_process_peak(args) -> int:
+    """The resident peak (VmHWM) of a fresh process that makes the mesh and renders the frame whole: what
+    one machine needs for it, against which each brick worker's peak is compared."""
+    import subprocess
 
-    from bivar.core.bricks import BRICK_TOLERANCE, kd_partition
+    code = (f"import sys; sys.path.insert(0, {str(ROOT / 'benchmarks')!r})\n"
+            "from bench_parallel import grid_standin\n"
+            "from bivar.parallel.bricks import peak_rss, render_brick\n"
+            "from bivar.core.bricks import kd_partition\n"
+            "from standins import standin_camera, standin_tf\n"
+            f"mesh = grid_standin({args.brick_grid})\n"
+            f"render_brick(mesh, kd_partition(mesh, 1).bricks[0], standin_tf(), "
+            f"standin_camera({args.brick_size}, {args.brick_size}), 'analytic', 10, {args.brick_backend!r})\n"
+            "print(peak_rss())\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    return int(out.stdout.split()[-1])
+
+
+def mesh_bytes(mesh) -> int:
+    """The bytes of a mesh's arrays (what sending it moves, but for pickling's few bytes)."""
+    return sum(np.asarray(getattr(mesh, name)).nbytes for name in ("points", "tets", "scalar", "gradient", "gmag",
+                                                                   "degenerate"))
+
+
+def load() -> str:
+    """The load average now (`uptime`'s three numbers): every timing is printed with it."""
+    return " ".join(f"{x:.2f}" for x in os.getloadavg())
+
+
+def bricks_table(args) -> None:
+    from bivar.core.bricks import BRICK_TOLERANCE, brick_mesh, kd_partition
     from bivar.parallel import close_client, open_client
-    from bivar.parallel.bricks import render_brick_task, render_bricks
+    from bivar.parallel.bricks import _reset_peak_rss, peak_rss, render_bricks, resident_bytes
     from standins import standin_camera, standin_tf
 
     mesh = grid_standin(args.brick_grid)
-    tf = standin_tf()
-    camera = replace(standin_camera(args.brick_size, args.brick_size))
+    tf, camera = standin_tf(), standin_camera(args.brick_size, args.brick_size)
+    # The one-process image and its memory: this process, the whole mesh, the same renderer.
+    before = resident_bytes()
+    _reset_peak_rss()
     clock = time.perf_counter()
-    whole, record = render_brick_task(mesh, kd_partition(mesh, 1).bricks[0], tf, camera, "analytic", 10)
-    one_seconds, one_peak = time.perf_counter() - clock, record["peak_bytes"]
-    print(f"\nBricks: one frame, {mesh.n_tets:,} tets, {args.brick_size}x{args.brick_size}, CPU reference; "
-          f"one process {one_seconds:.2f} s, peak {one_peak / 2**20:.1f} MiB (tracemalloc, with the mesh)")
-    print(f"{'bricks':>6} {'workers':>7} {'seconds':>8} {'peak/brick MiB':>15} {'vs one':>7} {'cells/brick':>12} "
-          f"{'moved KiB':>10} {'max abs':>9}  (bound {BRICK_TOLERANCE:g})")
+    if args.brick_backend == "gl":
+        from bivar.gl import GLRenderer
+        renderer = GLRenderer(mesh)
+        whole = renderer.render(tf, camera, method="rays")
+        renderer.release()
+        del renderer
+    else:
+        from bivar.core.render import render_cpu
+        whole = render_cpu(mesh, tf, camera)
+    one_seconds, one_peak = time.perf_counter() - clock, peak_rss() - before
+    alone = one_process_peak(args)
+    print(f"\nBricks: one frame, {mesh.n_tets:,} tets, {args.brick_size}x{args.brick_size}, "
+          f"{'GL ray path' if args.brick_backend == 'gl' else 'CPU reference'}; one process {one_seconds:.1f} s, "
+          f"its resident peak {one_peak / 2**20:.0f} MiB over the mesh already made; a fresh process that makes "
+          f"the mesh and renders it peaks at {alone / 2**20:.0f} MiB (load {load()})")
+    print(f"{'bricks':>6} {'workers':>7} {'seconds':>8} {'brick s':>8} {'frame s':>8} {'peak MiB':>9} {'vs alone':>8} "
+          f"{'working MiB':>11} {'vs k=1':>7} {'cells/brick':>12} {'sent MiB':>9} {'composite KiB':>13} {'max abs':>9}  load "
+          f"(bound {BRICK_TOLERANCE:g})")
+    first = None
     for k in args.bricks:
-        workers = min(k, 2)
-        client = open_client(workers=workers)
+        # One worker per brick, one rasterizer thread each: what k machines would do, k at a time
+        # on this machine's cores.
+        client = open_client(workers=k, env={"LP_NUM_THREADS": "1"})
         try:
-            image, report = render_bricks(client, mesh, tf, camera, bricks=k, timeout=3600)
+            idle = max(client.run(resident_bytes).values())
+            image, report = render_bricks(client, mesh, tf, camera, bricks=k, backend=args.brick_backend,
+                                          timeout=3600)
         finally:
             close_client(client)
+        sent = sum(mesh_bytes(brick_mesh(mesh, b.cells)) for b in kd_partition(mesh, k).bricks)
         error = float(np.abs(image.astype(np.float64) - whole).max())
+        working = report.peak_rss - idle          # the sub-mesh, the tables, the GL buffers, the frame
+        first = first or working
         cells = max(b["cells"] for b in report.bricks)
-        print(f"{k:6d} {workers:7d} {report.seconds:8.2f} {report.peak_bytes / 2**20:15.1f} "
-              f"{report.peak_bytes / one_peak:7.2f} {cells:12,} {report.bytes_moved / 1024:10.0f} {error:9.1e}"
+        print(f"{k:6d} {k:7d} {report.seconds:8.1f} {max(b['seconds'] for b in report.bricks):8.1f} "
+              f"{max(b['frame_seconds'] for b in report.bricks):8.2f} "
+              f"{report.peak_rss / 2**20:9.0f} {report.peak_rss / alone:8.2f} {working / 2**20:11.0f} {working / first:7.2f} {cells:12,} "
+              f"{sent / 2**20:9.1f} {report.bytes_moved / 1024:13.0f} {error:9.1e}  {load()}"
               f"  {'ok' if error <= BRICK_TOLERANCE else 'OVER THE BOUND'}")
 
 
@@ -147,6 +203,8 @@ def main(argv=None) -> None:
     ap.add_argument("--brick-grid", type=int, default=16)
     ap.add_argument("--brick-size", type=int, default=96)
     ap.add_argument("--bricks", default="1,2,4", help="brick counts, comma-separated")
+    ap.add_argument("--brick-backend", choices=("gl", "cpu"), default="gl",
+                    help="the bricks' renderer: the GL ray path (default) or the CPU reference")
     ap.add_argument("--skip-frames", action="store_true")
     ap.add_argument("--skip-bricks", action="store_true")
     args = ap.parse_args(argv)

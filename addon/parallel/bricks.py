@@ -21,7 +21,7 @@ from __future__ import annotations
 import operator
 import time
 import tracemalloc
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -63,25 +63,37 @@ def _reset_peak_rss() -> bool:
         return False
 
 
-def peak_rss() -> int:
-    """The process's resident peak in bytes since the last reset (VmHWM), 0 where unknown."""
+def _status_bytes(field: str) -> int:
     try:
         with open("/proc/self/status") as handle:
             for line in handle:
-                if line.startswith("VmHWM:"):
+                if line.startswith(field + ":"):
                     return int(line.split()[1]) * 1024
     except OSError:
         pass
     return 0
 
 
+def peak_rss() -> int:
+    """The process's resident peak in bytes since the last reset (VmHWM), 0 where unknown."""
+    return _status_bytes("VmHWM")
+
+
+def resident_bytes() -> int:
+    """The process's resident memory now (VmRSS), 0 where unknown."""
+    return _status_bytes("VmRSS")
+
+
 def render_brick(mesh, brick, tf, camera, mode: str, n_parts: int, backend: str):
-    """One brick's premultiplied RGBA (float32) and the count of its work (segments or cell visits)."""
+    """One brick's premultiplied RGBA (float32), the count of its work (segments or cell visits)
+    and the seconds of the frame itself (GL: the planner's and ray caster's stages, without
+    building the mesh's tables and programs, a one-off cost per worker)."""
+    clock = time.perf_counter()
     if backend == "cpu":
         from ..core.render import RenderStats, render_cpu
         stats = RenderStats()
-        return render_cpu(mesh, tf, camera, mode=mode, n_parts=n_parts, stats=stats, brick=brick).astype(
-            np.float32), stats.segments
+        image = render_cpu(mesh, tf, camera, mode=mode, n_parts=n_parts, stats=stats, brick=brick)
+        return image.astype(np.float32), stats.segments, time.perf_counter() - clock
     if backend == "gl":
         from ..gl import GLRenderer
         from ..plan import FrameStats
@@ -91,7 +103,7 @@ def render_brick(mesh, brick, tf, camera, mode: str, n_parts: int, backend: str)
             image = renderer.render(tf, camera, mode=mode, n_parts=n_parts, stats=stats, method="rays", brick=brick)
         finally:
             renderer.release()
-        return image, stats.cells_visited
+        return image, stats.cells_visited, stats.frame
     raise ValueError(f"backend {backend!r}: bricks render on {' or '.join(BACKENDS)}")
 
 
@@ -101,14 +113,14 @@ def render_brick_task(mesh, brick, tf, camera, mode: str, n_parts: int, backend:
     tracemalloc.start()
     clock = time.perf_counter()
     try:
-        image, work = render_brick(mesh, brick, tf, camera, mode, n_parts, backend)
+        image, work, frame = render_brick(mesh, brick, tf, camera, mode, n_parts, backend)
         peak = tracemalloc.get_traced_memory()[1]
     finally:
         tracemalloc.stop()
     mesh_bytes = sum(np.asarray(a).nbytes for a in (mesh.points, mesh.tets, mesh.scalar, mesh.gradient,
                                                     mesh.gmag, mesh.degenerate))
     return image, {"brick": brick.index, "cells": mesh.n_tets, "segments": int(work),
-                   "seconds": time.perf_counter() - clock, "peak_bytes": int(peak + mesh_bytes),
+                   "seconds": time.perf_counter() - clock, "frame_seconds": frame, "peak_bytes": int(peak + mesh_bytes),
                    "peak_rss": peak_rss() if resettable else 0}
 
 
@@ -155,7 +167,8 @@ def render_bricks(client, mesh, tf, camera, *, bricks: int, mode: str = "analyti
         # Brick n to worker n mod W: its sub-mesh is sent there and rendered there.
         where = [workers[n % len(workers)]] if workers else None
         part = client.scatter(brick_mesh(mesh, brick.cells), workers=where, hash=False)
-        results.append(client.submit(render_brick_task, part, brick, tf, camera, mode, n_parts, backend,
+        box = replace(brick, cells=brick.cells[:0])   # the worker needs the box, not the whole mesh's cell ids
+        results.append(client.submit(render_brick_task, part, box, tf, camera, mode, n_parts, backend,
                                      pure=False, workers=where))
     image, records, moved = composite_direct_send(client, results, partition.order(camera), camera, workers,
                                                   timeout)

@@ -256,12 +256,12 @@ def render_brick_from_parts(parts: list, options: dict, whole_lo, whole_hi, bric
     clock = time.perf_counter()
     mesh = build_brick_mesh(parts, options, whole_lo, whole_hi)
     if mesh is None:
-        image, work, cells = np.zeros((camera.height, camera.width, 4), np.float32), 0, 0
+        image, work, frame, cells = np.zeros((camera.height, camera.width, 4), np.float32), 0, 0.0, 0
     else:
-        image, work = render_brick(mesh, brick, tf, camera, mode, n_parts, backend)
+        image, work, frame = render_brick(mesh, brick, tf, camera, mode, n_parts, backend)
         cells = mesh.n_tets
     return image, {"brick": brick.index, "cells": cells, "segments": int(work),
-                   "seconds": time.perf_counter() - clock, "peak_bytes": 0,
+                   "seconds": time.perf_counter() - clock, "frame_seconds": frame, "peak_bytes": 0,
                    "peak_rss": peak_rss() if resettable else 0}
 
 
