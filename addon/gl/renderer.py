@@ -72,6 +72,9 @@ class GLRenderer:
         self._fb_tex = self._cell_tex = self._ubo = None
         self._vao = {}
         self.check_finite = True
+        #: `bivar.plan.cost.CostModel` that predicts each frame (stats.predicted_ms) and makes auto's
+        #: choice; None: `bivar.gl.calibrate.shared_model` is fitted on the first auto frame.
+        self.cost_model = None
         self._check_limits()
         self.rays = GLRayCaster(self)
 
@@ -198,18 +201,26 @@ class GLRenderer:
             self._check_tf_limits(tf, mode)
         check_image_cost(*view.rect[2:], "gl")
         available = self.rays.available
-        stats.method, stats.method_reason = self.planner.choose(tf, view, method=method, mode=mode, model=model,
-                                                                rays_available=available)
+        if method == "auto" and self.cost_model is None:
+            from .calibrate import shared_model
+            self.cost_model = shared_model(self.ctx)
+        variant = self._variant(tf, n_parts, approx_error)
+        stats.method, stats.method_reason = self.planner.choose(
+            tf, view, method=method, mode=mode, model=model, rays_available=available, cost_model=self.cost_model,
+            stats=stats, n_parts=n_parts, approx_error=approx_error, variant=variant)
         if stats.method == "rays":
             if not available:
                 raise GLRenderError("the ray path needs OpenGL 4.3 (compute shaders), which this context lacks; "
                                     "use --method pt")
             try:
-                return self._render_rays(tf, view, mode, n_parts, model, stats, brick, approx_error=approx_error)
+                image = self._render_rays(tf, view, mode, n_parts, model, stats, brick, approx_error=approx_error)
+                self._observe(stats, mode, variant)
+                return image
             except RayPathRefused as refusal:
                 if method != "auto":
                     raise
                 stats.method, stats.method_reason = "pt", f"{stats.method_reason}; then refused by the ray path: {refusal}"
+                stats.predicted_ms = stats.predicted.get("pt", 0.0)
         plan = self.planner.plan(tf, view, mode=mode, n_parts=n_parts, model=model, preview=preview, stats=stats,
                                  approx_error=approx_error)
         _, _, width, height = plan.rect
@@ -260,7 +271,27 @@ class GLRenderer:
             bad = int((~np.isfinite(image)).any(axis=2).sum())
             raise GLRenderError(f"the GL pass produced {bad} non-finite pixels although the input's values fit "
                                 "float32 (a driver or shader fault); use --backend cpu and report this")
+        self._observe(stats, mode, variant)
         return image
+
+    def _variant(self, tf, n_parts, approx_error):
+        """What the cost model learns from a frame holds for this mesh, transfer function and settings."""
+        return (id(self.planner), n_parts, approx_error, json.dumps(tf.to_dict(), sort_keys=True))
+
+    def predict(self, tf: TransferFunction, camera: Camera | View, *, method: str = "pt", mode: str = "analytic",
+                n_parts: int = 10, approx_error: float | None = None, model=None) -> float:
+        """The cost model's ms for a frame on `method` ("pt" or "rays"), before it is drawn (0: no model)."""
+        view = camera if isinstance(camera, View) else View.from_camera(camera)
+        stats = FrameStats()
+        self.planner.choose(tf, view, method=method, mode=mode, model=model, rays_available=self.rays.available,
+                            cost_model=self.cost_model, stats=stats, n_parts=n_parts, approx_error=approx_error,
+                            variant=self._variant(tf, n_parts, approx_error))
+        return stats.predicted.get(method, 0.0)
+
+    def _observe(self, stats, mode, variant):
+        """Tell the cost model what the frame took (`bivar.plan.cost.CostModel.observe`)."""
+        if self.cost_model is not None and stats.features is not None:
+            self.cost_model.observe(stats.features, stats.method, mode, variant, 1e3 * stats.frame)
 
     def _render_rays(self, tf, view, mode, n_parts, model, stats, brick=None, approx_error=None):
         plan = self.planner.plan_rays(tf, view, mode=mode, n_parts=n_parts, model=model, stats=stats, brick=brick,

@@ -36,6 +36,7 @@ from ..core.transfer import TransferFunction, TransferFunctionError, boxes_visib
 from ..core.visibility import ORDERS, OrderInfo, visibility_order
 from . import interface
 from .cells import CellTable, prepare_cells
+from .cost import FrameFeatures, covered_fragments, segment_units
 from .rays import RayTables, build_ray_tables, choose_method, covered_pixels
 from .view import View
 
@@ -75,6 +76,11 @@ class FrameStats:
     #: approx mode with an error bound: drawn cells where a segment may need more parts than the
     #: shader's MAX_PARTS (`bivar.core.integrate.approx_cells_capped`): their pixels may exceed the bound
     approx_capped_cells: int = 0
+    #: With a cost model (`bivar.plan.cost`): the frame's features, each path's predicted ms and the
+    #: predicted ms of the path that ran (beside the measured `frame`).
+    features: FrameFeatures | None = None
+    predicted: dict = field(default_factory=dict)
+    predicted_ms: float = 0.0
     seconds: dict = field(default_factory=dict)
 
     @property
@@ -92,6 +98,8 @@ class FrameStats:
         out["draw_ms"] += 1e3 * (self.seconds.get("entry", 0.0) + self.seconds.get("walk", 0.0))
         out["upload_ms"] += 1e3 * self.seconds.get("pack", 0.0)
         out["total_ms"] = 1e3 * self.frame
+        if self.predicted_ms:
+            out["predicted_ms"] = self.predicted_ms   # the cost model's, before the frame
         return out
 
 
@@ -363,6 +371,7 @@ class FramePlanner:
         self._eye_key = self._eye_cell = None
         self._bounds = None
         self._approx_key = self._approx_capped = None
+        self._units_key = self._units = None
 
     @property
     def rays(self) -> RayTables:
@@ -637,20 +646,55 @@ class FramePlanner:
 
     # ------------------------------------------------------------------ the ray path
     def choose(self, tf, view: View, *, method: str = "pt", mode: str = "analytic", model=None,
-               rays_available: bool = True) -> tuple:
-        """(method, why) for a frame: "pt" or "rays" (`bivar.plan.rays.choose_method`'s cost model for auto)."""
-        if method != "auto":
-            return choose_method(method, 0, 0.0, rays_available)
-        stats = FrameStats()
+               rays_available: bool = True, cost_model=None, stats: FrameStats | None = None,
+               n_parts: int = 10, approx_error: float | None = None, variant=None) -> tuple:
+        """(method, why) for a frame: "pt" or "rays" (`bivar.plan.rays.choose_method` for auto).
+
+        With a `cost_model` (`bivar.plan.cost.CostModel`) both paths' times are predicted from the
+        frame's features (and what earlier frames of `variant` taught it), auto takes the faster,
+        and `stats` gets the features and predictions.
+        """
         if mode == "1d" and tf.transfer1d is None:
-            return "pt", "auto: mode 1d without a 1D transfer function"
-        self._cull(tf, mode, stats)
-        A, t, _ = _affine(model)
+            return choose_method(method, 0, 0.0, rays_available) if method != "auto" else (
+                "pt", "auto: mode 1d without a 1D transfer function")
+        predicted = {}
+        if cost_model is not None:
+            features = self.features(tf, view, mode=mode, n_parts=n_parts, approx_error=approx_error, model=model)
+            predicted = {m: cost_model.predict(features, m, mode, variant) for m in ("pt", "rays")
+                         if cost_model.knows(m, mode) and (m == "pt" or rays_available)}
+            if stats is not None:
+                stats.features, stats.predicted = features, predicted
+        if method != "auto":
+            chosen = choose_method(method, 0, 0.0, rays_available)
+        else:
+            self._cull(tf, mode, FrameStats())
+            A, t, _ = _affine(model)
+            chosen = choose_method(method, int(self._keep.sum()), covered_pixels(*self._mesh_bounds(), view, A, t),
+                                   rays_available, predicted=predicted)
+        if stats is not None:
+            stats.predicted_ms = predicted.get(chosen[0], 0.0)
+        return chosen
+
+    def _mesh_bounds(self):
         if self._bounds is None:
             points = np.asarray(self.mesh.points, float)
             self._bounds = (points.min(axis=0), points.max(axis=0)) if len(points) else (np.zeros(3), np.zeros(3))
-        return choose_method(method, int(self._keep.sum()), covered_pixels(*self._bounds, view, A, t),
-                             rays_available)
+        return self._bounds
+
+    def features(self, tf, view: View, *, mode: str = "analytic", n_parts: int = 10,
+                 approx_error: float | None = None, model=None) -> FrameFeatures:
+        """What a frame's cost follows (`bivar.plan.cost`): drawn cells, their fragments, the walk's
+        visits, covered pixels, boundary faces and the work per segment."""
+        cull_key = self._cull(tf, mode, FrameStats())
+        A, t, _ = _affine(model)
+        x0, y0, w, h = view.rect
+        fragments, visits = covered_fragments(self, view, A, t, self._keep)
+        key = (cull_key, mode, int(n_parts), approx_error)
+        if key != self._units_key:
+            self._units_key, self._units = key, segment_units(self, tf, mode, n_parts, approx_error, self._keep)
+        return FrameFeatures(cells=float(self._keep.sum()), fragments=fragments, visits=visits,
+                             pixels=min(covered_pixels(*self._mesh_bounds(), view, A, t), float(w * h)),
+                             faces=float(self.rays.n_faces), units=self._units)
 
     def plan_rays(self, tf: TransferFunction, view: View, *, mode: str = "analytic", n_parts: int = 10,
                   model=None, stats: FrameStats | None = None, brick=None, approx_error: float | None = None) -> RayPlan:

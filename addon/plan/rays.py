@@ -17,7 +17,7 @@ pass uses (the same planes, the same fields), and cached on the planner:
   rays enter the mesh;
 - cell bounding boxes, for locating the eye.
 
-`choose_method` is the cost model of ``method="auto"``.
+`choose_method` is the choice of ``method="auto"`` (from `bivar.plan.cost` where a model is fitted).
 """
 from __future__ import annotations
 
@@ -162,17 +162,19 @@ def covered_pixels(lo, hi, view, A, t) -> float:
     return cw * ch
 
 
-def choose_method(method: str, cells_drawn: int, pixels: float, rays_available: bool) -> tuple:
-    """(method that runs, why): the cost model of ``auto``.
+def choose_method(method: str, cells_drawn: int, pixels: float, rays_available: bool, *,
+                  predicted: dict | None = None) -> tuple:
+    """(method that runs, why): the choice of ``auto``.
 
-    Projected tetrahedra cost a sort and a vertex stage per visible cell
-    every view, plus their fragments; the ray caster costs the pixels times
-    the cells each ray crosses, and nothing per cell that no ray reaches. On
-    llvmpipe (benchmarks/bench_methods.py, docs/performance.md, 256x256:
-    Blunt Fin 225k cells, rays 0.36x-0.86x of PT's time; a 1M-cell grid,
-    0.18x-0.31x; LOx, 8,750 cells, 0.8x-1.1x) they break even near one
-    visible cell per two covered pixels, so auto takes rays when
-    cells_drawn > RAYS_CELLS_PER_PIXEL * covered pixels.
+    With `predicted` (``{"pt": ms, "rays": ms}`` from `bivar.plan.cost.CostModel`, a model fitted
+    to frames timed on this machine) auto takes the faster prediction. Without one (a backend
+    with no calibration, such as Blender's gpu module) it falls back on a rule: projected
+    tetrahedra cost a sort and a vertex stage per visible cell every view, plus their fragments;
+    the ray caster costs the pixels times the cells each ray crosses, and nothing per cell that
+    no ray reaches. On llvmpipe (benchmarks/bench_methods.py, docs/performance.md, 256x256:
+    Blunt Fin 225k cells, rays 0.36x-0.86x of PT's time; a 1M-cell grid, 0.18x-0.31x; LOx,
+    8,750 cells, 0.8x-1.1x) they break even near one visible cell per two covered pixels, so the
+    rule takes rays when cells_drawn > RAYS_CELLS_PER_PIXEL * covered pixels.
     """
     if method not in METHODS:
         raise ValueError(f"unknown method {method!r}; expected one of {', '.join(METHODS)}")
@@ -180,9 +182,13 @@ def choose_method(method: str, cells_drawn: int, pixels: float, rays_available: 
         return "pt", "asked for"
     if method == "rays":
         return "rays", "asked for"
-    ratio = cells_drawn / max(pixels, 1.0)
     if not rays_available:
         return "pt", "auto: this context has no compute shaders (OpenGL 4.3) for the ray path"
+    if predicted and "pt" in predicted and "rays" in predicted:
+        faster = "rays" if predicted["rays"] < predicted["pt"] else "pt"
+        return faster, (f"auto: predicted {predicted['pt']:.0f} ms projected tetrahedra, {predicted['rays']:.0f} ms "
+                        "rays (the cost model fitted on this machine)")
+    ratio = cells_drawn / max(pixels, 1.0)
     if ratio > RAYS_CELLS_PER_PIXEL:
         return "rays", f"auto: {cells_drawn:,} visible cells over {pixels:,.0f} covered pixels ({ratio:.2f} per pixel > {RAYS_CELLS_PER_PIXEL})"
     return "pt", f"auto: {cells_drawn:,} visible cells over {pixels:,.0f} covered pixels ({ratio:.2f} per pixel <= {RAYS_CELLS_PER_PIXEL})"

@@ -20,6 +20,7 @@ import pytest
 from bivar.core.camera import Camera
 from bivar.core.mesh import build_mesh
 from bivar.core.render import image_error, render_cpu
+from bivar.plan.cost import CostModel
 from support import SAMPLES, T1D, WIDGETS, beside, curved_field, grid_mesh, holes_mesh, make_tf as tf, ray_cameras, vertex_views
 
 EVERYWHERE = {"type": "box", "s": [-10, 10], "g": [-10, 100], "color": [1.0, 0.5, 0.25], "opacity": 1.0}
@@ -189,6 +190,7 @@ def test_overlapping_cells_are_refused_by_name(gl):
     mesh = build_mesh(points, np.concatenate([one.tets, one.tets + len(one.points)]), curved_field(points),
                       scalar_name="f")
     renderer = gl.GLRenderer(mesh)
+    renderer.cost_model = CostModel()   # no fitted coefficients: auto follows the cells-per-pixel rule
     t = tf([EVERYWHERE])
     camera = Camera([0.7, -3.0, 0.6], [0.75, 0.65, 0.6], [0, 0, 1], fov_y=40.0, width=12, height=10)
     with pytest.raises(RayPathRefused, match="overlapping cells"):
@@ -247,6 +249,7 @@ def test_auto_method_records_its_choice(grid):
     mesh, renderer = grid
     t = tf([WIDGETS["box"]])
     stats = FrameStats()
+    kept, renderer.cost_model = renderer.cost_model, CostModel()   # the rule (tests/gl/test_gl_cost_model.py: the model)
     small = renderer.render(t, PERSP, method="auto", stats=stats)
     # 384 cells over ~1.9e3 covered pixels: the cost model takes PT.
     assert stats.method == "pt" and stats.method_reason.startswith("auto:")
@@ -254,6 +257,7 @@ def test_auto_method_records_its_choice(grid):
     renderer.render(t, big, method="auto", stats=stats)
     assert stats.method == "rays" and "per pixel >" in stats.method_reason
     assert small.shape == (PERSP.height, PERSP.width, 4)
+    renderer.cost_model = kept
 
 
 @pytest.fixture(scope="module")

@@ -1,0 +1,131 @@
+"""The moderngl backend's cost model (`bivar.plan.cost`), fitted to frames timed on this machine.
+
+`shared_model` times a small set of scenes once per process (about 10 s on a
+quiet 2-core llvmpipe machine) on both paths, in every mode: Freudenthal grids of
+1.3k and 16k cells, 48x48 and 128x128 images, a cheap transfer function (one
+wide box) and a dear one (a Gaussian, dense bands and a trapezoid, with a 1D
+table), cameras outside and inside the mesh. Each frame's measured time and
+features make one row of the least-squares fit. Frames of other sizes, meshes
+and transfer functions are then predicted from the same features
+(tests/gl/test_gl_cost_model.py checks them within 3x). The fitted model is
+kept in the user's cache folder (``$XDG_CACHE_HOME/bivar`` or
+``~/.cache/bivar``), named by the GL renderer, the scenes and `MODEL_VERSION`,
+so later processes on this machine skip the timing.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+
+from ..core.camera import Camera
+from ..core.integrate import MODES
+from ..core.mesh import build_mesh
+from ..core.tetrahedralize import freudenthal_structured
+from ..core.transfer import parse_transfer_function
+from ..plan import FrameStats
+from ..plan.cost import CostModel
+
+_MODELS: dict = {}
+#: Bumped when the features or the fit change (a kept model of another version is timed again).
+MODEL_VERSION = 1
+#: (grid cells per side, image side, transfer function, camera) of the timed scenes.
+SCENES = ((6, 48, "cheap", "outside"), (6, 128, "dear", "inside"), (14, 48, "dear", "outside"),
+          (14, 128, "cheap", "outside"))
+_T1D = {"s": [0.0, 0.3, 0.5, 0.8, 1.2], "rgba": [[0, 0, 0, 0], [1, 0.4, 0, 3], [0.2, 0.5, 1, 1],
+                                                  [1, 1, 1, 4], [0, 0, 0, 0]]}
+_TFS = {
+    "cheap": [{"type": "box", "s": [-1.0, 3.0], "g": [0.0, 9.0], "color": [1, 0.5, 0.1], "opacity": 1.0}],
+    "dear": [{"type": "gaussian", "center": [0.6, 1.3], "sigma": [0.1, 0.3], "color": [0.2, 0.6, 1], "opacity": 8.0},
+             {"type": "triangle_bands", "s": [0.0, 1.5], "g": [0.0, 9.0], "period": 0.1, "phase": 0.05,
+              "half_width": 0.02, "color": [1, 1, 1], "opacity": 20.0},
+             {"type": "trapezoid", "s": [0.1, 1.2], "top": [0.45, 0.6], "g": [0.0, 9.0], "color": [0.3, 1, 0.4],
+              "opacity": 4.0}],
+}
+
+
+def grid(n: int):
+    """The unit cube as an n^3 Freudenthal grid with a curved field (value, gradient and its
+    magnitude all vary)."""
+    axis = np.linspace(0.0, 1.0, n + 1)
+    k, j, i = np.meshgrid(axis, axis, axis, indexing="ij")
+    points = np.stack([i.ravel(), j.ravel(), k.ravel()], axis=1)
+    field = points[:, 0] + 0.5 * points[:, 1] * points[:, 2] + 0.3 * np.sin(3 * points[:, 2])
+    return build_mesh(points, freudenthal_structured((n + 1,) * 3, points), field, scalar_name="f")
+
+
+def scene_camera(where: str, size: int) -> Camera:
+    if where == "inside":
+        return Camera([0.45, 0.4, 0.42], [1.0, 0.9, 0.6], [0, 0, 1], fov_y=70.0, width=size, height=size)
+    return Camera([2.5, -1.7, 1.9], [0.5, 0.5, 0.5], [0, 0, 1], fov_y=35.0, width=size, height=size)
+
+
+def timed(renderer, tf, camera, *, method: str, mode: str, repeats: int = 1, **options) -> tuple:
+    """(features, the fastest of `repeats` frames' ms) after one untimed frame (compilation)."""
+    renderer.render(tf, camera, method=method, mode=mode, **options)
+    best, features = np.inf, None
+    for _ in range(repeats):
+        stats = FrameStats()
+        renderer.render(tf, camera, method=method, mode=mode, stats=stats, **options)
+        best, features = min(best, 1e3 * stats.frame), stats.features
+    return features, best
+
+
+def calibrate(context=None, repeats: int = 1) -> CostModel:
+    """Time `SCENES` on both paths (the ray path where the context has OpenGL 4.3) in every mode."""
+    from .renderer import GLRenderer
+
+    samples = []
+    meshes = {n: grid(n) for n in sorted({s[0] for s in SCENES})}
+    renderers = {n: GLRenderer(mesh, context=context) for n, mesh in meshes.items()}
+    try:
+        for renderer in renderers.values():
+            renderer.cost_model = CostModel()   # the features are counted, no prediction is made
+        methods = ("pt", "rays") if next(iter(renderers.values())).rays.available else ("pt",)
+        for n, size, which, where in SCENES:
+            tf = parse_transfer_function({"format": "bivar-tf/1", "widgets": _TFS[which], "transfer1d": _T1D})
+            for mode in MODES:
+                for method in methods:
+                    features, ms = timed(renderers[n], tf, scene_camera(where, size), method=method, mode=mode,
+                                         repeats=repeats)
+                    samples.append((f"{method}/{mode}", features, ms))
+    finally:
+        for renderer in renderers.values():
+            renderer.release()
+    return CostModel.fit(samples)
+
+
+def shared_model(context=None) -> CostModel:
+    """The cost model of this process's GL context: kept from an earlier process on this machine, else
+    calibrated now (and kept)."""
+    from .context import Active, shared_context
+
+    ctx = context if context is not None else shared_context()
+    key = id(ctx)
+    if key not in _MODELS:
+        with Active(ctx):
+            info = ctx.info
+        name = json.dumps([MODEL_VERSION, info.get("GL_RENDERER"), info.get("GL_VERSION"), SCENES, _TFS, _T1D])
+        path = _cache_folder() / f"gl_cost_{hashlib.sha1(name.encode()).hexdigest()[:16]}.json"
+        model = None
+        try:
+            model = CostModel(json.loads(path.read_text())["coefficients"])
+        except (OSError, ValueError, KeyError, TypeError):
+            pass   # not kept yet (or unreadable): timed again
+        if model is None:
+            model = calibrate(ctx)
+            try:
+                path.parent.mkdir(parents=True, exist_ok=True)
+                path.write_text(json.dumps({"gl": name, "coefficients": {k: list(map(float, c)) for k, c in
+                                                                            model.coefficients.items()}}))
+            except OSError:
+                pass   # a read-only home: the model lives for this process only
+        _MODELS[key] = model
+    return _MODELS[key]
+
+
+def _cache_folder() -> Path:
+    return Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "bivar"

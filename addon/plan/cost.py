@@ -1,0 +1,176 @@
+"""What a GPU frame will cost: per-frame features and a cost model fitted to frames timed on this machine.
+
+The two paths spend their time on different things (docs/performance.md):
+
+- projected tetrahedra: the vertex stage and rasterization of every drawn
+  cell (``cells``), and one fragment per pixel a drawn cell covers
+  (``fragments``), each integrating one segment (``units`` of work each);
+- rays: the entry layers (the boundary ``faces`` rasterized, the image's
+  ``pixels`` copied, per layer), one step per cell a ray walks through
+  (``visits``: every drawable cell it crosses, culled or not), and the
+  drawn cells' segments integrated.
+
+Fragments and visits are counted without drawing: by Cauchy's formula the
+mean projected area of a convex cell over all directions is a quarter of its
+surface, so a cell at view depth ``d`` covers about ``S / 4`` times the
+pixels per unit area at that depth (at most the image). ``units`` is the
+integrator's work per segment (`bivar.core.limits.segment_costs`: pieces x
+widgets, parts x widgets, knots), averaged over a sample of the drawn cells
+with a segment across each one's value box.
+
+`CostModel` is linear in these features, one set of coefficients per path
+and mode, fitted (non-negative least squares, relative error) to frames timed
+on the running machine (`bivar.gl.calibrate`); nothing here holds a timing.
+What the features miss of a transfer function's cost (quadrature, the
+widgets every fragment loops over) is learnt from its own first frame: each
+frame drawn with the model is observed (`CostModel.observe`), and later frames of the same
+mesh, transfer function, mode and path are scaled by how far that one was off.
+"""
+from __future__ import annotations
+
+import weakref
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..core.integrate import approx_parts
+from ..core.limits import segment_costs
+
+#: Drawn cells whose value boxes give the mean work per segment.
+UNIT_SAMPLE = 2048
+#: A frame is predicted no faster than this (ms): timers, the pass's fixed work, the read-back.
+FLOOR_MS = 1.0
+
+_CELL_CACHE: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+
+
+@dataclass
+class FrameFeatures:
+    """The counts a frame's cost follows (see the module docstring)."""
+
+    cells: float          # drawn cells
+    fragments: float      # pixels covered by drawn cells, summed over them
+    visits: float         # pixels covered by drawable cells, summed over them (the walk's steps)
+    pixels: float         # pixels of the drawn region the mesh's bounding box covers
+    faces: float          # boundary faces (the entry layers' triangles)
+    units: float          # mean integration work per segment
+
+    def terms(self, method: str) -> np.ndarray:
+        """The model's terms for `method` ("pt" or "rays"), in `CostModel` coefficient order."""
+        if method == "pt":
+            return np.array([1.0, self.cells, self.fragments, self.fragments * self.units])
+        return np.array([1.0, self.faces + self.pixels, self.visits, self.fragments * self.units])
+
+
+def _cell_geometry(planner):
+    """(centroids, surface areas, drawable) of the planner's cells, in its cell frame (cached)."""
+    cached = _CELL_CACHE.get(planner)
+    if cached is None:
+        cells = planner.cells
+        pos = cells.records[:, :12].reshape(-1, 4, 3).astype(np.float64)
+        area = np.zeros(len(pos))
+        for a, b, c in ((1, 2, 3), (0, 2, 3), (0, 1, 3), (0, 1, 2)):
+            area += 0.5 * np.linalg.norm(np.cross(pos[:, b] - pos[:, a], pos[:, c] - pos[:, a]), axis=1)
+        cached = (pos.mean(axis=1), area, cells.drawable.copy())
+        _CELL_CACHE[planner] = cached
+    return cached
+
+
+def covered_fragments(planner, view, A, t, keep) -> tuple:
+    """(fragments of the `keep` cells, fragments of every drawable cell): Cauchy's estimate."""
+    centroid, area, drawable = _cell_geometry(planner)
+    forward, right, up = (np.asarray(v, float) for v in view.basis())
+    A = np.asarray(A, float)
+    shift = A @ planner.cells.origin + t - np.asarray(view.position, float)
+    world = centroid @ A.T + shift
+    depth, x, y = world @ forward, world @ right, world @ up
+    sx, sy = view.proj
+    x0, y0, w, h = view.rect
+    scale = abs(float(np.linalg.det(A))) ** (2.0 / 3.0)   # areas in world units
+    density = (0.5 * sx * view.width) * (0.5 * sy * view.height)   # pixels per unit area at depth 1
+    if view.is_ortho:
+        per_area = np.full(len(depth), density)
+        ndc_x, ndc_y = x * sx, y * sy
+        seen = np.ones(len(depth), bool)
+    else:
+        near = 1e-6 * planner.cells.diagonal * float(np.linalg.norm(A, 2))
+        seen = depth > near
+        safe = np.where(seen, depth, 1.0)
+        per_area = density / (safe * safe)
+        ndc_x, ndc_y = x * sx / safe, y * sy / safe
+    cx, cy = view.ndc_shift
+    px = (ndc_x - cx + 1.0) * 0.5 * view.width
+    py = (ndc_y - cy + 1.0) * 0.5 * view.height
+    # A cell's outline reaches about sqrt(pixels) / 2 from its centroid: those near the region count.
+    pixels = np.minimum(0.25 * scale * area * per_area, float(w * h))
+    reach = np.sqrt(pixels)
+    seen &= (px + reach >= x0) & (px - reach <= x0 + w) & (py + reach >= y0) & (py - reach <= y0 + h)
+    pixels = np.where(seen, pixels, 0.0)
+    return float(pixels[keep].sum()), float(pixels[drawable].sum())
+
+
+def segment_units(planner, tf, mode: str, n_parts: int, approx_error, keep) -> float:
+    """Mean integration work of a segment through the drawn cells (pieces, parts or knots x widgets)."""
+    index = np.flatnonzero(keep)
+    if len(index) == 0:
+        return 0.0
+    if len(index) > UNIT_SAMPLE:
+        index = index[np.linspace(0, len(index) - 1, UNIT_SAMPLE).astype(np.int64)]
+    s_min, s_max, g_min, g_max = (np.asarray(b, float)[index] for b in planner.cells.boxes)
+    parts = n_parts
+    if mode == "approx" and approx_error is not None:
+        parts = approx_parts(tf, s_min, g_min, s_max, g_max, approx_error,
+                             planner.cells.diagonal)[0]
+    # Every fragment also loops over the widgets (the shader's widget_on tests and breakpoints).
+    loops = len(tf.widgets) if mode != "1d" else 0
+    return float(np.mean(segment_costs(tf, mode, parts, s_min, s_max, g_min, g_max))) + loops
+
+
+class CostModel:
+    """Milliseconds of a frame from its `FrameFeatures`, per path; `fit` it to timed frames."""
+
+    def __init__(self, coefficients: dict | None = None):
+        self.coefficients = {m: np.asarray(c, float) for m, c in (coefficients or {}).items()}
+        self._scale = {}   # variant key -> measured / predicted of its last frame
+
+    def _raw(self, features: FrameFeatures, method: str, mode: str) -> float:
+        return max(FLOOR_MS, float(features.terms(method) @ self.coefficients[f"{method}/{mode}"]))
+
+    def predict(self, features: FrameFeatures, method: str, mode: str, variant=None) -> float:
+        """Predicted ms of a frame on `method` ("pt", "rays") in `mode`; `variant` (a hashable key of
+        the mesh, transfer function and settings) applies what its earlier frames taught."""
+        return self._raw(features, method, mode) * self._scale.get((variant, method, mode), 1.0)
+
+    def observe(self, features: FrameFeatures, method: str, mode: str, variant, measured_ms: float) -> None:
+        """Learn from a frame drawn: later frames of `variant` on `method` are scaled by its miss."""
+        if self.knows(method, mode) and measured_ms > 0:
+            self._scale[(variant, method, mode)] = measured_ms / self._raw(features, method, mode)
+
+    def knows(self, method: str, mode: str) -> bool:
+        return f"{method}/{mode}" in self.coefficients
+
+    @classmethod
+    def fit(cls, samples) -> "CostModel":
+        """From ``[("method/mode", FrameFeatures, measured ms)]``: per path and mode the non-negative
+        coefficients minimizing the squared relative error (every term costs time, none saves it)."""
+        out = {}
+        for key in sorted({k for k, _, _ in samples}):
+            rows = [(f.terms(key.split("/")[0]), ms) for k, f, ms in samples if k == key]
+            X = np.array([r for r, _ in rows])
+            y = np.array([ms for _, ms in rows])
+            out[key] = _nnls(X / y[:, None], np.ones(len(y)))
+        return cls(out)
+
+
+def _nnls(X, y, rounds: int = 20) -> np.ndarray:
+    """Least squares ``X c ~ y`` with ``c >= 0``: terms whose coefficient comes out negative are
+    dropped and the rest refitted (the models have 4 terms: a few rounds settle it)."""
+    active = np.ones(X.shape[1], bool)
+    coef = np.zeros(X.shape[1])
+    for _ in range(rounds):
+        coef[:] = 0.0
+        coef[active] = np.linalg.lstsq(X[:, active], y, rcond=None)[0]
+        if (coef >= 0).all():
+            return coef
+        active &= coef > 0
+    return np.maximum(coef, 0.0)

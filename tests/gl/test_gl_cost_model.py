@@ -1,0 +1,86 @@
+"""The GL backend's cost model (`bivar.plan.cost`, fitted by `bivar.gl.calibrate` to frames timed
+on this machine) against the frames' measured times, over scenes unlike the calibration's: many
+widgets, dense bands, a bigger image, a camera inside, every mode, both paths.
+
+A frame is predicted from its features (drawn cells, Cauchy's estimate of their fragments, the
+walk's visits, covered pixels, boundary faces, the work per segment) with coefficients fitted on
+small grids, scaled by what the variant's (mesh, transfer function, mode, path) earlier frames
+taught it: here two frames at the scene's camera, then the checked frame at another camera and
+a 1.4x larger image, predicted before it is drawn. The measured time is the faster of two
+renders (a shared machine's load spikes only ever slow a frame). Frames faster than FLOOR_MS
+compare against it (timer and driver noise at that size).
+"""
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from bivar.core.camera import orbit_camera
+from bivar.plan import FrameStats
+from support import T1D, WIDGETS, grid_mesh, make_tf
+
+FLOOR_MS = 30.0
+MANY = [dict(WIDGETS["gaussian"], center=[0.1 * k, 0.3 * k]) for k in range(12)]
+SCENES = {
+    "12 widgets": (12, 96, MANY, "outside"),
+    "dense bands, camera inside": (8, 112, [WIDGETS["triangle_bands"], WIDGETS["sine_bands"]], "inside"),
+    "every widget type, bigger image": (8, 144, list(WIDGETS.values()), "outside"),
+}
+
+
+@pytest.fixture(scope="module")
+def model(gl):
+    from bivar.gl.calibrate import shared_model
+
+    return shared_model()
+
+
+def measured_ms(renderer, tf, camera, **options) -> float:
+    best = np.inf
+    for _ in range(2):
+        stats = FrameStats()
+        renderer.render(tf, camera, stats=stats, **options)
+        best = min(best, 1e3 * stats.frame)
+    return best
+
+
+@pytest.mark.parametrize("scene", list(SCENES))
+def test_predictions_are_within_3x(gl, model, scene):
+    from bivar.gl.calibrate import scene_camera
+
+    n, size, widgets, where = SCENES[scene]
+    renderer = gl.GLRenderer(grid_mesh(n))
+    renderer.cost_model = model
+    tf = make_tf(widgets, transfer1d=T1D)
+    camera = scene_camera(where, size)
+    view = dataclasses.replace(orbit_camera(camera, 6.0), width=int(1.4 * size), height=int(1.4 * size))
+    misses = []
+    for mode, options in (("analytic", {}), ("approx", {"approx_error": 0.05}), ("1d", {})):
+        for method in ("pt", "rays"):
+            for _ in range(2):   # compilation, then a frame to learn from
+                renderer.render(tf, camera, method=method, mode=mode, **options)
+            predicted = renderer.predict(tf, view, method=method, mode=mode, **options)
+            measured = measured_ms(renderer, tf, view, method=method, mode=mode, **options)
+            if max(measured, predicted) > FLOOR_MS:
+                misses.append((mode, options, method, round(predicted), round(measured)))
+                assert 1 / 3 <= predicted / max(measured, FLOOR_MS) <= 3, misses[-1]
+    assert misses   # something was measured above the floor
+    renderer.release()
+
+
+def test_auto_takes_the_faster_prediction_and_records_both(gl, model):
+    renderer = gl.GLRenderer(grid_mesh(12))
+    renderer.cost_model = model
+    tf = make_tf([WIDGETS["gaussian"], WIDGETS["sine_bands"]])
+    from bivar.gl.calibrate import scene_camera
+
+    for size in (24, 160):
+        stats = FrameStats()
+        renderer.render(tf, scene_camera("outside", size), method="auto", stats=stats)
+        assert set(stats.predicted) == {"pt", "rays"}
+        faster = min(stats.predicted, key=stats.predicted.get)
+        assert stats.method == faster and "predicted" in stats.method_reason
+        assert stats.predicted_ms == stats.predicted[faster] and stats.as_ms()["predicted_ms"] == stats.predicted_ms
+    renderer.release()
