@@ -387,7 +387,7 @@ def markdown(rows, table, front, targets, picture: str, cells_picture: str, fram
     return "\n".join([
         "# Speed against error", "",
         "Written by `benchmarks/bench_gl.py --md` (the numbers of one run; rerun it to replace them). Each mode "
-        f"renders {frames} frames with each method while the camera turns 1 degree per frame about its target "
+        f"renders {frames} timed frame(s) with each method while the camera turns 1 degree per frame about its target "
         "(a new visibility order every frame, as VTK re-sorts every frame), after an untimed first frame; the "
         "frame time is the median, split into cull, sort, pack + upload, draw (rays: entry faces + walk) and "
         "readback. Methods: `pt` "

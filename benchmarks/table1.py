@@ -218,7 +218,7 @@ def markdown(results: dict, failed: dict, out: Path) -> str:
              "mesh and cameras. Here: Mesa llvmpipe (a CPU rasterizer) on 2 shared cores, no GPU, one run, "
              "so FPS are not comparable in absolute terms; the ratios between modes are. Each frame time "
              f"is the median of {', '.join(sorted({str(r['frames']) for r in results.values()})) or '-'} "
-             "frames after an untimed one, the camera turning 1 degree per frame (a new visibility order "
+             "timed frame(s) after an untimed one, the camera turning 1 degree per frame (a new visibility order "
              "each time, as VTK sorts every frame). The last column names the GL path: `pt` (the paper's "
              "projected tetrahedra), `rays` (ray casting through the cells) or `auto` with what the planner "
              "ran (`--method`). " + _load_note(results),
