@@ -36,6 +36,7 @@ def main(argv=None) -> int:
 
     import numpy as np
     from bench_gl import load_sample, parse_size, reference, turning
+    from bivar.core.errors import BivarError
     from bivar.gl import GLRenderer, GLStats
 
     size = parse_size(args.size)
@@ -54,12 +55,16 @@ def main(argv=None) -> int:
         for method in ("pt", "rays"):
             for label, options in modes:
                 stats = GLStats()
-                image = renderer.render(tf, cameras[0], method=method, stats=stats, **options)
-                times = []
-                for cam in cameras[1:]:
-                    clock = time.perf_counter()
-                    renderer.render(tf, cam, method=method, **options)
-                    times.append(1e3 * (time.perf_counter() - clock))
+                try:
+                    image = renderer.render(tf, cameras[0], method=method, stats=stats, **options)
+                    times = []
+                    for cam in cameras[1:]:
+                        clock = time.perf_counter()
+                        renderer.render(tf, cam, method=method, **options)
+                        times.append(1e3 * (time.perf_counter() - clock))
+                except BivarError as refusal:   # a path that refuses a view: said in the table, not timed
+                    print(f"  {name} {method:4s} {label:18s} refused: {refusal}", flush=True)
+                    continue
                 error = float(np.abs(image - exact).max())
                 rows.append((name, method, label, statistics.median(times), error, options.get("approx_error"),
                              stats.approx_capped_cells))
@@ -72,7 +77,8 @@ def main(argv=None) -> int:
     base = {(r[0], r[1]): r[3] for r in rows if r[2] == "analytic"}
     for name, method, label, ms, error, bound, capped in rows:
         within = "-" if bound is None else ("yes" if error <= bound else "no")
-        print(f"| {name} {size[0]}x{size[1]} | {method} | {label} | {ms:.0f} | {ms / base[name, method]:.2f} | "
+        ratio = f"{ms / base[name, method]:.2f}" if (name, method) in base else "-"
+        print(f"| {name} {size[0]}x{size[1]} | {method} | {label} | {ms:.0f} | {ratio} | "
               f"{error:.1e} | {within} | {capped:,} |")
     print()
     budgets = sorted({*args.errors, 1e-4}, reverse=True)
