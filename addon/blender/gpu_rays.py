@@ -43,8 +43,7 @@ from ..core.errors import BivarError
 from ..plan import interface
 from ..shaderlib import ShaderError, assemble
 
-#: Entry layers peeled at most per frame (as `bivar.gl.raycast.MAX_LAYERS`).
-MAX_LAYERS = 64
+MAX_LAYERS = interface.RAY_MAX_LAYERS
 #: Entry layers the array texture holds at first; it doubles when a view needs more.
 FIRST_LAYERS = 8
 
@@ -224,20 +223,25 @@ class GPURayCaster:
         """Upload a mesh's tables once (before planning a frame: a new upload makes the plan send the mask)."""
         if self._tables is None or self._tables["tables"] is not tables:
             self.check_size(tables.n_cells)
-            fmt = gpu.types.GPUVertFormat()
-            for name, kind, _ in interface.RAY_ENTRY_ATTRIBUTES:
-                if kind == "int":
-                    fmt.attr_add(id=name, comp_type="I32", len=1, fetch_mode="INT")
-                else:
-                    fmt.attr_add(id=name, comp_type="F32", len=3, fetch_mode="FLOAT")
-            vbo = gpu.types.GPUVertBuf(fmt, len(tables.faces))
-            for (name, _, _), field in zip(interface.RAY_ENTRY_ATTRIBUTES, ("p", "q", "r", "face")):
-                vbo.attr_fill(name, np.ascontiguousarray(tables.faces[field]))
             self._tables = {"tables": tables,
                             "geo": self._cell_texture(tables.geo, interface.RAY_GEO_TEXELS, "RGBA32F"),
                             "fld": self._cell_texture(tables.fields, interface.RAY_FIELD_TEXELS, "RGBA32F"),
-                            "mask": None, "batch": gpu.types.GPUBatch(type="TRIS", buf=vbo) if tables.n_faces else None}
+                            "mask": None, "batch": self._face_batch(tables) if tables.n_faces else None}
             self.planner._ray_mask_key = None   # a new mask texture: the next plan sends the mask
+
+    @staticmethod
+    def _face_batch(tables):
+        """The boundary faces as triangles (`bivar.plan.rays.FACE_VERTEX`), with the entry program's attributes."""
+        fmt = gpu.types.GPUVertFormat()
+        for name, kind, _ in interface.RAY_ENTRY_ATTRIBUTES:
+            if kind == "int":
+                fmt.attr_add(id=name, comp_type="I32", len=1, fetch_mode="INT")
+            else:
+                fmt.attr_add(id=name, comp_type="F32", len=3, fetch_mode="FLOAT")
+        vbo = gpu.types.GPUVertBuf(fmt, len(tables.faces))
+        for (name, _, _), field in zip(interface.RAY_ENTRY_ATTRIBUTES, ("p", "q", "r", "face")):
+            vbo.attr_fill(name, np.ascontiguousarray(tables.faces[field]))
+        return gpu.types.GPUBatch(type="TRIS", buf=vbo)
 
     def _size_targets(self, width: int, height: int):
         limit = gpu.capabilities.max_texture_size_get()
@@ -248,10 +252,7 @@ class GPURayCaster:
                 or self._targets["layers"] != self._layers:
             z = [gpu.types.GPUTexture((width, height), format="R32F") for _ in range(2)]
             face = [gpu.types.GPUTexture((width, height), format="R32I") for _ in range(2)]
-            try:
-                depth = gpu.types.GPUTexture((width, height), format="DEPTH_COMPONENT32F")
-            except (ValueError, TypeError):   # an older Blender without the 32-bit float depth format
-                depth = gpu.types.GPUTexture((width, height), format="DEPTH_COMPONENT24")
+            depth = gpu.types.GPUTexture((width, height), format="DEPTH_COMPONENT32F")
             image = gpu.types.GPUTexture((width, height), format="RGBA32F")
             self._targets = {"size": (width, height), "layers": self._layers, "z": z, "face": face,
                              "depth": depth, "image": image,

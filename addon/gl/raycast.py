@@ -42,9 +42,7 @@ from ..plan import interface
 from ..shaderlib import ShaderError, assemble
 
 PREAMBLE = "#version 430 core"
-#: Entry layers peeled at most per frame: each is one raster pass over the boundary faces; a ray
-#: re-entering the mesh more often than this is not drawn (the frame is refused, by name).
-MAX_LAYERS = 64
+MAX_LAYERS = interface.RAY_MAX_LAYERS
 
 
 def build_ray_sources(defines: dict) -> tuple:

@@ -201,6 +201,9 @@ RAY_ENTRY_ATTRIBUTES = (("in_pos", "vec3", "3f"), ("in_q", "vec3", "3f"), ("in_r
                         ("in_face", "int", "1i"))
 RAY_ENTRY_OUTPUTS = (("entry_out_z", "float"), ("entry_out_face", "int"))
 RAY_LOCAL_SIZE = (8, 8)
+#: Entry layers peeled at most per frame (both backends): each is one raster pass over the boundary
+#: faces; a ray entering the mesh more often than this is not drawn (the frame is refused, by name).
+RAY_MAX_LAYERS = 64
 
 
 def ray_accessors(program: str, backend: str) -> str:

@@ -53,6 +53,7 @@ def drawer(key):
 
 images, cases = {}, {}
 result["compute"] = gpu_rays.compute_available()
+result["first_layers"] = gpu_rays.FIRST_LAYERS
 for case in spec["cases"]:
     name = case["name"]
     view = plan.View.from_camera(camera_from_dict(case["camera"]))

@@ -25,6 +25,7 @@ import json
 import numpy as np
 import pytest
 
+from bivar.core.camera import Camera
 from bivar.core.render import image_error, render_cpu
 from bivar.core.transfer import parse_transfer_function
 
@@ -92,9 +93,23 @@ def cases():
     return out
 
 
-CASES = cases()
+def slabs_mesh():
+    """Ten slabs of a grid along z with gaps between them: a ray along z enters the mesh ten times, more
+    entry layers than the ray path's first array holds (it grows, and the peel starts again)."""
+    from bivar.core.mesh import build_mesh
+    from support import curved_field
+
+    full = grid_mesh(4, z_axis=np.linspace(0.0, 1.0, 21))
+    z = full.points[full.tets][:, :, 2].mean(axis=1)
+    keep = np.floor(z * 20).astype(int) % 2 == 0
+    return build_mesh(full.points, full.tets[keep], curved_field(full.points), scalar_name="f")
+
+
+SLABS_CAMERA = Camera([0.5, 0.4, 2.5], [0.5, 0.5, 0.5], [0, 1, 0], fov_y=30.0, width=24, height=24)
+CASES = cases() + [("slabs-analytic", "slabs", tf_dict([dict(EVERYWHERE, opacity=0.3), WIDGETS["gaussian"]]),
+                    SLABS_CAMERA, "analytic", 10, "rays")]
 MESHES = {"grid": lambda: grid_mesh(4), "holes": holes_mesh, "grid20": lambda: grid_mesh(20),
-          "overlap": overlapping_mesh}
+          "overlap": overlapping_mesh, "slabs": slabs_mesh}
 
 
 @pytest.fixture(scope="session")
@@ -142,7 +157,7 @@ def _case(name):
     return next(c for c in CASES if c[0] == name)
 
 
-@pytest.mark.parametrize("name", [c[0] for c in CASES if c[0].split("-")[0] in ("grid", "holes", "bluntfin")])
+@pytest.mark.parametrize("name", [c[0] for c in CASES if c[0].split("-")[0] in ("grid", "holes", "bluntfin", "slabs")])
 def test_ray_path_matches_cpu_reference(rendered, name):
     info, images, references = rendered
     entry = info["cases"][name]
@@ -157,6 +172,8 @@ def test_ray_path_matches_cpu_reference(rendered, name):
     assert error["max_abs"] <= TOL[mode], error
     if name.startswith("holes-"):
         assert entry["layers"] >= 2   # some rays left the mesh and entered it again
+    if name.startswith("slabs-"):
+        assert entry["layers"] >= 10 > info["first_layers"]   # the entry array grew
 
 
 @pytest.mark.parametrize("view", ["x", "y", "z", "diagonal"])
