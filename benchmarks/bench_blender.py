@@ -8,7 +8,8 @@ importer, points a Blender camera like the sample's ``bivar-camera/1`` and
 renders with the bivar engine (``bpy.ops.render.render``: the whole engine
 frame, result writing included), then the viewport's drawing function on a
 512x512 offscreen (unchanged view, then a new view: the re-sort), then
-``bivar.gl.render_gl`` for the same camera. Prints the median frame times
+``bivar.gl.render_gl`` for the same camera; the engine's F12 also with the
+Volume Depth pass on (its search's extra draws). Prints the median frame times
 and the difference between the two images.
 """
 from __future__ import annotations
@@ -51,6 +52,17 @@ def main(argv=None) -> int:
         clock = time.perf_counter()
         bpy.ops.render.render()
         times.append(time.perf_counter() - clock)
+    # The same F12 with the Volume Depth pass (threshold 0.5): the search's extra rounds.
+    layer = bpy.context.view_layer
+    layer.bivar.volume_depth = True
+    layer.update_render_passes()
+    depth_times = []
+    for _ in range(args.repeat):
+        clock = time.perf_counter()
+        bpy.ops.render.render()
+        depth_times.append(time.perf_counter() - clock)
+    layer.bivar.volume_depth = False
+    layer.update_render_passes()
     dg = bpy.context.evaluated_depsgraph_get()
     view = engine.camera_view(cam.evaluated_get(dg), dg, args.size, args.size)
     camera = view.to_camera()
@@ -96,6 +108,7 @@ def main(argv=None) -> int:
           f"{args.size}x{args.size}, {gpu.platform.renderer_get()}")
     print(f"{'what':46s} {'first s':>8s} {'median s':>9s}")
     print(f"{'Blender engine, bpy.ops.render.render':46s} {times[0]:8.3f} {statistics.median(times[1:]):9.3f}")
+    print(f"{'Blender engine with the Volume Depth pass':46s} {'':8s} {statistics.median(depth_times):9.3f}")
     print(f"{'Blender viewport draw_view, same view':46s} {'':8s} {statistics.median(vp_same):9.3f}")
     print(f"{'Blender viewport draw_view, new view (re-sort)':46s} {'':8s} {statistics.median(vp_turn):9.3f}")
     print(f"{'moderngl render_gl (same view)':46s} {gl_times[0]:8.3f} {statistics.median(gl_times[1:]):9.3f}")

@@ -16,6 +16,8 @@ built extension zip and measures:
   512x512 offscreen with the camera's matrices;
 - ``F12``: ``bpy.ops.render.render()`` at the given size (the first render of
   the mesh at that size: culling tables, sort, bands, result);
+- ``path``: which path the F12 drew the volume with (the volume's Method is Auto: projected
+  tetrahedra or ray casting, as the cost model chose);
 - ``peak``: the process's peak resident memory (``ru_maxrss``).
 
 Prints one table (Markdown) with a row per Blender and mesh. The machine's
@@ -117,6 +119,8 @@ def child(zip_path: str, mesh: str, tf: str, width: int, height: int) -> dict:
     clock = time.perf_counter()
     bpy.ops.render.render()
     out["F12"] = time.perf_counter() - clock
+    volumes = sub("blender.volumes")
+    out["path"] = volumes.STATS.get(obj.name_full, {}).get("method", "pt")   # which path the F12 took
     out["coverage"] = coverage
     out["peak_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     return out
@@ -138,6 +142,9 @@ def main(argv=None) -> int:
     from harness import blender_python, selected_blenders
     if args.blenders:
         os.environ["BIVAR_BLENDERS"] = args.blenders
+    start_load = os.getloadavg()
+    print(f"load average at the start: {start_load[0]:.1f} {start_load[1]:.1f} {start_load[2]:.1f}",
+          file=sys.stderr, flush=True)
     work = Path(tempfile.mkdtemp(prefix="bivar_bench_versions_"))
     assert build_extension.main(["--out", str(work)]) == 0
     zip_path = work / f"bivar-{build_extension.package_version()}.zip"
@@ -159,14 +166,16 @@ def main(argv=None) -> int:
                 continue
             rows.append((label, name, json.loads(line[6:])))
             print(f"Blender {label}, {name}: done", file=sys.stderr, flush=True)
-    load = os.getloadavg()[0]
-    print(f"\n{args.width}x{args.height} F12, 512x512 viewport; load average {load:.1f} at the end\n")
+    load = os.getloadavg()
+    print(f"\n{args.width}x{args.height} F12, 512x512 viewport; load average (1, 5, 15 min) "
+          f"{start_load[0]:.1f} {start_load[1]:.1f} {start_load[2]:.1f} at the start, "
+          f"{load[0]:.1f} {load[1]:.1f} {load[2]:.1f} at the end\n")
     print("| Blender | mesh | tets | import s | mesh import s | first render (1x1) s | first viewport s | "
-          f"F12 {args.width}x{args.height} s | peak MB |")
-    print("| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |")
+          f"F12 {args.width}x{args.height} s | F12 path | peak MB |")
+    print("| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | --- | ---: |")
     for _label, name, r in rows:
         print(f"| {r['blender']} | {name} | {r['tets']:,} | {r['import']:.2f} | {r['mesh']:.2f} | {r['gpu']:.2f} | "
-              f"{r['viewport']:.2f} | {r['F12']:.2f} | {r['peak_mb']:,.0f} |")
+              f"{r['viewport']:.2f} | {r['F12']:.2f} | {r.get('path', 'pt')} | {r['peak_mb']:,.0f} |")
     return 0
 
 
