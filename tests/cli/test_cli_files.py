@@ -262,18 +262,33 @@ def test_degenerate_cameras_are_refused_with_their_range(work, capsys, field, va
     assert not (work / "out.npy").exists()
 
 
-def test_ten_thousand_widgets_draw_in_seconds(work, capsys):
+def test_ten_thousand_widgets_draw_as_a_few_collections(work):
+    """10,000 widgets are drawn, and as batched collections: the figure's artists do not grow with the
+    widget count (one artist per mark would take minutes). Counted, not timed: the machine may be shared."""
+    from bivar.core.transfer import parse_transfer_function
+    from bivar.plots import histogram_figure
+
     kinds = [{"type": "box", "s": [0.5, 0.9], "g": [0, 5]},
              {"type": "gaussian", "center": [1.0, 2.0], "sigma": [0.05, 0.5]},
              {"type": "triangle_bands", "s": [0.4, 1.6], "g": [0, 8], "period": 0.05},
              {"type": "sine_bands", "s": [0.4, 1.6], "g": [0, 8], "period": 0.1}]
-    widgets = [{**kinds[k % 4], "color": [1, 0.5, 0.1], "opacity": 1} for k in range(10_000)]
-    (work / "many.json").write_text(json.dumps({"format": "bivar-tf/1", "widgets": widgets}))
-    clock = time.process_time()   # CPU time: the machine may be shared
+
+    def document(n):
+        return {"format": "bivar-tf/1",
+                "widgets": [{**kinds[k % 4], "color": [1, 0.5, 0.1], "opacity": 1} for k in range(n)]}
+
+    (work / "many.json").write_text(json.dumps(document(10_000)))
     assert main(["histogram", str(work / "mesh.vtu"), "--tf", str(work / "many.json"),
                  "--out", str(work / "many.png")]) == 0
-    assert time.process_time() - clock < 5.0
     assert (work / "many.png").stat().st_size > 10_000
+    edges = np.linspace(0.0, 2.0, 9)
+    artists = {}
+    for n in (4, 10_000):
+        tf = parse_transfer_function(document(n))
+        footprints = [w.footprint(k, 0.0, 2.0) for k, w in enumerate(tf.widgets)]
+        fig = histogram_figure(np.ones((8, 8)), edges, edges, footprints)
+        artists[n] = len(fig.axes[0].get_children())
+    assert artists[10_000] <= artists[4] + 10, artists
 
 
 def test_too_many_footprint_marks_are_refused_before_drawing():
