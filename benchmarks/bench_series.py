@@ -92,11 +92,12 @@ def main(argv=None) -> None:
         table0 = prepare_cells(mesh0)
         reuse_s, _ = best(lambda: prepare_for_rendering(mesh1, (mesh0, table0)), args.rounds)
 
-        def later_step():   # step 0 prepared (untimed), then step 1 read and prepared
-            series = opened()
+        def later_step():   # steps 0 and 1 prepared (untimed: the second keeps the geometry's gradient
+            series = opened()   # bases), then step 2 read and prepared, as every later step of a playback
             series.prepared(0)
-            clock = time.perf_counter()
             series.prepared(1)
+            clock = time.perf_counter()
+            series.prepared(2)
             return time.perf_counter() - clock
 
         step_s = min(later_step() for _ in range(args.rounds))

@@ -110,7 +110,9 @@ class CellTable:
 
         The positions, planes, adjacency, seams and (once built) the ray
         path's neighbour slots and boundary faces are shared; only the linear
-        fields, the value boxes and the drawable cells are computed anew. Where
+        fields, the value boxes and the drawable cells are computed anew: the
+        first call runs the whole per-cell pass and keeps its gradient bases
+        on the shared geometry, later ones only the fields' part. Where
         the new fields make other cells undrawable (non-finite values), the
         adjacency changes with them and the table is built afresh.
         """
@@ -119,8 +121,13 @@ class CellTable:
             raise ValueError("with_fields: the mesh's points or cells differ from the table's; prepare_cells it")
         clock = time.perf_counter()
         m = self.n_cells
-        records, drawable, boxes = np.empty((m, 48), np.float32), np.empty(m, bool), np.empty((4, m))
-        _cell_pass(mesh, g.points_t, self.origin, records, drawable, boxes)
+        drawable, boxes = np.empty(m, bool), np.empty((4, m))
+        if g.field_bases is None:   # the first step after a fresh build: the whole pass, keeping its bases
+            records, g.field_bases = np.empty((m, 48), np.float32), []
+            _cell_pass(mesh, g.points_t, self.origin, records, drawable, boxes, bases=g.field_bases)
+        else:                       # later steps: the geometric part of the records as it is, the fields anew
+            records = self.records.copy()   # one contiguous copy (a strided one of 28 columns is 10x slower)
+            _field_pass(mesh, g, records, drawable, boxes)
         if not np.array_equal(drawable, self.drawable):
             return prepare_cells(mesh)
         return CellTable(records, self.origin, drawable, self.centroids, tuple(boxes), self.diagonal, self.arc_a,
@@ -136,6 +143,9 @@ class _Geometry:
         self.sorted_tets = sorted_tets    # (m, 4) int64, each cell's point indices, increasing
         self.arc_sorted = arc_sorted      # (arcs, 2) int8, the sorted face position in a and in b
         self.adjacency = None             # CellAdjacency, built on first use
+        # Per block of the cell pass: ((4, 3, c) float64 gradient basis, (c,) ok), kept by the first
+        # `with_fields` (a time series) so that later steps compute only the fields (96 B per cell).
+        self.field_bases = None
         self.ray_geometry = None          # the ray tables' geometric part, built on first use
 
     def same_cells(self, mesh) -> bool:
@@ -222,19 +232,44 @@ def prepare_cells(mesh) -> CellTable:
                      _Geometry(mesh, points_t, sorted_tets, arc_sorted))
 
 
-def _cell_pass(mesh, points_t, origin, records, drawable, boxes, sorted_tets=None, perm=None, centroids=None):
-    """Fill the per-cell outputs block by block (sorted_tets, perm, centroids: only where given)."""
+def _cell_pass(mesh, points_t, origin, records, drawable, boxes, sorted_tets=None, perm=None, centroids=None,
+               bases=None):
+    """Fill the per-cell outputs block by block (sorted_tets, perm, centroids: only where given; `bases`, a
+    list, gets each block's gradient basis)."""
     tets = np.asarray(mesh.tets, np.int64)
     degenerate = np.asarray(mesh.degenerate, bool)
     fields_t = _fields_t(mesh)
     for start in range(0, len(tets), BLOCK):
         cut = slice(start, min(start + BLOCK, len(tets)))
-        _cell_block(points_t, fields_t, tets[cut].T, degenerate[cut], origin, records[cut], drawable[cut],
-                    boxes[:, cut], *(None if out is None else out[cut] for out in (sorted_tets, perm, centroids)))
+        basis = _cell_block(points_t, fields_t, tets[cut].T, degenerate[cut], origin, records[cut], drawable[cut],
+                            boxes[:, cut], *(None if out is None else out[cut] for out in (sorted_tets, perm,
+                                                                                          centroids)))
+        if bases is not None:
+            bases.append(basis)
+
+
+def _field_pass(mesh, g, records, drawable, boxes):
+    """The field part of the records (and the drawable cells, the value boxes) from the kept bases: the same
+    arithmetic as `_cell_block`'s on the same arrays, so the same bits as a fresh build."""
+    fields_t = _fields_t(mesh)
+    first = np.asarray(mesh.tets[:, 0], np.int64)   # local vertex 0 (orientation swaps vertices 2 and 3 only)
+    for block, (basis, ok) in enumerate(g.field_bases):
+        cut = slice(block * BLOCK, block * BLOCK + len(ok))
+        v = fields_t[:, g.sorted_tets[cut].T]                                 # (5, 4, c)
+        v0 = fields_t[:, first[cut]]
+        grad = np.einsum("fkc,kdc->fdc", v - v0[:, None], basis)
+        grad[:, :, ~ok] = 0.0
+        rec = records[cut].reshape(len(ok), 12, 4)
+        rec[:, 7:, :3] = grad.astype(np.float32).transpose(2, 0, 1)
+        rec[:, 7:, 3] = v0.astype(np.float32).T
+        drawable[cut] = ok & np.isfinite(records[cut]).all(axis=1)
+        boxes[0, cut], boxes[1, cut] = v[0].min(axis=0), v[0].max(axis=0)
+        boxes[2, cut], boxes[3, cut] = v[1].min(axis=0), v[1].max(axis=0)
 
 
 def _cell_block(points_t, fields_t, t, degenerate, origin, records, drawable, boxes, sorted_tets, perm, centroids):
-    """The records, boxes and drawable flags of a block of cells (t: (4, c) point indices)."""
+    """The records, boxes and drawable flags of a block of cells (t: (4, c) point indices); returns the block's
+    gradient basis and its cells with a basis (what `_field_pass` reuses)."""
     c = t.shape[1]
     q = points_t[:, t]                                                      # (3, 4, c)
     e1, e2, e3 = q[:, 1] - q[:, 0], q[:, 2] - q[:, 0], q[:, 3] - q[:, 0]
@@ -276,6 +311,7 @@ def _cell_block(points_t, fields_t, t, degenerate, origin, records, drawable, bo
         sorted_tets[:] = st.T
         perm[:] = order.T
         centroids[:] = ((q[:, 0] + q[:, 1] + q[:, 2] + q[:, 3]) / 4).T + origin
+    return basis, ok
 
 
 def _bits(value: int) -> int:

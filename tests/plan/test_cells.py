@@ -117,6 +117,13 @@ def test_with_fields_gives_a_fresh_builds_tables_and_shares_the_geometry():
     assert all(np.array_equal(x, y) for x, y in zip(reused.boxes, fresh.boxes))
     assert reused.adjacency is first.adjacency                    # shared, not rebuilt
     assert np.array_equal(reused.adjacency.normal, fresh.adjacency.normal)
+    # A later step: the fields' part alone, from the bases the first call kept; the same bits again.
+    later = dataclasses.replace(mesh, scalar=np.sin(3 * mesh.scalar), gradient=3 * mesh.gradient,
+                                gmag=3 * mesh.gmag)
+    reused_later, fresh_later = reused.with_fields(later), prepare_cells(later)
+    for name in ("records", "drawable", "centroids"):
+        assert np.array_equal(getattr(reused_later, name), getattr(fresh_later, name)), name
+    assert all(np.array_equal(x, y) for x, y in zip(reused_later.boxes, fresh_later.boxes))
     rays, fresh_rays = build_ray_tables(reused), build_ray_tables(fresh)
     assert rays.geo is first_rays.geo and rays.faces is first_rays.faces
     assert np.array_equal(rays.geo.view(np.int32), fresh_rays.geo.view(np.int32))   # the slots' bits
