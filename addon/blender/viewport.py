@@ -205,10 +205,12 @@ class ProgressiveView:
                 self.image, self.todo, self.state = self._render(view, found, tfs), [], "complete"
         elif self.todo:
             start = time.perf_counter()
-            while self.todo:   # at least one tile per redraw, then as many as the budget allows
+            while self.todo:   # at least one tile per redraw, then another only if one more fits the budget
+                tile = time.perf_counter()
                 x0, y0, w, h = self.todo.pop()
                 self.image[height - y0 - h:height - y0, x0:x0 + w] = self._render(view.tile(x0, y0, w, h), found, tfs)
-                if time.perf_counter() - start >= self.budget:
+                now = time.perf_counter()
+                if now - start + (now - tile) > self.budget:   # the next tile would likely end past it
                     break
             self.state = "refining" if self.todo else "complete"
         else:
