@@ -49,6 +49,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "benchmarks"))
+from vtk_property import vtk_volume_property  # noqa: E402
 # VTK picks an X window unless told otherwise; headless here means EGL.
 os.environ.setdefault("VTK_DEFAULT_OPENGL_WINDOW", "vtkEGLRenderWindow")
 SAMPLES = {
@@ -144,29 +145,6 @@ def reference(cache: Path, key: str, mesh, tf, camera, mode: str):
 
 # ---------------------------------------------------------------------------
 # The peer: VTK's projected tetrahedra
-
-def vtk_volume_property(tf):
-    """VTK's volume property for the 1D part of `tf` (linear colour and opacity, no shading)."""
-    import vtk
-
-    t1d = tf.transfer1d
-    color = vtk.vtkColorTransferFunction()
-    opacity = vtk.vtkPiecewiseFunction()
-    # VTK's PT: alpha = 1 - exp(-attenuation * thickness / unit_distance) with the
-    # attenuation (the scalar opacity) stored in 8 bits, so at most 1: scale our
-    # extinction a/u into [0, 1] and the unit distance with it (same product).
-    scale = max(1.0, float(t1d.rgba[:, 3].max()))
-    for s, (r, g, b, a) in zip(t1d.s, t1d.rgba):
-        color.AddRGBPoint(float(s), float(r), float(g), float(b))
-        opacity.AddPoint(float(s), float(a) / scale)
-    prop = vtk.vtkVolumeProperty()
-    prop.SetColor(color)
-    prop.SetScalarOpacity(opacity)
-    prop.SetScalarOpacityUnitDistance(tf.unit_distance / scale)
-    prop.SetInterpolationTypeToLinear()
-    prop.ShadeOff()
-    return prop
-
 
 class VTKPeer:
     """vtkProjectedTetrahedraMapper with the transfer function's 1D part."""

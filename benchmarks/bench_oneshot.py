@@ -122,7 +122,7 @@ def vtk_child(out: Path) -> dict:
     import vtk
 
     sys.path.insert(0, str(ROOT / "benchmarks"))
-    from bench_gl import vtk_volume_property
+    from vtk_property import vtk_volume_property
 
     from bivar.io.documents import load_camera, load_transfer_function
     stamp("import")

@@ -74,13 +74,12 @@ def timed(renderer, tf, camera, *, method: str, mode: str, repeats: int = 1, **o
     return features, best
 
 
-def calibrate(context=None, repeats: int = 1) -> CostModel:
-    """Time `SCENES` on both paths (the ray path where the context has OpenGL 4.3) in every mode."""
-    from .renderer import GLRenderer
-
+def calibrate(renderer_class, context=None, repeats: int = 1) -> CostModel:
+    """Time `SCENES` on both paths (the ray path where the context has OpenGL 4.3) in every mode, each
+    drawn by a `renderer_class` (`bivar.gl.GLRenderer`, which asks for this model: given, not imported)."""
     samples = []
     meshes = {n: grid(n) for n in sorted({s[0] for s in SCENES})}
-    renderers = {n: GLRenderer(mesh, context=context) for n, mesh in meshes.items()}
+    renderers = {n: renderer_class(mesh, context=context) for n, mesh in meshes.items()}
     try:
         for renderer in renderers.values():
             renderer.cost_model = CostModel()   # the features are counted, no prediction is made
@@ -98,9 +97,9 @@ def calibrate(context=None, repeats: int = 1) -> CostModel:
     return CostModel.fit(samples)
 
 
-def shared_model(context=None) -> CostModel:
+def shared_model(renderer_class, context=None) -> CostModel:
     """The cost model of this process's GL context: kept from an earlier process on this machine, else
-    calibrated now (and kept)."""
+    calibrated now with `renderer_class` (and kept)."""
     from .context import Active, shared_context
 
     ctx = context if context is not None else shared_context()
@@ -116,7 +115,7 @@ def shared_model(context=None) -> CostModel:
         except (OSError, ValueError, KeyError, TypeError):
             pass   # not kept yet (or unreadable): timed again
         if model is None:
-            model = calibrate(ctx)
+            model = calibrate(renderer_class, ctx)
             try:
                 path.parent.mkdir(parents=True, exist_ok=True)
                 path.write_text(json.dumps({"gl": name, "coefficients": {k: list(map(float, c)) for k, c in

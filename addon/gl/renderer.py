@@ -203,7 +203,7 @@ class GLRenderer:
         available = self.rays.available
         if method == "auto" and self.cost_model is None:
             from .calibrate import shared_model
-            self.cost_model = shared_model(self.ctx)
+            self.cost_model = shared_model(type(self), self.ctx)
         variant = self._variant(tf, n_parts, approx_error)
         stats.method, stats.method_reason = self.planner.choose(
             tf, view, method=method, mode=mode, model=model, rays_available=available, cost_model=self.cost_model,

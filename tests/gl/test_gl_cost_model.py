@@ -32,9 +32,10 @@ SCENES = {
 
 @pytest.fixture(scope="module")
 def model(gl):
+    from bivar.gl import GLRenderer
     from bivar.gl.calibrate import shared_model
 
-    return shared_model()
+    return shared_model(GLRenderer)
 
 
 def measured_ms(renderer, tf, camera, **options) -> float:
