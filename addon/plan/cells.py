@@ -249,22 +249,30 @@ def _cell_pass(mesh, points_t, origin, records, drawable, boxes, sorted_tets=Non
 
 
 def _field_pass(mesh, g, records, drawable, boxes):
-    """The field part of the records (and the drawable cells, the value boxes) from the kept bases: the same
-    arithmetic as `_cell_block`'s on the same arrays, so the same bits as a fresh build."""
+    """The field part of the records (and the drawable cells, the value boxes) from the kept bases, block by
+    block as the cell pass (`_block_fields`, the same code: the same bits as a fresh build)."""
     fields_t = _fields_t(mesh)
     first = np.asarray(mesh.tets[:, 0], np.int64)   # local vertex 0 (orientation swaps vertices 2 and 3 only)
     for block, (basis, ok) in enumerate(g.field_bases):
         cut = slice(block * BLOCK, block * BLOCK + len(ok))
-        v = fields_t[:, g.sorted_tets[cut].T]                                 # (5, 4, c)
-        v0 = fields_t[:, first[cut]]
-        grad = np.einsum("fkc,kdc->fdc", v - v0[:, None], basis)
-        grad[:, :, ~ok] = 0.0
-        rec = records[cut].reshape(len(ok), 12, 4)
-        rec[:, 7:, :3] = grad.astype(np.float32).transpose(2, 0, 1)
-        rec[:, 7:, 3] = v0.astype(np.float32).T
-        drawable[cut] = ok & np.isfinite(records[cut]).all(axis=1)
-        boxes[0, cut], boxes[1, cut] = v[0].min(axis=0), v[0].max(axis=0)
-        boxes[2, cut], boxes[3, cut] = v[1].min(axis=0), v[1].max(axis=0)
+        _block_fields(fields_t, g.sorted_tets[cut].T, first[cut], basis, ok, records[cut], drawable[cut],
+                      boxes[:, cut])
+
+
+def _block_fields(fields_t, st, first, basis, ok, records, drawable, boxes):
+    """A block's linear fields (records' rows 7-11), drawable cells and value boxes, its positions and planes
+    written already: ``grad f = sum_k (f_k - f_0) n_k / d_k`` over the sorted vertices `st` (4, c), the five
+    fields at once, with `basis` the planes' normals over the heights."""
+    v = fields_t[:, st]                                                     # (5, 4, c)
+    v0 = fields_t[:, first]                                                 # (5, c)
+    grad = np.einsum("fkc,kdc->fdc", v - v0[:, None], basis)                # (5, 3, c)
+    grad[:, :, ~ok] = 0.0
+    rec = records.reshape(len(ok), 12, 4)
+    rec[:, 7:, :3] = grad.astype(np.float32).transpose(2, 0, 1)             # (gradient, value at P0) per field
+    rec[:, 7:, 3] = v0.astype(np.float32).T
+    drawable[:] = ok & np.isfinite(records).all(axis=1)
+    boxes[0], boxes[1] = v[0].min(axis=0), v[0].max(axis=0)
+    boxes[2], boxes[3] = v[1].min(axis=0), v[1].max(axis=0)
 
 
 def _cell_block(points_t, fields_t, t, degenerate, origin, records, drawable, boxes, sorted_tets, perm, centroids):
@@ -290,23 +298,14 @@ def _cell_block(points_t, fields_t, t, degenerate, origin, records, drawable, bo
         n, w, height[k], face_ok = _plane(sq[:, i], sq[:, j], sq[:, l], sq[:, k])
         planes[k, :3], planes[k, 3] = n, w
         ok &= face_ok
-    # grad f = sum_k (f_k - f_0) n_k / d_k over the sorted vertices, the five fields at once.
-    v = fields_t[:, st]                                                     # (5, 4, c)
-    v0 = fields_t[:, t[0]]                                                  # (5, c)
     basis = planes[:, :3] / np.where(ok, height, 1.0)[:, None]              # (4, 3, c)
-    grad = np.einsum("fkc,kdc->fdc", v - v0[:, None], basis)                # (5, 3, c)
-    grad[:, :, ~ok] = 0.0
     rec = records.reshape(c, 12, 4)
     records[:, :12].reshape(c, 4, 3)[...] = q.transpose(2, 1, 0)             # P0..P3, local order
     local = np.empty_like(planes)
     np.put_along_axis(local, order[:, None], planes, axis=0)                # face f opposite local vertex f
     # Cast, then transpose: numpy's casting copy is slow into strided rows.
     rec[:, 3:7] = local.astype(np.float32).transpose(2, 0, 1)
-    rec[:, 7:, :3] = grad.astype(np.float32).transpose(2, 0, 1)             # (gradient, value at P0) per field
-    rec[:, 7:, 3] = v0.astype(np.float32).T
-    drawable[:] = ok & np.isfinite(records).all(axis=1)
-    boxes[0], boxes[1] = v[0].min(axis=0), v[0].max(axis=0)
-    boxes[2], boxes[3] = v[1].min(axis=0), v[1].max(axis=0)
+    _block_fields(fields_t, st, t[0], basis, ok, records, drawable, boxes)
     if sorted_tets is not None:
         sorted_tets[:] = st.T
         perm[:] = order.T
