@@ -283,15 +283,16 @@ void sample_tf(float s, float g, out float sigma, out vec3 q)
 {
     sigma = 0.0;
     q = vec3(0.0);
-    for (int i = 0; i < N_WIDGETS; ++i) {
-        if (!widget_on(i)) continue;
-        float a = widget_opacity(i, s, g);
-        sigma += a;
+    for (int i = 0; i < N_WIDGETS; ++i) {   // (no `continue`: see rays_walk.glsl's plane loop)
+        if (widget_on(i)) {
+            float a = widget_opacity(i, s, g);
+            sigma += a;
 #ifdef EMISSION_PAPER
-        q += (a > 0.0 ? 1.0 : 0.0) * widget_color(i, s);
+            q += (a > 0.0 ? 1.0 : 0.0) * widget_color(i, s);
 #else
-        q += a * widget_color(i, s);
+            q += a * widget_color(i, s);
 #endif
+        }
     }
 }
 
@@ -313,70 +314,72 @@ int approx_parts(float sf, float gf, float sb, float gb)
     float curve = 0.0, jumps = 0.0;
     for (int i = 0; i < N_WIDGETS; ++i) {
         float op = u_wcolor[i].a;
-        if (!widget_on(i) || !(op > 0.0)) continue;
-        vec2 lohi = region_interval(i, sf, ds, gf, dg);
-        if (!(lohi.y > lohi.x)) continue;
-        vec4 r = u_wregion[i], p = u_wparam[i];
-        int type = WTYPE[i];
-        float span = lohi.y - lohi.x;
-        float s0 = sf + ds * lohi.x, s1 = sf + ds * lohi.y;
-        float s_lo = min(s0, s1), s_hi = max(s0, s1);
-        bool enter = lohi.x > 0.0, leave = lohi.y < 1.0;
-        // the opacity just inside the box where the segment crosses its edge
-        float jump = 0.0;
-        if (enter) jump += widget_opacity(i, clamp(s0, r.x, r.y), clamp(gf + dg * lohi.x, r.z, r.w));
-        if (leave) jump += widget_opacity(i, clamp(s1, r.x, r.y), clamp(gf + dg * lohi.y, r.z, r.w));
-        float crossings = float(enter) + float(leave);
-        float kinks = 0.0, slope = 0.0, vary = 0.0, edges = 0.0;
-        if (type == W_GAUSSIAN) {
-            float zs0 = (sf - p.x) / p.z, zs1 = ds / p.z, zg0 = (gf - p.y) / p.w, zg1 = dg / p.w;
-            float quad = 0.5 * (zs1 * zs1 + zg1 * zg1), lin = zs0 * zs1 + zg0 * zg1;
-            float least = 0.5 * (zs0 * zs0 + zg0 * zg0) - (quad > 0.0 ? lin * lin / (4.0 * quad) : 0.0);
-            float peak = op * exp(-max(least, 0.0)), root = sqrt(2.0 * quad);
-            kinks = peak * min(4.0 * 0.6065306597 * root, 2.0 * quad * span);
-            slope = peak * root * 0.6065306597;
-            vary = 2.0 * peak;
-        } else if (type == W_TRIANGLE || type == W_SINE) {
-            float peaks = band_crossings(p, s_lo, s_hi, 0.0);
-            bool narrow = p.z < 0.5 * p.x;
-            float others = narrow ? band_crossings(p, s_lo, s_hi, -p.z) + band_crossings(p, s_lo, s_hi, p.z)
-                                  : band_crossings(p, s_lo, s_hi, 0.5 * p.x);
-            if (narrow) edges = others;
-            if (type == W_TRIANGLE) {
-                slope = op * ads / p.z;
-                kinks = slope * (2.0 * peaks + (narrow ? others : 2.0 * others));
-            } else {
-                slope = op * BV_PI * ads / (2.0 * p.z);
-                kinks = op * BV_PI * BV_PI * ds * ds / (2.0 * p.z * p.z) * span;
-                if (p.z > 0.5 * p.x) kinks += others * op * BV_PI * ads * sin(BV_PI * p.x / (2.0 * p.z)) / p.z;
-            }
-            vary = op * (peaks + others + 1.0);
-        } else if (type == W_TRAPEZOID) {
-            float w0 = p.x - r.x, w1 = r.y - p.y;
-            if (w0 > 0.0) {
-                kinks += (float(s_lo <= r.x && r.x <= s_hi) + float(s_lo <= p.x && p.x <= s_hi)) * (op * ads / w0);
-            }
-            if (w1 > 0.0) {
-                kinks += (float(s_lo <= p.y && p.y <= s_hi) + float(s_lo <= r.y && r.y <= s_hi)) * (op * ads / w1);
-            }
-            float narrowest = w0 > 0.0 ? (w1 > 0.0 ? min(w0, w1) : w0) : w1;
-            slope = narrowest > 0.0 ? op * ads / narrowest : 0.0;
-            vary = 2.0 * op;
-        } else if (type == W_RAMP) {
-            slope = abs(p.z * (p.x > 0.5 ? dg : ds));
-            vary = slope * span;
-        }
-        kinks += crossings * slope;
-        vec4 c = u_wapprox[i];   // c_max, colour slope, colour curvature (per unit s)
+        if (widget_on(i) && op > 0.0) {   // (no `continue`: see rays_walk.glsl's plane loop)
+            vec2 lohi = region_interval(i, sf, ds, gf, dg);
+            if (lohi.y > lohi.x) {
+                vec4 r = u_wregion[i], p = u_wparam[i];
+                int type = WTYPE[i];
+                float span = lohi.y - lohi.x;
+                float s0 = sf + ds * lohi.x, s1 = sf + ds * lohi.y;
+                float s_lo = min(s0, s1), s_hi = max(s0, s1);
+                bool enter = lohi.x > 0.0, leave = lohi.y < 1.0;
+                // the opacity just inside the box where the segment crosses its edge
+                float jump = 0.0;
+                if (enter) jump += widget_opacity(i, clamp(s0, r.x, r.y), clamp(gf + dg * lohi.x, r.z, r.w));
+                if (leave) jump += widget_opacity(i, clamp(s1, r.x, r.y), clamp(gf + dg * lohi.y, r.z, r.w));
+                float crossings = float(enter) + float(leave);
+                float kinks = 0.0, slope = 0.0, vary = 0.0, edges = 0.0;
+                if (type == W_GAUSSIAN) {
+                    float zs0 = (sf - p.x) / p.z, zs1 = ds / p.z, zg0 = (gf - p.y) / p.w, zg1 = dg / p.w;
+                    float quad = 0.5 * (zs1 * zs1 + zg1 * zg1), lin = zs0 * zs1 + zg0 * zg1;
+                    float least = 0.5 * (zs0 * zs0 + zg0 * zg0) - (quad > 0.0 ? lin * lin / (4.0 * quad) : 0.0);
+                    float peak = op * exp(-max(least, 0.0)), root = sqrt(2.0 * quad);
+                    kinks = peak * min(4.0 * 0.6065306597 * root, 2.0 * quad * span);
+                    slope = peak * root * 0.6065306597;
+                    vary = 2.0 * peak;
+                } else if (type == W_TRIANGLE || type == W_SINE) {
+                    float peaks = band_crossings(p, s_lo, s_hi, 0.0);
+                    bool narrow = p.z < 0.5 * p.x;
+                    float others = narrow ? band_crossings(p, s_lo, s_hi, -p.z) + band_crossings(p, s_lo, s_hi, p.z)
+                                          : band_crossings(p, s_lo, s_hi, 0.5 * p.x);
+                    if (narrow) edges = others;
+                    if (type == W_TRIANGLE) {
+                        slope = op * ads / p.z;
+                        kinks = slope * (2.0 * peaks + (narrow ? others : 2.0 * others));
+                    } else {
+                        slope = op * BV_PI * ads / (2.0 * p.z);
+                        kinks = op * BV_PI * BV_PI * ds * ds / (2.0 * p.z * p.z) * span;
+                        if (p.z > 0.5 * p.x) kinks += others * op * BV_PI * ads * sin(BV_PI * p.x / (2.0 * p.z)) / p.z;
+                    }
+                    vary = op * (peaks + others + 1.0);
+                } else if (type == W_TRAPEZOID) {
+                    float w0 = p.x - r.x, w1 = r.y - p.y;
+                    if (w0 > 0.0) {
+                        kinks += (float(s_lo <= r.x && r.x <= s_hi) + float(s_lo <= p.x && p.x <= s_hi)) * (op * ads / w0);
+                    }
+                    if (w1 > 0.0) {
+                        kinks += (float(s_lo <= p.y && p.y <= s_hi) + float(s_lo <= r.y && r.y <= s_hi)) * (op * ads / w1);
+                    }
+                    float narrowest = w0 > 0.0 ? (w1 > 0.0 ? min(w0, w1) : w0) : w1;
+                    slope = narrowest > 0.0 ? op * ads / narrowest : 0.0;
+                    vary = 2.0 * op;
+                } else if (type == W_RAMP) {
+                    slope = abs(p.z * (p.x > 0.5 ? dg : ds));
+                    vary = slope * span;
+                }
+                kinks += crossings * slope;
+                vec4 c = u_wapprox[i];   // c_max, colour slope, colour curvature (per unit s)
 #ifdef EMISSION_PAPER
-        float support = crossings + edges;
-        float q_kinks = ads * (c.z + c.y * support), q_jumps = c.x * support;
+                float support = crossings + edges;
+                float q_kinks = ads * (c.z + c.y * support), q_jumps = c.x * support;
 #else
-        float q_kinks = c.x * kinks + op * c.z * ads + c.y * ads * (2.0 * vary + jump);
-        float q_jumps = c.x * jump;
+                float q_kinks = c.x * kinks + op * c.z * ads + c.y * ads * (2.0 * vary + jump);
+                float q_jumps = c.x * jump;
 #endif
-        curve += u_approx.y * kinks + u_approx.z * q_kinks;
-        jumps += u_approx.y * jump + u_approx.z * q_jumps;
+                curve += u_approx.y * kinks + u_approx.z * q_kinks;
+                jumps += u_approx.y * jump + u_approx.z * q_jumps;
+            }
+        }
     }
     float need = ceil(max(sqrt(curve / (4.0 * u_approx.x)), jumps / u_approx.x));
     return need < float(MAX_PARTS) ? max(int(need), 1) : MAX_PARTS;

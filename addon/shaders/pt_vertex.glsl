@@ -50,26 +50,27 @@ vec2 outline_offset(vec2 S[4], int me)
     vec2 n0 = vec2(0.0), n1 = vec2(0.0);
     int count = 0;
     for (int u = 0; u < 4; ++u) {
-        if (u == me) continue;
-        int o1 = -1, o2 = -1;
-        for (int w = 0; w < 4; ++w) {
-            if (w != me && w != u) {
-                if (o1 < 0) o1 = w; else o2 = w;
+        if (u != me) {   // (no `continue`: see rays_walk.glsl's plane loop)
+            int o1 = -1, o2 = -1;
+            for (int w = 0; w < 4; ++w) {
+                if (w != me && w != u) {
+                    if (o1 < 0) o1 = w; else o2 = w;
+                }
             }
-        }
-        vec2 e = S[u] - v;
-        float s1 = cross2(e, S[o1] - v), s2 = cross2(e, S[o2] - v);
-        float len = length(e);
-        // (me, u) is an outline edge when the other two are on one side of it
-        // (one of them may lie on it: a face seen edge-on).
-        bool left = s1 >= 0.0 && s2 >= 0.0, right = s1 <= 0.0 && s2 <= 0.0;
-        if ((left || right) && (s1 != 0.0 || s2 != 0.0) && len > 0.0) {
-            vec2 n = vec2(e.y, -e.x) / len;        // right of e: outward when the others are left
-            if (!left) n = -n;
-            if (count == 0) {
-                n0 = n; count = 1;
-            } else if (dot(n, n0) < 0.999 && (count == 1 || dot(n, n1) < 0.999)) {
-                n1 = n; count = 2;
+            vec2 e = S[u] - v;
+            float s1 = cross2(e, S[o1] - v), s2 = cross2(e, S[o2] - v);
+            float len = length(e);
+            // (me, u) is an outline edge when the other two are on one side of it
+            // (one of them may lie on it: a face seen edge-on).
+            bool left = s1 >= 0.0 && s2 >= 0.0, right = s1 <= 0.0 && s2 <= 0.0;
+            if ((left || right) && (s1 != 0.0 || s2 != 0.0) && len > 0.0) {
+                vec2 n = vec2(e.y, -e.x) / len;        // right of e: outward when the others are left
+                if (!left) n = -n;
+                if (count == 0) {
+                    n0 = n; count = 1;
+                } else if (dot(n, n0) < 0.999 && (count == 1 || dot(n, n1) < 0.999)) {
+                    n1 = n; count = 2;
+                }
             }
         }
     }

@@ -29,12 +29,13 @@ void main()
     float z = -(pf.w + dot(pf.xyz, r.Q)) / slope;
     vec3 x = r.Q + z * r.w;
     for (int k = 0; k < 4; ++k) {
-        vec4 p = g.plane[k];
-        if (k == face) continue;
-        if (dot(p.xyz, r.w) == 0.0) {
-            if (parallel_outside(p.w + dot(p.xyz, r.Q), p.xyz)) discard;
-        } else if (dot(p.xyz, x) + p.w < -u_entry_slack) {
-            discard;
+        vec4 p = g.plane[k];   // (no `continue`: see rays_walk.glsl's plane loop)
+        if (k != face) {
+            if (dot(p.xyz, r.w) == 0.0) {
+                if (parallel_outside(p.w + dot(p.xyz, r.Q), p.xyz)) discard;
+            } else if (dot(p.xyz, x) + p.w < -u_entry_slack) {
+                discard;
+            }
         }
     }
     if (u_peel != 0 && z <= texelFetch(prev_z, ivec2(gl_FragCoord.xy), 0).x) discard;

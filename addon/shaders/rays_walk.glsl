@@ -116,20 +116,23 @@ void main()
         // plane the ray runs parallel to and outside of, by the tie rule).
         float t_exit = BV_INF, slope_exit = 0.0, t_enter = -BV_INF;
         int k_exit = -1, k_enter = -1;
+        // No `continue` in this loop: Mesa 22.3's llvmpipe compiled one here as a `break` in some
+        // programs (approx with an error bound: the planes after k_in went unread, a ray lost).
         for (int k = 0; k < 4; ++k) {
-            if (k == k_in) continue;
-            float slope = dot(c.plane[k].xyz, r.w), h0 = c.plane[k].w + dot(c.plane[k].xyz, r.Q);
-            if (slope > 0.0) {
-                float t = -h0 / slope;
-                if (t > t_enter) { t_enter = t; k_enter = k; }
-            } else if (slope < 0.0) {
-                float t = -h0 / slope;
-                if (t < t_exit - u_exit_tie || (t <= t_exit + u_exit_tie && slope < slope_exit)) {
-                    t_exit = t; slope_exit = slope; k_exit = k;
+            if (k != k_in) {
+                float slope = dot(c.plane[k].xyz, r.w), h0 = c.plane[k].w + dot(c.plane[k].xyz, r.Q);
+                if (slope > 0.0) {
+                    float t = -h0 / slope;
+                    if (t > t_enter) { t_enter = t; k_enter = k; }
+                } else if (slope < 0.0) {
+                    float t = -h0 / slope;
+                    if (t < t_exit - u_exit_tie || (t <= t_exit + u_exit_tie && slope < slope_exit)) {
+                        t_exit = t; slope_exit = slope; k_exit = k;
+                    }
+                } else if (parallel_outside(h0, c.plane[k].xyz)
+                           && (t_enter < BV_INF || (c.next[k] >= 0 && c.next[max(k_enter, 0)] < 0))) {
+                    t_enter = BV_INF; k_enter = k;   // one with a neighbour first: the ray may be there
                 }
-            } else if (parallel_outside(h0, c.plane[k].xyz)
-                       && (t_enter < BV_INF || (c.next[k] >= 0 && c.next[k_enter] < 0))) {
-                t_enter = BV_INF; k_enter = k;   // one with a neighbour first: the ray may be there
             }
         }
         if (t_enter > z_cur + u_exit_tie) {

@@ -310,3 +310,14 @@ def test_bluntfin_sample_view_at_256(bluntfin):
     mesh, t, camera, renderer = bluntfin
     camera = dataclasses.replace(camera, width=256, height=256)
     check(rays(renderer, t, camera)[0], renderer.render(t, camera, method="pt"), TOL["analytic"])
+
+
+def test_bluntfin_approx_error_bound_at_128(bluntfin):
+    """The sample view at 128x128 in approx with an error bound, rays against PT (the same mode and
+    parts rule): Mesa 22.3's llvmpipe compiled the walk's `continue` past the entry face as a `break`
+    in this program, so one ray found no exit plane and the frame was refused ("lost 1 rays").
+    measured: 1.2e-6 after."""
+    mesh, t, camera, renderer = bluntfin
+    camera = dataclasses.replace(camera, width=128, height=128)
+    options = dict(mode="approx", approx_error=0.03)
+    check(rays(renderer, t, camera, **options)[0], renderer.render(t, camera, method="pt", **options), TOL["approx"])
