@@ -232,11 +232,14 @@ class Renderer:
             from .gl import GLRenderer
             clock = time.perf_counter()
             self._gl = GLRenderer(self.mesh)
+            # auto: the cost model kept on this machine (`bivar doctor --calibrate`), else the cells-per-pixel
+            # rule; never ~10 s of timing inside a one-shot render, and the same choice in every process.
+            self._gl.fit_cost_model = self._gl.learn_from_frames = False
             self.setup_seconds = time.perf_counter() - clock
         return self._gl
 
     def render(self, tf: TransferFunction | None = None, camera: Camera | None = None, *, size=None,
-               mode: str = "analytic", method: str = "pt", segments: int = 10, approx_error: float | None = None,
+               mode: str = "analytic", method: str = "auto", segments: int = 10, approx_error: float | None = None,
                progress=None, warn_bands: bool = True) -> Image:
         """One frame; see `bivar.render` for the arguments."""
         _check_choice("mode", mode, MODES)
@@ -303,7 +306,7 @@ _LAST: dict = {}
 
 
 def render(mesh, tf=None, camera=None, *, size=None, mode: str = "analytic", backend: str = "gl",
-           method: str = "pt", segments: int = 10, approx_error: float | None = None, progress=None) -> Image:
+           method: str = "auto", segments: int = 10, approx_error: float | None = None, progress=None) -> Image:
     """Render `mesh` with `tf` seen by `camera`; returns an `Image`.
 
     Parameters
@@ -318,8 +321,11 @@ def render(mesh, tf=None, camera=None, *, size=None, mode: str = "analytic", bac
     mode : {"analytic", "approx", "1d"}
     backend : {"gl", "cpu"}
         The GPU pass (OpenGL 3.3 on EGL, headless) or the exact CPU reference.
-    method : {"pt", "rays", "auto"}
-        GL only: projected tetrahedra, ray casting through the cells, or the planner's choice.
+    method : {"auto", "pt", "rays"}
+        GL only: the planner's choice (the default: from the cost model kept on this machine by
+        ``bivar doctor --calibrate``, else rays where visible cells outnumber covered pixels by
+        `bivar.plan.rays.RAYS_CELLS_PER_PIXEL`), projected tetrahedra (the paper's pass), or ray
+        casting through the cells. Both are exact; the stats' ``method_reason`` says which ran and why.
     segments : int
         Parts per segment in ``approx`` mode.
     approx_error : float in (0, 1], optional

@@ -519,9 +519,10 @@ def build_parser() -> argparse.ArgumentParser:
     render.add_argument("--mode", choices=MODES, default="analytic",
                         help="analytic: exact pre-integration; approx: N linear parts per segment; 1d: the "
                              "transfer function's 1D part")
-    render.add_argument("--method", choices=METHODS, default="pt",
-                        help="gl backend: projected tetrahedra (the paper's figures), ray casting through "
-                             "the cells (OpenGL 4.3), or auto (the planner's cost model); the stats say which ran")
+    render.add_argument("--method", choices=METHODS, default="auto",
+                        help="gl backend: auto (by the cost model `bivar doctor --calibrate` keeps, else the "
+                             "cells-per-pixel rule), projected tetrahedra (the paper's figures) or ray casting "
+                             "through the cells (OpenGL 4.3); the stats say which ran and why")
     render.add_argument("--segments", default="10", metavar="N",
                         help=f"parts per segment in approx mode (1 to {MAX_SEGMENTS:,}; the gl backend takes "
                              "up to 1024)")

@@ -157,6 +157,20 @@ def gl_report() -> dict:
     return out
 
 
+def cost_model_report(calibrate: bool = False) -> dict:
+    """Whether auto's cost model (`bivar.gl.calibrate`) is kept on this machine; with `calibrate`, fit it now."""
+    from .gl.calibrate import fit_and_keep, model_path
+    from .gl.renderer import GLRenderer
+
+    path = model_path()
+    out = {"path": str(path), "kept": path.is_file()}
+    if calibrate:
+        clock = time.perf_counter()
+        fit_and_keep(GLRenderer)
+        out.update(fitted_seconds=time.perf_counter() - clock, kept=path.is_file())
+    return out
+
+
 def blender_report(timeout: float = BLENDER_TIMEOUT) -> dict:
     """Whether Blender's `gpu` module can draw here: a child process with bpy, killed after ``timeout`` s."""
     env = dict(os.environ)
@@ -231,8 +245,8 @@ def mode_report(gl_ok: bool) -> list:
     return rows
 
 
-def collect(blender: bool = True, timeout: float = BLENDER_TIMEOUT) -> dict:
-    """Everything `bivar doctor` reports, as plain data."""
+def collect(blender: bool = True, timeout: float = BLENDER_TIMEOUT, calibrate: bool = False) -> dict:
+    """Everything `bivar doctor` reports, as plain data (with `calibrate`, auto's cost model fitted first)."""
     from .core import limits
 
     report = {"python": platform.python_version(), "numpy": np.__version__, "platform": platform.platform(),
@@ -242,6 +256,7 @@ def collect(blender: bool = True, timeout: float = BLENDER_TIMEOUT) -> dict:
     report["gl"] = gl_report()
     report["blender"] = blender_report(timeout) if blender else {"skipped": True}
     report["modes"] = mode_report(report["gl"]["context"])
+    report["cost_model"] = cost_model_report(calibrate) if report["gl"]["context"] else {"kept": False}
     return report
 
 
@@ -268,6 +283,11 @@ def format_table(report: dict) -> str:
             ("max render target", f"{gl['GL_MAX_RENDERBUFFER_SIZE']} px, viewport {gl['GL_MAX_VIEWPORT_DIMS']}"),
             ("max uniform block", f"{gl['GL_MAX_UNIFORM_BLOCK_SIZE']} bytes (widgets and 1D knots)"),
         ]
+        cost = report["cost_model"]
+        lines.append(("auto's cost model", (f"fitted in {cost['fitted_seconds']:.1f} s, " if "fitted_seconds" in cost
+                                            else "") + (f"kept in {cost['path']}" if cost["kept"] else
+                                                        "not fitted on this machine (--calibrate fits it, about "
+                                                        "10 s; until then auto uses the cells-per-pixel rule)")))
     else:
         lines.append(("GL context", f"none: {gl.get('error')}"))
     if bl.get("skipped"):
@@ -295,7 +315,7 @@ def cmd_doctor(args) -> int:
 
     if not (math.isfinite(args.timeout) and args.timeout > 0):
         raise BivarError(f"--timeout {args.timeout}: give the seconds the bpy check may take, a number > 0")
-    report = collect(blender=not args.no_blender, timeout=args.timeout)
+    report = collect(blender=not args.no_blender, timeout=args.timeout, calibrate=args.calibrate)
     if args.json:
         print(json.dumps(report, indent=2, allow_nan=False, default=str))
     else:
@@ -309,6 +329,9 @@ def add_parser(commands) -> None:
                                                 "what each mode costs here")
     doctor.add_argument("--json", action="store_true", help="print the report as JSON")
     doctor.add_argument("--no-blender", action="store_true", help="skip the bpy check (a child process)")
+    doctor.add_argument("--calibrate", action="store_true",
+                        help="time the GL paths on small scenes (about 10 s) and keep the cost model that "
+                             "--method auto chooses by")
     doctor.add_argument("--timeout", type=float, default=BLENDER_TIMEOUT,
                         help=f"seconds the bpy check may take (default {BLENDER_TIMEOUT:.0f})")
     doctor.set_defaults(run=cmd_doctor)

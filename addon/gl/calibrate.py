@@ -97,33 +97,59 @@ def calibrate(renderer_class, context=None, repeats: int = 1) -> CostModel:
     return CostModel.fit(samples)
 
 
-def shared_model(renderer_class, context=None) -> CostModel:
+def _model_name(ctx) -> str:
+    from .context import Active
+
+    with Active(ctx):
+        info = ctx.info
+    return json.dumps([MODEL_VERSION, info.get("GL_RENDERER"), info.get("GL_VERSION"), SCENES, _TFS, _T1D])
+
+
+def model_path(context=None) -> Path:
+    """Where the cost model of `context` (default: the shared one) is kept on this machine."""
+    from .context import shared_context
+
+    name = _model_name(context if context is not None else shared_context())
+    return _cache_folder() / f"gl_cost_{hashlib.sha1(name.encode()).hexdigest()[:16]}.json"
+
+
+def shared_model(renderer_class, context=None, *, fit: bool = True) -> CostModel | None:
     """The cost model of this process's GL context: kept from an earlier process on this machine, else
-    calibrated now with `renderer_class` (and kept)."""
-    from .context import Active, shared_context
+    calibrated now with `renderer_class` (and kept); with ``fit=False`` None instead of calibrating
+    (a one-shot render, which the ~10 s of timing would dominate)."""
+    from .context import shared_context
 
     ctx = context if context is not None else shared_context()
     key = id(ctx)
     if key not in _MODELS:
-        with Active(ctx):
-            info = ctx.info
-        name = json.dumps([MODEL_VERSION, info.get("GL_RENDERER"), info.get("GL_VERSION"), SCENES, _TFS, _T1D])
-        path = _cache_folder() / f"gl_cost_{hashlib.sha1(name.encode()).hexdigest()[:16]}.json"
+        path = model_path(ctx)
         model = None
         try:
             model = CostModel(json.loads(path.read_text())["coefficients"])
         except (OSError, ValueError, KeyError, TypeError):
             pass   # not kept yet (or unreadable): timed again
-        if model is None:
-            model = calibrate(renderer_class, ctx)
-            try:
-                path.parent.mkdir(parents=True, exist_ok=True)
-                path.write_text(json.dumps({"gl": name, "coefficients": {k: list(map(float, c)) for k, c in
-                                                                            model.coefficients.items()}}))
-            except OSError:
-                pass   # a read-only home: the model lives for this process only
-        _MODELS[key] = model
+        if model is None and not fit:
+            return None
+        _MODELS[key] = model if model is not None else fit_and_keep(renderer_class, ctx)
     return _MODELS[key]
+
+
+def fit_and_keep(renderer_class, context=None) -> CostModel:
+    """Time `SCENES` now (`calibrate`) and keep the model for later processes (`model_path`), replacing a
+    kept one; this process's auto frames use it from here on."""
+    from .context import shared_context
+
+    ctx = context if context is not None else shared_context()
+    model = calibrate(renderer_class, ctx)
+    path = model_path(ctx)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps({"gl": _model_name(ctx), "coefficients": {k: list(map(float, c)) for k, c in
+                                                                            model.coefficients.items()}}))
+    except OSError:
+        pass   # a read-only home: the model lives for this process only
+    _MODELS[id(ctx)] = model
+    return model
 
 
 def _cache_folder() -> Path:

@@ -73,8 +73,13 @@ class GLRenderer:
         self._vao = {}
         self.check_finite = True
         #: `bivar.plan.cost.CostModel` that predicts each frame (stats.predicted_ms) and makes auto's
-        #: choice; None: `bivar.gl.calibrate.shared_model` is fitted on the first auto frame.
+        #: choice; None: `bivar.gl.calibrate.shared_model`'s on the first auto frame: the one kept on
+        #: this machine, else fitted then (about 10 s) if `fit_cost_model`, else auto's cells-per-pixel rule.
         self.cost_model = None
+        self.fit_cost_model = True
+        #: Scale later predictions by the frames measured (`CostModel.observe`); off, auto's choice is a
+        #: function of the frame alone, so every process (a Dask worker's frames) chooses alike.
+        self.learn_from_frames = True
         self._check_limits()
         self.rays = GLRayCaster(self)
 
@@ -203,11 +208,13 @@ class GLRenderer:
         available = self.rays.available
         if method == "auto" and self.cost_model is None:
             from .calibrate import shared_model
-            self.cost_model = shared_model(type(self), self.ctx)
+            self.cost_model = shared_model(type(self), self.ctx, fit=self.fit_cost_model)
         variant = self._variant(tf, n_parts, approx_error)
         stats.method, stats.method_reason = self.planner.choose(
             tf, view, method=method, mode=mode, model=model, rays_available=available, cost_model=self.cost_model,
             stats=stats, n_parts=n_parts, approx_error=approx_error, variant=variant)
+        if method == "auto" and self.cost_model is None and available:
+            stats.method_reason += " (no cost model is kept on this machine yet: `bivar doctor --calibrate` fits one)"
         if stats.method == "rays":
             if not available:
                 raise GLRenderError("the ray path needs OpenGL 4.3 (compute shaders), which this context lacks; "
@@ -290,7 +297,7 @@ class GLRenderer:
 
     def _observe(self, stats, mode, variant):
         """Tell the cost model what the frame took (`bivar.plan.cost.CostModel.observe`)."""
-        if self.cost_model is not None and stats.features is not None:
+        if self.learn_from_frames and self.cost_model is not None and stats.features is not None:
             self.cost_model.observe(stats.features, stats.method, mode, variant, 1e3 * stats.frame)
 
     def _render_rays(self, tf, view, mode, n_parts, model, stats, brick=None, approx_error=None):

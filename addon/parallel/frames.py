@@ -111,7 +111,7 @@ class FrameSettings:
     tf: object
     backend: str = "gl"
     mode: str = "analytic"
-    method: str = "pt"
+    method: str = "auto"
     segments: int = 10
     background: tuple | None = None
     bit_depth: int = 8
@@ -296,7 +296,7 @@ def run_frames(jobs: list, settings: FrameSettings, *, workers: int | None = Non
 
 
 def render_batch(mesh, tf, cameras: list, paths: list, *, workers: int | None = None,
-                 scheduler: str | None = None, backend: str = "gl", mode: str = "analytic", method: str = "pt",
+                 scheduler: str | None = None, backend: str = "gl", mode: str = "analytic", method: str = "auto",
                  segments: int = 10, background=None, bit_depth: int = 8, retries: int = DEFAULT_RETRIES,
                  timeout: float | None = None) -> FrameSummary:
     """The API's batch call: ``cameras[k]`` rendered as frame ``k + 1`` to ``paths[k]``, on Dask.

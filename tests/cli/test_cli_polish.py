@@ -26,7 +26,7 @@ def test_help_shows_examples_and_defaults(command, capsys):
 
 def test_render_help_gives_each_default():
     text = build_parser()._subparsers._group_actions[0].choices["render"].format_help()
-    for shown in ("(default: gl)", "(default: analytic)", "(default: pt)", "(default: 10)", "(default: 8)"):
+    for shown in ("(default: gl)", "(default: analytic)", "(default: auto)", "(default: 10)", "(default: 8)"):
         assert shown in text
     assert set(EXAMPLES) == set(COMMANDS)
 

@@ -79,3 +79,21 @@ def test_avx512_switch_turns_numpys_kernels_off():
     child = json.loads(done.stdout)
     assert not child["avx512"] and child["disabled"] == doctor.avx512_off()
     assert not any("AVX512" in name or name == "X86_V4" for name in child["numpy_dispatch"])
+
+
+def test_auto_without_a_kept_cost_model_uses_the_rule_and_says_how_to_fit_one(tmp_path, monkeypatch, capsys):
+    """On a machine where no cost model is kept, the doctor says so, and the API's auto (the CLI's
+    default) renders by the cells-per-pixel rule at once instead of timing ~10 s of calibration."""
+    import bivar
+    from bivar.gl import calibrate
+
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    monkeypatch.setattr(calibrate, "_MODELS", {})
+    assert main(["doctor", "--no-blender"]) == 0
+    line = next(x for x in capsys.readouterr().out.splitlines() if x.startswith("auto's cost model"))
+    assert "not fitted on this machine (--calibrate" in line
+    mesh = calibrate.grid(4)
+    image = bivar.render(mesh, size=(16, 12))
+    assert image.stats["method"] in ("pt", "rays")
+    assert "per pixel" in image.stats["method_reason"] and "bivar doctor --calibrate" in image.stats["method_reason"]
+    assert not list(tmp_path.rglob("gl_cost_*.json"))   # nothing timed, nothing kept
