@@ -131,12 +131,6 @@ def one_process_peak(args) -> int:
     return int(out.stdout.split()[-1])
 
 
-def mesh_bytes(mesh) -> int:
-    """The bytes of a mesh's arrays (what sending it moves, but for pickling's few bytes)."""
-    return sum(np.asarray(getattr(mesh, name)).nbytes for name in ("points", "tets", "scalar", "gradient", "gmag",
-                                                                   "degenerate"))
-
-
 def load() -> str:
     """The load average now (`uptime`'s three numbers): every timing is printed with it."""
     return " ".join(f"{x:.2f}" for x in os.getloadavg())
@@ -145,7 +139,7 @@ def load() -> str:
 def bricks_table(args) -> None:
     from bivar.core.bricks import BRICK_TOLERANCE, brick_mesh, kd_partition
     from bivar.parallel import close_client, open_client
-    from bivar.parallel.bricks import _reset_peak_rss, peak_rss, render_bricks, resident_bytes
+    from bivar.parallel.bricks import _reset_peak_rss, mesh_bytes, peak_rss, render_bricks, resident_bytes
     from standins import standin_camera, standin_tf
 
     mesh = grid_standin(args.brick_grid)

@@ -43,6 +43,8 @@ from ..shaderlib import ShaderError, assemble
 
 PREAMBLE = "#version 430 core"
 MAX_LAYERS = interface.RAY_MAX_LAYERS
+#: Entry layers the buffers hold at first; they double (to MAX_LAYERS) when a view needs more.
+FIRST_LAYERS = 4
 
 
 def build_ray_sources(defines: dict) -> tuple:
@@ -92,10 +94,12 @@ class GLRayCaster:
             self._release_buffers()
             ctx = self.ctx
             faces = tables.faces if tables.n_faces else np.zeros(3, tables.faces.dtype)
-            self._buffers = {"tables": tables, "geo": ctx.buffer(tables.geo.tobytes()),
-                             "fld": ctx.buffer(tables.fields.tobytes()),
+            # From the arrays themselves (the buffer protocol): a bytes copy of each would double the
+            # tables' memory while they upload.
+            self._buffers = {"tables": tables, "geo": ctx.buffer(np.ascontiguousarray(tables.geo)),
+                             "fld": ctx.buffer(np.ascontiguousarray(tables.fields)),
                              "mask": ctx.buffer(reserve=4 * max(tables.n_cells, 1)),
-                             "faces": ctx.buffer(faces.tobytes()), "report": ctx.buffer(reserve=12),
+                             "faces": ctx.buffer(np.ascontiguousarray(faces)), "report": ctx.buffer(reserve=12),
                              "vao": {}}
             self.renderer.planner._ray_mask_key = None   # a new mask buffer: the next plan sends the mask
 
@@ -109,7 +113,8 @@ class GLRayCaster:
 
     def _layer_targets(self, width, height):
         if self._size != (width, height):
-            old = self._targets   # released after the new ones exist: moderngl re-binds the last framebuffer
+            # Released after the new ones exist: moderngl re-binds the last framebuffer.
+            old = self._targets + self._entry_buffers()
             ctx = self.ctx
             z = [ctx.texture((width, height), 1, dtype="f4") for _ in range(2)]
             face = [ctx.texture((width, height), 1, dtype="i4") for _ in range(2)]
@@ -118,16 +123,31 @@ class GLRayCaster:
             depth = ctx.depth_renderbuffer((width, height))
             fbos = [ctx.framebuffer(color_attachments=[z[k], face[k]], depth_attachment=depth) for k in range(2)]
             image = ctx.texture((width, height), 4, dtype="f4")
-            self._layer = {"z": z, "fbo": fbos, "image": image, "query": ctx.query(samples=True),
-                           "entry_z": ctx.buffer(reserve=4 * MAX_LAYERS * width * height),
-                           "entry_face": ctx.buffer(reserve=4 * MAX_LAYERS * width * height)}
-            self._targets = (*z, *face, depth, *fbos, image, self._layer["entry_z"], self._layer["entry_face"])
+            self._layer = {"z": z, "fbo": fbos, "image": image, "query": ctx.query(samples=True), "capacity": 0}
+            self._targets = (*z, *face, depth, *fbos, image)
             self._size = (width, height)
+            self._grow_entries(FIRST_LAYERS)
             fbos[0].use()
             for obj in old:
                 obj.release()
             _ = ctx.error   # a re-bind of a released framebuffer is not this frame's error
         return self._layer
+
+    def _entry_buffers(self) -> tuple:
+        return (self._layer["entry_z"], self._layer["entry_face"]) if self._size is not None else ()
+
+    def _grow_entries(self, layers):
+        """Entry buffers of ``layers`` layers, keeping the ones read so far (all the old capacity:
+        it grows when the peel reaches it). Sized for what the views need rather than for
+        MAX_LAYERS, which is 512 B a pixel (1 GB at 1920 x 1080) where most views need a few."""
+        layer, (width, height) = self._layer, self._size
+        kept = 4 * layer["capacity"] * width * height
+        for name in ("entry_z", "entry_face"):
+            old, layer[name] = layer.get(name), self.ctx.buffer(reserve=4 * layers * width * height)
+            if old is not None:
+                self.ctx.copy_buffer(layer[name], old, size=kept)
+                old.release()
+        layer["capacity"] = layers
 
     def render(self, plan, fb_table, ubo) -> np.ndarray:
         """Draw a `RayPlan` whose uniforms are in `ubo`; (h, w, 4) float32, row 0 at the top."""
@@ -185,6 +205,8 @@ class GLRayCaster:
                     if k == MAX_LAYERS:
                         raise GLRenderError(f"the ray path peels at most {MAX_LAYERS} entry layers and a ray here "
                                             "enters the mesh more often; use --method pt")
+                    if k == layer["capacity"]:
+                        self._grow_entries(min(2 * k, MAX_LAYERS))
                     fbo.read_into(layer["entry_z"], components=1, attachment=0, dtype="f4", write_offset=4 * k * pixels)
                     fbo.read_into(layer["entry_face"], components=1, attachment=1, dtype="i4",
                                   write_offset=4 * k * pixels)
@@ -229,7 +251,7 @@ class GLRayCaster:
     def release(self):
         with self._active:
             self._release_buffers()
-            for obj in self._targets:
+            for obj in self._targets + self._entry_buffers():
                 obj.release()
             for entry, walk in self._programs.values():
                 entry.release()

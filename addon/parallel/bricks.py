@@ -34,8 +34,8 @@ BACKENDS = ("cpu", "gl")
 @dataclass
 class BrickReport:
     """What a brick-parallel frame did: per brick its cells, segments (CPU) or cell visits (GL),
-    seconds, ``peak_bytes`` (the memory numpy and Python allocated while it rendered,
-    tracemalloc, plus its sub-mesh) and ``peak_rss`` (the worker process's resident peak
+    seconds, ``peak_bytes`` (CPU backend: the memory numpy and Python allocated while it rendered,
+    tracemalloc, plus its sub-mesh; 0 on the GL path) and ``peak_rss`` (the worker process's resident peak
     during the task, GL buffers included; 0 where the system does not say), and direct
     send's traffic with one brick per worker, pixels x 16 B x (k - 1) (fewer bytes move
     where a worker holds several bricks)."""
@@ -108,20 +108,31 @@ def render_brick(mesh, brick, tf, camera, mode: str, n_parts: int, backend: str)
 
 
 def render_brick_task(mesh, brick, tf, camera, mode: str, n_parts: int, backend: str = "cpu"):
-    """Render one brick; returns (image, record)."""
+    """Render one brick; returns (image, record).
+
+    ``peak_bytes`` is traced on the CPU backend only: on the GL path tracemalloc would miss
+    the GL buffers and cost the worker memory of its own (5 MiB at the peak of a 163k-cell
+    brick), so ``peak_rss`` alone measures it (``peak_bytes`` 0)."""
     resettable = _reset_peak_rss()
-    tracemalloc.start()
+    trace = backend == "cpu"
+    if trace:
+        tracemalloc.start()
     clock = time.perf_counter()
     try:
         image, work, frame = render_brick(mesh, brick, tf, camera, mode, n_parts, backend)
-        peak = tracemalloc.get_traced_memory()[1]
+        peak = tracemalloc.get_traced_memory()[1] + mesh_bytes(mesh) if trace else 0
     finally:
-        tracemalloc.stop()
-    mesh_bytes = sum(np.asarray(a).nbytes for a in (mesh.points, mesh.tets, mesh.scalar, mesh.gradient,
-                                                    mesh.gmag, mesh.degenerate))
+        if trace:
+            tracemalloc.stop()
     return image, {"brick": brick.index, "cells": mesh.n_tets, "segments": int(work),
-                   "seconds": time.perf_counter() - clock, "frame_seconds": frame, "peak_bytes": int(peak + mesh_bytes),
+                   "seconds": time.perf_counter() - clock, "frame_seconds": frame, "peak_bytes": int(peak),
                    "peak_rss": peak_rss() if resettable else 0}
+
+
+def mesh_bytes(mesh) -> int:
+    """The bytes of a mesh's arrays (what sending it moves, but for pickling's few bytes)."""
+    return sum(np.asarray(getattr(mesh, name)).nbytes for name in ("points", "tets", "scalar", "gradient", "gmag",
+                                                                   "degenerate"))
 
 
 def _band(result, rows: slice) -> np.ndarray:
