@@ -113,9 +113,10 @@ def frames_table(args, mesh, tf, cameras) -> None:
           f"2 workers / 1 process: {two_workers / single:.2f}x (target >= 0.95)")
 
 
-def one_process_peak(args) -> int:
-    """The resident peak (VmHWM) of a fresh process that makes the mesh and renders the frame whole: what
-    one machine needs for it, against which each brick worker's peak is compared."""
+def one_process_peak(args, grid: int | None = None) -> int:
+    """The resident peak (VmHWM) of a fresh process that makes the mesh (the grid of ``--brick-grid``, or
+    ``grid``) and renders the frame whole: what one machine needs for it, against which each brick
+    worker's peak is compared."""
     import subprocess
 
     code = (f"import sys; sys.path.insert(0, {str(ROOT / 'benchmarks')!r})\n"
@@ -123,12 +124,29 @@ def one_process_peak(args) -> int:
             "from bivar.parallel.bricks import peak_rss, render_brick\n"
             "from bivar.core.bricks import kd_partition\n"
             "from standins import standin_camera, standin_tf\n"
-            f"mesh = grid_standin({args.brick_grid})\n"
+            f"mesh = grid_standin({grid or args.brick_grid})\n"
             f"render_brick(mesh, kd_partition(mesh, 1).bricks[0], standin_tf(), "
             f"standin_camera({args.brick_size}, {args.brick_size}), 'analytic', 10, {args.brick_backend!r})\n"
             "print(peak_rss())\n")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     return int(out.stdout.split()[-1])
+
+
+def worker_fixed_peak(args, tf, camera) -> tuple:
+    """``(idle, peak)`` resident bytes of a fresh worker (``LP_NUM_THREADS=1``) before and while it renders
+    the 48-tet grid as one brick, at the same size and transfer function: what a worker holds whatever
+    its brick (Python, numpy and Dask; the GL context; the compiled ray programs and the frame's targets)."""
+    from bivar.parallel import close_client, open_client
+    from bivar.parallel.bricks import render_bricks, resident_bytes
+
+    client = open_client(workers=1, env={"LP_NUM_THREADS": "1"})
+    try:
+        idle = max(client.run(resident_bytes).values())
+        _, report = render_bricks(client, grid_standin(2), tf, camera, bricks=1, backend=args.brick_backend,
+                                  timeout=600)
+    finally:
+        close_client(client)
+    return idle, report.peak_rss
 
 
 def load() -> str:
@@ -163,6 +181,12 @@ def bricks_table(args) -> None:
           f"{'GL ray path' if args.brick_backend == 'gl' else 'CPU reference'}; one process {one_seconds:.1f} s, "
           f"its resident peak {one_peak / 2**20:.0f} MiB over the mesh already made; a fresh process that makes "
           f"the mesh and renders it peaks at {alone / 2**20:.0f} MiB (load {load()})")
+    # What every process pays whatever its cells: the same frame of a 48-tet grid.
+    fixed_alone = one_process_peak(args, grid=2)
+    fixed_idle, fixed_worker = worker_fixed_peak(args, tf, camera)
+    print(f"Fixed cost, the same frame of the 48-tet grid: a fresh process peaks at {fixed_alone / 2**20:.0f} MiB, "
+          f"a worker at {fixed_worker / 2**20:.0f} MiB ({fixed_idle / 2**20:.0f} MiB idle); the rest of the fresh "
+          f"process's peak is {(alone - fixed_alone) / mesh.n_tets:,.0f} B a cell")
     print(f"{'bricks':>6} {'workers':>7} {'seconds':>8} {'brick s':>8} {'frame s':>8} {'peak MiB':>9} {'vs alone':>8} "
           f"{'working MiB':>11} {'vs k=1':>7} {'cells/brick':>12} {'sent MiB':>9} {'composite KiB':>13} {'max abs':>9}  load "
           f"(bound {BRICK_TOLERANCE:g})")

@@ -9,7 +9,8 @@ program variant); the shaders are addon/shaders/rays_*, declared by
    + R32I (face) target with a depth test, once per layer; layer k keeps each
    pixel's nearest entry beyond layer k-1's. Peeling stops at the first
    empty layer (an occlusion query); each layer is copied into two storage
-   buffers (GPU to GPU);
+   buffers (GPU to GPU), which hold FIRST_LAYERS layers at first and double
+   when the peel reaches their end;
 2. the walk: one compute invocation per pixel (``rays_walk.glsl``) writes
    the premultiplied RGBA into an RGBA32F image, and counts in a small
    buffer the rays it lost and those that entered the mesh again while
