@@ -9,7 +9,7 @@ an offscreen of the region's size exactly as the POST_VIEW handler does on
 each redraw (scene depth read, preview or tiles, blit):
 
 - 30 orbit steps (2 degrees each, one redraw per step, as while dragging the view);
-- a 20-step widget drag (the Gaussian's centre moves each redraw);
+- a 20-step widget drag (the Gaussian's centre moves 1/16 of its sigma in s each redraw);
 - then redraws until the image is complete (the timer-driven refinement), and
   one more with nothing changed (the cached image).
 
@@ -84,9 +84,9 @@ def main(argv=None) -> int:
         orbit.append(redraw(V))
     phases["orbit (30 steps)"] = orbit
     drag = []
-    centre = tuple(gauss.center)
+    centre, step = tuple(gauss.center), gauss.sigma[0] / 16   # (0.022 on the Blunt Fin)
     for k in range(20):
-        gauss.center = (centre[0] + 0.02 * (k + 1), centre[1])
+        gauss.center = (centre[0] + step * (k + 1), centre[1])
         drag.append(redraw(V))
     phases["widget drag (20 steps)"] = drag
     clock = time.perf_counter()

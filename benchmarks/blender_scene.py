@@ -16,7 +16,9 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 SAMPLES = {"bluntfin": ("samples/bluntfin/bluntfin_tets.vtu", "samples/bluntfin_tf.json", "samples/bluntfin_camera.json"),
-           "lox": ("samples/lox_post/post_tets.vtu", "samples/lox_tf.json", "samples/lox_camera.json")}
+           "lox": ("samples/lox_post/post_tets.vtu", "samples/lox_tf.json", "samples/lox_camera.json"),
+           # the whole LOx Post grid, 616,050 tets: written into out/lox_full by bench_oneshot.prepare
+           "lox616": ("out/lox_full/lox616_tets.vtu", "out/lox_full/lox616_tf.json", "out/lox_full/lox616_camera.json")}
 
 
 def sample_scene(name: str):
@@ -29,6 +31,11 @@ def sample_scene(name: str):
     from bivar.blender import engine
 
     bivar.register()
+    if name == "lox616":
+        sys.path.insert(0, str(ROOT / "benchmarks"))
+        import bench_oneshot
+
+        bench_oneshot.prepare((1024, 768))
     mesh_path, tf_path, cam_path = (ROOT / p for p in SAMPLES[name])
     for obj in list(bpy.data.objects):
         bpy.data.objects.remove(obj)

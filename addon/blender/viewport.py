@@ -97,25 +97,55 @@ class ProgressiveView:
 
     - nothing changed (view, region size, scene depth, objects' transforms,
       transfer functions, modes): the last image is drawn again, no pass runs;
-    - something changed: the volumes are drawn at about `PREVIEW_PIXELS`
-      pixels and shown enlarged, with the last visibility order while the
-      view has turned less than `bivar.plan.planner.PREVIEW_TURN` degrees;
-    - the redraws after it refine: full-resolution tiles of the exact image
-      replace the preview, as many as fit in `budget` seconds per redraw
-      (at least one), until the image is complete.
+    - something changed: the volumes are drawn at a reduced resolution and
+      shown enlarged, with the last visibility order while the view has
+      turned less than `bivar.plan.planner.PREVIEW_TURN` degrees;
+    - the redraws after it refine: full-resolution tiles (full-width bands)
+      of the exact image replace the preview, as many as fit in `budget`
+      seconds per redraw (at least one), until the image is complete.
+
+    Sizes follow what the volumes cost here. Where every volume drew on the
+    ray path, a pass's time is a fixed part plus one per ray, and a ray that
+    meets the volume costs far more than one that misses it (the Blunt Fin at
+    1280x720: 8 rows through the fin 70-130 ms, 64 rows above it 25 ms). So:
+
+    - the next preview takes the pixels that draw in `PREVIEW_MS` by the line
+      fitted to this view's last previews (`_PassTimes`);
+    - the preview is also the map of the tiles' cost: each full-resolution
+      row weighs its pixels the preview shows the volume at, plus
+      `MISS_WEIGHT` of the others, and the next tile takes the rows whose
+      weight, at the milliseconds per weight measured on the last passes,
+      fills `TILE_SHARE` of the budget (a multiple of `TILE_ROW_STEP` rows).
+
+    Projected tetrahedra cost a floor per visible cell whatever the pixels, so
+    with them the sizes stay `PREVIEW_PIXELS` and `TILE_PIXELS`, as they do
+    with `PREVIEW_MS` or `TILE_SHARE` None.
 
     ``state`` after a redraw is "cached", "preview", "refining" or "complete";
     while it is "preview" or "refining" the handler asks for another redraw.
     """
 
-    PREVIEW_PIXELS = 160 * 90
-    TILE_PIXELS = 16 * 1024   # about 150 ms per tile for the Blunt Fin on llvmpipe (64k: 300 ms)
+    PREVIEW_PIXELS = 128 * 72
+    TILE_PIXELS = 16 * 1024   # about 150 ms per PT tile for the Blunt Fin on llvmpipe (64k: 300 ms)
+    #: The passes' milliseconds a ray preview aims at (the redraw adds the depth read and the blit).
+    PREVIEW_MS = 60.0
+    #: The share of the budget one ray tile aims at (one more starts only if it fits the budget).
+    TILE_SHARE = 0.75
+    MIN_PREVIEW_PIXELS = 64 * 36
+    TILE_ROW_STEP = 8
+    #: What a ray the preview shows no volume at costs against one it does (it still enters or misses the mesh).
+    MISS_WEIGHT = 0.05
 
     def __init__(self, budget: float = 0.1):
         self.budget = budget
         self.key = None
         self.state = "empty"
-        self.todo = []
+        self.rows_left = 0      # rows from the bottom not refined yet
+        self._tile_rows = 0     # rows of the next tile
+        self._times = _PassTimes()
+        self._rays = False      # whether every volume of the last pass drew on the ray path
+        self._row_weight = None  # per image row (top first): the preview's cost map
+        self._ms_per_weight = None
         self.image = None       # numpy (h, w, 4), what is shown
         self.texture = None     # the same on the GPU
         self._keep = None       # transfer functions in the key (ids stay unique while held)
@@ -136,6 +166,7 @@ class ProgressiveView:
         from ..plan import FrameStats
         _, _, w, h = view.rect
         images = [np.zeros((h, w, 4), np.float32)]
+        self._rays = True
         for volume, tf in zip(found, tfs):
             if tf is None:
                 continue
@@ -149,7 +180,18 @@ class ProgressiveView:
                 _report(original, error)
                 continue
             volumes.update_record(original, method=stats.method, method_reason=stats.method_reason)
+            self._rays = self._rays and stats.method == "rays"
         return volumes.composite(images)
+
+    def _weight(self, image):
+        """The rows' cost weights of an image (top first): pixels showing a volume, plus MISS_WEIGHT of the rest."""
+        shown = (image[..., 3] > 1e-6).sum(axis=1)
+        return shown + self.MISS_WEIGHT * (image.shape[1] - shown)
+
+    def _rate(self, weight: float, seconds: float):
+        """Fold one pass's milliseconds per weight into the rate the tiles are sized by."""
+        rate = 1e3 * seconds / max(weight, 1.0)
+        self._ms_per_weight = rate if self._ms_per_weight is None else 0.5 * (self._ms_per_weight + rate)
 
     def redraw(self, depsgraph, view_matrix, window_matrix, width: int, height: int, *, depth: bool = True,
                scene_key=None) -> dict:
@@ -165,7 +207,6 @@ class ProgressiveView:
         import numpy as np
 
         from . import handlers
-        from ..plan.view import bands
         import gpu
         clock = time.perf_counter()
         split = {}
@@ -195,24 +236,41 @@ class ProgressiveView:
         passes = time.perf_counter()
         changed = True
         if key != self.key:
-            factor = max(1, int(np.ceil(np.sqrt(width * height / self.PREVIEW_PIXELS))))
-            preview = self._render(view.scaled(factor), found, tfs, preview=True)
+            pixels = self.PREVIEW_PIXELS
+            if self.PREVIEW_MS is not None and self._times.known:
+                pixels = max(self.MIN_PREVIEW_PIXELS, self._times.pixels_in(self.PREVIEW_MS))
+            factor = max(1, int(np.ceil(np.sqrt(width * height / pixels))))
+            scaled = view.scaled(factor)
+            preview = self._render(scaled, found, tfs, preview=True)
+            seconds = time.perf_counter() - passes
             big = np.repeat(np.repeat(preview[::-1], factor, axis=0), factor, axis=1)[:height, :width]
             self.image = np.ascontiguousarray(big[::-1])
-            self.todo = bands((0, 0, width, height), self.TILE_PIXELS)   # popped from the end: top first
+            if self._rays:
+                self._times.add(scaled.rect[2] * scaled.rect[3], 1e3 * seconds)
+                self._rate(float(self._weight(preview).sum()), seconds)
+                self._row_weight = self._weight(self.image)
+            else:   # projected tetrahedra (or nothing): fixed sizes, the rays' times forgotten
+                self._times, self._row_weight, self._ms_per_weight = _PassTimes(), None, None
+            self.rows_left = height
+            self._tile_rows = self._next_tile_rows(width, height)
             self.key, self._keep, self.state = key, tfs, "preview" if factor > 1 else "refining"
             if factor == 1:
-                self.image, self.todo, self.state = self._render(view, found, tfs), [], "complete"
-        elif self.todo:
+                self.image, self.rows_left, self.state = self._render(view, found, tfs), 0, "complete"
+        elif self.rows_left:
             start = time.perf_counter()
-            while self.todo:   # at least one tile per redraw, then another only if one more fits the budget
+            while self.rows_left:   # at least one tile per redraw (top first), another only if one more fits
                 tile = time.perf_counter()
-                x0, y0, w, h = self.todo.pop()
-                self.image[height - y0 - h:height - y0, x0:x0 + w] = self._render(view.tile(x0, y0, w, h), found, tfs)
+                h = min(self._tile_rows, self.rows_left)
+                y0 = self.rows_left - h
+                self.image[height - y0 - h:height - y0] = self._render(view.tile(0, y0, width, h), found, tfs)
                 now = time.perf_counter()
+                if self._row_weight is not None:
+                    self._rate(float(self._row_weight[height - y0 - h:height - y0].sum()), now - tile)
+                self.rows_left = y0
+                self._tile_rows = self._next_tile_rows(width, height)
                 if now - start + (now - tile) > self.budget:   # the next tile would likely end past it
                     break
-            self.state = "refining" if self.todo else "complete"
+            self.state = "refining" if self.rows_left else "complete"
         else:
             self.state, changed = "cached", False
         split["passes"] = time.perf_counter() - passes
@@ -221,9 +279,28 @@ class ProgressiveView:
             self._show(changed)
         split["show"] = time.perf_counter() - shown
         for volume in found:
-            volumes.update_record(volume.original, where="viewport", refining=len(self.todo))
-        return {"state": self.state, "ms": 1e3 * (time.perf_counter() - clock), "tiles_left": len(self.todo),
+            volumes.update_record(volume.original, where="viewport", refining=self.tiles_left)
+        return {"state": self.state, "ms": 1e3 * (time.perf_counter() - clock), "tiles_left": self.tiles_left,
                 "split_ms": {k: 1e3 * v for k, v in split.items()}}
+
+    def _next_tile_rows(self, width: int, height: int) -> int:
+        """Rows of the next tile (from the top of what is left): `TILE_PIXELS`' off the ray path, else those
+        whose weight in the preview's cost map the measured rate draws in the budget's `TILE_SHARE`."""
+        import numpy as np
+
+        fixed = max(1, min(height, self.TILE_PIXELS // max(width, 1)))
+        if self.TILE_SHARE is None or self._row_weight is None or not self.rows_left:
+            return fixed
+        top = height - self.rows_left
+        spent = self._ms_per_weight * np.cumsum(self._row_weight[top:])
+        rows = int(np.searchsorted(spent, self.TILE_SHARE * 1e3 * self.budget, side="right"))
+        step = self.TILE_ROW_STEP
+        return max(1, min(self.rows_left, rows // step * step if rows >= step else rows))
+
+    @property
+    def tiles_left(self) -> int:
+        """Tiles of the exact image still to draw, at the next tile's size."""
+        return -(-self.rows_left // max(self._tile_rows, 1))
 
     def _show(self, changed: bool):
         import gpu
@@ -236,6 +313,37 @@ class ProgressiveView:
             # Rows from the bottom, as the framebuffer has them.
             self.texture = gpu.types.GPUTexture((w, h), format="RGBA32F", data=_float_buffer(self.image[::-1]))
         composite_texture(self.texture)
+
+
+class _PassTimes:
+    """A view's last ray passes, (pixels, ms), and the line ms = fixed + per_pixel * pixels fitted to them."""
+
+    KEEP = 8
+
+    def __init__(self):
+        self.samples = []
+
+    def add(self, pixels: int, ms: float):
+        self.samples = (self.samples + [(float(pixels), float(ms))])[-self.KEEP:]
+
+    @property
+    def known(self) -> bool:
+        return bool(self.samples)
+
+    def line(self) -> tuple:
+        """(fixed ms, ms per pixel): least squares over the samples, both >= 0; one size only: all per pixel."""
+        import numpy as np
+
+        p, t = np.array(self.samples).T
+        if np.ptp(p) > 0.1 * p.max():
+            slope, fixed = np.polyfit(p, t, 1)
+            if slope > 0 and fixed >= 0:
+                return float(fixed), float(slope)
+        return 0.0, float(t.sum() / max(p.sum(), 1.0))
+
+    def pixels_in(self, ms: float) -> float:
+        fixed, per_pixel = self.line()
+        return max(ms - fixed, 0.0) / max(per_pixel, 1e-9)
 
 
 _views: dict = {}   # RegionView3D pointer -> ProgressiveView

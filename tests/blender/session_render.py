@@ -181,6 +181,7 @@ obj.bivar.method = "auto"
 # The handler's drawing (ProgressiveView): a preview, tiles until complete, then the cached image.
 progressive = viewport.ProgressiveView(budget=0.0)   # one tile per redraw
 progressive.PREVIEW_PIXELS, progressive.TILE_PIXELS = 12 * 10, W * 8
+progressive.PREVIEW_MS = progressive.TILE_SHARE = None   # those sizes, not the ones the rays' rate gives
 states = []
 
 
@@ -228,6 +229,33 @@ with offscreen.bind():
     viewport.draw_view(bpy.context.evaluated_depsgraph_get(), V, P, W, H, depth=True)
     np.save(os.path.join(out, "progressive_exact.npy"), gpu_pass.read_pixels(fb, W, H))
 result["progressive"] = states
+
+# Sizes from the ray path's times (the defaults): a preview, then tiles of the rows the preview's cost map and
+# the measured rate give, top first, each row drawn once; the image the fixed tiles gave.
+obj.bivar.method = "rays"
+adaptive = viewport.ProgressiveView(budget=0.0)
+adaptive.PREVIEW_PIXELS, adaptive.TILE_PIXELS = 12 * 10, W * 8
+adaptive_states, tile_rows = [], []
+while not adaptive_states or adaptive_states[-1]["state"] != "complete" and len(adaptive_states) < 60:
+    left = adaptive.rows_left
+    with offscreen.bind():
+        fb = gpu.state.active_framebuffer_get()
+        fb.clear(color=(0.0, 0.0, 0.0, 0.0), depth=1.0)
+        adaptive_states.append(adaptive.redraw(bpy.context.evaluated_depsgraph_get(), V, P, W, H, depth=True))
+        adaptive_final = gpu_pass.read_pixels(fb, W, H)
+    if adaptive_states[-1]["state"] != "preview":
+        tile_rows.append(left - adaptive.rows_left)
+np.save(os.path.join(out, "progressive_adaptive.npy"), adaptive_final)
+# The cost map alone: rows the preview shows nothing at weigh MISS_WEIGHT, so a tile over them takes more rows.
+adaptive._row_weight = np.where(np.arange(H) < H // 2, adaptive.MISS_WEIGHT * W, float(W))
+adaptive._ms_per_weight, adaptive.budget = 1.0, 1e-3 * W * 6 / adaptive.TILE_SHARE   # six dense rows' time
+adaptive.rows_left = H
+over_empty = adaptive._next_tile_rows(W, H)
+adaptive.rows_left = H // 2
+over_dense = adaptive._next_tile_rows(W, H)
+result["progressive_adaptive"] = {"states": [s["state"] for s in adaptive_states], "tile_rows": tile_rows,
+                                  "rays": adaptive._rays, "over_empty": over_empty, "over_dense": over_dense}
+obj.bivar.method = "auto"
 offscreen.free()
 result["viewport"] = vp
 result["viewport_registered"] = viewport.is_registered()

@@ -77,7 +77,7 @@ def viewport_image(view):
 
 
 shown_view = viewport.ProgressiveView(budget=10.0)
-shown_view.PREVIEW_PIXELS = W * H   # no preview: the full image at once
+shown_view.PREVIEW_PIXELS, shown_view.PREVIEW_MS = W * H, None   # no preview: the full image at once
 step1 = viewport_image(shown_view)[1]
 # Step 2 was loaded ahead after step 1 was shown: frame 3 shows it at once.
 series.wait()
@@ -86,7 +86,7 @@ result["ahead_change_s"] = frame_set(3)
 result["ahead_shown"] = [settings.step, stored_step()]
 state, step2 = viewport_image(shown_view)
 fresh = viewport.ProgressiveView(budget=10.0)
-fresh.PREVIEW_PIXELS = W * H
+fresh.PREVIEW_PIXELS, fresh.PREVIEW_MS = W * H, None
 result["viewport"] = {"state": state, "differs_from_step_1": float(np.abs(step2 - step1).max()),
                       "off_a_fresh_view": float(np.abs(step2 - viewport_image(fresh)[1]).max())}
 # Their GPU objects freed here, with the context current: Blender 4.5 aborts when the garbage collector frees

@@ -138,6 +138,21 @@ def test_progressive_viewport(rendered):
     assert bumped["generation_bumped"] and moved["state"] == "preview"        # a moved object: new image
 
 
+def test_progressive_viewport_sizes_tiles_from_the_ray_paths_times(rendered):
+    """On the ray path the tiles take the rows that the preview's cost map and the measured rate give: each row
+    drawn once, top first, into the exact image; a tile over rows the preview shows no volume at takes more."""
+    out, first, _ = rendered
+    adaptive = first["progressive_adaptive"]
+    assert adaptive["rays"] and adaptive["states"][0] == "preview" and adaptive["states"][-1] == "complete"
+    # a budget of 0 s: one row per redraw (what nothing's share draws, at least a row), not TILE_PIXELS' 8
+    assert adaptive["tile_rows"] == [1] * 40, adaptive
+    exact = np.load(out / "progressive_exact.npy")
+    assert image_error(np.load(out / "progressive_adaptive.npy"), exact)["max_abs"] <= 1e-5   # PT's exact image
+    # six dense rows' time: 6 dense rows, or the 20 empty ones (one dense row's weight) and 4-5 dense rows,
+    # taken in whole TILE_ROW_STEPs: 24
+    assert adaptive["over_dense"] == 6 and adaptive["over_empty"] == 24, adaptive
+
+
 def test_reload_without_source_renders_the_same_pixels(rendered):
     out, _, second = rendered
     assert not second["source_exists"]
