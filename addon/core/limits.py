@@ -24,6 +24,7 @@ from __future__ import annotations
 import math
 import os
 import time
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -277,7 +278,26 @@ def check_segments_memory(n_segments: int, batch: int) -> None:
 # ----------------------------------------------------------------------------
 # Ranges
 
-def check_ranges(mesh, tf, mode: str, backend: str, eye=None) -> None:
+@dataclass(frozen=True)
+class MeshExtent:
+    """What `check_ranges` reads of a mesh: whether its fields are finite, its box and its value ranges
+    (one pass over the arrays; a renderer keeps it for every frame of the mesh)."""
+
+    finite: bool
+    largest_s: float
+    lo: np.ndarray
+    hi: np.ndarray
+    s_range: tuple
+    g_range: tuple
+
+    @classmethod
+    def of(cls, mesh) -> "MeshExtent":
+        finite = bool(np.all(np.isfinite(mesh.scalar)) and np.all(np.isfinite(mesh.gmag)))
+        return cls(finite, _largest(mesh.scalar), mesh.points.min(axis=0), mesh.points.max(axis=0),
+                   (float(mesh.scalar.min()), float(mesh.scalar.max())), (float(mesh.gmag.min()), float(mesh.gmag.max())))
+
+
+def check_ranges(mesh, tf, mode: str, backend: str, eye=None, extent: MeshExtent | None = None) -> None:
     """Refuse input whose sizes overflow the floats of ``backend`` ("cpu": float64, "gl": float32).
 
     Checked: the mesh's values and gradient finite; the optical depth a ray
@@ -286,21 +306,20 @@ def check_ranges(mesh, tf, mode: str, backend: str, eye=None) -> None:
     emission times the depth in unit distances) within float32; each
     Gaussian's and band's argument (the data's distance from the centre over
     sigma, the data's span over the band's half width); the camera's distance
-    from the mesh (``eye``, in the mesh's frame, when given).
+    from the mesh (``eye``, in the mesh's frame, when given). `extent`: the mesh's `MeshExtent`, kept.
     """
     big = FLOAT_LIMITS[backend]
-    points = mesh.points
-    if not (np.all(np.isfinite(mesh.scalar)) and np.all(np.isfinite(mesh.gmag))):
+    extent = extent if extent is not None else MeshExtent.of(mesh)
+    if not extent.finite:
         raise NumericRangeError(f"the mesh's scalar or gradient magnitude is not finite (largest |s| "
-                                f"{_largest(mesh.scalar):.3g}): the gradient overflowed float64; rescale the data")
-    lo, hi = points.min(axis=0), points.max(axis=0)
+                                f"{extent.largest_s:.3g}): the gradient overflowed float64; rescale the data")
+    lo, hi = extent.lo, extent.hi
     with np.errstate(over="ignore", invalid="ignore"):
         diagonal = float(np.sqrt(np.sum((hi - lo) ** 2)))
     if not (math.isfinite(diagonal) and diagonal < big):
         raise NumericRangeError(f"the mesh spans {diagonal:.3g} units, too large for the {backend} backend "
                                 f"(at most {big:.0e}); scale the mesh")
-    s_lo, s_hi = float(mesh.scalar.min()), float(mesh.scalar.max())
-    g_lo, g_hi = float(mesh.gmag.min()), float(mesh.gmag.max())
+    (s_lo, s_hi), (g_lo, g_hi) = extent.s_range, extent.g_range
     u = tf.unit_distance
     if mode == "1d":
         extinction = float(tf.transfer1d.rgba[:, 3].max()) if tf.transfer1d is not None else 0.0

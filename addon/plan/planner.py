@@ -31,7 +31,7 @@ import numpy as np
 from ..core import tables
 from ..core.errors import BivarError
 from ..core.integrate import APPROX_MAX_PARTS, MODES, approx_budget, approx_cells_capped, approx_widget_rows
-from ..core.limits import check_ranges
+from ..core.limits import MeshExtent, check_ranges
 from ..core.transfer import TransferFunction, TransferFunctionError, boxes_visible, widget_hits
 from ..core.visibility import ORDERS, OrderInfo, visibility_order
 from . import interface
@@ -370,6 +370,7 @@ class FramePlanner:
         self._ray_mask_key = None    # the mask the ray backend holds now
         self._eye_key = self._eye_cell = None
         self._bounds = None
+        self._extent = None     # the mesh's MeshExtent (check_ranges), read once
         self._approx_key = self._approx_capped = None
         self._units_key = self._units = None
 
@@ -591,7 +592,9 @@ class FramePlanner:
         stats.cells_total = self.mesh.n_tets
         A, t, to_local = _affine(model)
         # Input that would overflow float32 in the shaders is refused here, by name, for both backends.
-        check_ranges(self.mesh, tf, mode, "gl", eye=to_local @ (view.position - t))
+        if self._extent is None:
+            self._extent = MeshExtent.of(self.mesh)
+        check_ranges(self.mesh, tf, mode, "gl", eye=to_local @ (view.position - t), extent=self._extent)
         cull_key = self._cull(tf, mode, stats)
         stats.max_pieces = self._pieces
         if self._pieces > MAX_PIECES_LIMIT:
