@@ -204,13 +204,14 @@ BAND_WARNING_SHARE = 0.01
 
 
 def band_warnings(mesh: TetMesh, tf) -> list:
-    """One line for each banded widget of `tf` whose bands are finer than `mesh` resolves, naming it.
+    """The banded widgets of `tf` whose bands are finer than `mesh` resolves, named: one line (none if none).
 
     A cell whose vertex range of ``s`` is a whole period or more can hold two
     band peaks (`max_single_peak_frequency`): the bands merge into a blur
     there. Among the cells whose (s, g) box meets the widget's region, a
     widget is reported when more than `BAND_WARNING_SHARE` of them do; the
-    line says which share and the period that keeps 99% of them to one peak.
+    line says which share and the period that keeps 99% of them to one peak
+    (for several widgets, the range of each over them).
     """
     banded = [(k, w) for k, w in enumerate(tf.widgets) if getattr(w, "is_banded", False)]
     if not banded:
@@ -218,7 +219,7 @@ def band_warnings(mesh: TetMesh, tf) -> list:
     tets = mesh.tets[~mesh.degenerate]
     s, g = mesh.scalar[tets], mesh.gmag[tets]
     s_lo, s_hi, g_lo, g_hi = s.min(axis=1), s.max(axis=1), g.min(axis=1), g.max(axis=1)
-    lines = []
+    found = []
     for k, widget in banded:
         ws0, ws1, wg0, wg1 = widget.region()
         covered = (s_hi >= ws0) & (s_lo <= ws1) & (g_hi >= wg0) & (g_lo <= wg1)
@@ -227,9 +228,22 @@ def band_warnings(mesh: TetMesh, tf) -> list:
             continue
         share = float(np.mean(ranges >= widget.period))
         if share > BAND_WARNING_SHARE:
-            needed = float(np.percentile(ranges, 99.0))
-            lines.append(f"widget {k} ({widget.kind}): period {widget.period:.4g} is finer than the mesh resolves: "
-                         f"{100 * share:.1f}% of the {len(ranges):,} cells it covers span a whole period, where "
-                         f"neighbouring bands merge; a period above {needed:.4g} keeps 99% of them to one band "
-                         "(bivar info prints the mesh's limits)")
-    return lines
+            found.append((k, widget, share, len(ranges), float(np.percentile(ranges, 99.0))))
+    if len(found) == 1:
+        k, widget, share, cells, needed = found[0]
+        return [f"widget {k} ({widget.kind}): period {widget.period:.4g} is finer than the mesh resolves: "
+                f"{100 * share:.1f}% of the {cells:,} cells it covers span a whole period, where neighbouring "
+                f"bands merge; a period above {needed:.4g} keeps 99% of them to one band (bivar info prints the "
+                "mesh's limits)"]
+    if not found:
+        return []
+
+    def span(values, form):
+        lo, hi = min(values), max(values)
+        return f"{lo:{form}}" if f"{lo:{form}}" == f"{hi:{form}}" else f"{lo:{form}} to {hi:{form}}"
+
+    names = ", ".join(f"{k} ({w.kind})" for k, w, *_ in found)
+    return [f"widgets {names}: periods {span([w.period for _, w, *_ in found], '.4g')} are finer than the mesh "
+            f"resolves: {span([100 * f[2] for f in found], '.1f')}% of the cells each covers span a whole period, "
+            f"where neighbouring bands merge; periods above {span([f[4] for f in found], '.4g')} keep 99% of them "
+            "to one band (bivar info prints the mesh's limits)"]

@@ -223,6 +223,19 @@ def test_bands_finer_than_the_mesh_warn_naming_the_widget(tmp_path, capsys):
     assert "warning: widget 1 (triangle_bands): period 0.01 is finer than the mesh resolves" in err
 
 
+def test_several_banded_widgets_too_fine_make_one_warning():
+    from bivar.core.analysis import band_warnings
+
+    mesh = grid_mesh(3)
+    fine = bivar.TriangleBands(s=(0.0, 1.6), g=(0.0, 9.0), period=0.02, half_width=0.005, color=(1, 1, 1),
+                               opacity=3.0)
+    tf = bivar.TransferFunction(widgets=list(_banded(0.01).widgets) + [fine])
+    lines = band_warnings(mesh, tf)
+    assert len(lines) == 1, lines
+    assert lines[0].startswith("widgets 1 (triangle_bands), 2 (triangle_bands): periods 0.01 to 0.02 are finer")
+    assert "% of the cells each covers" in lines[0] and "periods above" in lines[0]
+
+
 def test_a_normal_gl_run_is_quiet(tmp_path, gl):
     """No EGL or driver chatter on stderr: only bivar's own notes and choices."""
     done = subprocess.run([sys.executable, "-m", "bivar.cli", "render", str(LOX), "--width", "32", "--height", "24",
