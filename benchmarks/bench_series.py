@@ -12,13 +12,15 @@ then times, best of R (``time.perf_counter``):
 - reading a step's file (`bivar.io.readers.read_grid`: the bytes, the
   decoding, the arrays);
 - loading a step (the read, then the tetrahedra, orientation, degeneracy and
-  gradients: `grid_to_mesh`);
+  gradients: `grid_to_mesh`), the first one and a later one (whose points
+  and cells are the last step's: only its gradients are computed);
 - preparing a step for rendering (the frame planner's cell table,
   `bivar.io.series.prepare_for_rendering`): the first step's from scratch,
   a later step's with the geometry of the step before reused;
 - a later step loaded and prepared as the Blender add-on does it on its
-  worker thread (`TimeSeries.prepared`, the step before prepared): the
-  issue's "at most twice the read";
+  worker thread (`TimeSeries.prepared`, in steady state: three steps
+  prepared before it, the first of them let go by the cache): the issue's
+  "at most twice the read";
 - switching to a step held in memory (read and prepared already);
 - with ``--gl``, 512 x 512 frames (GL, projected tetrahedra): a frame of one
   renderer, and the first frame after a switch (a new renderer on the held
@@ -57,12 +59,12 @@ def load_average() -> str:
 
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--steps", type=int, default=3)
+    ap.add_argument("--steps", type=int, default=4)
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--gl", action="store_true", help="also 512x512 GL frames, the yardstick of a switch")
     args = ap.parse_args(argv)
-    if args.steps < 3:
-        ap.error("--steps: at least 3 (a step prepared after another, and a third to switch to)")
+    if args.steps < 4:
+        ap.error("--steps: at least 4 (three steps prepared before the one timed in steady state)")
 
     import series_samples as ss
     from bivar.io.readers import read_grid, read_series
@@ -87,17 +89,26 @@ def main(argv=None) -> None:
 
         read_s, _ = best(lambda: read_grid(files[1]), args.rounds)
         load_s, mesh1 = best(lambda: opened().mesh(1), args.rounds)
+
+        def later_load():   # step 0 read, then step 1, whose points and cells are step 0's
+            series = opened()
+            series.mesh(0)
+            clock = time.perf_counter()
+            series.mesh(1)
+            return time.perf_counter() - clock
+
+        later_load_s = min(later_load() for _ in range(args.rounds))
         mesh0 = opened().mesh(0)
         fresh_s, _ = best(lambda: prepare_cells(mesh1), args.rounds)
         table0 = prepare_cells(mesh0)
         reuse_s, _ = best(lambda: prepare_for_rendering(mesh1, (mesh0, table0)), args.rounds)
 
-        def later_step():   # steps 0 and 1 prepared (untimed: the second keeps the geometry's gradient
-            series = opened()   # bases), then step 2 read and prepared, as every later step of a playback
-            series.prepared(0)
-            series.prepared(1)
+        def later_step():   # steps 0 to 2 read and prepared untimed (the second keeps the geometry's gradient
+            series = opened()   # bases, the third lets go of the first, whose buffers the next step takes),
+            for k in range(3):  # then step 3 read and prepared, as every later step of a playback
+                series.prepared(k)
             clock = time.perf_counter()
-            series.prepared(2)
+            series.prepared(3)
             return time.perf_counter() - clock
 
         step_s = min(later_step() for _ in range(args.rounds))
@@ -110,6 +121,8 @@ def main(argv=None) -> None:
         print(f"{mesh1.n_tets:,} tets, {mesh1.n_points:,} points, {size / 2 ** 20:.1f} MiB a step file")
         print(f"read a step's file                        {read_s:8.3f} s")
         print(f"load a step (read + grid_to_mesh)         {load_s:8.3f} s  ({load_s / read_s:.2f}x the read)")
+        print(f"load a later step, geometry reused        {later_load_s:8.3f} s  ({later_load_s / read_s:.2f}x the "
+              "read)")
         print(f"prepare a step, from scratch              {fresh_s:8.3f} s")
         print(f"prepare a later step, geometry reused     {reuse_s:8.3f} s")
         print(f"load + prepare a later step (worker)      {step_s:8.3f} s  ({step_s / read_s:.2f}x the read; "

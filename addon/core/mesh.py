@@ -152,6 +152,57 @@ def degenerate_mask(points: np.ndarray, tets: np.ndarray, volumes=None) -> np.nd
     return np.abs(volumes) <= limit
 
 
+class _CellBasis:
+    """What the cell gradients of any field on one set of cells need: the cross products of their edges.
+
+    `gradients` is the closed form of `cell_gradients`, in its order of
+    operations, so a basis kept for a time series' next step gives that
+    step's gradients bit for bit.
+    """
+
+    def __init__(self, points, tets, degenerate=None):
+        points = np.asarray(points, dtype=np.float64)
+        self.tets = np.asarray(tets)
+        e1, e2, e3 = _edges(points, self.tets)
+        self.c23, self.c31, self.c12 = _cross(e2, e3), _cross(e3, e1), _cross(e1, e2)
+        det = np.einsum("ij,ij->i", e1, self.c23)
+        self.skip = det == 0.0 if degenerate is None else (np.asarray(degenerate, bool) | (det == 0.0))
+        self.safe = np.where(self.skip, 1.0, det)[:, None]
+
+    def gradients(self, scalar) -> np.ndarray:
+        scalar = np.asarray(scalar, dtype=np.float64)
+        t = self.tets
+        s0 = scalar[t[:, 0]]
+        num = (scalar[t[:, 1]] - s0)[:, None] * self.c23
+        num += (scalar[t[:, 2]] - s0)[:, None] * self.c31
+        num += (scalar[t[:, 3]] - s0)[:, None] * self.c12
+        num /= self.safe
+        num[self.skip] = 0.0
+        return num
+
+
+class _VertexWeights:
+    """What `vertex_gradients` needs of the cells alone: their weights and each vertex's sum of them."""
+
+    def __init__(self, n_points, tets, volumes, degenerate=None):
+        self.weight = np.abs(np.asarray(volumes, dtype=np.float64))
+        if degenerate is not None:
+            self.weight = np.where(degenerate, 0.0, self.weight)
+        self.n_points = n_points
+        self.idx = np.asarray(tets).ravel()
+        # Each cell contributes to its 4 vertices: the per-cell weight 4x, in tets.ravel()'s (row-major) order.
+        self.den = np.bincount(self.idx, weights=np.repeat(self.weight, 4), minlength=n_points)
+        self.used = self.den > 0
+
+    def average(self, cell_grad) -> np.ndarray:
+        out = np.zeros((self.n_points, 3), dtype=np.float64)
+        for k in range(3):  # 3 components, not a loop over cells
+            num = np.bincount(self.idx, weights=np.repeat(self.weight * cell_grad[:, k], 4),
+                              minlength=self.n_points)
+            np.divide(num, self.den, out=out[:, k], where=self.used)
+        return out
+
+
 def cell_gradients(points: np.ndarray, tets: np.ndarray, scalar: np.ndarray,
                    degenerate=None) -> np.ndarray:
     """Constant gradient of the linear interpolant of `scalar` in every tet.
@@ -176,22 +227,7 @@ def cell_gradients(points: np.ndarray, tets: np.ndarray, scalar: np.ndarray,
     -------
     (m, 3) float64
     """
-    points = np.asarray(points, dtype=np.float64)
-    scalar = np.asarray(scalar, dtype=np.float64)
-    tets = np.asarray(tets)
-    e1, e2, e3 = _edges(points, tets)
-    s0 = scalar[tets[:, 0]]
-    d1 = (scalar[tets[:, 1]] - s0)[:, None]
-    d2 = (scalar[tets[:, 2]] - s0)[:, None]
-    d3 = (scalar[tets[:, 3]] - s0)[:, None]
-    c23 = _cross(e2, e3)
-    det = np.einsum("ij,ij->i", e1, c23)
-    num = d1 * c23 + d2 * _cross(e3, e1) + d3 * _cross(e1, e2)
-    skip = det == 0.0 if degenerate is None else (np.asarray(degenerate, bool) | (det == 0.0))
-    safe = np.where(skip, 1.0, det)
-    grad = num / safe[:, None]
-    grad[skip] = 0.0
-    return grad
+    return _CellBasis(points, tets, degenerate).gradients(scalar)
 
 
 def vertex_gradients(n_points: int, tets: np.ndarray, cell_grad: np.ndarray,
@@ -216,21 +252,7 @@ def vertex_gradients(n_points: int, tets: np.ndarray, cell_grad: np.ndarray,
     -------
     (n_points, 3) float64
     """
-    tets = np.asarray(tets)
-    weight = np.abs(np.asarray(volumes, dtype=np.float64))
-    if degenerate is not None:
-        weight = np.where(degenerate, 0.0, weight)
-    idx = tets.ravel()
-    # Each cell contributes to its 4 vertices: repeat the per-cell weight 4x
-    # in the same (row-major) order as tets.ravel().
-    w4 = np.repeat(weight, 4)
-    den = np.bincount(idx, weights=w4, minlength=n_points)
-    out = np.zeros((n_points, 3), dtype=np.float64)
-    for k in range(3):  # 3 components, not a loop over cells
-        num = np.bincount(idx, weights=np.repeat(weight * cell_grad[:, k], 4),
-                          minlength=n_points)
-        np.divide(num, den, out=out[:, k], where=den > 0)
-    return out
+    return _VertexWeights(n_points, tets, volumes, degenerate).average(cell_grad)
 
 
 def orient_positive(points: np.ndarray, tets: np.ndarray, volumes=None):
@@ -277,6 +299,47 @@ def compact_points(n_points: int, tets: np.ndarray):
     return keep, remap[tets]
 
 
+class _Geometry:
+    """What `build_mesh` derives from points and cells alone: kept by a `GeometryCache` for the next mesh."""
+
+    def __init__(self, points, tets):
+        oriented, volumes, self.n_flipped = orient_positive(points, tets)
+        self.tets, self.degenerate = oriented, degenerate_mask(points, oriented, volumes)
+        self.cells = _CellBasis(points, oriented, self.degenerate)
+        self.vertices = _VertexWeights(len(points), oriented, volumes, self.degenerate)
+        self.points, self.given_tets = points, tets
+
+    def keep(self) -> "_Geometry":
+        """Kept for later meshes: the points and cells as given copied (what a next mesh is matched against),
+        the arrays the meshes share read-only."""
+        self.points = self.points.copy()
+        self.given_tets = self.tets if not self.n_flipped else self.given_tets.copy()
+        for a in (self.points, self.given_tets, self.tets, self.degenerate):
+            a.flags.writeable = False
+        return self
+
+    def matches(self, points, tets) -> bool:
+        return (points.shape == self.points.shape and tets.shape == self.given_tets.shape
+                and np.array_equal(points, self.points) and np.array_equal(tets, self.given_tets))
+
+
+class GeometryCache:
+    """The geometry of the last mesh `build_mesh` made with this cache, for the next one with its points and cells.
+
+    A time series' steps mostly share their points and cells and differ in
+    their fields: a step whose points and cells equal the last one's (bit for
+    bit, checked) reuses its orientation, degeneracy, edge cross products
+    and vertex weights and computes only its gradients, with the same
+    operations as a fresh build (the same bits). The meshes built so share
+    their (read-only) `tets` and `degenerate` arrays. `reused` counts the
+    meshes that reused a geometry.
+    """
+
+    def __init__(self):
+        self.last = None
+        self.reused = 0
+
+
 # --------------------------------------------------------------------------
 # Validation and assembly
 # --------------------------------------------------------------------------
@@ -299,7 +362,7 @@ def _as_float_array(a, name: str, shape_msg: str, source) -> np.ndarray:
 
 def build_mesh(points, tets, scalar, *, scalar_name: str, gmag=None,
                gmag_name: str | None = None, notes=(), drop_nonfinite: bool = False,
-               source: str | None = None) -> TetMesh:
+               source: str | None = None, geometry: GeometryCache | None = None) -> TetMesh:
     """Validate raw arrays and assemble a `TetMesh` with gradients.
 
     Steps: check shapes, dtypes and index ranges; handle non-finite values;
@@ -331,6 +394,9 @@ def build_mesh(points, tets, scalar, *, scalar_name: str, gmag=None,
         longer used are dropped, and `notes` says how many of each.
     source : str, optional
         File name put in front of error messages.
+    geometry : GeometryCache, optional
+        Reuse the geometry of the last mesh built with it where this mesh's
+        points and cells are the same (a time series), and keep this one's.
 
     Returns
     -------
@@ -411,18 +477,25 @@ def build_mesh(points, tets, scalar, *, scalar_name: str, gmag=None,
                      f"with non-finite values, and {n - len(keep)} points no longer used")
         n = len(pts)
 
-    t, vol, n_flipped = orient_positive(pts, t)
-    if n_flipped:
-        notes.append(f"re-oriented {n_flipped} tetrahedra to positive volume")
-    degen = degenerate_mask(pts, t, vol)
+    last = geometry.last if geometry is not None else None
+    if last is not None and last.matches(pts, t):
+        geometry.reused += 1
+        shape = last
+    else:
+        shape = _Geometry(pts, t)
+        if geometry is not None:
+            geometry.last = shape.keep()
+    t, degen = shape.tets, shape.degenerate
+    if shape.n_flipped:
+        notes.append(f"re-oriented {shape.n_flipped} tetrahedra to positive volume")
     n_degen = int(np.count_nonzero(degen))
     notes.append(f"{n_degen} of {len(t)} tetrahedra are degenerate (|V| <= 1e-12 L^3) "
                  "and are ignored for rendering and gradients")
     # Scalars near 1e307 overflow the gradients to inf: no warning here, the callers' range checks
     # (`bivar.core.limits`, the CLI's reports) refuse such a mesh by name.
     with np.errstate(over="ignore", invalid="ignore"):
-        grad_t = cell_gradients(pts, t, s, degenerate=degen)
-        grad_v = vertex_gradients(n, t, grad_t, vol, degenerate=degen)
+        grad_t = shape.cells.gradients(s)
+        grad_v = shape.vertices.average(grad_t)
         g = np.linalg.norm(grad_v, axis=1) if g_in is None else g_in
     if g_in is not None:
         notes.append(f"gradient magnitude g taken from point array {gname!r}")

@@ -428,7 +428,7 @@ def _check_array_lengths(grid: RawGrid, where: str) -> None:
 
 def grid_to_mesh(grid: RawGrid, *, scalar: str | None = None, gmag: str | None = None,
                  drop_nonfinite: bool = False, hex_tets: int = 6, source: str = "",
-                 progress=progress_stub) -> TetMesh:
+                 progress=progress_stub, geometry=None) -> TetMesh:
     """Tetrahedralize a `RawGrid` and build the `TetMesh`.
 
     Only the 3D cells are kept: tetrahedra as they are, hexahedra, voxels,
@@ -451,6 +451,8 @@ def grid_to_mesh(grid: RawGrid, *, scalar: str | None = None, gmag: str | None =
         Drop the cells touching NaN/inf values instead of failing.
     hex_tets : {6, 5}
         See `bivar.core.tetrahedralize.split_hexahedra`.
+    geometry : bivar.core.mesh.GeometryCache, optional
+        Passed to `build_mesh`: a series' steps with the same points and cells share their geometry.
     """
     where = f"{source}: " if source else ""
     notes = list(grid.notes)
@@ -531,6 +533,6 @@ def grid_to_mesh(grid: RawGrid, *, scalar: str | None = None, gmag: str | None =
             points, s = points[keep], s[keep]
             g = None if g is None else g[keep]
     mesh = build_mesh(points, tets, s, scalar_name=s_name, gmag=g, gmag_name=g_name, notes=notes,
-                      drop_nonfinite=drop_nonfinite, source=source or None)
+                      drop_nonfinite=drop_nonfinite, source=source or None, geometry=geometry)
     progress(1.0)
     return mesh

@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from ..core.errors import MeshError
+from ..core.mesh import GeometryCache
 from ..core.series import CACHE_SIZE, TimeSeries
 from .collection import pvd_steps, read_pvd_step
 from .grid import grid_to_mesh
@@ -154,11 +155,13 @@ def open_series(source, *, scalar: str | None = None, gmag: str | None = None, d
         of the step's file.
     """
     times, labels, load_grid = series_grids(source, blocks=blocks, native=native, read_grid=read_grid)
+    geometry = GeometryCache()   # a step with the last step's points and cells reuses its geometry
 
     def load(k):
         try:
             return grid_to_mesh(load_grid(k), scalar=scalar, gmag=gmag, drop_nonfinite=drop_nonfinite,
-                                hex_tets=hex_tets, source=f"{labels[k]} (step {k}, t = {times[k]:g})")
+                                hex_tets=hex_tets, source=f"{labels[k]} (step {k}, t = {times[k]:g})",
+                                geometry=geometry)
         except MemoryError:
             raise MeshError(f"{labels[k]}: not enough memory to read this step") from None
     return TimeSeries(times, load, labels=labels, source=str(source), cache_size=cache_size, ranges=ranges,
@@ -167,7 +170,8 @@ def open_series(source, *, scalar: str | None = None, gmag: str | None = None, d
 
 def same_geometry(a, b) -> bool:
     """Whether meshes `a` and `b` have the same points and cells (bit for bit), as most steps of a series do."""
-    return a is b or (a.n_points == b.n_points and a.n_tets == b.n_tets and np.array_equal(a.tets, b.tets)
+    return a is b or (a.n_points == b.n_points and a.n_tets == b.n_tets
+                      and (a.tets is b.tets or np.array_equal(a.tets, b.tets))   # shared: `GeometryCache`
                       and np.array_equal(a.points, b.points))
 
 

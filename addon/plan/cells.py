@@ -31,6 +31,8 @@ points and cells and another field (a time series' next step).
 """
 from __future__ import annotations
 
+import sys
+import threading
 import time
 from dataclasses import dataclass
 
@@ -122,11 +124,12 @@ class CellTable:
         clock = time.perf_counter()
         m = self.n_cells
         drawable, boxes = np.empty(m, bool), np.empty((4, m))
+        records = g.records_buffer(m)
         if g.field_bases is None:   # the first step after a fresh build: the whole pass, keeping its bases
-            records, g.field_bases = np.empty((m, 48), np.float32), []
+            g.field_bases = []
             _cell_pass(mesh, g.points_t, self.origin, records, drawable, boxes, bases=g.field_bases)
         else:                       # later steps: the geometric part of the records as it is, the fields anew
-            records = self.records.copy()   # one contiguous copy (a strided one of 28 columns is 10x slower)
+            np.copyto(records, self.records)   # one contiguous copy (a strided one of 28 columns is 10x slower)
             _field_pass(mesh, g, records, drawable, boxes)
         if not np.array_equal(drawable, self.drawable):
             return prepare_cells(mesh)
@@ -143,10 +146,31 @@ class _Geometry:
         self.sorted_tets = sorted_tets    # (m, 4) int64, each cell's point indices, increasing
         self.arc_sorted = arc_sorted      # (arcs, 2) int8, the sorted face position in a and in b
         self.adjacency = None             # CellAdjacency, built on first use
-        # Per block of the cell pass: ((4, 3, c) float64 gradient basis, (c,) ok), kept by the first
-        # `with_fields` (a time series) so that later steps compute only the fields (96 B per cell).
+        # Per block of the cell pass: ((4, 3, c) float64 gradient basis, (c,) with a basis, (c,) those with finite
+        # positions and planes), kept by the first `with_fields` (a time series) so that later steps compute only
+        # the fields (98 B per cell).
         self.field_bases = None
         self.ray_geometry = None          # the ray tables' geometric part, built on first use
+        self.records_pool = []            # the records of this geometry's tables (`records_buffer`)
+        self.lock = threading.Lock()      # steps may be prepared on several threads at once (`TimeSeries.prefetch`)
+
+    def records_buffer(self, m: int) -> np.ndarray:
+        """An (m, 48) float32 array for a new table's records: an earlier table's that nothing refers to any more
+        (no table, no view: a view holds its base), else a new one.
+
+        A time series' steps are each a new table of this geometry; a new array
+        for each step's records (117 MB for 610k cells) costs its page faults
+        every time, 0.06-0.3 s here against 0.01 s to write into one already
+        mapped. Of the unused arrays one is reused and the others let go, so at
+        most one outlives its table until the next step.
+        """
+        alone = [object()]
+        with self.lock:
+            unused = sys.getrefcount(alone[0])   # the count of an object that one list holds, seen as below
+            free = [i for i in range(len(self.records_pool)) if sys.getrefcount(self.records_pool[i]) <= unused]
+            kept = self.records_pool[free[0]] if free else np.empty((m, 48), np.float32)
+            self.records_pool = [a for i, a in enumerate(self.records_pool) if i not in free] + [kept]
+            return kept
 
     def same_cells(self, mesh) -> bool:
         for mine, theirs in ((self.mesh_points, mesh.points), (self.mesh_tets, mesh.tets),
@@ -227,9 +251,10 @@ def prepare_cells(mesh) -> CellTable:
     arc_sorted = np.concatenate([arc_sorted, seam_k]).astype(np.int8)
     # Sorted face positions -> local faces (face f is opposite local vertex f).
     arc_faces = np.stack([perm[a, arc_sorted[:, 0]], perm[b, arc_sorted[:, 1]]], axis=1)
+    geometry = _Geometry(mesh, points_t, sorted_tets, arc_sorted)
+    geometry.records_pool.append(records)
     return CellTable(records, origin, drawable, centroids, tuple(boxes), float(np.linalg.norm(hi - lo)) or 1.0,
-                     a, b, arc_faces, int(len(boundary)), time.perf_counter() - clock,
-                     _Geometry(mesh, points_t, sorted_tets, arc_sorted))
+                     a, b, arc_faces, int(len(boundary)), time.perf_counter() - clock, geometry)
 
 
 def _cell_pass(mesh, points_t, origin, records, drawable, boxes, sorted_tets=None, perm=None, centroids=None,
@@ -253,31 +278,44 @@ def _field_pass(mesh, g, records, drawable, boxes):
     block as the cell pass (`_block_fields`, the same code: the same bits as a fresh build)."""
     fields_t = _fields_t(mesh)
     first = np.asarray(mesh.tets[:, 0], np.int64)   # local vertex 0 (orientation swaps vertices 2 and 3 only)
-    for block, (basis, ok) in enumerate(g.field_bases):
+    for block, (basis, ok, placed) in enumerate(g.field_bases):
         cut = slice(block * BLOCK, block * BLOCK + len(ok))
-        _block_fields(fields_t, g.sorted_tets[cut].T, first[cut], basis, ok, records[cut], drawable[cut],
+        _block_fields(fields_t, g.sorted_tets[cut].T, first[cut], basis, ok, placed, records[cut], drawable[cut],
                       boxes[:, cut])
 
 
-def _block_fields(fields_t, st, first, basis, ok, records, drawable, boxes):
+def _block_fields(fields_t, st, first, basis, ok, placed, records, drawable, boxes):
     """A block's linear fields (records' rows 7-11), drawable cells and value boxes, its positions and planes
-    written already: ``grad f = sum_k (f_k - f_0) n_k / d_k`` over the sorted vertices `st` (4, c), the five
-    fields at once, with `basis` the planes' normals over the heights."""
+    written already (`placed`: the cells with a basis whose positions and planes are finite): ``grad f = sum_k
+    (f_k - f_0) n_k / d_k`` over the sorted vertices `st` (4, c), the five fields at once, with `basis` the
+    planes' normals over the heights."""
+    c = len(ok)
     v = fields_t[:, st]                                                     # (5, 4, c)
     v0 = fields_t[:, first]                                                 # (5, c)
-    grad = np.einsum("fkc,kdc->fdc", v - v0[:, None], basis)                # (5, 3, c)
+    d = v - v0[:, None]
+    # The sum over k from zero, k = 0..3 in turn (einsum's order, which this replaces: the same bits, 2x faster).
+    grad, term = np.zeros((5, 3, c)), np.empty((5, 3, c))
+    for k in range(4):
+        grad += np.multiply(d[:, k, None], basis[None, k], out=term)         # (5, 3, c)
     grad[:, :, ~ok] = 0.0
-    rec = records.reshape(len(ok), 12, 4)
-    rec[:, 7:, :3] = grad.astype(np.float32).transpose(2, 0, 1)             # (gradient, value at P0) per field
-    rec[:, 7:, 3] = v0.astype(np.float32).T
-    drawable[:] = ok & np.isfinite(records).all(axis=1)
-    boxes[0], boxes[1] = v[0].min(axis=0), v[0].max(axis=0)
-    boxes[2], boxes[3] = v[1].min(axis=0), v[1].max(axis=0)
+    grad32, v032 = grad.astype(np.float32), v0.astype(np.float32)
+    rec = records.reshape(c, 12, 4)
+    rec[:, 7:, :3] = grad32.transpose(2, 0, 1)                              # (gradient, value at P0) per field
+    rec[:, 7:, 3] = v032.T
+    # Finite records: the positions and planes (`placed`), then the fields as stored (float32 can overflow).
+    drawable[:] = placed & np.isfinite(grad32).all(axis=(0, 1)) & np.isfinite(v032).all(axis=0)
+    # The boxes as min / max over the 4 vertices would reduce them, in turn: the same bits, 3x faster.
+    s, g = v[0], v[1]
+    np.minimum(np.minimum(np.minimum(s[0], s[1], out=boxes[0]), s[2], out=boxes[0]), s[3], out=boxes[0])
+    np.maximum(np.maximum(np.maximum(s[0], s[1], out=boxes[1]), s[2], out=boxes[1]), s[3], out=boxes[1])
+    np.minimum(np.minimum(np.minimum(g[0], g[1], out=boxes[2]), g[2], out=boxes[2]), g[3], out=boxes[2])
+    np.maximum(np.maximum(np.maximum(g[0], g[1], out=boxes[3]), g[2], out=boxes[3]), g[3], out=boxes[3])
 
 
 def _cell_block(points_t, fields_t, t, degenerate, origin, records, drawable, boxes, sorted_tets, perm, centroids):
     """The records, boxes and drawable flags of a block of cells (t: (4, c) point indices); returns the block's
-    gradient basis and its cells with a basis (what `_field_pass` reuses)."""
+    gradient basis, its cells with a basis and those of them with finite positions and planes (what `_field_pass`
+    reuses)."""
     c = t.shape[1]
     q = points_t[:, t]                                                      # (3, 4, c)
     e1, e2, e3 = q[:, 1] - q[:, 0], q[:, 2] - q[:, 0], q[:, 3] - q[:, 0]
@@ -305,12 +343,13 @@ def _cell_block(points_t, fields_t, t, degenerate, origin, records, drawable, bo
     np.put_along_axis(local, order[:, None], planes, axis=0)                # face f opposite local vertex f
     # Cast, then transpose: numpy's casting copy is slow into strided rows.
     rec[:, 3:7] = local.astype(np.float32).transpose(2, 0, 1)
-    _block_fields(fields_t, st, t[0], basis, ok, records, drawable, boxes)
+    placed = ok & np.isfinite(records[:, :28]).all(axis=1)
+    _block_fields(fields_t, st, t[0], basis, ok, placed, records, drawable, boxes)
     if sorted_tets is not None:
         sorted_tets[:] = st.T
         perm[:] = order.T
         centroids[:] = ((q[:, 0] + q[:, 1] + q[:, 2] + q[:, 3]) / 4).T + origin
-    return basis, ok
+    return basis, ok, placed
 
 
 def _bits(value: int) -> int:

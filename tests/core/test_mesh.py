@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from bivar.core.errors import BivarError, MeshError
-from bivar.core.mesh import (build_mesh, cell_gradients, degenerate_mask, signed_volumes,
+from bivar.core.mesh import (GeometryCache, build_mesh, cell_gradients, degenerate_mask, signed_volumes,
                              vertex_gradients)
 from bivar.core.tetrahedralize import (freudenthal_structured, split_hexahedra, split_pyramids,
                                        split_voxels, split_wedges, tet_faces)
@@ -86,6 +86,71 @@ def test_vertex_gradients_bincount_matches_loop():
             den[v] += abs(vol[t])
     want = np.divide(num, den[:, None], out=np.zeros_like(num), where=den[:, None] > 0)
     np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-14)
+
+
+def _same_mesh(a, b):
+    for name in ("points", "tets", "scalar", "gradient", "gmag", "degenerate"):
+        x, y = getattr(a, name), getattr(b, name)
+        assert x.dtype == y.dtype and x.shape == y.shape and x.tobytes() == y.tobytes(), name
+    assert a.notes == b.notes
+
+
+def _step_meshes():
+    """A jittered grid with a sliver and half its cells given in negative order, and three fields on it."""
+    rng = np.random.default_rng(8)
+    dims = (5, 4, 4)
+    g = np.stack(np.meshgrid(*[np.arange(d, dtype=float) for d in dims], indexing="ij"), -1)
+    pts = g.transpose(2, 1, 0, 3).reshape(-1, 3) + rng.uniform(-0.2, 0.2, (np.prod(dims), 3))
+    tets = freudenthal_structured(dims)
+    tets[::2] = tets[::2][:, [0, 2, 1, 3]]
+    pts = np.vstack([pts, pts[tets[0, :3]].mean(axis=0) + [0, 0, 1e-15]])
+    tets = np.vstack([tets, np.append(tets[0, :3], len(pts) - 1)])
+    fields = [np.sin(pts @ [1.0, 0.5, -0.3] + t) * (1 + t) for t in (0.0, 0.7, 1.9)]
+    return pts, tets, fields
+
+
+def test_a_step_with_the_last_steps_points_and_cells_reuses_its_geometry_bit_for_bit():
+    pts, tets, fields = _step_meshes()
+    cache = GeometryCache()
+    first = build_mesh(pts, tets, fields[0], scalar_name="f", geometry=cache)
+    assert first.n_degenerate == 1 and any("re-oriented" in n for n in first.notes)
+    for step, s in enumerate(fields[1:], start=1):
+        # Fresh copies, as a reader gives them for every step.
+        mesh = build_mesh(pts.copy(), tets.copy(), s, scalar_name="f", geometry=cache)
+        assert cache.reused == step
+        _same_mesh(mesh, build_mesh(pts, tets, s, scalar_name="f"))
+        assert mesh.tets is first.tets and mesh.degenerate is first.degenerate   # shared, read-only
+        assert not mesh.tets.flags.writeable and mesh.points is not first.points
+    # What the cache kept is its own: changing a mesh's points or the caller's arrays reuses nothing stale.
+    mesh.points[0] = 99.0
+    pts[1] += 0.01
+    nudged = build_mesh(pts, tets, fields[1], scalar_name="f", geometry=cache)
+    assert cache.reused == 2
+    _same_mesh(nudged, build_mesh(pts, tets, fields[1], scalar_name="f"))
+    assert not np.array_equal(nudged.gradient, mesh.gradient)
+
+
+@pytest.mark.parametrize("change", ["a point moved by one ulp", "two cells swapped", "a cell's vertices turned",
+                                    "a cell less"])
+def test_a_step_whose_points_or_cells_differ_is_built_afresh(change):
+    pts, tets, fields = _step_meshes()
+    cache = GeometryCache()
+    build_mesh(pts, tets, fields[0], scalar_name="f", geometry=cache)
+    pts, tets = pts.copy(), tets.copy()
+    if change == "a point moved by one ulp":
+        pts[3, 1] = np.nextafter(pts[3, 1], np.inf)
+    elif change == "two cells swapped":
+        tets[[4, 9]] = tets[[9, 4]]
+    elif change == "a cell's vertices turned":
+        tets[5] = tets[5, [1, 2, 0, 3]]            # the same orientation, another first vertex
+    else:
+        tets = tets[:-1]
+    mesh = build_mesh(pts, tets, fields[1], scalar_name="f", geometry=cache)
+    assert cache.reused == 0
+    _same_mesh(mesh, build_mesh(pts, tets, fields[1], scalar_name="f"))
+    again = build_mesh(pts, tets, fields[2], scalar_name="f", geometry=cache)   # the changed step is the one kept
+    assert cache.reused == 1
+    _same_mesh(again, build_mesh(pts, tets, fields[2], scalar_name="f"))
 
 
 # --------------------------------------------------------------------------

@@ -131,6 +131,27 @@ def test_with_fields_gives_a_fresh_builds_tables_and_shares_the_geometry():
         assert np.array_equal(getattr(rays, name), getattr(fresh_rays, name)), name
 
 
+def test_later_steps_write_into_records_no_table_holds_and_never_into_held_ones():
+    mesh = grid_mesh(4)
+    steps = [dataclasses.replace(mesh, scalar=np.cos(k * mesh.scalar), gmag=(1 + k) * mesh.gmag) for k in range(6)]
+    tables = [prepare_cells(steps[0])]
+    for step in steps[1:3]:
+        tables.append(tables[-1].with_fields(step))
+    held = [t.records.copy() for t in tables]
+    assert len({id(t.records) for t in tables}) == 3             # three tables alive: three arrays
+    released, view = id(tables[1].records), tables[2].records[:, :3]
+    del tables[1]                                                 # step 1's table let go: its array is free
+    fourth = tables[-1].with_fields(steps[3])
+    assert id(fourth.records) == released
+    kept_by_view = id(tables.pop().records)                       # step 2's table let go, but a view holds its array
+    fifth = fourth.with_fields(steps[4])
+    assert id(fifth.records) not in (kept_by_view, id(fourth.records), id(tables[0].records))
+    assert np.array_equal(view, held[2][:, :3]) and np.array_equal(tables[0].records, held[0])
+    for table, step in ((fourth, steps[3]), (fifth, steps[4])):
+        fresh = prepare_cells(step)
+        assert np.array_equal(table.records, fresh.records) and np.array_equal(table.drawable, fresh.drawable)
+
+
 def test_with_fields_rebuilds_where_the_drawable_cells_change_and_refuses_other_cells():
     mesh = grid_mesh(4)
     table = prepare_cells(mesh)
