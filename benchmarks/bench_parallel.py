@@ -27,7 +27,9 @@ slowest brick's time, the slowest brick's frame alone (without building its tabl
 included) and that peak over the idle worker's memory ("working": the sub-mesh, the planner's and
 ray caster's tables, the frame), the cells of the largest brick, what the client sent (points and
 cells of the sub-meshes with their fields), the bytes direct send moves, and the max abs difference from the
-one-process image (bound `BRICK_TOLERANCE`). The load average is printed on every row.
+one-process image (bound `BRICK_TOLERANCE`). The load average is printed on every row. Before the
+rows, what a process holds whatever its cells: the peaks of a fresh process and of a fresh worker
+rendering the same frame of the 48-tet grid, and the fresh process's peak per cell beyond that.
 
 The machine has 2 cores shared with other work: numbers move between runs by 10-20%; compare ratios
 within one run.
