@@ -188,24 +188,30 @@ def _fields_t(mesh) -> np.ndarray:
     return fields
 
 
-def _sort4(t: np.ndarray) -> np.ndarray:
-    """(4, c) the local vertex at each sorted position of each cell's point indices (a sorting network)."""
+def _sort4(t: np.ndarray) -> tuple:
+    """Each cell's point indices sorted (4, c), and the local vertex at each sorted position (4, c) (a sorting
+    network on ``4 * index + local vertex``)."""
     packed = [t[k] * 4 + k for k in range(4)]
     for i, j in ((0, 1), (2, 3), (0, 2), (1, 3), (1, 2)):
         packed[i], packed[j] = np.minimum(packed[i], packed[j]), np.maximum(packed[i], packed[j])
-    return np.stack([k & 3 for k in packed])
+    packed = np.stack(packed)
+    return packed >> 2, packed & 3
 
 
-def _plane(pa, pb, pc, popp):
+def _plane(pa, pb, pc, popp, n=None):
     """Inward planes of faces (pa, pb, pc) (sorted point order) towards popp; each (3, c) float64.
 
     Returns (n (3, c), w (c,), the opposite vertex's distance (c,), ok (c,)): ``n`` is the unit
     normal of the face's canonical plane (lexicographically positive, from its sorted vertices
-    only, so the two cells of a face get it bit for bit alike) turned towards popp.
+    only, so the two cells of a face get it bit for bit alike) turned towards popp, written into
+    `n` where given.
     """
     ux, uy, uz = pb[0] - pa[0], pb[1] - pa[1], pb[2] - pa[2]
     vx, vy, vz = pc[0] - pa[0], pc[1] - pa[1], pc[2] - pa[2]
-    n = np.stack([uy * vz - uz * vy, uz * vx - ux * vz, ux * vy - uy * vx])
+    n = np.empty((3, len(ux))) if n is None else n
+    np.subtract(uy * vz, uz * vy, out=n[0])
+    np.subtract(uz * vx, ux * vz, out=n[1])
+    np.subtract(ux * vy, uy * vx, out=n[2])
     norm = np.sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2])
     ok = norm > 0
     n /= np.where(ok, norm, 1.0)
@@ -326,24 +332,22 @@ def _cell_block(points_t, fields_t, t, degenerate, origin, records, drawable, bo
         t = t.copy()
         t[2], t[3] = np.where(flip, t[3], t[2]), np.where(flip, t[2], t[3])
         q[:, 2], q[:, 3] = np.where(flip, q[:, 3], q[:, 2]), np.where(flip, q[:, 2], q[:, 3])
-    order = _sort4(t)                                                       # (4, c) local vertex per sorted k
-    st = np.take_along_axis(t, order, axis=0)
-    sq = np.take_along_axis(q, order[None], axis=1)                         # (3, 4, c) in sorted order
+    st, order = _sort4(t)                                                   # (4, c) local vertex per sorted k
+    sq = points_t[:, st]                                                    # (3, 4, c) in sorted order
     planes = np.empty((4, 4, c))                                            # (sorted k, n + w, cell)
     height = np.empty((4, c))
     ok = ~degenerate & (det != 0)
     for k, (i, j, l) in enumerate(_OTHERS):
-        n, w, height[k], face_ok = _plane(sq[:, i], sq[:, j], sq[:, l], sq[:, k])
-        planes[k, :3], planes[k, 3] = n, w
+        _, planes[k, 3], height[k], face_ok = _plane(sq[:, i], sq[:, j], sq[:, l], sq[:, k], n=planes[k, :3])
         ok &= face_ok
     basis = planes[:, :3] / np.where(ok, height, 1.0)[:, None]              # (4, 3, c)
     rec = records.reshape(c, 12, 4)
-    records[:, :12].reshape(c, 4, 3)[...] = q.transpose(2, 1, 0)             # P0..P3, local order
-    local = np.empty_like(planes)
-    np.put_along_axis(local, order[:, None], planes, axis=0)                # face f opposite local vertex f
     # Cast, then transpose: numpy's casting copy is slow into strided rows.
-    rec[:, 3:7] = local.astype(np.float32).transpose(2, 0, 1)
-    placed = ok & np.isfinite(records[:, :28]).all(axis=1)
+    q32, planes32, cell = q.astype(np.float32), planes.astype(np.float32), np.arange(c)
+    records[:, :12].reshape(c, 4, 3)[...] = q32.transpose(2, 1, 0)          # P0..P3, local order
+    for k in range(4):                                                      # face f opposite local vertex f
+        rec[cell, 3 + order[k]] = planes32[k].T
+    placed = ok & np.isfinite(q32).all(axis=(0, 1)) & np.isfinite(planes32).all(axis=(0, 1))   # records[:, :28]
     _block_fields(fields_t, st, t[0], basis, ok, placed, records, drawable, boxes)
     if sorted_tets is not None:
         sorted_tets[:] = st.T
@@ -370,11 +374,12 @@ def _match_faces(sorted_tets, active, n_points, hashed: bool = False):
     """
     cells = np.nonzero(active)[0]
     m = len(sorted_tets)
-    st = sorted_tets[cells].astype(np.uint64)
+    # Point indices are >= 0: their int64 bits read as uint64 are the same numbers (no copy where all are active).
+    st = (sorted_tets if len(cells) == m else sorted_tets[cells]).view(np.uint64)
     index_bits = _bits(4 * m - 1)
     # Mixed radix: x, y - x and z - y (every face's spreads are within its cell's) then the face index.
-    span_y = int((sorted_tets[cells, 2] - sorted_tets[cells, 0]).max(initial=0)) + 1
-    span_z = int((sorted_tets[cells, 3] - sorted_tets[cells, 1]).max(initial=0)) + 1
+    span_y = int((st[:, 2] - st[:, 0]).max(initial=0)) + 1
+    span_z = int((st[:, 3] - st[:, 1]).max(initial=0)) + 1
     exact = not hashed and _bits(n_points * span_y * span_z - 1) + index_bits <= 64
     u = np.uint64
     keys = np.empty((len(cells), 4), np.uint64)
@@ -390,14 +395,18 @@ def _match_faces(sorted_tets, active, n_points, hashed: bool = False):
                 full[cells, k] = key
             key = key * _MIX >> u(index_bits)
         keys[:, k] = (key << u(index_bits)) | (face_index + u(k))
-    keys = np.sort(keys.reshape(-1))
-    faces = (keys & u((1 << index_bits) - 1)).astype(np.int64)
-    key = keys >> u(index_bits)
+    key = keys.reshape(-1)
+    key.sort()                                       # in place, as the lines below: no fresh memory to fault in
+    faces = (key & u((1 << index_bits) - 1)).view(np.int64)
+    key >>= u(index_bits)
     same = key[1:] == key[:-1]
     if not exact:
         same = _confirm(same, faces, sorted_tets, full)
     first = np.nonzero(same)[0]
-    arcs = np.stack([faces[first], faces[first + 1]], axis=1)
+    pair = np.empty((2, len(first)), np.int64)
+    np.take(faces, first, out=pair[0])
+    np.take(faces[1:], first, out=pair[1])
+    arcs = pair.T
     shared = np.zeros(len(faces), bool)
     shared[first] = shared[first + 1] = True
     boundary = faces[~shared]

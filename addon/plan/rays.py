@@ -26,7 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .cells import CellTable
+from .cells import BLOCK, CellTable
 
 #: Per cell: 4 planes + 4 neighbour slots (the walk), P0 + 5 fields (the integration).
 GEO_FLOATS, FIELD_FLOATS = 20, 24
@@ -129,8 +129,11 @@ def _ray_geometry(cells: CellTable) -> _RayGeometry:
     geo[:, :16] = rec[:, 12:28]
     geo[:, 16:] = nb.view(np.float32)
     pos = rec[:, :12].reshape(m, 4, 3)
-    lo = np.minimum(np.minimum(pos[:, 0], pos[:, 1]), np.minimum(pos[:, 2], pos[:, 3]))
-    hi = np.maximum(np.maximum(pos[:, 0], pos[:, 1]), np.maximum(pos[:, 2], pos[:, 3]))
+    lo, hi = np.empty((m, 3), np.float32), np.empty((m, 3), np.float32)
+    for start in range(0, m, BLOCK):   # in blocks: a block's positions stay in the caches for both
+        p = pos[start:start + BLOCK]
+        np.minimum(np.minimum(p[:, 0], p[:, 1]), np.minimum(p[:, 2], p[:, 3]), out=lo[start:start + BLOCK])
+        np.maximum(np.maximum(p[:, 0], p[:, 1]), np.maximum(p[:, 2], p[:, 3]), out=hi[start:start + BLOCK])
     cell, k = np.nonzero((nb < 0) & cells.drawable[:, None])
     tri = pos[cell[:, None], _OTHERS[k]]                                   # (f, 3, 3)
     faces = np.empty((len(cell), 3), FACE_VERTEX)
