@@ -217,21 +217,25 @@ class Renderer:
 
     The GL backend uploads the mesh and builds its tables once, when the
     first frame needs them; `release` (or a ``with`` block) frees the GPU's
-    copy. The CPU backend keeps nothing between frames.
+    copy. The CPU backend keeps nothing between frames. `cells`, a
+    `bivar.plan.CellTable` of `mesh` prepared already (a time series' step
+    from the step before, `bivar.io.series.prepare_for_rendering`), spares
+    the GL backend preparing the mesh again.
     """
 
-    def __init__(self, mesh: TetMesh, *, backend: str = "gl"):
+    def __init__(self, mesh: TetMesh, *, backend: str = "gl", cells=None):
         _check_choice("backend", backend, BACKENDS)
         self.mesh = read(mesh)
         self.backend = backend
         self.setup_seconds = 0.0
         self._gl = None
+        self._cells = cells
 
     def _gl_renderer(self):
         if self._gl is None:
             from .gl import GLRenderer
             clock = time.perf_counter()
-            self._gl = GLRenderer(self.mesh)
+            self._gl = GLRenderer(self.mesh, cells=self._cells)
             # auto: the cost model kept on this machine (`bivar doctor --calibrate`), else the cells-per-pixel
             # rule; never ~10 s of timing inside a one-shot render, and the same choice in every process.
             self._gl.fit_cost_model = self._gl.learn_from_frames = False

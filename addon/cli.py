@@ -380,7 +380,7 @@ def cmd_render(args) -> int:
     records, total_seconds, image = [], 0.0, None
     progress = _progress_printer() if args.backend == "cpu" else None
     # One renderer a mesh: a turntable uploads once, a time series once a step.
-    with FrameRenderers(args, mesh, shown_steps, lambda m: Renderer(m, backend=args.backend)) as renderers:
+    with FrameRenderers(args, mesh, shown_steps, lambda m, cells: Renderer(m, backend=args.backend, cells=cells)) as renderers:
         for k in range(n_frames):
             renderer = renderers.frame(k)
             # Frame k + 1 at k * DEGREES / N: a 360 orbit loops without repeating frame 1.

@@ -176,9 +176,12 @@ def series_lines(report: dict) -> list:
 class FrameRenderers:
     """The renderer of each frame: one for one mesh (a turntable uploads once), a new one when a series' step changes.
 
-    ``make(mesh)`` builds a renderer with ``release()`` and ``setup_seconds``
-    (None for a backend that keeps nothing); `steps` is `frame_steps`' list
-    (None for one mesh), `mesh` the first frame's mesh, already read.
+    ``make(mesh, cells)`` builds a renderer with ``release()`` and
+    ``setup_seconds`` (None for a backend that keeps nothing); `steps` is
+    `frame_steps`' list (None for one mesh), `mesh` the first frame's mesh,
+    already read. On the GL backend `cells` is the mesh's cell table, each
+    step's made from the step before (`prepare_for_rendering`: a step with
+    the same points and cells computes only its fields), else None.
     """
 
     def __init__(self, args, mesh, steps, make):
@@ -186,11 +189,17 @@ class FrameRenderers:
         self.step = steps[0] if steps else None
         self.mesh = mesh
         self.setup_seconds = 0.0
+        self.last = None   # (mesh, cells) of the step shown before, on the GL backend
         self.renderer = self._make(mesh)
 
     def _make(self, mesh):
         clock = time.perf_counter()
-        renderer = self.make(mesh)
+        cells = None
+        if getattr(self.args, "backend", None) == "gl":
+            from .io.series import prepare_for_rendering
+            cells = prepare_for_rendering(mesh, self.last)
+            self.last = (mesh, cells)
+        renderer = self.make(mesh, cells)
         self.setup_seconds += time.perf_counter() - clock   # a renderer that sets up when made (else ~0)
         return renderer
 

@@ -67,6 +67,28 @@ def test_frames_over_the_steps(series, frames, steps):
         np.testing.assert_array_equal(np.load(folder / f"f_{frame:02d}.npy"), np.load(folder / "one.npy"))
 
 
+def test_gl_frames_over_the_steps_prepare_the_cells_once(series, gl, monkeypatch):
+    """Later steps (the same points and cells) take the step before's geometry: one preparation from scratch,
+    and each frame is the one its step gives alone."""
+    from bivar.plan import cells as cells_module
+    calls = {"prepare_cells": 0, "with_fields": 0}
+
+    def counted(name, original):
+        def call(*a, **k):
+            calls[name] += 1
+            return original(*a, **k)
+        return call
+    for name, owner in (("prepare_cells", cells_module), ("with_fields", cells_module.CellTable)):
+        monkeypatch.setattr(owner, name, counted(name, getattr(owner, name)))
+    folder = series.parent
+    assert render(folder, series, "g_##.npy", "--frames", "steps", backend="gl") == 0
+    assert calls == {"prepare_cells": 1, "with_fields": 2}
+    for k in range(3):
+        assert render(folder, series, "one.npy", "--step", str(k), backend="gl") == 0
+        np.testing.assert_array_equal(np.load(folder / f"g_{k + 1:02d}.npy"), np.load(folder / "one.npy"))
+    assert calls == {"prepare_cells": 4, "with_fields": 2}
+
+
 def test_frames_with_an_orbit_turn_the_camera_too(series):
     folder = series.parent
     assert render(folder, series, "o_#.npy", "--frames", "steps", "--orbit", "90",
