@@ -360,8 +360,12 @@ def test_cli_gl_backend(gl, tmp_path):
     subprocess.run(args + ["--backend", "cpu", "--out", str(tmp_path / "cpu.npy")], check=True, capture_output=True)
     run = subprocess.run(args + ["--out", str(tmp_path / "gl.npy"), "--reference", str(tmp_path / "cpu.npy")],
                          check=True, capture_output=True, text=True)
-    assert "backend gl" in run.stdout and "method pt (asked for), order mpvo" in run.stdout
+    assert "backend gl" in run.stdout and "method " in run.stdout and "(auto: " in run.stdout   # the default
     check(np.load(tmp_path / "gl.npy"), np.load(tmp_path / "cpu.npy"), 2e-6, 1e-4)
+    run = subprocess.run(args + ["--method", "pt", "--out", str(tmp_path / "pt.npy")], check=True,
+                         capture_output=True, text=True)
+    assert "method pt (asked for), order mpvo" in run.stdout
+    check(np.load(tmp_path / "pt.npy"), np.load(tmp_path / "cpu.npy"), 2e-6, 1e-4)
     run = subprocess.run(args + ["--method", "rays", "--out", str(tmp_path / "rays.npy"),
                                  "--stats-json", str(tmp_path / "stats.json")], check=True, capture_output=True, text=True)
     assert "method rays (asked for)" in run.stdout
