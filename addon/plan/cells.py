@@ -305,9 +305,10 @@ def _block_fields(fields_t, st, first, basis, ok, placed, records, drawable, box
         grad += np.multiply(d[:, k, None], basis[None, k], out=term)         # (5, 3, c)
     grad[:, :, ~ok] = 0.0
     grad32, v032 = grad.astype(np.float32), v0.astype(np.float32)
-    rec = records.reshape(c, 12, 4)
-    rec[:, 7:, :3] = grad32.transpose(2, 0, 1)                              # (gradient, value at P0) per field
-    rec[:, 7:, 3] = v032.T
+    for f in range(5):                                                      # (gradient, value at P0) per field
+        for d in range(3):
+            records[:, 28 + 4 * f + d] = grad32[f, d]
+        records[:, 31 + 4 * f] = v032[f]
     # Finite records: the positions and planes (`placed`), then the fields as stored (float32 can overflow).
     drawable[:] = placed & np.isfinite(grad32).all(axis=(0, 1)) & np.isfinite(v032).all(axis=0)
     # The boxes as min / max over the 4 vertices would reduce them, in turn: the same bits, 3x faster.
@@ -342,9 +343,10 @@ def _cell_block(points_t, fields_t, t, degenerate, origin, records, drawable, bo
         ok &= face_ok
     basis = planes[:, :3] / np.where(ok, height, 1.0)[:, None]              # (4, 3, c)
     rec = records.reshape(c, 12, 4)
-    # Cast, then transpose: numpy's casting copy is slow into strided rows.
+    # Cast, then one column at a time: numpy's transposing copies are several times slower.
     q32, planes32, cell = q.astype(np.float32), planes.astype(np.float32), np.arange(c)
-    records[:, :12].reshape(c, 4, 3)[...] = q32.transpose(2, 1, 0)          # P0..P3, local order
+    for j, d in np.ndindex(4, 3):                                           # P0..P3, local order
+        records[:, 3 * j + d] = q32[d, j]
     for k in range(4):                                                      # face f opposite local vertex f
         rec[cell, 3 + order[k]] = planes32[k].T
     placed = ok & np.isfinite(q32).all(axis=(0, 1)) & np.isfinite(planes32).all(axis=(0, 1))   # records[:, :28]
