@@ -19,7 +19,9 @@ The field gradients come from the face planes (``grad f = sum_k (f_k - f_0)
 n_k / d_k``, ``d_k`` the distance of vertex k from its opposite face), and
 the adjacency from the same sorted faces: no 3x3 inverses, one face sort.
 
-How it stays cheap (about 0.1-0.3 s per million cells on 2 cores): the
+How it stays cheap (measured on this 2-core machine, LOx 616k with the ray
+tables: 0.66 s per million cells in later calls of a process, 0.7-0.8 s in
+the first, which pays the page faults of its fresh output; docs/gpu.md): the
 per-cell arithmetic runs over blocks of `BLOCK` cells, components in
 separate rows, so its temporaries stay in the caches instead of costing page
 faults; the faces are matched by one `np.sort` of integer keys that pack the
