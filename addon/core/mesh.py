@@ -299,6 +299,13 @@ def compact_points(n_points: int, tets: np.ndarray):
     return keep, remap[tets]
 
 
+def same_bits(a: np.ndarray, b: np.ndarray) -> bool:
+    """Whether `a` and `b` hold the same values bit for bit (unlike ``==``: 0.0 and -0.0 differ, like NaNs match)."""
+    a, b = np.ascontiguousarray(a), np.ascontiguousarray(b)
+    return (a.dtype == b.dtype and a.shape == b.shape
+            and np.array_equal(a.view(f"u{a.itemsize}"), b.view(f"u{b.itemsize}")))
+
+
 class _Geometry:
     """What `build_mesh` derives from points and cells alone: kept by a `GeometryCache` for the next mesh."""
 
@@ -319,8 +326,7 @@ class _Geometry:
         return self
 
     def matches(self, points, tets) -> bool:
-        return (points.shape == self.points.shape and tets.shape == self.given_tets.shape
-                and np.array_equal(points, self.points) and np.array_equal(tets, self.given_tets))
+        return same_bits(points, self.points) and same_bits(tets, self.given_tets)
 
 
 class GeometryCache:

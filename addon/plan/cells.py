@@ -40,6 +40,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..core.mesh import same_bits
 from ..core.visibility import CellAdjacency
 
 #: Cells per block of the per-cell pass: its temporaries (about 1.2 KB a cell) fit in the caches.
@@ -175,11 +176,9 @@ class _Geometry:
             return kept
 
     def same_cells(self, mesh) -> bool:
-        for mine, theirs in ((self.mesh_points, mesh.points), (self.mesh_tets, mesh.tets),
-                             (self.mesh_degenerate, mesh.degenerate)):
-            if mine is not theirs and not (np.shape(mine) == np.shape(theirs) and np.array_equal(mine, theirs)):
-                return False
-        return True
+        return all(mine is theirs or same_bits(mine, theirs)
+                   for mine, theirs in ((self.mesh_points, mesh.points), (self.mesh_tets, mesh.tets),
+                                        (self.mesh_degenerate, mesh.degenerate)))
 
 
 def _fields_t(mesh) -> np.ndarray:

@@ -101,6 +101,7 @@ def _step_meshes():
     dims = (5, 4, 4)
     g = np.stack(np.meshgrid(*[np.arange(d, dtype=float) for d in dims], indexing="ij"), -1)
     pts = g.transpose(2, 1, 0, 3).reshape(-1, 3) + rng.uniform(-0.2, 0.2, (np.prod(dims), 3))
+    pts[2, 0] = 0.0
     tets = freudenthal_structured(dims)
     tets[::2] = tets[::2][:, [0, 2, 1, 3]]
     pts = np.vstack([pts, pts[tets[0, :3]].mean(axis=0) + [0, 0, 1e-15]])
@@ -130,8 +131,8 @@ def test_a_step_with_the_last_steps_points_and_cells_reuses_its_geometry_bit_for
     assert not np.array_equal(nudged.gradient, mesh.gradient)
 
 
-@pytest.mark.parametrize("change", ["a point moved by one ulp", "two cells swapped", "a cell's vertices turned",
-                                    "a cell less"])
+@pytest.mark.parametrize("change", ["a point moved by one ulp", "a zero coordinate's sign", "two cells swapped",
+                                    "a cell's vertices turned", "a cell less"])
 def test_a_step_whose_points_or_cells_differ_is_built_afresh(change):
     pts, tets, fields = _step_meshes()
     cache = GeometryCache()
@@ -139,6 +140,8 @@ def test_a_step_whose_points_or_cells_differ_is_built_afresh(change):
     pts, tets = pts.copy(), tets.copy()
     if change == "a point moved by one ulp":
         pts[3, 1] = np.nextafter(pts[3, 1], np.inf)
+    elif change == "a zero coordinate's sign":
+        pts[2, 0] = -0.0                           # == 0.0, but not the same bits
     elif change == "two cells swapped":
         tets[[4, 9]] = tets[[9, 4]]
     elif change == "a cell's vertices turned":
