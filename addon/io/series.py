@@ -21,10 +21,8 @@ import glob
 import re
 from pathlib import Path
 
-import numpy as np
-
 from ..core.errors import MeshError
-from ..core.mesh import GeometryCache
+from ..core.mesh import GeometryCache, same_bits
 from ..core.series import CACHE_SIZE, TimeSeries
 from .collection import pvd_steps, read_pvd_step
 from .grid import grid_to_mesh
@@ -170,9 +168,8 @@ def open_series(source, *, scalar: str | None = None, gmag: str | None = None, d
 
 def same_geometry(a, b) -> bool:
     """Whether meshes `a` and `b` have the same points and cells (bit for bit), as most steps of a series do."""
-    return a is b or (a.n_points == b.n_points and a.n_tets == b.n_tets
-                      and (a.tets is b.tets or np.array_equal(a.tets, b.tets))   # shared: `GeometryCache`
-                      and np.array_equal(a.points, b.points))
+    return a is b or ((a.tets is b.tets or same_bits(a.tets, b.tets))   # shared by a `GeometryCache`
+                      and same_bits(a.points, b.points))
 
 
 def prepare_for_rendering(mesh, last=None):

@@ -2,6 +2,7 @@
 keeps what the renderer built from it, and the preparation is handed the step prepared before (for reuse)."""
 from __future__ import annotations
 
+import dataclasses
 import threading
 
 import numpy as np
@@ -101,6 +102,11 @@ def test_preparation_for_rendering_reuses_the_last_steps_geometry_exactly():
     np.testing.assert_array_equal(table.drawable, fresh.drawable)
     for mine, theirs in zip(table.boxes, fresh.boxes):
         np.testing.assert_array_equal(mine, theirs)
+    signed = second.points.copy()
+    signed[signed == 0.0] = -0.0                              # == the points, but not their bits: afresh
+    moved = dataclasses.replace(second, points=signed)
+    assert not same_geometry(first, moved)
+    np.testing.assert_array_equal(prepare_for_rendering(moved, (first, table)).records, prepare_cells(moved).records)
     other = grid_to_mesh(ss.tet_grid(0.5, dims=(4, 4, 3)))   # other cells: prepared afresh
     assert not same_geometry(first, other)
     assert prepare_for_rendering(other, (first, table)).n_cells == other.n_tets
