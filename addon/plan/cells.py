@@ -307,8 +307,8 @@ def _block_fields(fields_t, st, first, basis, ok, placed, records, drawable, box
     grad[:, :, ~ok] = 0.0
     grad32, v032 = grad.astype(np.float32), v0.astype(np.float32)
     for f in range(5):                                                      # (gradient, value at P0) per field
-        for d in range(3):
-            records[:, 28 + 4 * f + d] = grad32[f, d]
+        for axis in range(3):
+            records[:, 28 + 4 * f + axis] = grad32[f, axis]
         records[:, 31 + 4 * f] = v032[f]
     # Finite records: the positions and planes (`placed`), then the fields as stored (float32 can overflow).
     drawable[:] = placed & np.isfinite(grad32).all(axis=(0, 1)) & np.isfinite(v032).all(axis=0)
