@@ -110,7 +110,8 @@ class ProgressiveView:
     1280x720: 8 rows through the fin 70-130 ms, 64 rows above it 25 ms). So:
 
     - the next preview takes the pixels that draw in `PREVIEW_MS` by the line
-      fitted to this view's last previews (`_PassTimes`);
+      fitted to this view's last previews (`_PassTimes`), at most 1.5x the
+      last one's;
     - the preview is also the map of the tiles' cost: each full-resolution
       row weighs its pixels the preview shows the volume at, plus
       `MISS_WEIGHT` of the others, and the next tile takes the rows whose
@@ -125,7 +126,7 @@ class ProgressiveView:
     while it is "preview" or "refining" the handler asks for another redraw.
     """
 
-    PREVIEW_PIXELS = 128 * 72
+    PREVIEW_PIXELS = 96 * 54
     TILE_PIXELS = 16 * 1024   # about 150 ms per PT tile for the Blunt Fin on llvmpipe (64k: 300 ms)
     #: The passes' milliseconds a ray preview aims at (the redraw adds the depth read and the blit).
     PREVIEW_MS = 60.0
@@ -237,8 +238,9 @@ class ProgressiveView:
         changed = True
         if key != self.key:
             pixels = self.PREVIEW_PIXELS
-            if self.PREVIEW_MS is not None and self._times.known:
-                pixels = max(self.MIN_PREVIEW_PIXELS, self._times.pixels_in(self.PREVIEW_MS))
+            if self.PREVIEW_MS is not None and self._times.known:   # at most 1.5x the last: the fit extrapolates
+                pixels = max(self.MIN_PREVIEW_PIXELS, min(self._times.pixels_in(self.PREVIEW_MS),
+                                                          1.5 * self._times.samples[-1][0]))
             factor = max(1, int(np.ceil(np.sqrt(width * height / pixels))))
             scaled = view.scaled(factor)
             preview = self._render(scaled, found, tfs, preview=True)
