@@ -35,6 +35,7 @@ import numpy as np
 
 from ..core.integrate import approx_parts
 from ..core.limits import segment_costs
+from ..core.mesh import _cross
 
 #: Drawn cells whose value boxes give the mean work per segment.
 UNIT_SAMPLE = 2048
@@ -67,11 +68,14 @@ def _cell_geometry(planner):
     cached = _CELL_CACHE.get(planner)
     if cached is None:
         cells = planner.cells
-        pos = cells.records[:, :12].reshape(-1, 4, 3).astype(np.float64)
-        area = np.zeros(len(pos))
+        # float32, as the records hold them: an estimate's inputs (0.05 s for 616k cells, 0.2 s in float64)
+        pos = [cells.records[:, 3 * k:3 * k + 3] for k in range(4)]
+        area = np.zeros(len(cells.records), np.float32)
         for a, b, c in ((1, 2, 3), (0, 2, 3), (0, 1, 3), (0, 1, 2)):
-            area += 0.5 * np.linalg.norm(np.cross(pos[:, b] - pos[:, a], pos[:, c] - pos[:, a]), axis=1)
-        cached = (pos.mean(axis=1), area, cells.drawable.copy())
+            normal = _cross(pos[b] - pos[a], pos[c] - pos[a])
+            area += np.sqrt(np.einsum("ij,ij->i", normal, normal))
+        centroid = 0.25 * (pos[0] + pos[1] + pos[2] + pos[3])
+        cached = (centroid.astype(np.float64), 0.5 * area.astype(np.float64), cells.drawable.copy())
         _CELL_CACHE[planner] = cached
     return cached
 
