@@ -30,6 +30,7 @@ from ..plan import FrameStats
 from ..plan.cost import CostModel
 
 _MODELS: dict = {}
+_PATHS: dict = {}   # id(context) -> model_path: an auto frame without a kept model looks for it again
 #: Bumped when the features or the fit change (a kept model of another version is timed again).
 MODEL_VERSION = 1
 #: (grid cells per side, image side, transfer function, camera) of the timed scenes.
@@ -109,8 +110,11 @@ def model_path(context=None) -> Path:
     """Where the cost model of `context` (default: the shared one) is kept on this machine."""
     from .context import shared_context
 
-    name = _model_name(context if context is not None else shared_context())
-    return _cache_folder() / f"gl_cost_{hashlib.sha1(name.encode()).hexdigest()[:16]}.json"
+    ctx = context if context is not None else shared_context()
+    if id(ctx) not in _PATHS:
+        name = _model_name(ctx)
+        _PATHS[id(ctx)] = f"gl_cost_{hashlib.sha1(name.encode()).hexdigest()[:16]}.json"
+    return _cache_folder() / _PATHS[id(ctx)]
 
 
 def shared_model(renderer_class, context=None, *, fit: bool = True) -> CostModel | None:
