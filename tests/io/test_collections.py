@@ -281,6 +281,7 @@ def test_mutated_collections_end_in_project_errors(tmp_path):
             except Exception as exc:   # noqa: BLE001 - the failure this test looks for
                 pytest.fail(f"mutant {index} of {name} ({what}): {type(exc).__name__}: {exc}")
         path.unlink()
+    print(f"\ncollection mutants: 240 x 3 readers, {outcomes}")
     assert outcomes["accepted"] > 0 and outcomes["refused"] > 0, outcomes
 
 
