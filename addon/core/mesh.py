@@ -123,9 +123,10 @@ def signed_volumes(points: np.ndarray, tets: np.ndarray) -> np.ndarray:
     -------
     (m,) float64
     """
-    points = np.asarray(points, dtype=np.float64)
-    tets = np.asarray(tets)
-    e1, e2, e3 = _edges(points, tets)
+    return _volumes(*_edges(np.asarray(points, dtype=np.float64), np.asarray(tets)))
+
+
+def _volumes(e1, e2, e3) -> np.ndarray:
     # Readers split cells before the finiteness checks, which refuse NaN or inf coordinates by name
     # (`from_arrays`): their volumes are NaN then, without a warning on stderr.
     with np.errstate(over="ignore", invalid="ignore"):
@@ -160,10 +161,10 @@ class _CellBasis:
     step's gradients bit for bit.
     """
 
-    def __init__(self, points, tets, degenerate=None):
+    def __init__(self, points, tets, degenerate=None, edges=None):
         points = np.asarray(points, dtype=np.float64)
         self.tets = np.asarray(tets)
-        e1, e2, e3 = _edges(points, self.tets)
+        e1, e2, e3 = _edges(points, self.tets) if edges is None else edges
         self.c23, self.c31, self.c12 = _cross(e2, e3), _cross(e3, e1), _cross(e1, e2)
         det = np.einsum("ij,ij->i", e1, self.c23)
         self.skip = det == 0.0 if degenerate is None else (np.asarray(degenerate, bool) | (det == 0.0))
@@ -310,9 +311,14 @@ class _Geometry:
     """What `build_mesh` derives from points and cells alone: kept by a `GeometryCache` for the next mesh."""
 
     def __init__(self, points, tets):
-        oriented, volumes, self.n_flipped = orient_positive(points, tets)
+        e1, e2, e3 = _edges(points, tets)
+        signed = _volumes(e1, e2, e3)
+        oriented, volumes, self.n_flipped = orient_positive(points, tets, signed)
+        if self.n_flipped:   # the oriented cells' edges: vertices 1 and 2 swapped, the same differences
+            flipped = (signed < 0)[:, None]
+            e1, e2 = np.where(flipped, e2, e1), np.where(flipped, e1, e2)
         self.tets, self.degenerate = oriented, degenerate_mask(points, oriented, volumes)
-        self.cells = _CellBasis(points, oriented, self.degenerate)
+        self.cells = _CellBasis(points, oriented, self.degenerate, edges=(e1, e2, e3))
         self.vertices = _VertexWeights(len(points), oriented, volumes, self.degenerate)
         self.points, self.given_tets = points, tets
 

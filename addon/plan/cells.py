@@ -40,6 +40,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..core.blocks import over_blocks
 from ..core.mesh import same_bits
 from ..core.visibility import CellAdjacency
 
@@ -61,6 +62,7 @@ class CellTable:
     origin : (3,) float64, the mesh-frame point the records are relative to
     drawable : (m,) bool, cells the pass can draw (non-degenerate, finite, flat-free)
     centroids : (m, 3) float64, mesh frame
+    surfaces : (m,) float64, each cell's surface area (the cost model's fragment estimate; 0 where degenerate)
     boxes : (s_min, s_max, g_min, g_max), each (m,)
     diagonal : float, the bounding box's diagonal (mesh frame)
     arc_a, arc_b : (arcs,) int64, the two drawable cells of each shared face (and of each seam pair)
@@ -74,6 +76,7 @@ class CellTable:
     origin: np.ndarray
     drawable: np.ndarray
     centroids: np.ndarray
+    surfaces: np.ndarray
     boxes: tuple
     diagonal: float
     arc_a: np.ndarray
@@ -136,7 +139,8 @@ class CellTable:
             _field_pass(mesh, g, records, drawable, boxes)
         if not np.array_equal(drawable, self.drawable):
             return prepare_cells(mesh)
-        return CellTable(records, self.origin, drawable, self.centroids, tuple(boxes), self.diagonal, self.arc_a,
+        return CellTable(records, self.origin, drawable, self.centroids, self.surfaces, tuple(boxes), self.diagonal,
+                         self.arc_a,
                          self.arc_b, self.arc_faces, self.n_boundary_faces, time.perf_counter() - clock, g)
 
 
@@ -229,14 +233,16 @@ def _plane(pa, pb, pc, popp, n=None):
 def _instance_planes(points_t, sorted_rows, k) -> np.ndarray:
     """(f, 4) float64 inward planes of the face opposite sorted position k of cells with sorted_rows (f, 4)."""
     planes = np.empty((len(k), 4))
-    for start in range(0, len(k), 4 * BLOCK):      # in blocks, as the cell pass: temporaries in the caches
-        cut = slice(start, start + 4 * BLOCK)
+
+    def block(cut):      # in blocks, as the cell pass: temporaries in the caches
         rows, at = sorted_rows[cut], k[cut]
         face = np.take_along_axis(rows, _OTHERS[at], axis=1)                  # (b, 3) point ids, increasing
         opposite = np.take_along_axis(rows, at[:, None].astype(np.int64), axis=1)[:, 0]
         n, w, _, _ = _plane(points_t[:, face[:, 0]], points_t[:, face[:, 1]], points_t[:, face[:, 2]],
                             points_t[:, opposite])
         planes[cut, :3], planes[cut, 3] = n.T, w
+
+    over_blocks(block, len(k), 4 * BLOCK)
     return planes
 
 
@@ -249,7 +255,8 @@ def prepare_cells(mesh) -> CellTable:
     m = len(mesh.tets)
     records, drawable, boxes = np.empty((m, 48), np.float32), np.empty(m, bool), np.empty((4, m))
     sorted_tets, perm, centroids = np.empty((m, 4), np.int64), np.empty((m, 4), np.int8), np.empty((m, 3))
-    _cell_pass(mesh, points_t, origin, records, drawable, boxes, sorted_tets, perm, centroids)
+    surfaces = np.empty(m)
+    _cell_pass(mesh, points_t, origin, records, drawable, boxes, sorted_tets, perm, centroids, surfaces)
 
     arcs, arc_sorted, boundary = _match_faces(sorted_tets, drawable, len(points))
     seam_a, seam_b, seam_k = _seam_pairs(boundary, sorted_tets, points_t)
@@ -260,24 +267,26 @@ def prepare_cells(mesh) -> CellTable:
     arc_faces = np.stack([perm[a, arc_sorted[:, 0]], perm[b, arc_sorted[:, 1]]], axis=1)
     geometry = _Geometry(mesh, points_t, sorted_tets, arc_sorted)
     geometry.records_pool.append(records)
-    return CellTable(records, origin, drawable, centroids, tuple(boxes), float(np.linalg.norm(hi - lo)) or 1.0,
-                     a, b, arc_faces, int(len(boundary)), time.perf_counter() - clock, geometry)
+    return CellTable(records, origin, drawable, centroids, surfaces, tuple(boxes),
+                     float(np.linalg.norm(hi - lo)) or 1.0, a, b, arc_faces, int(len(boundary)), time.perf_counter() - clock, geometry)
 
 
 def _cell_pass(mesh, points_t, origin, records, drawable, boxes, sorted_tets=None, perm=None, centroids=None,
-               bases=None):
-    """Fill the per-cell outputs block by block (sorted_tets, perm, centroids: only where given; `bases`, a
-    list, gets each block's gradient basis)."""
+               surfaces=None, bases=None):
+    """Fill the per-cell outputs block by block, the blocks on every core (sorted_tets, perm, centroids,
+    surfaces: only where given; `bases`, a list, gets each block's gradient basis)."""
     tets = np.asarray(mesh.tets, np.int64)
     degenerate = np.asarray(mesh.degenerate, bool)
     fields_t = _fields_t(mesh)
-    for start in range(0, len(tets), BLOCK):
-        cut = slice(start, min(start + BLOCK, len(tets)))
-        basis = _cell_block(points_t, fields_t, tets[cut].T, degenerate[cut], origin, records[cut], drawable[cut],
-                            boxes[:, cut], *(None if out is None else out[cut] for out in (sorted_tets, perm,
-                                                                                          centroids)))
-        if bases is not None:
-            bases.append(basis)
+
+    def block(cut):
+        return _cell_block(points_t, fields_t, tets[cut].T, degenerate[cut], origin, records[cut], drawable[cut],
+                           boxes[:, cut], *(None if out is None else out[cut]
+                                            for out in (sorted_tets, perm, centroids, surfaces)))
+
+    block_bases = over_blocks(block, len(tets), BLOCK)
+    if bases is not None:
+        bases.extend(block_bases)
 
 
 def _field_pass(mesh, g, records, drawable, boxes):
@@ -285,10 +294,13 @@ def _field_pass(mesh, g, records, drawable, boxes):
     block as the cell pass (`_block_fields`, the same code: the same bits as a fresh build)."""
     fields_t = _fields_t(mesh)
     first = np.asarray(mesh.tets[:, 0], np.int64)   # local vertex 0 (orientation swaps vertices 2 and 3 only)
-    for block, (basis, ok, placed) in enumerate(g.field_bases):
-        cut = slice(block * BLOCK, block * BLOCK + len(ok))
+
+    def block(cut):
+        basis, ok, placed = g.field_bases[cut.start // BLOCK]
         _block_fields(fields_t, g.sorted_tets[cut].T, first[cut], basis, ok, placed, records[cut], drawable[cut],
                       boxes[:, cut])
+
+    over_blocks(block, len(first), BLOCK)
 
 
 def _block_fields(fields_t, st, first, basis, ok, placed, records, drawable, boxes):
@@ -320,7 +332,8 @@ def _block_fields(fields_t, st, first, basis, ok, placed, records, drawable, box
     np.maximum(np.maximum(np.maximum(g[0], g[1], out=boxes[3]), g[2], out=boxes[3]), g[3], out=boxes[3])
 
 
-def _cell_block(points_t, fields_t, t, degenerate, origin, records, drawable, boxes, sorted_tets, perm, centroids):
+def _cell_block(points_t, fields_t, t, degenerate, origin, records, drawable, boxes, sorted_tets, perm, centroids,
+                surfaces):
     """The records, boxes and drawable flags of a block of cells (t: (4, c) point indices); returns the block's
     gradient basis, its cells with a basis and those of them with finite positions and planes (what `_field_pass`
     reuses)."""
@@ -356,6 +369,8 @@ def _cell_block(points_t, fields_t, t, degenerate, origin, records, drawable, bo
         sorted_tets[:] = st.T
         perm[:] = order.T
         centroids[:] = ((q[:, 0] + q[:, 1] + q[:, 2] + q[:, 3]) / 4).T + origin
+        # Face k's area is 3 V / height_k = |det| / (2 height_k).
+        surfaces[:] = np.where(ok, 0.5 * np.abs(det) * (1.0 / np.where(ok, height, 1.0)).sum(axis=0), 0.0)
     return basis, ok, placed
 
 

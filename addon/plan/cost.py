@@ -28,21 +28,17 @@ mesh, transfer function, mode and path are scaled by how far that one was off.
 """
 from __future__ import annotations
 
-import weakref
 from dataclasses import dataclass
 
 import numpy as np
 
 from ..core.integrate import approx_parts
 from ..core.limits import segment_costs
-from ..core.mesh import _cross
 
 #: Drawn cells whose value boxes give the mean work per segment.
 UNIT_SAMPLE = 2048
 #: A frame is predicted no faster than this (ms): timers, the pass's fixed work, the read-back.
 FLOOR_MS = 1.0
-
-_CELL_CACHE: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
 
 
 @dataclass
@@ -63,30 +59,13 @@ class FrameFeatures:
         return np.array([1.0, self.faces + self.pixels, self.visits, self.fragments * self.units])
 
 
-def _cell_geometry(planner):
-    """(centroids, surface areas, drawable) of the planner's cells, in its cell frame (cached)."""
-    cached = _CELL_CACHE.get(planner)
-    if cached is None:
-        cells = planner.cells
-        # float32, as the records hold them: an estimate's inputs (0.05 s for 616k cells, 0.2 s in float64)
-        pos = [cells.records[:, 3 * k:3 * k + 3] for k in range(4)]
-        area = np.zeros(len(cells.records), np.float32)
-        for a, b, c in ((1, 2, 3), (0, 2, 3), (0, 1, 3), (0, 1, 2)):
-            normal = _cross(pos[b] - pos[a], pos[c] - pos[a])
-            area += np.sqrt(np.einsum("ij,ij->i", normal, normal))
-        centroid = 0.25 * (pos[0] + pos[1] + pos[2] + pos[3])
-        cached = (centroid.astype(np.float64), 0.5 * area.astype(np.float64), cells.drawable.copy())
-        _CELL_CACHE[planner] = cached
-    return cached
-
-
 def covered_fragments(planner, view, A, t, keep) -> tuple:
     """(fragments of the `keep` cells, fragments of every drawable cell): Cauchy's estimate."""
-    centroid, area, drawable = _cell_geometry(planner)
+    cells = planner.cells
+    area, drawable = cells.surfaces, cells.drawable   # both from the cell pass, mesh frame
     forward, right, up = (np.asarray(v, float) for v in view.basis())
     A = np.asarray(A, float)
-    shift = A @ planner.cells.origin + t - np.asarray(view.position, float)
-    world = centroid @ A.T + shift
+    world = cells.centroids @ A.T + (t - np.asarray(view.position, float))
     depth, x, y = world @ forward, world @ right, world @ up
     sx, sy = view.proj
     x0, y0, w, h = view.rect

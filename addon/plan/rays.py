@@ -26,6 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..core.blocks import over_blocks
 from .cells import BLOCK, CellTable
 
 #: Per cell: 4 planes + 4 neighbour slots (the walk), P0 + 5 fields (the integration).
@@ -114,9 +115,13 @@ def build_ray_tables(cells: CellTable) -> RayTables:
     if shape is None:
         shape = cells.ray_geometry = _ray_geometry(cells)
     fields = np.empty((m, FIELD_FLOATS), np.float32)
-    fields[:, :3] = rec[:, :3]
-    fields[:, 3] = 0.0
-    fields[:, 4:] = rec[:, 28:48]
+
+    def block(cut):
+        fields[cut, :3] = rec[cut, :3]
+        fields[cut, 3] = 0.0
+        fields[cut, 4:] = rec[cut, 28:48]
+
+    over_blocks(block, m, BLOCK)
     return RayTables(shape.geo, fields, shape.faces, shape.n_faces, shape.lo, shape.hi,
                      shape.geo[:, :16].reshape(m, 4, 4), cells.drawable, time.perf_counter() - clock)
 
@@ -126,14 +131,17 @@ def _ray_geometry(cells: CellTable) -> _RayGeometry:
     m = cells.n_cells
     nb = neighbour_slots(cells)
     geo = np.empty((m, GEO_FLOATS), np.float32)
-    geo[:, :16] = rec[:, 12:28]
-    geo[:, 16:] = nb.view(np.float32)
     pos = rec[:, :12].reshape(m, 4, 3)
     lo, hi = np.empty((m, 3), np.float32), np.empty((m, 3), np.float32)
-    for start in range(0, m, BLOCK):   # in blocks: a block's positions stay in the caches for both
-        p = pos[start:start + BLOCK]
-        np.minimum(np.minimum(p[:, 0], p[:, 1]), np.minimum(p[:, 2], p[:, 3]), out=lo[start:start + BLOCK])
-        np.maximum(np.maximum(p[:, 0], p[:, 1]), np.maximum(p[:, 2], p[:, 3]), out=hi[start:start + BLOCK])
+
+    def block(cut):   # a block's records stay in the caches for all three
+        geo[cut, :16] = rec[cut, 12:28]
+        geo[cut, 16:] = nb[cut].view(np.float32)
+        p = pos[cut]
+        np.minimum(np.minimum(p[:, 0], p[:, 1]), np.minimum(p[:, 2], p[:, 3]), out=lo[cut])
+        np.maximum(np.maximum(p[:, 0], p[:, 1]), np.maximum(p[:, 2], p[:, 3]), out=hi[cut])
+
+    over_blocks(block, m, BLOCK)
     cell, k = np.nonzero((nb < 0) & cells.drawable[:, None])
     tri = pos[cell[:, None], _OTHERS[k]]                                   # (f, 3, 3)
     faces = np.empty((len(cell), 3), FACE_VERTEX)
@@ -191,6 +199,8 @@ def choose_method(method: str, cells_drawn: int, pixels: float, rays_available: 
         faster = "rays" if predicted["rays"] < predicted["pt"] else "pt"
         return faster, (f"auto: predicted {predicted['pt']:.0f} ms projected tetrahedra, {predicted['rays']:.0f} ms "
                         "rays (the cost model fitted on this machine)")
+    if pixels <= 0:    # a tile beside the mesh: the rays find no entry; PT would still take every cell through its vertex stage
+        return "rays", "auto: the mesh's bounding box covers none of the region's pixels"
     ratio = cells_drawn / max(pixels, 1.0)
     if ratio > RAYS_CELLS_PER_PIXEL:
         return "rays", f"auto: {cells_drawn:,} visible cells over {pixels:,.0f} covered pixels ({ratio:.2f} per pixel > {RAYS_CELLS_PER_PIXEL})"

@@ -193,6 +193,22 @@ def test_negative_tets_are_reoriented():
     assert any("re-oriented 2" in n for n in mesh.notes)
 
 
+def test_reoriented_cells_gradients_are_those_of_the_cells_given_in_that_orientation():
+    """The edges are computed once, and swapped for the re-oriented cells: the gradients and vertex weights
+    come out bit for bit as from cells given positively oriented."""
+    rng = np.random.default_rng(1)
+    pts = rng.random((300, 3))
+    tets = np.array([rng.choice(300, 4, replace=False) for _ in range(2000)])
+    s = np.sin(4 * pts[:, 0]) + pts[:, 1] * pts[:, 2]
+    mixed = build_mesh(pts, tets, s, scalar_name="s")
+    assert any("re-oriented" in n for n in mixed.notes)
+    positive = build_mesh(pts, mixed.tets, s, scalar_name="s")
+    assert not any("re-oriented" in n for n in positive.notes)
+    for name in ("tets", "gradient", "gmag", "degenerate"):
+        a, b = np.asarray(getattr(mixed, name)), np.asarray(getattr(positive, name))
+        assert a.tobytes() == b.tobytes(), name
+
+
 # --------------------------------------------------------------------------
 # build_mesh validation
 # --------------------------------------------------------------------------

@@ -165,3 +165,56 @@ def test_with_fields_rebuilds_where_the_drawable_cells_change_and_refuses_other_
     assert reused.n_boundary_faces == fresh.n_boundary_faces > table.n_boundary_faces
     with pytest.raises(ValueError, match="points or cells differ"):
         table.with_fields(grid_mesh(3))
+
+
+def test_blocks_on_threads_give_the_same_bits_as_one_after_another(monkeypatch):
+    """The cell pass, the field pass and the ray tables in blocks of 64 cells on two threads (forced, whatever
+    the machine's cores) equal the same blocks run one after another, bit for bit."""
+    from bivar.core import blocks
+    from bivar.plan import rays as rays_module
+
+    mesh = shuffled(grid_mesh(5), seed=3)                        # 750 cells: 12 blocks
+    step = dataclasses.replace(mesh, scalar=np.cos(mesh.scalar), gmag=2 * mesh.gmag)
+    monkeypatch.setattr(cells_module, "BLOCK", 64)
+    monkeypatch.setattr(rays_module, "BLOCK", 64)
+    built = {}
+    for n in (1, 2):
+        monkeypatch.setattr(blocks, "cores", lambda n=n: n)
+        table = prepare_cells(mesh)
+        later = table.with_fields(step).with_fields(mesh)       # the first step's pass, then the fields' pass
+        built[n] = (table, later, build_ray_tables(table), table.adjacency)
+    (one, one_later, one_rays, one_adj), (two, two_later, two_rays, two_adj) = built[1], built[2]
+    for name in ("records", "drawable", "centroids", "surfaces", "arc_a", "arc_b", "arc_faces"):
+        assert blocks_equal(getattr(one, name), getattr(two, name)), name
+    assert blocks_equal(one_later.records, two_later.records) and blocks_equal(one_later.records, one.records)
+    for name in ("geo", "fields", "lo", "hi"):
+        assert blocks_equal(getattr(one_rays, name), getattr(two_rays, name)), name
+    assert blocks_equal(one_adj.normal, two_adj.normal) and blocks_equal(one_adj.anchor, two_adj.anchor)
+
+
+def blocks_equal(a, b) -> bool:
+    a, b = np.ascontiguousarray(a), np.ascontiguousarray(b)
+    return a.shape == b.shape and a.tobytes() == b.tobytes()
+
+
+def test_surfaces_are_the_cells_face_areas():
+    mesh = shuffled(grid_mesh(3, z_axis=[0.0, 1e-4, 0.5, 1.0]), seed=4)   # a sliver layer among them
+    table = prepare_cells(mesh)
+    p = mesh.points[mesh.tets]                                    # (m, 4, 3)
+    area = sum(0.5 * np.linalg.norm(np.cross(p[:, b] - p[:, a], p[:, c] - p[:, a]), axis=1)
+               for a, b, c in ((1, 2, 3), (0, 2, 3), (0, 1, 3), (0, 1, 2)))
+    assert np.allclose(table.surfaces, area, rtol=1e-10, atol=0)
+
+
+def test_over_blocks_keeps_order_errors_and_the_callers_numpy_error_state(monkeypatch):
+    from bivar.core import blocks
+
+    monkeypatch.setattr(blocks, "cores", lambda: 2)
+    assert blocks.over_blocks(lambda cut: (cut.start, cut.stop), 10, 3) == [(0, 3), (3, 6), (6, 9), (9, 10)]
+    with np.errstate(divide="raise"), pytest.raises(FloatingPointError):
+        blocks.over_blocks(lambda cut: np.ones(1) / np.zeros(1), 4, 1)
+    with np.errstate(divide="ignore"):
+        assert blocks.over_blocks(lambda cut: float(np.ones(1)[0] / np.zeros(1)[0]), 2, 1) == [np.inf, np.inf]
+    # A block that runs blocks itself runs them on its own thread (the pool's would wait on each other).
+    nested = blocks.over_blocks(lambda cut: blocks.over_blocks(lambda inner: inner.stop, 3, 1), 16, 1)
+    assert nested == [[1, 2, 3]] * 16

@@ -165,6 +165,9 @@ def test_choose_method_cost_model():
     assert choose_method("auto", int(0.5 * RAYS_CELLS_PER_PIXEL * 1000), 1000.0, True)[0] == "pt"
     method, why = choose_method("auto", 10 ** 6, 1000.0, False)
     assert method == "pt" and "compute shaders" in why
+    # A tile the mesh's box does not reach: rays (no cell goes through a vertex stage), said so, not "per pixel".
+    method, why = choose_method("auto", 10, 0.0, True)
+    assert method == "rays" and "covers none of the region's pixels" in why
     with pytest.raises(ValueError, match="unknown method"):
         choose_method("fast", 1, 1.0, True)
 
