@@ -196,7 +196,7 @@ def main(argv=None) -> int:
     parser.add_argument("--size", default="1024x768")
     parser.add_argument("--methods", nargs="+", default=["pt", "rays", "auto"], choices=["pt", "rays", "auto"])
     parser.add_argument("--mode", default="analytic", choices=["analytic", "approx", "1d"])
-    parser.add_argument("--runs", type=int, default=1, help="runs of each, the fastest reported")
+    parser.add_argument("--runs", type=int, default=1, help="rounds (each run once per round), each run's fastest reported")
     parser.add_argument("--no-vtk", action="store_true")
     parser.add_argument("--child", choices=["bivar", "vtk"], help=argparse.SUPPRESS)
     parser.add_argument("--method", default="auto", help=argparse.SUPPRESS)
@@ -216,27 +216,29 @@ def main(argv=None) -> int:
         CAMERA.write_text(json.dumps(camera, indent=1))
     print(f"load average before: {' '.join(f'{x:.2f}' for x in os.getloadavg())}", flush=True)
     bivar_exe = Path(sys.executable).parent / "bivar"
-    rows = []
-    for method in args.methods:
-        best = None
-        for _ in range(args.runs):
+    # Round by round, every run once per round (a shared machine's speed drifts: each row sees the same
+    # rounds), keeping each run's fastest round.
+    best = {}
+    for _ in range(args.runs):
+        for method in args.methods:
             seconds, _ = spawn([bivar_exe, "render", VTU, "--tf", TF, "--camera", CAMERA, "--mode", args.mode,
                                 "--method", method, "--out", work / f"cli_{method}.png"])
             api_seconds, text = spawn([sys.executable, __file__, "--child", "bivar", "--method", method,
                                        "--mode", args.mode])
-            if best is None or seconds < best[0]:
-                best = (seconds, api_seconds, json.loads(text.strip().splitlines()[-1]))
-        rows.append((f"bivar render --method {method} ({best[2]['method']})", best[0], best[1], best[2]))
-        print(f"bivar --method {method}: {best[0]:.2f} s (API child {best[1]:.2f} s: {split_text(best[2])})",
-              flush=True)
-    if not args.no_vtk:
-        best = None
-        for _ in range(args.runs):
+            if method not in best or seconds < best[method][0]:
+                best[method] = (seconds, api_seconds, json.loads(text.strip().splitlines()[-1]))
+        if not args.no_vtk:
             seconds, text = spawn([sys.executable, __file__, "--child", "vtk"])
-            if best is None or seconds < best[0]:
-                best = (seconds, json.loads(text.strip().splitlines()[-1]))
-        rows.append(("VTK PT 1d, first frame", best[0], best[0], best[1]))
-        print(f"VTK: {best[0]:.2f} s ({split_text(best[1])})", flush=True)
+            if "vtk" not in best or seconds < best["vtk"][0]:
+                best["vtk"] = (seconds, seconds, json.loads(text.strip().splitlines()[-1]))
+    rows = []
+    for method in args.methods:
+        seconds, api_seconds, stamps = best[method]
+        rows.append((f"bivar render --method {method} ({stamps['method']})", seconds, api_seconds, stamps))
+        print(f"bivar --method {method}: {seconds:.2f} s (API child {api_seconds:.2f} s: {split_text(stamps)})")
+    if not args.no_vtk:
+        rows.append(("VTK PT 1d, first frame", *best["vtk"]))
+        print(f"VTK: {best['vtk'][0]:.2f} s ({split_text(best['vtk'][2])})")
     print(f"load average after: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
     vtk_s = rows[-1][1] if not args.no_vtk else None
     print(f"\n{width}x{height}, mode {args.mode} (VTK: the transfer function's 1D part), process start to PNG:\n")

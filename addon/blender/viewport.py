@@ -116,7 +116,10 @@ class ProgressiveView:
       row weighs its pixels the preview shows the volume at, plus
       `MISS_WEIGHT` of the others, and the next tile takes the rows whose
       weight, at the milliseconds per weight measured on the last passes,
-      fills `TILE_SHARE` of the budget (a multiple of `TILE_ROW_STEP` rows).
+      fills `TILE_SHARE` of the budget (a multiple of `TILE_ROW_STEP` rows),
+      the first after a preview no more than `TILE_PIXELS`' rows and each
+      at most `TILE_GROWTH` times the last one's weight; a redraw starts
+      another tile only if its predicted time still fits the budget.
 
     Projected tetrahedra cost a floor per visible cell whatever the pixels, so
     with them the sizes stay `PREVIEW_PIXELS` and `TILE_PIXELS`, as they do
@@ -136,6 +139,8 @@ class ProgressiveView:
     TILE_ROW_STEP = 8
     #: What a ray the preview shows no volume at costs against one it does (it still enters or misses the mesh).
     MISS_WEIGHT = 0.05
+    #: A ray tile weighs at most this many times the last one (see `_next_tile_rows`).
+    TILE_GROWTH = 2.0
 
     def __init__(self, budget: float = 0.1):
         self.budget = budget
@@ -147,6 +152,8 @@ class ProgressiveView:
         self._rays = False      # whether every volume of the last pass drew on the ray path
         self._row_weight = None  # per image row (top first): the preview's cost map
         self._ms_per_weight = None
+        self._tiles_timed = 0   # tiles drawn since the last preview
+        self._last_tile_weight = 0.0
         self.image = None       # numpy (h, w, 4), what is shown
         self.texture = None     # the same on the GPU
         self._keep = None       # transfer functions in the key (ids stay unique while held)
@@ -253,7 +260,7 @@ class ProgressiveView:
                 self._row_weight = self._weight(self.image)
             else:   # projected tetrahedra (or nothing): fixed sizes, the rays' times forgotten
                 self._times, self._row_weight, self._ms_per_weight = _PassTimes(), None, None
-            self.rows_left = height
+            self.rows_left, self._tiles_timed = height, 0
             self._tile_rows = self._next_tile_rows(width, height)
             self.key, self._keep, self.state = key, tfs, "preview" if factor > 1 else "refining"
             if factor == 1:
@@ -267,11 +274,13 @@ class ProgressiveView:
                 self.image[height - y0 - h:height - y0] = self._render(view.tile(0, y0, width, h), found, tfs)
                 now = time.perf_counter()
                 if self._row_weight is not None:
-                    self._rate(float(self._row_weight[height - y0 - h:height - y0].sum()), now - tile)
+                    self._last_tile_weight = float(self._row_weight[height - y0 - h:height - y0].sum())
+                    self._rate(self._last_tile_weight, now - tile)
+                    self._tiles_timed += 1
                 self.rows_left = y0
                 self._tile_rows = self._next_tile_rows(width, height)
-                if now - start + (now - tile) > self.budget:   # the next tile would likely end past it
-                    break
+                if now - start + self._next_tile_seconds(height, now - tile) > self.budget:
+                    break   # the next tile would likely end past the budget
             self.state = "refining" if self.rows_left else "complete"
         else:
             self.state, changed = "cached", False
@@ -285,6 +294,13 @@ class ProgressiveView:
         return {"state": self.state, "ms": 1e3 * (time.perf_counter() - clock), "tiles_left": self.tiles_left,
                 "split_ms": {k: 1e3 * v for k, v in split.items()}}
 
+    def _next_tile_seconds(self, height: int, last: float) -> float:
+        """What the next tile should take: its rows' weight at the measured rate, else as long as the last one."""
+        if self._row_weight is None or self._ms_per_weight is None or not self.rows_left:
+            return last
+        top = height - self.rows_left
+        return 1e-3 * self._ms_per_weight * float(self._row_weight[top:top + self._tile_rows].sum())
+
     def _next_tile_rows(self, width: int, height: int) -> int:
         """Rows of the next tile (from the top of what is left): `TILE_PIXELS`' off the ray path, else those
         whose weight in the preview's cost map the measured rate draws in the budget's `TILE_SHARE`."""
@@ -294,8 +310,15 @@ class ProgressiveView:
         if self.TILE_SHARE is None or self._row_weight is None or not self.rows_left:
             return fixed
         top = height - self.rows_left
-        spent = self._ms_per_weight * np.cumsum(self._row_weight[top:])
-        rows = int(np.searchsorted(spent, self.TILE_SHARE * 1e3 * self.budget, side="right"))
+        weight = np.cumsum(self._row_weight[top:])
+        rows = int(np.searchsorted(self._ms_per_weight * weight, self.TILE_SHARE * 1e3 * self.budget, side="right"))
+        # The rate misjudges rows unlike those it was measured on (a ray through the fin crosses more cells and
+        # integrates more segments than one through the body; the weights count covered pixels only): the first
+        # tile after a preview is small, and a tile weighs at most TILE_GROWTH times the last one.
+        if not self._tiles_timed:
+            rows = min(rows, fixed)
+        else:
+            rows = min(rows, int(np.searchsorted(weight, self.TILE_GROWTH * self._last_tile_weight, side="right")))
         step = self.TILE_ROW_STEP
         return max(1, min(self.rows_left, rows // step * step if rows >= step else rows))
 

@@ -249,12 +249,21 @@ np.save(os.path.join(out, "progressive_adaptive.npy"), adaptive_final)
 # The cost map alone: rows the preview shows nothing at weigh MISS_WEIGHT, so a tile over them takes more rows.
 adaptive._row_weight = np.where(np.arange(H) < H // 2, adaptive.MISS_WEIGHT * W, float(W))
 adaptive._ms_per_weight, adaptive.budget = 1.0, 1e-3 * W * 6 / adaptive.TILE_SHARE   # six dense rows' time
+adaptive._last_tile_weight = float(adaptive._row_weight.sum())   # no growth bound yet
 adaptive.rows_left = H
 over_empty = adaptive._next_tile_rows(W, H)
 adaptive.rows_left = H // 2
 over_dense = adaptive._next_tile_rows(W, H)
+adaptive._tile_rows = 6
+dense_seconds = adaptive._next_tile_seconds(H, 99.0)   # what the continuation test expects of those six rows
+adaptive._last_tile_weight = 2.0 * W                    # after a tile of two dense rows' weight
+grown = adaptive._next_tile_rows(W, H)
+adaptive._tiles_timed, adaptive.rows_left = 0, H        # the first tile after a preview
+first_tile = adaptive._next_tile_rows(W, H)
 result["progressive_adaptive"] = {"states": [s["state"] for s in adaptive_states], "tile_rows": tile_rows,
-                                  "rays": adaptive._rays, "over_empty": over_empty, "over_dense": over_dense}
+                                  "rays": adaptive._rays, "over_empty": over_empty, "over_dense": over_dense,
+                                  "dense_seconds": dense_seconds, "grown": grown, "first_tile": first_tile,
+                                  "width": W}
 obj.bivar.method = "auto"
 offscreen.free()
 result["viewport"] = vp

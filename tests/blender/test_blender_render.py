@@ -151,6 +151,11 @@ def test_progressive_viewport_sizes_tiles_from_the_ray_paths_times(rendered):
     # six dense rows' time: 6 dense rows, or the 20 empty ones (one dense row's weight) and 4-5 dense rows,
     # taken in whole TILE_ROW_STEPs: 24
     assert adaptive["over_dense"] == 6 and adaptive["over_empty"] == 24, adaptive
+    # a redraw starts the next tile by its predicted time (six dense rows at 1 ms per weight), not the last one's
+    assert adaptive["dense_seconds"] == pytest.approx(1e-3 * 6 * adaptive["width"]), adaptive
+    # at most twice the last tile's weight (two dense rows: four), and the first tile after a preview at most
+    # TILE_PIXELS' rows (8) where the cost map alone would take 24
+    assert adaptive["grown"] == 4 and adaptive["first_tile"] == 8, adaptive
 
 
 def test_reload_without_source_renders_the_same_pixels(rendered):
