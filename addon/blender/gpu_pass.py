@@ -129,13 +129,17 @@ class GPUPass:
             stats.method, stats.method_reason = "pt", f"{stats.method_reason}; the Depth pass is drawn by PT"
         return stats.method
 
-    def _ray_frame(self, tf, view, mode, n_parts, model, stats, method):
+    def _ray_frame(self, tf, view, mode, n_parts, model, stats, method, row_report=False):
+        # row_report: the walk counts each row's visits and segments (``stats.row_steps``), in a program
+        # variant of its own (the viewport's previews: two atomic adds a pixel, which its tiles do without).
         """The ray path's frame: (image texture, its framebuffer), None when nothing is drawn, or False
         when the ray path refused the view and auto draws it with PT (``stats`` says so)."""
         self.rays.prepare(self.planner.rays)
         plan = self.planner.plan_rays(tf, view, mode=mode, n_parts=n_parts, model=model, stats=stats)
         if plan.empty:
             return None
+        if row_report:
+            plan.defines = dict(plan.defines, ROW_REPORT=True)
         depth_texture = self._depth_texture(view.scene_depth) if "SCENE_DEPTH_CLIP" in plan.defines else None
         try:
             return self.rays.render(plan, fb_table=fb_texture() if plan.needs_fb_table else None,
@@ -225,20 +229,22 @@ class GPUPass:
         return gpu.types.GPUTexture((depth.shape[1], depth.shape[0]), format="R32F", data=_float_buffer(depth))
 
     def render(self, tf, view: View, *, mode: str = "analytic", n_parts: int = 10, model=None, preview=False,
-               stats: FrameStats | None = None, depth_output: bool = False, method: str = "pt"):
+               stats: FrameStats | None = None, depth_output: bool = False, method: str = "pt",
+               row_report: bool = False):
         """Render offscreen; (h, w, 4) float32 premultiplied RGBA of the view's region, row 0 at the top.
 
         With `depth_output`, (image, depth) where depth is (h, w, 4) with
         the alpha-weighted view depth in red and the alpha in alpha, composited
         like the colour (`mean_depth` turns it into a depth); PT draws those.
         `method`: "pt", "rays" or "auto"; ``stats.method`` and ``stats.method_reason``
-        say which ran and why (auto falls back to PT where the ray path refuses a view).
+        say which ran and why (auto falls back to PT where the ray path refuses a view); with
+        `row_report` the ray path also counts each row's cell visits and segments (``stats.row_steps``).
         """
         stats = stats if stats is not None else FrameStats()
         _, _, width, height = view.rect
         if self.choose(tf, view, method=method, mode=mode, model=model, stats=stats,
                        depth_output=depth_output) == "rays":
-            frame = self._ray_frame(tf, view, mode, n_parts, model, stats, method)
+            frame = self._ray_frame(tf, view, mode, n_parts, model, stats, method, row_report=row_report)
             if frame is None:
                 return np.zeros((height, width, 4), np.float32)
             if frame is not False:

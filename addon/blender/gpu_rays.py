@@ -258,7 +258,7 @@ class GPURayCaster:
                              "depth": depth, "image": image,
                              "entries": gpu.types.GPUTexture((width, height), layers=self._layers, format="RG32F"),
                              "hit": gpu.types.GPUTexture((1, 1), format="R32UI"),
-                             "report": gpu.types.GPUTexture((3, 1), format="R32UI")}
+                             "report": gpu.types.GPUTexture((interface.RAY_REPORT_SLOTS, 1), format="R32UI")}
         return self._targets
 
     # ------------------------------------------------------------------ frame
@@ -322,7 +322,8 @@ class GPURayCaster:
 
     def render(self, plan, *, fb_table=None, scene_depth=None):
         """Draw a `RayPlan`; returns its RGBA32F image texture and the frame buffer reading it
-        (the caller reads it back or composites it). ``plan.stats`` gets the layers and cell visits."""
+        (the caller reads it back or composites it). ``plan.stats`` gets the layers and cell visits, and
+        with ``ROW_REPORT`` in the plan's defines each row's (`FrameStats.row_steps`)."""
         stats = plan.stats
         _, _, width, height = plan.rect
         entry, walk = self._program(plan.defines)
@@ -363,7 +364,11 @@ class GPURayCaster:
         walk.uniform_float("u_eye_cell_f", float(plan.eye_cell))
         gpu.compute.dispatch(walk, *_groups(width, height), 1)
         gpu.shader.unbind()
-        lost, visited, overlapping = (int(v) for v in _read_uint(targets["report"], 3))
+        rows = "ROW_REPORT" in plan.defines and height <= interface.RAY_REPORT_MAX_ROWS
+        report = _read_uint(targets["report"], interface.RAY_REPORT_ROWS + (2 * height if rows else 0))
+        lost, visited, overlapping = (int(v) for v in report[:3])
+        if rows:   # rows from the top, as the image
+            stats.row_steps = report[interface.RAY_REPORT_ROWS:].reshape(height, 2)[::-1].astype(np.float64)
         stats.seconds["walk"] = time.perf_counter() - clock
         stats.ray_layers, stats.cells_visited = layers, visited
         if lost:

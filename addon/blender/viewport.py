@@ -112,14 +112,15 @@ class ProgressiveView:
     - the next preview takes the pixels that draw in `PREVIEW_MS` by the line
       fitted to this view's last previews (`_PassTimes`), at most 1.5x the
       last one's;
-    - the preview is also the map of the tiles' cost: each full-resolution
-      row weighs its pixels the preview shows the volume at, plus
-      `MISS_WEIGHT` of the others, and the next tile takes the rows whose
-      weight, at the milliseconds per weight measured on the last passes,
-      fills `TILE_SHARE` of the budget (a multiple of `TILE_ROW_STEP` rows),
-      the first after a preview no more than `TILE_PIXELS`' rows and each
-      at most `TILE_GROWTH` times the last one's weight; a redraw starts
-      another tile only if its predicted time still fits the budget.
+    - the preview is also the map of the tiles' cost: the walk counts each
+      preview row's cell visits and integrated segments
+      (``FrameStats.row_steps``), a pass costs a rate per visit and one per
+      segment (`_TileCosts`, fitted to the view's preview and tiles), and
+      the next tile takes the rows predicted to draw in `TILE_SHARE` of the
+      budget (a multiple of `TILE_ROW_STEP` rows; the first after a preview,
+      which gives the fit its second pass, no more than `TILE_PIXELS`'
+      rows); a redraw starts another tile only if its predicted time still
+      fits the budget.
 
     Projected tetrahedra cost a floor per visible cell whatever the pixels, so
     with them the sizes stay `PREVIEW_PIXELS` and `TILE_PIXELS`, as they do
@@ -137,10 +138,6 @@ class ProgressiveView:
     TILE_SHARE = 0.75
     MIN_PREVIEW_PIXELS = 64 * 36
     TILE_ROW_STEP = 8
-    #: What a ray the preview shows no volume at costs against one it does (it still enters or misses the mesh).
-    MISS_WEIGHT = 0.05
-    #: A ray tile weighs at most this many times the last one (see `_next_tile_rows`).
-    TILE_GROWTH = 2.0
 
     def __init__(self, budget: float = 0.1):
         self.budget = budget
@@ -150,10 +147,9 @@ class ProgressiveView:
         self._tile_rows = 0     # rows of the next tile
         self._times = _PassTimes()
         self._rays = False      # whether every volume of the last pass drew on the ray path
-        self._row_weight = None  # per image row (top first): the preview's cost map
-        self._ms_per_weight = None
-        self._tiles_timed = 0   # tiles drawn since the last preview
-        self._last_tile_weight = 0.0
+        self._steps = None      # the last preview's (rows, 2) cell visits and segments (`_render`)
+        self._rows = None       # per image row (top first): `_TileCosts` features from the preview
+        self._costs = None      # `_TileCosts` of the view's preview and tiles
         self.image = None       # numpy (h, w, 4), what is shown
         self.texture = None     # the same on the GPU
         self._keep = None       # transfer functions in the key (ids stay unique while held)
@@ -175,6 +171,7 @@ class ProgressiveView:
         _, _, w, h = view.rect
         images = [np.zeros((h, w, 4), np.float32)]
         self._rays = True
+        self._steps = np.zeros((h, 2)) if preview else None   # the volumes' cell visits and segments per row
         for volume, tf in zip(found, tfs):
             if tf is None:
                 continue
@@ -183,23 +180,16 @@ class ProgressiveView:
             try:
                 images.append(volume.drawer().render(tf, view, mode=original.bivar.mode,
                                                      n_parts=original.bivar.segments, model=volume.matrix,
-                                                     preview=preview, stats=stats, method=original.bivar.method))
+                                                     preview=preview, stats=stats, method=original.bivar.method,
+                                                     row_report=preview))
             except Exception as error:
                 _report(original, error)
                 continue
             volumes.update_record(original, method=stats.method, method_reason=stats.method_reason)
             self._rays = self._rays and stats.method == "rays"
+            if self._steps is not None and stats.row_steps is not None:
+                self._steps += stats.row_steps
         return volumes.composite(images)
-
-    def _weight(self, image):
-        """The rows' cost weights of an image (top first): pixels showing a volume, plus MISS_WEIGHT of the rest."""
-        shown = (image[..., 3] > 1e-6).sum(axis=1)
-        return shown + self.MISS_WEIGHT * (image.shape[1] - shown)
-
-    def _rate(self, weight: float, seconds: float):
-        """Fold one pass's milliseconds per weight into the rate the tiles are sized by."""
-        rate = 1e3 * seconds / max(weight, 1.0)
-        self._ms_per_weight = rate if self._ms_per_weight is None else 0.5 * (self._ms_per_weight + rate)
 
     def redraw(self, depsgraph, view_matrix, window_matrix, width: int, height: int, *, depth: bool = True,
                scene_key=None) -> dict:
@@ -256,11 +246,14 @@ class ProgressiveView:
             self.image = np.ascontiguousarray(big[::-1])
             if self._rays:
                 self._times.add(scaled.rect[2] * scaled.rect[3], 1e3 * seconds)
-                self._rate(float(self._weight(preview).sum()), seconds)
-                self._row_weight = self._weight(self.image)
+                rows = _TileCosts.features(self._steps, scaled.rect[2])
+                self._costs = _TileCosts(fixed=self._times.line()[0])
+                self._costs.add(rows.sum(axis=0), 1e3 * seconds)
+                # Full resolution: a preview row stands for `factor` rows of width / its width rays each.
+                self._rows = np.repeat(rows, factor, axis=0)[:height] * (width / scaled.rect[2])
             else:   # projected tetrahedra (or nothing): fixed sizes, the rays' times forgotten
-                self._times, self._row_weight, self._ms_per_weight = _PassTimes(), None, None
-            self.rows_left, self._tiles_timed = height, 0
+                self._times, self._rows, self._costs = _PassTimes(), None, None
+            self.rows_left = height
             self._tile_rows = self._next_tile_rows(width, height)
             self.key, self._keep, self.state = key, tfs, "preview" if factor > 1 else "refining"
             if factor == 1:
@@ -273,10 +266,8 @@ class ProgressiveView:
                 y0 = self.rows_left - h
                 self.image[height - y0 - h:height - y0] = self._render(view.tile(0, y0, width, h), found, tfs)
                 now = time.perf_counter()
-                if self._row_weight is not None:
-                    self._last_tile_weight = float(self._row_weight[height - y0 - h:height - y0].sum())
-                    self._rate(self._last_tile_weight, now - tile)
-                    self._tiles_timed += 1
+                if self._rows is not None:
+                    self._costs.add(self._rows[height - y0 - h:height - y0].sum(axis=0), 1e3 * (now - tile))
                 self.rows_left = y0
                 self._tile_rows = self._next_tile_rows(width, height)
                 if now - start + self._next_tile_seconds(height, now - tile) > self.budget:
@@ -295,30 +286,25 @@ class ProgressiveView:
                 "split_ms": {k: 1e3 * v for k, v in split.items()}}
 
     def _next_tile_seconds(self, height: int, last: float) -> float:
-        """What the next tile should take: its rows' weight at the measured rate, else as long as the last one."""
-        if self._row_weight is None or self._ms_per_weight is None or not self.rows_left:
+        """What the next tile should take: its rows' predicted time, else as long as the last one."""
+        if self._rows is None or not self.rows_left:
             return last
         top = height - self.rows_left
-        return 1e-3 * self._ms_per_weight * float(self._row_weight[top:top + self._tile_rows].sum())
+        return 1e-3 * (self._costs.fixed + float(self._costs.ms(self._rows[top:top + self._tile_rows]).sum()))
 
     def _next_tile_rows(self, width: int, height: int) -> int:
         """Rows of the next tile (from the top of what is left): `TILE_PIXELS`' off the ray path, else those
-        whose weight in the preview's cost map the measured rate draws in the budget's `TILE_SHARE`."""
+        predicted (`_TileCosts` over the preview's rows) to draw in the budget's `TILE_SHARE`."""
         import numpy as np
 
         fixed = max(1, min(height, self.TILE_PIXELS // max(width, 1)))
-        if self.TILE_SHARE is None or self._row_weight is None or not self.rows_left:
+        if self.TILE_SHARE is None or self._rows is None or not self.rows_left:
             return fixed
         top = height - self.rows_left
-        weight = np.cumsum(self._row_weight[top:])
-        rows = int(np.searchsorted(self._ms_per_weight * weight, self.TILE_SHARE * 1e3 * self.budget, side="right"))
-        # The rate misjudges rows unlike those it was measured on (a ray through the fin crosses more cells and
-        # integrates more segments than one through the body; the weights count covered pixels only): the first
-        # tile after a preview is small, and a tile weighs at most TILE_GROWTH times the last one.
-        if not self._tiles_timed:
+        spent = self._costs.fixed + np.cumsum(self._costs.ms(self._rows[top:]))
+        rows = int(np.searchsorted(spent, self.TILE_SHARE * 1e3 * self.budget, side="right"))
+        if len(self._costs.samples) < 2:   # the preview alone cannot tell a visit's cost from a segment's
             rows = min(rows, fixed)
-        else:
-            rows = min(rows, int(np.searchsorted(weight, self.TILE_GROWTH * self._last_tile_weight, side="right")))
         step = self.TILE_ROW_STEP
         return max(1, min(self.rows_left, rows // step * step if rows >= step else rows))
 
@@ -338,6 +324,66 @@ class ProgressiveView:
             # Rows from the bottom, as the framebuffer has them.
             self.texture = gpu.types.GPUTexture((w, h), format="RGBA32F", data=_float_buffer(self.image[::-1]))
         composite_texture(self.texture)
+
+
+class _TileCosts:
+    """A ray pass's ms = fixed + a x (visits + RAY_WEIGHT x rays) + b x segments, fitted to the view's passes.
+
+    `fixed` is what a pass costs whatever its pixels (the entry layers raster every boundary face), the
+    line `_PassTimes` fits to the view's previews.
+
+    A visit to a culled cell costs a few plane tests; an integrated segment the transfer function's work,
+    which differs by widget and mode (the Blunt Fin's rows through the fin cost 5-10x those above it per
+    covered pixel). Both rates are fitted to the last `KEEP` passes (the preview by its counts, its tiles by
+    the preview's counts of their rows), least squares in relative error, both >= 0; from one pass, or passes that cannot tell
+    them apart, a segment costs `SEGMENT_WEIGHT` visits.
+    """
+
+    KEEP = 8
+    #: What a ray costs besides its visits (its setup, the entry lookup, its pixel read back), in visits.
+    RAY_WEIGHT = 2.0
+    #: A segment in visits where the passes cannot tell.
+    SEGMENT_WEIGHT = 4.0
+
+    def __init__(self, fixed: float = 0.0):
+        self.fixed = fixed
+        self.samples = []   # ((visits with the rays' weight, segments), ms beyond `fixed`)
+        self._rates = None
+
+    @classmethod
+    def features(cls, rows, width: int):
+        """(r, 2) (visits + RAY_WEIGHT x width, segments) of (r, 2) rows of visits and segments `width` rays wide."""
+        out = rows.astype(float)
+        out[:, 0] += cls.RAY_WEIGHT * width
+        return out
+
+    def add(self, counts, ms: float):
+        ms = max(float(ms) - self.fixed, 0.1 * float(ms))
+        self.samples = (self.samples + [((float(counts[0]), float(counts[1])), ms)])[-self.KEEP:]
+        self._rates = None
+
+    def rates(self) -> tuple:
+        """(ms per visit, ms per segment)."""
+        import numpy as np
+
+        if self._rates is None:
+            x = np.array([c for c, _ in self.samples], float)
+            t = np.array([ms for _, ms in self.samples], float)
+            rates = None
+            scaled = x / np.maximum(x.max(axis=0), 1e-9)
+            if len(t) >= 2 and np.linalg.matrix_rank(scaled, tol=1e-2) == 2:
+                rates = np.linalg.lstsq(x / t[:, None], np.ones(len(t)), rcond=None)[0]
+                rates = rates if (rates >= 0).all() else None
+            if rates is None:
+                visit = t.sum() / max(float((x[:, 0] + self.SEGMENT_WEIGHT * x[:, 1]).sum()), 1.0)
+                rates = np.array([visit, self.SEGMENT_WEIGHT * visit])
+            self._rates = (float(rates[0]), float(rates[1]))
+        return self._rates
+
+    def ms(self, rows):
+        """Predicted ms of each of (r, 2) rows of features, beyond the pass's `fixed` ms."""
+        a, b = self.rates()
+        return a * rows[:, 0] + b * rows[:, 1]
 
 
 class _PassTimes:

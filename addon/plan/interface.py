@@ -143,8 +143,12 @@ RAY_BUFFERS = (
 )
 RAY_BUFFER_BINDING = {"cell_geo": 0, "cell_field": 1, "cell_mask": 2, "entry_z": 3, "entry_face": 4,
                       "ray_report": 5}
-#: Report counters (`report_add` slots).
+#: Report counters (`report_add` slots). With ``ROW_REPORT`` defined (Blender's viewport) the walk
+#: also adds each image row's cell visits and integrated segments into slots RAY_REPORT_ROWS + 2 y and
+#: + 2 y + 1, for the rows y < RAY_REPORT_MAX_ROWS (the viewport sizes its refinement tiles by them).
 RAY_REPORT_LOST, RAY_REPORT_VISITED, RAY_REPORT_OVERLAP = 0, 1, 2
+RAY_REPORT_ROWS, RAY_REPORT_MAX_ROWS = 3, 2048
+RAY_REPORT_SLOTS = RAY_REPORT_ROWS + 2 * RAY_REPORT_MAX_ROWS
 #: The accessors over storage buffers (moderngl): (programs, GLSL).
 RAY_ACCESSORS_BUFFERS = (
     (("entry_fragment", "walk"), "CellGeo cell_geo(int i) { return geo_buf[i]; }"),
@@ -166,7 +170,7 @@ RAY_TEXTURES = (
     ("mask_tex", 5, "FLOAT_2D", "R32F", ("walk",)),
     ("entries", 6, "FLOAT_2D_ARRAY", "RG32F", ("walk",)),
 )
-RAY_REPORT_IMAGE = ("ray_report", 1)   # R32UI, 3 x 1: the counters (Blender)
+RAY_REPORT_IMAGE = ("ray_report", 1)   # R32UI, RAY_REPORT_SLOTS x 1: the counters (Blender)
 RAY_ACCESSORS_TEXTURES = (
     (("entry_fragment", "walk"),
      "ivec2 cell_texel(int i, int texels) "
@@ -212,6 +216,8 @@ def ray_accessors(program: str, backend: str) -> str:
         raise ValueError(f"unknown ray-caster backend {backend!r}")
     table = RAY_ACCESSORS_BUFFERS if backend == "buffers" else RAY_ACCESSORS_TEXTURES
     text = "\n".join(source for users, source in table if program in users)
+    if program == "walk":
+        text = f"#define RAY_REPORT_ROWS {RAY_REPORT_ROWS}\n#define RAY_REPORT_MAX_ROWS {RAY_REPORT_MAX_ROWS}\n" + text
     if backend == "textures":
         text = (f"#define CELLS_PER_ROW_RAYS {CELLS_PER_ROW}\n#define RAY_GEO_TEXELS {RAY_GEO_TEXELS}\n"
                 f"#define RAY_FIELD_TEXELS {RAY_FIELD_TEXELS}\n") + text

@@ -87,7 +87,7 @@ void main()
         cell = u_eye_cell;
         z_cur = -u_ray_depth;   // l = 0, the eye
     }
-    int steps = 0, stalled = 0;
+    int steps = 0, stalled = 0, drawn = 0;
     bool lost = false, overlap = false;
     // The first entry layer not accounted for yet, read once (pend_f -2: not read).
     int pending = 0, pend_f = -2;
@@ -184,6 +184,7 @@ void main()
             v_mask = cell_mask(cell);
             if (v_mask != 0) {
                 CellField f = cell_field(cell);
+                ++drawn;
                 vec3 rgb;
                 float alpha;
                 segment_color(r, f.anchor.xyz, f.lin[0], f.lin[1], f.lin[2], f.lin[3], f.lin[4], a, b, rgb, alpha);
@@ -204,4 +205,12 @@ void main()
     if (lost) report_add(0, 1u);
     if (overlap) report_add(2, 1u);
     report_add(1, uint(steps));
+#ifdef ROW_REPORT
+    // Each row's visits and segments (a define, not a uniform: Mesa compiled the walk anew, 300-450 ms,
+    // whenever such a uniform's value changed between frames).
+    if (px.y < RAY_REPORT_MAX_ROWS) {
+        report_add(RAY_REPORT_ROWS + 2 * px.y, uint(steps));
+        report_add(RAY_REPORT_ROWS + 2 * px.y + 1, uint(drawn));
+    }
+#endif
 }

@@ -246,24 +246,46 @@ while not adaptive_states or adaptive_states[-1]["state"] != "complete" and len(
     if adaptive_states[-1]["state"] != "preview":
         tile_rows.append(left - adaptive.rows_left)
 np.save(os.path.join(out, "progressive_adaptive.npy"), adaptive_final)
-# The cost map alone: rows the preview shows nothing at weigh MISS_WEIGHT, so a tile over them takes more rows.
-adaptive._row_weight = np.where(np.arange(H) < H // 2, adaptive.MISS_WEIGHT * W, float(W))
-adaptive._ms_per_weight, adaptive.budget = 1.0, 1e-3 * W * 6 / adaptive.TILE_SHARE   # six dense rows' time
-adaptive._last_tile_weight = float(adaptive._row_weight.sum())   # no growth bound yet
+preview_rows = adaptive._rows.copy()   # the preview's (visits + the rays' weight, segments) per full-size row
+# A pass's row counts beside its total (the same walk's report).
+with offscreen.bind():
+    row_view = viewport._scene_view(V, P, W, H, False)
+    row_volume = viewport._volumes(bpy.context.evaluated_depsgraph_get(), row_view)[0]
+    row_stats = sub("plan").FrameStats()
+    row_volume.drawer().render(handlers.transfer_function(obj.bivar.tree), row_view, method="rays",
+                               stats=row_stats, row_report=True)
+row_report = {"rows": row_stats.row_steps.tolist(), "visited": row_stats.cells_visited}
+# The sizing on a known cost map: the top half's rows cost their rays only, the bottom half's 10 segments a
+# ray more; one ms per visit, 2 per segment, nothing fixed (the fit's rates are checked apart below).
+Costs = viewport._TileCosts
+adaptive._rows = np.where(np.arange(H)[:, None] < H // 2, [[Costs.RAY_WEIGHT * W, 0.0]],
+                          [[Costs.RAY_WEIGHT * W, 10.0 * W]])
+adaptive._costs = Costs()
+adaptive._costs._rates = (1.0, 2.0)
+adaptive._costs.samples = [((1.0, 1.0), 1.0)] * 2            # a second pass seen: no first-tile bound
+dense_row_ms = 1.0 * Costs.RAY_WEIGHT * W + 2.0 * 10.0 * W
+adaptive.budget = 1e-3 * 6.5 * dense_row_ms / adaptive.TILE_SHARE   # six and a half dense rows' time
 adaptive.rows_left = H
 over_empty = adaptive._next_tile_rows(W, H)
 adaptive.rows_left = H // 2
 over_dense = adaptive._next_tile_rows(W, H)
 adaptive._tile_rows = 6
 dense_seconds = adaptive._next_tile_seconds(H, 99.0)   # what the continuation test expects of those six rows
-adaptive._last_tile_weight = 2.0 * W                    # after a tile of two dense rows' weight
-grown = adaptive._next_tile_rows(W, H)
-adaptive._tiles_timed, adaptive.rows_left = 0, H        # the first tile after a preview
+adaptive._costs.samples = adaptive._costs.samples[:1]   # the preview alone: the first tile
+adaptive.rows_left = H
 first_tile = adaptive._next_tile_rows(W, H)
+# The fit: passes of known rates (0.5 ms a visit, 3 a segment, 4 ms fixed) give them back.
+fit = Costs(fixed=4.0)
+for visits, segments in ((1000.0, 10.0), (200.0, 300.0), (800.0, 600.0)):
+    fit.add((visits, segments), 4.0 + 0.5 * visits + 3.0 * segments)
+alone = Costs()
+alone.add((100.0, 50.0), 30.0)                           # one pass: a segment costs SEGMENT_WEIGHT visits
 result["progressive_adaptive"] = {"states": [s["state"] for s in adaptive_states], "tile_rows": tile_rows,
                                   "rays": adaptive._rays, "over_empty": over_empty, "over_dense": over_dense,
-                                  "dense_seconds": dense_seconds, "grown": grown, "first_tile": first_tile,
-                                  "width": W}
+                                  "dense_seconds": dense_seconds, "dense_row_ms": dense_row_ms,
+                                  "first_tile": first_tile, "fit_rates": list(fit.rates()),
+                                  "alone_rates": list(alone.rates()), "segment_weight": Costs.SEGMENT_WEIGHT,
+                                  "preview_rows": preview_rows.tolist(), "row_report": row_report, "width": W}
 obj.bivar.method = "auto"
 offscreen.free()
 result["viewport"] = vp

@@ -148,14 +148,27 @@ def test_progressive_viewport_sizes_tiles_from_the_ray_paths_times(rendered):
     assert adaptive["tile_rows"] == [1] * 40, adaptive
     exact = np.load(out / "progressive_exact.npy")
     assert image_error(np.load(out / "progressive_adaptive.npy"), exact)["max_abs"] <= 1e-5   # PT's exact image
-    # six dense rows' time: 6 dense rows, or the 20 empty ones (one dense row's weight) and 4-5 dense rows,
-    # taken in whole TILE_ROW_STEPs: 24
+    # The walk's row report: each row's visits add up to the frame's, segments at most the visits, and the
+    # volume's segments are on some rows.
+    report = adaptive["row_report"]
+    rows = np.array(report["rows"])
+    assert rows.shape == (40, 2) and rows[:, 0].sum() == report["visited"] > 0, report
+    assert (rows[:, 1] <= rows[:, 0]).all() and rows[:, 1].max() > 0, report
+    # The preview's counts stand for the full-size rows: 40 rows, each with its rays' weight at least.
+    preview = np.array(adaptive["preview_rows"])
+    assert preview.shape == (40, 2) and (preview[:, 0] >= 2.0 * adaptive["width"] - 1e-9).all(), preview
+    # Six and a half dense rows' time: 6 dense rows, or the 20 empty ones (their rays alone, 1/11 of a dense
+    # row's ms each: 1.8 dense rows) and 4 dense rows, in whole TILE_ROW_STEPs: 24.
     assert adaptive["over_dense"] == 6 and adaptive["over_empty"] == 24, adaptive
-    # a redraw starts the next tile by its predicted time (six dense rows at 1 ms per weight), not the last one's
-    assert adaptive["dense_seconds"] == pytest.approx(1e-3 * 6 * adaptive["width"]), adaptive
-    # at most twice the last tile's weight (two dense rows: four), and the first tile after a preview at most
-    # TILE_PIXELS' rows (8) where the cost map alone would take 24
-    assert adaptive["grown"] == 4 and adaptive["first_tile"] == 8, adaptive
+    # A redraw starts the next tile by that tile's predicted time (six dense rows), not the last one's.
+    assert adaptive["dense_seconds"] == pytest.approx(1e-3 * 6 * adaptive["dense_row_ms"]), adaptive
+    # The first tile after a preview: TILE_PIXELS' rows (8) at most, where the map alone would take 24.
+    assert adaptive["first_tile"] == 8, adaptive
+    # The fit gives known rates back; one pass alone prices a segment at SEGMENT_WEIGHT visits.
+    assert adaptive["fit_rates"] == pytest.approx([0.5, 3.0], rel=1e-6), adaptive
+    visit, segment = adaptive["alone_rates"]
+    assert segment == pytest.approx(adaptive["segment_weight"] * visit)
+    assert visit * 100.0 + segment * 50.0 == pytest.approx(30.0)
 
 
 def test_reload_without_source_renders_the_same_pixels(rendered):
