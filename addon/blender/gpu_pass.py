@@ -24,7 +24,7 @@ from ..core import tables
 from ..core.errors import BivarError
 from ..plan import FramePlanner, FrameStats, View, interface
 from ..shaderlib import ShaderError, assemble
-from .gpu_rays import GPURayCaster, RayPathRefused, compute_available
+from .gpu_rays import GPURayCaster, RayPathRefused, compute_available, non_power_of_two
 
 _GPU_TYPES = {"vec4": "VEC4", "vec3": "VEC3", "int": "INT"}
 
@@ -225,7 +225,10 @@ class GPUPass:
 
     @staticmethod
     def _depth_texture(depth: np.ndarray):
-        depth = np.ascontiguousarray(depth, np.float32)
+        # Never a power of two wide or high (read by pixel, the extra texels never): see gpu_rays.non_power_of_two.
+        h, w = depth.shape
+        depth = np.pad(np.asarray(depth, np.float32), ((0, non_power_of_two(h) - h), (0, non_power_of_two(w) - w)),
+                       mode="edge")
         return gpu.types.GPUTexture((depth.shape[1], depth.shape[0]), format="R32F", data=_float_buffer(depth))
 
     def render(self, tf, view: View, *, mode: str = "analytic", n_parts: int = 10, model=None, preview=False,

@@ -160,6 +160,13 @@ def _float_buffer(array: np.ndarray):
     return buf
 
 
+def non_power_of_two(n: int) -> int:
+    """The least size >= n that is not a power of two (see `GPURayCaster._size_targets`)."""
+    while n & (n - 1) == 0:
+        n += 1
+    return n
+
+
 def _groups(width: int, height: int) -> tuple:
     return -(-width // interface.RAY_LOCAL_SIZE[0]), -(-height // interface.RAY_LOCAL_SIZE[1])
 
@@ -250,13 +257,18 @@ class GPURayCaster:
                              "max_texture_size) for the ray path; render in tiles or use method pt")
         if self._targets is None or self._targets["size"] != (width, height) \
                 or self._targets["layers"] != self._layers:
-            z = [gpu.types.GPUTexture((width, height), format="R32F") for _ in range(2)]
-            face = [gpu.types.GPUTexture((width, height), format="R32I") for _ in range(2)]
-            depth = gpu.types.GPUTexture((width, height), format="DEPTH_COMPONENT32F")
-            image = gpu.types.GPUTexture((width, height), format="RGBA32F")
+            # The region's pixels in the corner of textures never a power of two wide or high: llvmpipe
+            # compiles a program anew (400-550 ms) for each combination of power-of-two sizes it meets, and the
+            # viewport's previews and tiles take every size. The extra row and column hold no entry and are
+            # never read back.
+            size = (non_power_of_two(width), non_power_of_two(height))
+            z = [gpu.types.GPUTexture(size, format="R32F") for _ in range(2)]
+            face = [gpu.types.GPUTexture(size, format="R32I") for _ in range(2)]
+            depth = gpu.types.GPUTexture(size, format="DEPTH_COMPONENT32F")
+            image = gpu.types.GPUTexture(size, format="RGBA32F")
             self._targets = {"size": (width, height), "layers": self._layers, "z": z, "face": face,
                              "depth": depth, "image": image,
-                             "entries": gpu.types.GPUTexture((width, height), layers=self._layers, format="RG32F"),
+                             "entries": gpu.types.GPUTexture(size, layers=self._layers, format="RG32F"),
                              "hit": gpu.types.GPUTexture((1, 1), format="R32UI"),
                              "report": gpu.types.GPUTexture((interface.RAY_REPORT_SLOTS, 1), format="R32UI")}
         return self._targets

@@ -254,7 +254,8 @@ with offscreen.bind():
     row_stats = sub("plan").FrameStats()
     row_volume.drawer().render(handlers.transfer_function(obj.bivar.tree), row_view, method="rays",
                                stats=row_stats, row_report=True)
-row_report = {"rows": row_stats.row_steps.tolist(), "visited": row_stats.cells_visited}
+row_report = {"rows": row_stats.row_steps.tolist(), "visited": row_stats.cells_visited,
+              "non_power_of_two": [sub("blender.gpu_rays").non_power_of_two(n) for n in (1, 2, 3, 4, 8, 1280, 1024)]}
 # The sizing on a known cost map: the top half's rows cost their rays only, the bottom half's 10 segments a
 # ray more; one ms per visit, 2 per segment, nothing fixed (the fit's rates are checked apart below).
 Costs = viewport._TileCosts

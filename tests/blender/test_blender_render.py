@@ -154,6 +154,8 @@ def test_progressive_viewport_sizes_tiles_from_the_ray_paths_times(rendered):
     rows = np.array(report["rows"])
     assert rows.shape == (40, 2) and rows[:, 0].sum() == report["visited"] > 0, report
     assert (rows[:, 1] <= rows[:, 0]).all() and rows[:, 1].max() > 0, report
+    # The ray path's targets are never a power of two wide or high (the tiles above are 1 row: 3 texels).
+    assert report["non_power_of_two"] == [3, 3, 3, 5, 9, 1280, 1025], report
     # The preview's counts stand for the full-size rows: 40 rows, each with its rays' weight at least.
     preview = np.array(adaptive["preview_rows"])
     assert preview.shape == (40, 2) and (preview[:, 0] >= 2.0 * adaptive["width"] - 1e-9).all(), preview
