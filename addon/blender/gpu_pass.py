@@ -131,7 +131,7 @@ class GPUPass:
 
     def _ray_frame(self, tf, view, mode, n_parts, model, stats, method, row_report=False):
         # row_report: the walk counts each row's visits and segments (``stats.row_steps``), in a program
-        # variant of its own (the viewport's previews: two atomic adds a pixel, which its tiles do without).
+        # variant of its own (the viewport's: previews and tiles alike, so that it compiles one).
         """The ray path's frame: (image texture, its framebuffer), None when nothing is drawn, or False
         when the ray path refused the view and auto draws it with PT (``stats`` says so)."""
         self.rays.prepare(self.planner.rays)

@@ -113,9 +113,9 @@ class ProgressiveView:
       fitted to this view's last previews (`_PassTimes`), at most 1.5x the
       last one's;
     - the preview is also the map of the tiles' cost: the walk counts each
-      preview row's cell visits and integrated segments
-      (``FrameStats.row_steps``), a pass costs a rate per visit and one per
-      segment (`_TileCosts`, fitted to the view's preview and tiles), and
+      row's cell visits and integrated segments (``FrameStats.row_steps``),
+      a pass costs a fixed part, a rate per visit and one per segment
+      (`_TileCosts`, fitted to the view's preview and tiles), and
       the next tile takes the rows predicted to draw in `TILE_SHARE` of the
       budget (a multiple of `TILE_ROW_STEP` rows; the first after a preview,
       which gives the fit its second pass, no more than `TILE_PIXELS`'
@@ -147,7 +147,7 @@ class ProgressiveView:
         self._tile_rows = 0     # rows of the next tile
         self._times = _PassTimes()
         self._rays = False      # whether every volume of the last pass drew on the ray path
-        self._steps = None      # the last preview's (rows, 2) cell visits and segments (`_render`)
+        self._steps = None      # the last pass's (rows, 2) cell visits and segments (`_render`)
         self._rows = None       # per image row (top first): `_TileCosts` features from the preview
         self._costs = None      # `_TileCosts` of the view's preview and tiles
         self.image = None       # numpy (h, w, 4), what is shown
@@ -171,7 +171,7 @@ class ProgressiveView:
         _, _, w, h = view.rect
         images = [np.zeros((h, w, 4), np.float32)]
         self._rays = True
-        self._steps = np.zeros((h, 2)) if preview else None   # the volumes' cell visits and segments per row
+        self._steps = np.zeros((h, 2))   # the volumes' cell visits and segments per row
         for volume, tf in zip(found, tfs):
             if tf is None:
                 continue
@@ -181,13 +181,13 @@ class ProgressiveView:
                 images.append(volume.drawer().render(tf, view, mode=original.bivar.mode,
                                                      n_parts=original.bivar.segments, model=volume.matrix,
                                                      preview=preview, stats=stats, method=original.bivar.method,
-                                                     row_report=preview))
+                                                     row_report=True))
             except Exception as error:
                 _report(original, error)
                 continue
             volumes.update_record(original, method=stats.method, method_reason=stats.method_reason)
             self._rays = self._rays and stats.method == "rays"
-            if self._steps is not None and stats.row_steps is not None:
+            if stats.row_steps is not None:
                 self._steps += stats.row_steps
         return volumes.composite(images)
 
@@ -266,8 +266,8 @@ class ProgressiveView:
                 y0 = self.rows_left - h
                 self.image[height - y0 - h:height - y0] = self._render(view.tile(0, y0, width, h), found, tfs)
                 now = time.perf_counter()
-                if self._rows is not None:
-                    self._costs.add(self._rows[height - y0 - h:height - y0].sum(axis=0), 1e3 * (now - tile))
+                if self._rows is not None:   # the tile's own counts
+                    self._costs.add(_TileCosts.features(self._steps, width).sum(axis=0), 1e3 * (now - tile))
                 self.rows_left = y0
                 self._tile_rows = self._next_tile_rows(width, height)
                 if now - start + self._next_tile_seconds(height, now - tile) > self.budget:
@@ -334,8 +334,8 @@ class _TileCosts:
 
     A visit to a culled cell costs a few plane tests; an integrated segment the transfer function's work,
     which differs by widget and mode (the Blunt Fin's rows through the fin cost 5-10x those above it per
-    covered pixel). Both rates are fitted to the last `KEEP` passes (the preview by its counts, its tiles by
-    the preview's counts of their rows), least squares in relative error, both >= 0; from one pass, or passes that cannot tell
+    covered pixel). Both rates are fitted to the last `KEEP` passes (the preview and its tiles, each by its
+    own counts), least squares in relative error, both >= 0; from one pass, or passes that cannot tell
     them apart, a segment costs `SEGMENT_WEIGHT` visits.
     """
 
