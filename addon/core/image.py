@@ -6,6 +6,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .blocks import over_blocks
+
 
 def linear_to_srgb(linear: np.ndarray) -> np.ndarray:
     """sRGB transfer curve of linear values in [0, 1] (values are clipped)."""
@@ -29,7 +31,17 @@ def premultiplied_to_srgb(image: np.ndarray, background=None) -> np.ndarray:
     return np.concatenate([linear_to_srgb(rgb), alpha], axis=-1)
 
 
+#: Image rows per block of `premultiplied_to_png_rgba` (the blocks run on every core: `bivar.core.blocks`).
+ROWS_PER_BLOCK = 64
+
+
 def premultiplied_to_png_rgba(image: np.ndarray, background=None, bits: int = 8) -> np.ndarray:
     """`premultiplied_to_srgb` quantized to ``bits`` (8: uint8, 16: uint16) per channel."""
     top = (1 << bits) - 1
-    return np.round(premultiplied_to_srgb(image, background) * top).astype(np.uint8 if bits == 8 else np.uint16)
+    out = np.empty(image.shape[:-1] + (4,), np.uint8 if bits == 8 else np.uint16)
+
+    def block(rows):   # per pixel: the same bits in blocks as whole
+        out[rows] = np.round(premultiplied_to_srgb(image[rows], background) * top)
+
+    over_blocks(block, len(image), ROWS_PER_BLOCK)
+    return out

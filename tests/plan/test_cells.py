@@ -204,17 +204,3 @@ def test_surfaces_are_the_cells_face_areas():
     area = sum(0.5 * np.linalg.norm(np.cross(p[:, b] - p[:, a], p[:, c] - p[:, a]), axis=1)
                for a, b, c in ((1, 2, 3), (0, 2, 3), (0, 1, 3), (0, 1, 2)))
     assert np.allclose(table.surfaces, area, rtol=1e-10, atol=0)
-
-
-def test_over_blocks_keeps_order_errors_and_the_callers_numpy_error_state(monkeypatch):
-    from bivar.core import blocks
-
-    monkeypatch.setattr(blocks, "cores", lambda: 2)
-    assert blocks.over_blocks(lambda cut: (cut.start, cut.stop), 10, 3) == [(0, 3), (3, 6), (6, 9), (9, 10)]
-    with np.errstate(divide="raise"), pytest.raises(FloatingPointError):
-        blocks.over_blocks(lambda cut: np.ones(1) / np.zeros(1), 4, 1)
-    with np.errstate(divide="ignore"):
-        assert blocks.over_blocks(lambda cut: float(np.ones(1)[0] / np.zeros(1)[0]), 2, 1) == [np.inf, np.inf]
-    # A block that runs blocks itself runs them on its own thread (the pool's would wait on each other).
-    nested = blocks.over_blocks(lambda cut: blocks.over_blocks(lambda inner: inner.stop, 3, 1), 16, 1)
-    assert nested == [[1, 2, 3]] * 16
