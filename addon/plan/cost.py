@@ -122,10 +122,17 @@ class CostModel:
     def predict(self, features: FrameFeatures, method: str, mode: str, variant=None) -> float:
         """Predicted ms of a frame on `method` ("pt", "rays") in `mode`; `variant` (a hashable key of
         the mesh, transfer function and settings) applies what its earlier frames taught."""
-        return self._raw(features, method, mode) * self._scale.get((variant, method, mode), 1.0)
+        scale = self._scale.get((variant, method, mode))
+        if scale is None:
+            # Not drawn on this path yet: the other path's miss, which is mostly the machine's (its load, a
+            # model fitted on a quieter day). Scaling one path alone made auto leave a path 4x slower than
+            # predicted for one that was as slow (PT 5.3 s after rays 3.6 s, predicted 0.84 s).
+            scale = next((v for (var, _, md), v in self._scale.items() if var == variant and md == mode), 1.0)
+        return self._raw(features, method, mode) * scale
 
     def observe(self, features: FrameFeatures, method: str, mode: str, variant, measured_ms: float) -> None:
-        """Learn from a frame drawn: later frames of `variant` on `method` are scaled by its miss."""
+        """Learn from a frame drawn: later frames of `variant` on `method` (and on the other path, until it
+        is drawn) are scaled by its miss."""
         if self.knows(method, mode) and measured_ms > 0:
             self._scale[(variant, method, mode)] = measured_ms / self._raw(features, method, mode)
 

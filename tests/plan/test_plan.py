@@ -172,6 +172,24 @@ def test_choose_method_cost_model():
         choose_method("fast", 1, 1.0, True)
 
 
+def test_a_frames_miss_scales_both_paths_until_the_other_is_drawn():
+    """What a frame taught (its measured over predicted ms) scales its own path, and the other path of the
+    same variant until that one is drawn: a slow machine slows both, so auto's choice stays the model's."""
+    from bivar.plan.cost import CostModel, FrameFeatures
+
+    model = CostModel({"pt/analytic": [1.0, 1e-3, 1e-3, 0.0], "rays/analytic": [1.0, 0.0, 1e-3, 0.0]})
+    f = FrameFeatures(cells=1e5, fragments=1e6, visits=1e6, pixels=1e5, faces=1e4, units=1.0)
+    pt, rays = model.predict(f, "pt", "analytic", "v"), model.predict(f, "rays", "analytic", "v")
+    assert rays < pt
+    model.observe(f, "rays", "analytic", "v", 4.0 * rays)         # rays drawn 4x slower than predicted
+    assert model.predict(f, "rays", "analytic", "v") == pytest.approx(4.0 * rays)
+    assert model.predict(f, "pt", "analytic", "v") == pytest.approx(4.0 * pt)   # the choice stays rays
+    assert model.predict(f, "pt", "analytic", "other") == pytest.approx(pt)     # another variant: untaught
+    model.observe(f, "pt", "analytic", "v", 2.0 * pt)             # now pt has its own
+    assert model.predict(f, "pt", "analytic", "v") == pytest.approx(2.0 * pt)
+    assert model.predict(f, "rays", "analytic", "v") == pytest.approx(4.0 * rays)
+
+
 def test_ray_plan_mask_only_when_the_culling_changes(planner):
     view = View.from_camera(CAMERA)
     first = planner.plan_rays(tf([BOX]), view)
