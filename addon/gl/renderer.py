@@ -25,6 +25,9 @@ from .context import Active, GLRenderError, RayPathRefused, shared_context  # no
 from .raycast import GLRayCaster
 
 PREAMBLE = "#version 330 core"
+#: A frame that takes more than this many times the cost model's prediction (or less than its inverse)
+#: says so in ``stats.method_reason`` (the issue's bound on the estimates is 3x).
+MISS_NOTED = 3.0
 GLStats = FrameStats   # the name this backend's callers know
 
 
@@ -296,9 +299,17 @@ class GLRenderer:
         return stats.predicted.get(method, 0.0)
 
     def _observe(self, stats, mode, variant):
-        """Tell the cost model what the frame took (`bivar.plan.cost.CostModel.observe`)."""
-        if self.learn_from_frames and self.cost_model is not None and stats.features is not None:
-            self.cost_model.observe(stats.features, stats.method, mode, variant, 1e3 * stats.frame)
+        """Tell the cost model what the frame took (`bivar.plan.cost.CostModel.observe`), and the stats'
+        reason where its prediction missed by more than MISS_NOTED (a model kept from a quieter day or
+        another machine's load chooses from stale numbers)."""
+        if self.cost_model is None or stats.features is None:
+            return
+        measured = 1e3 * stats.frame
+        if stats.predicted_ms > 0 and not 1.0 / MISS_NOTED <= measured / stats.predicted_ms <= MISS_NOTED:
+            stats.method_reason += (f"; the frame took {measured / stats.predicted_ms:.1f}x the cost model's "
+                                    f"{stats.predicted_ms:.0f} ms (`bivar doctor --calibrate` refits it here)")
+        if self.learn_from_frames:
+            self.cost_model.observe(stats.features, stats.method, mode, variant, measured)
 
     def _render_rays(self, tf, view, mode, n_parts, model, stats, brick=None, approx_error=None):
         plan = self.planner.plan_rays(tf, view, mode=mode, n_parts=n_parts, model=model, stats=stats, brick=brick,

@@ -85,3 +85,25 @@ def test_auto_takes_the_faster_prediction_and_records_both(gl, model):
         assert stats.method == faster and "predicted" in stats.method_reason
         assert stats.predicted_ms == stats.predicted[faster] and stats.as_ms()["predicted_ms"] == stats.predicted_ms
     renderer.release()
+
+
+def test_a_frame_far_from_its_prediction_says_so(gl, model):
+    """A kept model fitted under other conditions (here: every coefficient a thousandth) predicts far too
+    little; the frame's reason says by how much and how to refit, and says nothing within 3x."""
+    from bivar.gl.calibrate import scene_camera
+    from bivar.plan.cost import CostModel
+
+    renderer = gl.GLRenderer(grid_mesh(12))
+    renderer.learn_from_frames = False
+    tf = make_tf([WIDGETS["gaussian"], WIDGETS["sine_bands"]])
+    for coefficients, stale in (({k: c / 1000.0 for k, c in model.coefficients.items()}, True),
+                                (model.coefficients, None)):
+        renderer.cost_model = CostModel(coefficients)
+        stats = FrameStats()
+        renderer.render(tf, scene_camera("outside", 160), method="auto", stats=stats)
+        ratio = 1e3 * stats.frame / stats.predicted_ms
+        noted = "x the cost model's" in stats.method_reason and "bivar doctor --calibrate" in stats.method_reason
+        assert noted == (not 1 / 3 <= ratio <= 3), (ratio, stats.method_reason)
+        if stale:
+            assert noted, (ratio, stats.method_reason)
+    renderer.release()
