@@ -247,7 +247,7 @@ class ProgressiveView:
             if self._rays:
                 self._times.add(scaled.rect[2] * scaled.rect[3], 1e3 * seconds)
                 rows = _TileCosts.features(self._steps, scaled.rect[2])
-                self._costs = _TileCosts(fixed=self._times.line()[0])
+                self._costs = _TileCosts()
                 self._costs.add(rows.sum(axis=0), 1e3 * seconds)
                 # Full resolution: a preview row stands for `factor` rows of width / its width rays each.
                 self._rows = np.repeat(rows, factor, axis=0)[:height] * (width / scaled.rect[2])
@@ -329,14 +329,13 @@ class ProgressiveView:
 class _TileCosts:
     """A ray pass's ms = fixed + a x (visits + RAY_WEIGHT x rays) + b x segments, fitted to the view's passes.
 
-    `fixed` is what a pass costs whatever its pixels (the entry layers raster every boundary face), the
-    line `_PassTimes` fits to the view's previews.
+    `fixed` is what a pass costs whatever its pixels (the entry layers raster every boundary face).
 
     A visit to a culled cell costs a few plane tests; an integrated segment the transfer function's work,
     which differs by widget and mode (the Blunt Fin's rows through the fin cost 5-10x those above it per
-    covered pixel). Both rates are fitted to the last `KEEP` passes (the preview and its tiles, each by its
-    own counts), least squares in relative error, both >= 0; from one pass, or passes that cannot tell
-    them apart, a segment costs `SEGMENT_WEIGHT` visits.
+    covered pixel). The three are fitted to the last `KEEP` passes (the preview and its tiles, each by its
+    own counts), least squares in relative error, all >= 0; from fewer than three passes, or passes that
+    cannot tell them apart, nothing is fixed and a segment costs `SEGMENT_WEIGHT` visits.
     """
 
     KEEP = 8
@@ -345,9 +344,8 @@ class _TileCosts:
     #: A segment in visits where the passes cannot tell.
     SEGMENT_WEIGHT = 4.0
 
-    def __init__(self, fixed: float = 0.0):
-        self.fixed = fixed
-        self.samples = []   # ((visits with the rays' weight, segments), ms beyond `fixed`)
+    def __init__(self):
+        self.samples = []   # ((visits with the rays' weight, segments), ms)
         self._rates = None
 
     @classmethod
@@ -358,31 +356,35 @@ class _TileCosts:
         return out
 
     def add(self, counts, ms: float):
-        ms = max(float(ms) - self.fixed, 0.1 * float(ms))
-        self.samples = (self.samples + [((float(counts[0]), float(counts[1])), ms)])[-self.KEEP:]
+        self.samples = (self.samples + [((float(counts[0]), float(counts[1])), float(ms))])[-self.KEEP:]
         self._rates = None
 
     def rates(self) -> tuple:
-        """(ms per visit, ms per segment)."""
+        """(fixed ms, ms per visit, ms per segment)."""
         import numpy as np
 
+        from ..plan.cost import nonnegative_lstsq
+
         if self._rates is None:
-            x = np.array([c for c, _ in self.samples], float)
+            x = np.array([(1.0,) + c for c, _ in self.samples], float)
             t = np.array([ms for _, ms in self.samples], float)
             rates = None
-            scaled = x / np.maximum(x.max(axis=0), 1e-9)
-            if len(t) >= 2 and np.linalg.matrix_rank(scaled, tol=1e-2) == 2:
-                rates = np.linalg.lstsq(x / t[:, None], np.ones(len(t)), rcond=None)[0]
-                rates = rates if (rates >= 0).all() else None
+            if len(t) >= 3 and np.linalg.matrix_rank(x / np.maximum(x.max(axis=0), 1e-9), tol=1e-2) == 3:
+                rates = nonnegative_lstsq(x / t[:, None], np.ones(len(t)))
+                rates = rates if rates[1:].sum() > 0 else None
             if rates is None:
-                visit = t.sum() / max(float((x[:, 0] + self.SEGMENT_WEIGHT * x[:, 1]).sum()), 1.0)
-                rates = np.array([visit, self.SEGMENT_WEIGHT * visit])
-            self._rates = (float(rates[0]), float(rates[1]))
+                visit = t.sum() / max(float((x[:, 1] + self.SEGMENT_WEIGHT * x[:, 2]).sum()), 1.0)
+                rates = np.array([0.0, visit, self.SEGMENT_WEIGHT * visit])
+            self._rates = tuple(float(r) for r in rates)
         return self._rates
+
+    @property
+    def fixed(self) -> float:
+        return self.rates()[0]
 
     def ms(self, rows):
         """Predicted ms of each of (r, 2) rows of features, beyond the pass's `fixed` ms."""
-        a, b = self.rates()
+        _, a, b = self.rates()
         return a * rows[:, 0] + b * rows[:, 1]
 
 

@@ -148,11 +148,11 @@ class CostModel:
             rows = [(f.terms(key.split("/")[0]), ms) for k, f, ms in samples if k == key]
             X = np.array([r for r, _ in rows])
             y = np.array([ms for _, ms in rows])
-            out[key] = _nnls(X / y[:, None], np.ones(len(y)))
+            out[key] = nonnegative_lstsq(X / y[:, None], np.ones(len(y)))
         return cls(out)
 
 
-def _nnls(X, y, rounds: int = 20) -> np.ndarray:
+def nonnegative_lstsq(X, y, rounds: int = 20) -> np.ndarray:
     """Least squares ``X c ~ y`` with ``c >= 0``: terms whose coefficient comes out negative are
     dropped and the rest refitted (the models have 4 terms: a few rounds settle it)."""
     active = np.ones(X.shape[1], bool)

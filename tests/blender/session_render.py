@@ -262,7 +262,7 @@ Costs = viewport._TileCosts
 adaptive._rows = np.where(np.arange(H)[:, None] < H // 2, [[Costs.RAY_WEIGHT * W, 0.0]],
                           [[Costs.RAY_WEIGHT * W, 10.0 * W]])
 adaptive._costs = Costs()
-adaptive._costs._rates = (1.0, 2.0)
+adaptive._costs._rates = (0.0, 1.0, 2.0)
 adaptive._costs.samples = [((1.0, 1.0), 1.0)] * 2            # a second pass seen: no first-tile bound
 dense_row_ms = 1.0 * Costs.RAY_WEIGHT * W + 2.0 * 10.0 * W
 adaptive.budget = 1e-3 * 6.5 * dense_row_ms / adaptive.TILE_SHARE   # six and a half dense rows' time
@@ -276,7 +276,7 @@ adaptive._costs.samples = adaptive._costs.samples[:1]   # the preview alone: the
 adaptive.rows_left = H
 first_tile = adaptive._next_tile_rows(W, H)
 # The fit: passes of known rates (0.5 ms a visit, 3 a segment, 4 ms fixed) give them back.
-fit = Costs(fixed=4.0)
+fit = Costs()
 for visits, segments in ((1000.0, 10.0), (200.0, 300.0), (800.0, 600.0)):
     fit.add((visits, segments), 4.0 + 0.5 * visits + 3.0 * segments)
 alone = Costs()

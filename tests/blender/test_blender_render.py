@@ -166,10 +166,10 @@ def test_progressive_viewport_sizes_tiles_from_the_ray_paths_times(rendered):
     assert adaptive["dense_seconds"] == pytest.approx(1e-3 * 6 * adaptive["dense_row_ms"]), adaptive
     # The first tile after a preview: TILE_PIXELS' rows (8) at most, where the map alone would take 24.
     assert adaptive["first_tile"] == 8, adaptive
-    # The fit gives known rates back; one pass alone prices a segment at SEGMENT_WEIGHT visits.
-    assert adaptive["fit_rates"] == pytest.approx([0.5, 3.0], rel=1e-6), adaptive
-    visit, segment = adaptive["alone_rates"]
-    assert segment == pytest.approx(adaptive["segment_weight"] * visit)
+    # The fit gives known costs back (4 ms fixed); one pass alone: nothing fixed, a segment at SEGMENT_WEIGHT visits.
+    assert adaptive["fit_rates"] == pytest.approx([4.0, 0.5, 3.0], rel=1e-6), adaptive
+    fixed, visit, segment = adaptive["alone_rates"]
+    assert fixed == 0.0 and segment == pytest.approx(adaptive["segment_weight"] * visit)
     assert visit * 100.0 + segment * 50.0 == pytest.approx(30.0)
 
 
