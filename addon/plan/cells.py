@@ -20,11 +20,11 @@ n_k / d_k``, ``d_k`` the distance of vertex k from its opposite face), and
 the adjacency from the same sorted faces: no 3x3 inverses, one face sort.
 
 How it stays cheap (measured on this 2-core machine, LOx 616k with the ray
-tables: 0.66 s per million cells in later calls of a process, 0.7-0.8 s in
-the first, which pays the page faults of its fresh output; docs/gpu.md): the
+tables: 0.43-0.50 s in later calls of a process, 0.47-0.79 s in the first,
+which pays the page faults of its fresh output; docs/performance.md): the
 per-cell arithmetic runs over blocks of `BLOCK` cells, components in
 separate rows, so its temporaries stay in the caches instead of costing page
-faults; the faces are matched by one `np.sort` of integer keys that pack the
+faults, and the blocks run on every core (`bivar.core.blocks`); the faces are matched by one `np.sort` of integer keys that pack the
 face's three point indices and the face's own index (no argsort, no
 lexsort), and the adjacency's float64 planes, which only the projected
 tetrahedra's visibility order reads, are computed when it first asks.
