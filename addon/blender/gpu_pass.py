@@ -130,10 +130,13 @@ class GPUPass:
         return stats.method
 
     def _ray_frame(self, tf, view, mode, n_parts, model, stats, method, row_report=False):
-        # row_report: the walk counts each row's visits and segments (``stats.row_steps``), in a program
-        # variant of its own (the viewport's: previews and tiles alike, so that it compiles one).
         """The ray path's frame: (image texture, its framebuffer), None when nothing is drawn, or False
-        when the ray path refused the view and auto draws it with PT (``stats`` says so)."""
+        when the ray path refused the view and auto draws it with PT (``stats`` says so).
+
+        With `row_report` the walk counts each row's visits and segments (``stats.row_steps``), in a
+        program variant of its own (the viewport asks on every pass, previews and tiles, so that it
+        compiles one).
+        """
         self.rays.prepare(self.planner.rays)
         plan = self.planner.plan_rays(tf, view, mode=mode, n_parts=n_parts, model=model, stats=stats)
         if plan.empty:

@@ -266,7 +266,7 @@ class ProgressiveView:
                 y0 = self.rows_left - h
                 self.image[height - y0 - h:height - y0] = self._render(view.tile(0, y0, width, h), found, tfs)
                 now = time.perf_counter()
-                if self._rows is not None:   # the tile's own counts
+                if self._rows is not None and self._rays:   # the tile's own counts (a PT tile has none)
                     self._costs.add(_TileCosts.features(self._steps, width).sum(axis=0), 1e3 * (now - tile))
                 self.rows_left = y0
                 self._tile_rows = self._next_tile_rows(width, height)

@@ -24,10 +24,11 @@ tables: 0.43-0.50 s in later calls of a process, 0.47-0.79 s in the first,
 which pays the page faults of its fresh output; docs/performance.md): the
 per-cell arithmetic runs over blocks of `BLOCK` cells, components in
 separate rows, so its temporaries stay in the caches instead of costing page
-faults, and the blocks run on every core (`bivar.core.blocks`); the faces are matched by one `np.sort` of integer keys that pack the
-face's three point indices and the face's own index (no argsort, no
-lexsort), and the adjacency's float64 planes, which only the projected
-tetrahedra's visibility order reads, are computed when it first asks.
+faults, and the blocks run on every core (`bivar.core.blocks`); the faces
+are matched by one `np.sort` of integer keys that pack the face's three
+point indices and the face's own index (no argsort, no lexsort), and the
+adjacency's float64 planes, which only the projected tetrahedra's
+visibility order reads, are computed when it first asks.
 `CellTable.with_fields` reuses all of the geometry for a mesh with the same
 points and cells and another field (a time series' next step).
 """
@@ -268,7 +269,8 @@ def prepare_cells(mesh) -> CellTable:
     geometry = _Geometry(mesh, points_t, sorted_tets, arc_sorted)
     geometry.records_pool.append(records)
     return CellTable(records, origin, drawable, centroids, surfaces, tuple(boxes),
-                     float(np.linalg.norm(hi - lo)) or 1.0, a, b, arc_faces, int(len(boundary)), time.perf_counter() - clock, geometry)
+                     float(np.linalg.norm(hi - lo)) or 1.0, a, b, arc_faces, int(len(boundary)),
+                     time.perf_counter() - clock, geometry)
 
 
 def _cell_pass(mesh, points_t, origin, records, drawable, boxes, sorted_tets=None, perm=None, centroids=None,

@@ -73,7 +73,7 @@ class FrameStats:
     method_reason: str = ""     # why that one ("asked for", or auto's cost model)
     ray_layers: int = 0         # rays: entry layers peeled
     cells_visited: int = 0      # rays: cell visits of all rays together
-    #: rays, where the frame asked for it (Blender's viewport previews): (h, 2) float64, each image row's
+    #: rays, where the frame asked for it (Blender's viewport): (h, 2) float64, each image row's
     #: cell visits and integrated segments, the top row first (the viewport sizes its tiles by them)
     row_steps: object = None
     #: approx mode with an error bound: drawn cells where a segment may need more parts than the
