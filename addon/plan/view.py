@@ -3,8 +3,8 @@
 A `View` is backend-neutral: `from_camera` makes one from a ``bivar-camera/1``
 camera (CLI, moderngl), `from_matrices` from a host's view and projection
 matrices (Blender's viewport and its render camera). `region` draws one tile
-of the image (render tiles, progressive refinement, a render region: `bands`
-cuts one into tiles); `scaled` the whole image at a lower resolution with the
+of the image (render tiles, progressive refinement, a render region);
+`scaled` the whole image at a lower resolution with the
 same rays' geometry (previews).
 """
 from __future__ import annotations
@@ -148,10 +148,3 @@ class View:
         if self.is_ortho:
             return Camera(ortho_height=2.0 / sy, **common)
         return Camera(fov_y=math.degrees(2.0 * math.atan(1.0 / sy)), **common)
-
-
-def bands(rect, pixels: int) -> list:
-    """Full-width tiles (x0, y0, w, h) of `rect` (x0, y0, w, h), bottom first, of at most about `pixels` each."""
-    x0, y0, width, height = (int(v) for v in rect)
-    rows = max(1, min(height, int(pixels) // max(width, 1)))
-    return [(x0, y, width, min(rows, y0 + height - y)) for y in range(y0, y0 + height, rows)]
