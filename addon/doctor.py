@@ -330,7 +330,7 @@ def add_parser(commands) -> None:
     doctor.add_argument("--json", action="store_true", help="print the report as JSON")
     doctor.add_argument("--no-blender", action="store_true", help="skip the bpy check (a child process)")
     doctor.add_argument("--calibrate", action="store_true",
-                        help="time the GL paths on small scenes (about 10 s) and keep the cost model that "
+                        help="time the GL paths on small scenes (a few seconds) and keep the cost model that "
                              "--method auto chooses by")
     doctor.add_argument("--timeout", type=float, default=BLENDER_TIMEOUT,
                         help=f"seconds the bpy check may take (default {BLENDER_TIMEOUT:.0f})")

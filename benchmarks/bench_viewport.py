@@ -14,7 +14,8 @@ each redraw (scene depth read, preview or tiles, blit):
   one more with nothing changed (the cached image).
 
 Prints, per phase, the longest and median redraw (the time Blender is
-blocked), the first preview's time and the longest block of all phases, the
+blocked), the first preview's time (the redraws that upload the ray tables
+and the one that draws it) and the longest block of all phases, the
 path that drew the last frame, the load average before and after, and the
 time from the last change to the complete exact image.
 """
@@ -50,8 +51,12 @@ def main(argv=None) -> int:
     from bivar.blender import handlers, viewport
 
     scene = bpy.context.scene
-    scene.render.resolution_x = scene.render.resolution_y = 4   # a 4x4 render makes the GPU context
+    # A 4x4 render makes the GPU context; without the volume, so that the first redraw uploads its tables
+    # as the first viewport draw after an import does.
+    scene.render.resolution_x = scene.render.resolution_y = 4
+    obj.hide_render = True
     bpy.ops.render.render()
+    obj.hide_render = False
     gauss = next(n for n in obj.bivar.tree.nodes if n.bl_idname == "BivarGaussianNode")
 
     dg = bpy.context.evaluated_depsgraph_get()
@@ -76,7 +81,10 @@ def main(argv=None) -> int:
 
     phases = {}
     V = V0
-    phases["first draw"] = [redraw(V)]
+    first = [redraw(V)]
+    while first[-1]["state"] == "preparing":   # the ray tables' uploads, a redraw each
+        first.append(redraw(V))
+    phases["first draw"] = first
     orbit = []
     for k in range(30):
         turn = pivot @ mathutils.Matrix.Rotation(math.radians(2.0 * (k + 1)), 4, "Z") @ pivot.inverted()
@@ -110,7 +118,9 @@ def main(argv=None) -> int:
     print(f"time from the last change to the complete exact image: {to_full:.2f} s "
           f"({len(refine)} refinement redraws)")
     longest = max((r["ms"], name) for name, results in phases.items() for r in results)
-    print(f"first preview: {phases['first draw'][0]['ms']:.0f} ms; longest block: {longest[0]:.0f} ms ({longest[1]})")
+    first_ms = [r["ms"] for r in phases["first draw"]]
+    print(f"first preview: {sum(first_ms):.0f} ms in {len(first_ms)} redraws "
+          f"({' + '.join(f'{ms:.0f}' for ms in first_ms)}); longest block: {longest[0]:.0f} ms ({longest[1]})")
     from bivar.blender import volumes
     record = volumes.STATS.get(obj.name_full, {})
     print(f"method {args.method}: drawn by {record.get('method', '?')} ({record.get('method_reason', '')})")

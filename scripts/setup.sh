@@ -6,10 +6,27 @@
 #   bash scripts/setup.sh                    # everything (what CI does)
 #   BIVAR_BLENDERS=5.0 bash scripts/setup.sh # only .venv: see tests/blender/README.md
 #
-# Without BIVAR_BLENDERS it also makes .venv-py3.13: bivar on Python 3.13 with numpy 2 (bpy 5.2
-# brings it), where scripts/check_numerics.sh (run by .ci/run) runs the numerical tests again.
+# Without BIVAR_BLENDERS it also makes .venv-py3.13: bivar on Python 3.13 with numpy 2 (no bpy),
+# where scripts/check_numerics.sh (run by .ci/run) runs the numerical tests again.
 set -euo pipefail
 cd "$(dirname "$0")/.."
+# pip's wheel cache would hold a second copy of every bpy wheel (about 350 MB each).
+export PIP_NO_CACHE_DIR=1
+
+# Disk: about 2 GB for .venv, 1.2 GB per other Blender's venv, 1 GB for .venv-py3.13 (measured
+# sizes, with room for pip's unpacking). Refuse up front rather than fail half-installed.
+need_mb=0 selected=${BIVAR_BLENDERS:-}
+[ -x .venv/bin/python ] || need_mb=$((need_mb + 2000))
+for venv in $(sed -n 's/^"[0-9.]*" = {.*venv = "\(\.venv-[^"]*\)".*/\1/p' pyproject.toml); do
+    label=${venv#.venv-bpy-}
+    case " ${selected//,/ } " in "  "|*" $label "*) [ -x "$venv/bin/python" ] || need_mb=$((need_mb + 1200)) ;; esac
+done
+[ -n "$selected" ] || [ -x .venv-py3.13/bin/python ] || need_mb=$((need_mb + 1000))
+free_mb=$(df -Pm . | awk 'NR == 2 { print $4 }')
+if [ "$need_mb" -gt "$free_mb" ]; then
+    echo "setup: the venvs still to make need about $need_mb MB of disk; $(pwd) has $free_mb MB free (df -h .)" >&2
+    exit 1
+fi
 
 # The Python X.Y interpreter: on PATH, else one pyenv installed (these machines carry 3.13 there).
 find_python() {
@@ -69,6 +86,6 @@ if [ -z "${BIVAR_BLENDERS:-}" ]; then
         exit 1
     }
     make_venv "$python" .venv-py3.13
-    .venv-py3.13/bin/python -m pip install --quiet -e '.[test]'
+    .venv-py3.13/bin/python -m pip install --quiet -e '.[test]' 'numpy>=2'
     echo "setup: .venv-py3.13 ready ($(.venv-py3.13/bin/python --version), numpy $(.venv-py3.13/bin/python -c 'import numpy; print(numpy.__version__)'))"
 fi

@@ -24,7 +24,7 @@ from ..core import tables
 from ..core.errors import BivarError
 from ..plan import FramePlanner, FrameStats, View, interface
 from ..shaderlib import ShaderError, assemble
-from .gpu_rays import GPURayCaster, RayPathRefused, compute_available, non_power_of_two
+from .gpu_rays import GPURayCaster, RayPathRefused, compute_available, float_buffer, non_power_of_two
 
 _GPU_TYPES = {"vec4": "VEC4", "vec3": "VEC3", "int": "INT"}
 
@@ -68,13 +68,6 @@ def create_shader(defines: dict):
                           + vert.explain(str(error)) + "\n" + frag.explain(str(error))) from None
 
 
-def _float_buffer(array: np.ndarray):
-    flat = np.ascontiguousarray(array, dtype=np.float32).ravel()
-    buf = gpu.types.Buffer("FLOAT", max(flat.size, 1))
-    np.asarray(buf)[:flat.size] = flat
-    return buf
-
-
 # ---------------------------------------------------------------------------
 
 class GPUPass:
@@ -102,6 +95,16 @@ class GPUPass:
         self._batch = None
         self.rays = GPURayCaster(self.planner)
 
+    def use_step(self, mesh, cells=None):
+        """Draw `mesh` from now on: a time series' next step, with this pass's points and cells
+        (`bivar.io.series.same_geometry`). Its table is `cells` or this one's `CellTable.with_fields`;
+        the programs, the ray path's geometry textures and the visibility order stay
+        (`FramePlanner.for_step`), the fields go up with the next frame."""
+        self.mesh = mesh
+        cells = cells if cells is not None else self.planner.cells.with_fields(mesh)
+        self.planner = self.planner.for_step(mesh, cells)
+        self.rays.planner = self.planner
+
     def shader(self, defines):
         key = tuple(sorted((k, str(v)) for k, v in defines.items()))
         if key not in self._shaders:
@@ -128,6 +131,18 @@ class GPUPass:
             # The walk writes colour only; the Depth pass's alpha-weighted depth comes from PT (exact too).
             stats.method, stats.method_reason = "pt", f"{stats.method_reason}; the Depth pass is drawn by PT"
         return stats.method
+
+    def upload_step(self, tf, view: View, *, method: str, mode: str, model) -> bool:
+        """Upload the next part of the ray path's tables where it would draw this view (`GPURayCaster.upload_step`);
+        False when there is nothing more to upload (or the frame will tell why it cannot draw)."""
+        if self.rays.uploaded():   # every redraw after the first: no second choice beside the frame's own
+            return False
+        try:
+            if self.choose(tf, view, method=method, mode=mode, model=model, stats=FrameStats()) != "rays":
+                return False
+            return self.rays.upload_step(self.planner.rays)
+        except (BivarError, MemoryError, ValueError):
+            return False   # the frame itself fails and reports it by name
 
     def _ray_frame(self, tf, view, mode, n_parts, model, stats, method, row_report=False):
         """The ray path's frame: (image texture, its framebuffer), None when nothing is drawn, or False
@@ -189,7 +204,7 @@ class GPUPass:
         if plan.cell_texture is not None:
             rows, floats = plan.cell_texture.shape
             self._cell_tex = gpu.types.GPUTexture((floats // 4, rows), format="RGBA32F",
-                                                  data=_float_buffer(plan.cell_texture))
+                                                  data=float_buffer(plan.cell_texture))
         # Textures are made before the uniform buffer and the shader are bound:
         # creating one after binding the shader left nothing drawn.
         depth_texture = self._depth_texture(view.scene_depth) if "SCENE_DEPTH_CLIP" in plan.defines else None
@@ -198,8 +213,8 @@ class GPUPass:
         if clip_depths is not None:   # (h, w, 16) -> 4 RGBA texels per pixel, rows from the bottom
             rows, cols = clip_depths.shape[:2]
             clip_texture = gpu.types.GPUTexture((4 * cols, rows), format="RGBA32F",
-                                                data=_float_buffer(clip_depths[::-1]))
-        ubo = gpu.types.GPUUniformBuf(_float_buffer(plan.uniforms))
+                                                data=float_buffer(clip_depths[::-1]))
+        ubo = gpu.types.GPUUniformBuf(float_buffer(plan.uniforms))
         stats.seconds["upload"] = time.perf_counter() - clock
         clock = time.perf_counter()
         shader.bind()
@@ -232,7 +247,7 @@ class GPUPass:
         h, w = depth.shape
         depth = np.pad(np.asarray(depth, np.float32), ((0, non_power_of_two(h) - h), (0, non_power_of_two(w) - w)),
                        mode="edge")
-        return gpu.types.GPUTexture((depth.shape[1], depth.shape[0]), format="R32F", data=_float_buffer(depth))
+        return gpu.types.GPUTexture((depth.shape[1], depth.shape[0]), format="R32F", data=float_buffer(depth))
 
     def render(self, tf, view: View, *, mode: str = "analytic", n_parts: int = 10, model=None, preview=False,
                stats: FrameStats | None = None, depth_output: bool = False, method: str = "pt",
@@ -349,21 +364,26 @@ def make_offscreen(width: int, height: int):
 _COMPOSITE = {}
 
 
-def composite_texture(texture):
-    """Blend an image texture of the bound framebuffer's size over it, premultiplied (ONE, ONE_MINUS_SRC_ALPHA)."""
+def composite_texture(texture, factor: int = 1, row: int = 0):
+    """Blend an image texture over the bound framebuffer's viewport, premultiplied (ONE, ONE_MINUS_SRC_ALPHA):
+    its texel (0, 0) at the framebuffer's pixel (0, row), each texel covering factor x factor pixels."""
     from gpu_extras.batch import batch_for_shader
     shader = _COMPOSITE.get("shader")
     if shader is None:
         info = gpu.types.GPUShaderCreateInfo()
         info.vertex_in(0, "VEC2", "pos")
         info.sampler(0, "FLOAT_2D", "image")
+        info.push_constant("INT", "factor")
+        info.push_constant("INT", "row")
         info.fragment_out(0, "VEC4", "color")
         info.vertex_source("void main() { gl_Position = vec4(pos, 0.0, 1.0); }")
-        info.fragment_source("void main() { color = texelFetch(image, ivec2(gl_FragCoord.xy), 0); }")
+        info.fragment_source("void main() { color = texelFetch(image, (ivec2(gl_FragCoord.xy) - ivec2(0, row)) / factor, 0); }")
         shader = _COMPOSITE["shader"] = gpu.shader.create_from_info(info)
         _COMPOSITE["batch"] = batch_for_shader(shader, "TRI_STRIP", {"pos": ((-1, -1), (1, -1), (-1, 1), (1, 1))})
     shader.bind()
     shader.uniform_sampler("image", texture)
+    shader.uniform_int("factor", factor)
+    shader.uniform_int("row", row)
     gpu.state.blend_set("ALPHA_PREMULT")
     gpu.state.depth_test_set("NONE")
     try:
@@ -382,7 +402,7 @@ def fb_texture():
     if tex is None:
         table = tables.load_table(tables.RAMP)
         n = table.shape[0]
-        tex = _FB["tex"] = gpu.types.GPUTexture((n, n), format="RG32F", data=_float_buffer(table))
+        tex = _FB["tex"] = gpu.types.GPUTexture((n, n), format="RG32F", data=float_buffer(table))
     return tex
 
 

@@ -8,10 +8,11 @@ the uniform block, the program variant) and the same shader files
 offers: storage buffers only from 5.3, no occlusion queries, no integer
 texture upload. So:
 
-- the per-mesh tables are RGBA32F textures, rows of
-  `interface.CELLS_PER_ROW` cells (5 texels of geometry, 6 of fields per
+- the per-mesh tables are the moderngl path's textures
+  (`interface.RAY_CELL_TEXTURES`: RGBA32F 2D arrays, rows of
+  `interface.CELLS_PER_ROW` cells, 5 texels of geometry, 6 of fields per
   cell; the neighbour slots as their int bits), the culling mask an R32F
-  texture of int bits; uploaded once per mesh (the mask when it changes);
+  one of int bits; uploaded once per mesh (the mask when it changes);
 - entry layers: the boundary faces are rasterized through a
   ``GPUFrameBuffer`` with an R32F (z) and an R32I (face) attachment and a
   DEPTH_COMPONENT32F depth texture, layer k keeping each pixel's nearest entry
@@ -24,9 +25,9 @@ texture upload. So:
   cells visited and the rays that entered the mesh again while inside it;
   lost and overlapping rays refuse the frame by name, as on moderngl.
 
-Limits: a mesh whose tables need more texture rows than the GPU's 2D limit
-(16384 rows of 1024 cells on llvmpipe: 16.7M cells) is refused by name; an
-image larger than that limit too. At most `MAX_LAYERS` entry layers; the
+Limits: a mesh whose tables need more texture layers than the GPU has
+(2048 layers of 262,144 cells on llvmpipe: 537M cells) is refused by name;
+an image larger than the 2D texture size limit too. At most `MAX_LAYERS` entry layers; the
 array grows (and the peel restarts) when a view needs more than it holds.
 The tie limit of the entry layers' depth test is the moderngl path's (see
 `bivar.gl.raycast`), with a float depth instead of 24 bits.
@@ -41,6 +42,7 @@ import numpy as np
 
 from ..core.errors import BivarError
 from ..plan import interface
+from ..plan.rays import check_texture_size, texture_shape
 from ..shaderlib import ShaderError, assemble
 
 MAX_LAYERS = interface.RAY_MAX_LAYERS
@@ -77,9 +79,12 @@ def _common_info(defines: dict, program: str):
     for name, binding in interface.samplers(defines):
         if name != "cell_table":
             info.sampler(binding, "FLOAT_2D", name)
-    for name, slot, kind, _, users in interface.RAY_TEXTURES:
+    for name, slot, _, _, users in interface.RAY_CELL_TEXTURES:
         if program in users:
-            info.sampler(slot, kind, name)
+            info.sampler(slot, "FLOAT_2D_ARRAY", name)
+    name, slot, kind, _, users = interface.RAY_ENTRY_TEXTURE
+    if program in users:
+        info.sampler(slot, kind, name)
     return info
 
 
@@ -97,7 +102,7 @@ def create_entry_shader(defines: dict):
     frag = assemble("rays_entry.frag", defines=defines,
                     declarations=interface.ray_accessors("entry_fragment", "textures"))
     info = _common_info(defines, "entry_fragment")
-    info.sampler(interface.RAY_PREV_LAYER_BLENDER[1], "FLOAT_2D", interface.RAY_PREV_LAYER_BLENDER[0])
+    info.sampler(interface.RAY_PREV_LAYER[1], "FLOAT_2D", interface.RAY_PREV_LAYER[0])
     kinds = {"vec3": "VEC3", "int": "INT", "float": "FLOAT"}
     for slot, (name, kind, _) in enumerate(interface.RAY_ENTRY_ATTRIBUTES):
         info.vertex_in(slot, kinds[kind], name)
@@ -153,10 +158,14 @@ def create_copy_shader():
         raise ShaderError(f"ray layer copy program: GLSL compile failed in Blender's gpu module: {error}") from None
 
 
-def _float_buffer(array: np.ndarray):
-    flat = np.ascontiguousarray(array, dtype=np.float32).ravel()
-    buf = gpu.types.Buffer("FLOAT", max(flat.size, 1))
-    np.asarray(buf)[:flat.size] = flat
+def float_buffer(array: np.ndarray, size: int = 0):
+    """A ``gpu.types.Buffer`` of `array`'s values as float32, zero-padded to `size` floats: one copy
+    (textures and uniform blocks of both passes take their data from these)."""
+    flat = np.asarray(array, dtype=np.float32).reshape(-1)
+    buf = gpu.types.Buffer("FLOAT", max(flat.size, size, 1))
+    view = np.asarray(buf)
+    view[:flat.size] = flat
+    view[flat.size:] = 0.0
     return buf
 
 
@@ -206,35 +215,46 @@ class GPURayCaster:
             self._copy = create_copy_shader()
         return self._programs[key]
 
-    def check_size(self, n_cells: int):
-        """Refuse, by name, a mesh whose tables do not fit this GPU's 2D texture size limit."""
-        limit = gpu.capabilities.max_texture_size_get()
-        rows = -(-max(n_cells, 1) // interface.CELLS_PER_ROW)
-        width = interface.CELLS_PER_ROW * max(interface.RAY_GEO_TEXELS, interface.RAY_FIELD_TEXELS)
-        if rows > limit or width > limit:
-            raise BivarError(f"mesh too large for the ray path in Blender: {n_cells:,} cells need {rows:,} texture "
-                             f"rows of {interface.CELLS_PER_ROW} cells, over this GPU's 2D texture size limit "
-                             f"({limit}, max_texture_size); use method pt")
-
     @staticmethod
     def _cell_texture(records: np.ndarray, texels: int, fmt: str):
-        """(m, floats) float32 records -> a texture of rows of CELLS_PER_ROW cells, `texels` each."""
-        per_row = interface.CELLS_PER_ROW
-        m = len(records)
-        rows = max(1, -(-m // per_row))
-        padded = np.zeros((rows * per_row, records.shape[1] if records.ndim > 1 else 1), np.float32)
-        padded[:m] = records.reshape(m, -1)
-        return gpu.types.GPUTexture((per_row * texels, rows), format=fmt, data=_float_buffer(padded))
+        """(m, floats) float32 records -> a 2D array texture of rows of CELLS_PER_ROW cells, `texels` each
+        (`bivar.plan.rays.texture_shape`), from one zero-padded copy."""
+        per_row, (rows, layers) = interface.CELLS_PER_ROW, texture_shape(len(records))
+        floats = records.size // max(len(records), 1)
+        return gpu.types.GPUTexture((per_row * texels, rows), layers=layers, format=fmt,
+                                    data=float_buffer(records, layers * rows * per_row * floats))
 
     def prepare(self, tables):
         """Upload a mesh's tables once (before planning a frame: a new upload makes the plan send the mask)."""
-        if self._tables is None or self._tables["tables"] is not tables:
-            self.check_size(tables.n_cells)
-            self._tables = {"tables": tables,
-                            "geo": self._cell_texture(tables.geo, interface.RAY_GEO_TEXELS, "RGBA32F"),
-                            "fld": self._cell_texture(tables.fields, interface.RAY_FIELD_TEXELS, "RGBA32F"),
-                            "mask": None, "batch": self._face_batch(tables) if tables.n_faces else None}
+        while self.upload_step(tables):
+            pass
+
+    def uploaded(self) -> bool:
+        """Whether every table of the planner's mesh is up (without building them, as `planner.rays` would)."""
+        held = self._tables
+        return held is not None and held["fld"] is not None and held["tables"] is self.planner._rays
+
+    def upload_step(self, tables) -> bool:
+        """Upload the next part of a mesh's tables (the geometry and the boundary faces, then the fields);
+        False when all of them are there. The viewport spreads them over redraws (`GPUPass.upload_step`).
+        A time series' next step shares the geometry's tables (`GPUPass.use_step`): only its fields go up."""
+        last = self._tables
+        if last is None or last["tables"] is not tables:
+            check_texture_size(tables.n_cells, gpu.capabilities.max_texture_size_get(),
+                               gpu.capabilities.max_texture_layers_get(), "in Blender")
             self.planner._ray_mask_key = None   # a new mask texture: the next plan sends the mask
+            if last is not None and last["tables"].geo is tables.geo:
+                self._tables = dict(last, tables=tables, fld=None, mask=None)
+            else:
+                self._tables = {"tables": tables,
+                                "geo": self._cell_texture(tables.geo, interface.RAY_GEO_TEXELS, "RGBA32F"),
+                                "batch": self._face_batch(tables) if tables.n_faces else None,
+                                "fld": None, "mask": None}
+                return True
+        if self._tables["fld"] is None:
+            self._tables["fld"] = self._cell_texture(tables.fields, interface.RAY_FIELD_TEXELS, "RGBA32F")
+            return True
+        return False
 
     @staticmethod
     def _face_batch(tables):
@@ -301,7 +321,7 @@ class GPURayCaster:
                 entry.bind()
                 entry.uniform_block(interface.BLOCK_NAME, ubo)
                 entry.uniform_sampler("geo_tex", self._tables["geo"])
-                entry.uniform_sampler(interface.RAY_PREV_LAYER_BLENDER[0], targets["z"][(k + 1) % 2])
+                entry.uniform_sampler(interface.RAY_PREV_LAYER[0], targets["z"][(k + 1) % 2])
                 entry.uniform_float("u_peel_f", float(k > 0))
                 try:
                     batch.draw(entry)
@@ -346,7 +366,7 @@ class GPURayCaster:
                                                       1, "R32F")
         if self._tables["mask"] is None:
             raise BivarError("the ray path has no culling mask for this mesh (prepare() before planning)")
-        ubo = gpu.types.GPUUniformBuf(_float_buffer(plan.uniforms))
+        ubo = gpu.types.GPUUniformBuf(float_buffer(plan.uniforms))
         stats.seconds["upload"] = time.perf_counter() - clock
         clock = time.perf_counter()
         while True:

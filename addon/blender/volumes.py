@@ -105,18 +105,25 @@ def composite(images) -> np.ndarray:
 def get_pass(obj, mesh, order: str = "mpvo"):
     """The cached `GPUPass` of a volume object's mesh (in its own frame: the transform is a uniform).
 
-    One pass per object; new mesh data replaces it, a new transform does not.
+    One pass per object; new mesh data replaces it, a new transform does not. Mesh data with the
+    pass's points and cells (a time series' next step) keeps the pass: only its fields go up again.
     """
+    from ..io.series import same_geometry
     from . import gpu_pass
     key = (obj.name_full, order)
     entry = _PASSES.get(key)
     if entry is not None and entry[0] is mesh:
         return entry[1]
+    offered = _OFFERED.get(obj.name_full)
+    cells = offered[1] if offered and offered[0] is mesh else None
+    if entry is not None and same_geometry(entry[0], mesh):
+        entry[1].use_step(mesh, cells)
+        _PASSES[key] = (mesh, entry[1])
+        return entry[1]
     _PASSES.pop(key, None)
     while len(_PASSES) >= _MAX_PASSES:
         _PASSES.pop(next(iter(_PASSES)))
-    offered = _OFFERED.get(obj.name_full)
-    drawer = gpu_pass.GPUPass(mesh, order=order, cells=offered[1] if offered and offered[0] is mesh else None)
+    drawer = gpu_pass.GPUPass(mesh, order=order, cells=cells)
     _PASSES[key] = (mesh, drawer)
     return drawer
 
@@ -125,6 +132,22 @@ def offer_cells(obj, mesh, cells) -> None:
     """The cell table of `mesh`, the mesh `obj` shows now, prepared already (a time series' step, on a worker
     thread): the object's next passes take it instead of preparing their own."""
     _OFFERED[obj.name_full] = (mesh, cells)
+
+
+def prepare_now(obj) -> None:
+    """Prepare a new volume's cell table and the ray path's geometry now (during its import, which the user
+    waits for anyway) and offer them to its passes: the first viewport draw then only uploads and draws
+    (on the Blunt Fin this moves 260 ms out of the first preview)."""
+    from . import storage
+    from ..plan.cells import prepare_cells
+    from ..plan.rays import build_ray_tables
+    mesh = storage.load_object(obj)
+    try:
+        cells = prepare_cells(mesh)
+        build_ray_tables(cells)   # keeps its geometric part on the table (`CellTable.ray_geometry`)
+    except (MemoryError, ValueError, BivarError):
+        return   # the first draw prepares them again, and reports what fails by name
+    offer_cells(obj, mesh, cells)
 
 
 def clear_passes():

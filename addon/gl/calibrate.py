@@ -1,11 +1,18 @@
 """The moderngl backend's cost model (`bivar.plan.cost`), fitted to frames timed on this machine.
 
-`shared_model` times a small set of scenes once per process (about 10 s on a
+`shared_model` times a small set of scenes once per process (3-5 s on a
 quiet 2-core llvmpipe machine) on both paths, in every mode: Freudenthal grids of
 1.3k and 16k cells, 48x48 and 128x128 images, a cheap transfer function (one
 wide box) and a dear one (a Gaussian, dense bands and a trapezoid, with a 1D
-table), cameras outside and inside the mesh. Each frame's measured time and
-features make one row of the least-squares fit. Frames of other sizes, meshes
+table), cameras outside and inside the mesh; and, for the ray path only, a
+162k-cell grid at 192x192, whose tables outgrow the caches as real meshes' do
+(its PT frames would cost seconds; the small scenes fit PT within 2x). Each
+frame's measured time and features make one row of the least-squares fit; a
+ray frame's row counts the cells its rays did visit (the walk's report), not
+Cauchy's estimate, which is near for cameras outside the mesh but counts
+several times over the cells next to an eye inside it (the fit then put the
+walk's cost on the pixels, and predicted the samples' 512x512 frames 3x too
+fast). Frames of other sizes, meshes
 and transfer functions are then predicted from the same features
 (tests/gl/test_gl_cost_model.py checks them within 3x). The fitted model is
 kept in the user's cache folder (``$XDG_CACHE_HOME/bivar`` or
@@ -14,6 +21,7 @@ so later processes on this machine skip the timing.
 """
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import os
@@ -21,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..core.camera import Camera
+from ..core.camera import Camera, orbit_camera
 from ..core.integrate import MODES
 from ..core.mesh import build_mesh
 from ..core.tetrahedralize import freudenthal_structured
@@ -32,10 +40,11 @@ from ..plan.cost import CostModel
 _MODELS: dict = {}
 _PATHS: dict = {}   # id(context) -> model_path: an auto frame without a kept model looks for it again
 #: Bumped when the features or the fit change (a kept model of another version is timed again).
-MODEL_VERSION = 1
-#: (grid cells per side, image side, transfer function, camera) of the timed scenes.
-SCENES = ((6, 48, "cheap", "outside"), (6, 128, "dear", "inside"), (14, 48, "dear", "outside"),
-          (14, 128, "cheap", "outside"))
+MODEL_VERSION = 3
+#: (grid cells per side, image side, transfer function, camera, paths) of the timed scenes.
+BOTH, RAYS = ("pt", "rays"), ("rays",)
+SCENES = ((6, 48, "cheap", "outside", BOTH), (6, 128, "dear", "inside", BOTH), (14, 48, "dear", "outside", BOTH),
+          (14, 128, "cheap", "outside", BOTH), (30, 192, "dear", "outside", RAYS))
 _T1D = {"s": [0.0, 0.3, 0.5, 0.8, 1.2], "rgba": [[0, 0, 0, 0], [1, 0.4, 0, 3], [0.2, 0.5, 1, 1],
                                                   [1, 1, 1, 4], [0, 0, 0, 0]]}
 _TFS = {
@@ -65,18 +74,23 @@ def scene_camera(where: str, size: int) -> Camera:
 
 
 def timed(renderer, tf, camera, *, method: str, mode: str, repeats: int = 1, **options) -> tuple:
-    """(features, the fastest of `repeats` frames' ms) after one untimed frame (compilation)."""
+    """(features, the fastest of `repeats` frames' ms) after one untimed frame (compilation), each timed
+    frame at a new view (the camera turned a degree more: projected tetrahedra sort and pack again, as
+    for any new view; at the same view they would reuse the order); a ray frame's features with the
+    visits its walk reported."""
     renderer.render(tf, camera, method=method, mode=mode, **options)
     best, features = np.inf, None
-    for _ in range(repeats):
+    for turn in range(repeats):
         stats = FrameStats()
-        renderer.render(tf, camera, method=method, mode=mode, stats=stats, **options)
+        renderer.render(tf, orbit_camera(camera, 1.0 + turn), method=method, mode=mode, stats=stats, **options)
         best, features = min(best, 1e3 * stats.frame), stats.features
+        if stats.method == "rays":
+            features = dataclasses.replace(features, visits=float(stats.cells_visited))
     return features, best
 
 
 def calibrate(renderer_class, context=None, repeats: int = 1) -> CostModel:
-    """Time `SCENES` on both paths (the ray path where the context has OpenGL 4.3) in every mode, each
+    """Time `SCENES` on their paths (the ray path where the context has OpenGL 4.3) in every mode, each
     drawn by a `renderer_class` (`bivar.gl.GLRenderer`, which asks for this model: given, not imported)."""
     samples = []
     meshes = {n: grid(n) for n in sorted({s[0] for s in SCENES})}
@@ -84,11 +98,11 @@ def calibrate(renderer_class, context=None, repeats: int = 1) -> CostModel:
     try:
         for renderer in renderers.values():
             renderer.cost_model = CostModel()   # the features are counted, no prediction is made
-        methods = ("pt", "rays") if next(iter(renderers.values())).rays.available else ("pt",)
-        for n, size, which, where in SCENES:
+        rays = next(iter(renderers.values())).rays.available
+        for n, size, which, where, paths in SCENES:
             tf = parse_transfer_function({"format": "bivar-tf/1", "widgets": _TFS[which], "transfer1d": _T1D})
             for mode in MODES:
-                for method in methods:
+                for method in paths if rays else [p for p in paths if p == "pt"]:
                     features, ms = timed(renderers[n], tf, scene_camera(where, size), method=method, mode=mode,
                                          repeats=repeats)
                     samples.append((f"{method}/{mode}", features, ms))

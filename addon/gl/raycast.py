@@ -3,7 +3,9 @@
 What to draw comes from `bivar.plan.FramePlanner.plan_rays` (the per-mesh
 `bivar.plan.rays.RayTables`, the culling mask, the uniform block, the
 program variant); the shaders are addon/shaders/rays_*, declared by
-`bivar.plan.interface.ray_declarations`. Per frame:
+`bivar.plan.interface.ray_declarations`. The tables are uploaded once per
+mesh (the mask when it changes) into the textures Blender's path reads too
+(`interface.RAY_CELL_TEXTURES`). Per frame:
 
 1. entry layers: the mesh's boundary faces are rasterized into an R32F (z)
    + R32I (face) target with a depth test, once per layer; layer k keeps each
@@ -40,6 +42,7 @@ import time
 import numpy as np
 
 from ..plan import interface
+from ..plan.rays import check_texture_size, texture_shape
 from ..shaderlib import ShaderError, assemble
 
 PREAMBLE = "#version 430 core"
@@ -54,6 +57,24 @@ def build_ray_sources(defines: dict) -> tuple:
                           declarations=interface.ray_declarations(program, defines))
                  for name, program in (("rays_entry.vert", "entry_vertex"), ("rays_entry.frag", "entry_fragment"),
                                        ("rays_walk.comp", "walk")))
+
+
+def _write_cells(texture, records: np.ndarray):
+    """Write (m, floats) float32 records into a per-cell array texture from the array itself (no padded
+    copy): the whole layers, then the last layer's whole rows, then its last row's cells."""
+    per_row, m = interface.CELLS_PER_ROW, len(records)
+    records = np.ascontiguousarray(records.reshape(m, -1))
+    width, rows = texture.width, texture.height
+    per_layer = rows * per_row
+    layers, rest = divmod(m, per_layer)
+    if layers:
+        texture.write(records[:layers * per_layer], viewport=(0, 0, 0, width, rows, layers))
+    done = layers * per_layer
+    if rest >= per_row:
+        texture.write(records[done:done + rest // per_row * per_row], viewport=(0, 0, layers, width, rest // per_row, 1))
+    done += rest // per_row * per_row
+    if m > done:
+        texture.write(records[done:], viewport=(0, rest // per_row, layers, (m - done) * (width // per_row), 1, 1))
 
 
 class GLRayCaster:
@@ -94,21 +115,27 @@ class GLRayCaster:
         if self._buffers is None or self._buffers["tables"] is not tables:
             self._release_buffers()
             ctx = self.ctx
+            check_texture_size(tables.n_cells, ctx.info["GL_MAX_TEXTURE_SIZE"], ctx.info["GL_MAX_ARRAY_TEXTURE_LAYERS"],
+                               "on this OpenGL context")
             faces = tables.faces if tables.n_faces else np.zeros(3, tables.faces.dtype)
-            # From the arrays themselves (the buffer protocol): a bytes copy of each would double the
-            # tables' memory while they upload.
-            self._buffers = {"tables": tables, "geo": ctx.buffer(np.ascontiguousarray(tables.geo)),
-                             "fld": ctx.buffer(np.ascontiguousarray(tables.fields)),
-                             "mask": ctx.buffer(reserve=4 * max(tables.n_cells, 1)),
+            rows, layers = texture_shape(tables.n_cells)
+            textures = {}
+            for name, _, texels, fmt, _ in interface.RAY_CELL_TEXTURES:
+                textures[name] = ctx.texture_array((interface.CELLS_PER_ROW * texels, rows, layers),
+                                                   4 if fmt == "RGBA32F" else 1, dtype="f4")
+                textures[name].filter = (0x2600, 0x2600)   # NEAREST (texelFetch)
+            self._buffers = {"tables": tables, **textures,
                              "faces": ctx.buffer(np.ascontiguousarray(faces)), "report": ctx.buffer(reserve=12),
                              "vao": {}}
-            self.renderer.planner._ray_mask_key = None   # a new mask buffer: the next plan sends the mask
+            _write_cells(textures["geo_tex"], tables.geo)
+            _write_cells(textures["fld_tex"], tables.fields)
+            self.renderer.planner._ray_mask_key = None   # a new mask texture: the next plan sends the mask
 
     def _release_buffers(self):
         if self._buffers is not None:
             for vao in self._buffers["vao"].values():
                 vao.release()
-            for name in ("geo", "fld", "mask", "faces", "report"):
+            for name in ("geo_tex", "fld_tex", "mask_tex", "faces", "report"):
                 self._buffers[name].release()
             self._buffers = None
 
@@ -168,14 +195,15 @@ class GLRayCaster:
             self._upload_tables(plan.tables)
             buffers = self._buffers
             if plan.mask is not None:
-                buffers["mask"].write(np.ascontiguousarray(plan.mask, np.int32).tobytes())
+                _write_cells(buffers["mask_tex"], np.ascontiguousarray(plan.mask, np.int32).view(np.float32))
             buffers["report"].write(np.zeros(3, np.uint32).tobytes())
             layer = self._layer_targets(width, height)
             stats.seconds["upload"] = time.perf_counter() - clock
 
             clock = time.perf_counter()
             ubo.bind_to_uniform_block(0)
-            buffers["geo"].bind_to_storage_buffer(interface.RAY_BUFFER_BINDING["cell_geo"])
+            for name, slot, _, _, _ in interface.RAY_CELL_TEXTURES:
+                buffers[name].use(location=slot)
             key = id(entry)
             if key not in buffers["vao"]:
                 fmt = " ".join(f for _, _, f in interface.RAY_ENTRY_ATTRIBUTES)
@@ -217,8 +245,7 @@ class GLRayCaster:
             stats.seconds["entry"] = time.perf_counter() - clock
 
             clock = time.perf_counter()
-            for name, buf in (("cell_field", buffers["fld"]), ("cell_mask", buffers["mask"]),
-                              ("entry_z", layer["entry_z"]), ("entry_face", layer["entry_face"]),
+            for name, buf in (("entry_z", layer["entry_z"]), ("entry_face", layer["entry_face"]),
                               ("ray_report", buffers["report"])):
                 buf.bind_to_storage_buffer(interface.RAY_BUFFER_BINDING[name])
             layer["image"].bind_to_image(interface.RAY_IMAGE[1], read=False, write=True)

@@ -77,7 +77,7 @@ class GLRenderer:
         self.check_finite = True
         #: `bivar.plan.cost.CostModel` that predicts each frame (stats.predicted_ms) and makes auto's
         #: choice; None: `bivar.gl.calibrate.shared_model`'s on the first auto frame: the one kept on
-        #: this machine, else fitted then (about 10 s) if `fit_cost_model`, else auto's cells-per-pixel rule.
+        #: this machine, else fitted then (a few seconds) if `fit_cost_model`, else auto's cells-per-pixel rule.
         self.cost_model = None
         self.fit_cost_model = True
         #: Scale later predictions by the frames measured (`CostModel.observe`); off, auto's choice is a

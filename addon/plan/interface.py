@@ -24,7 +24,7 @@ import numpy as np
 
 #: Cells per texture row and RGBA32F texels per cell in the cell texture
 #: (3 for the positions, 4 face planes, 5 linear fields, 1 for the widget mask).
-CELLS_PER_ROW = 1024
+CELLS_PER_ROW = 1024   # a power of two (the ray accessors shift and mask)
 CELL_TEXELS = 13
 FLOATS_PER_CELL = 48   # what `bivar.plan.cells` stores per cell (texels 0..11)
 VERTICES_PER_CELL = 6  # one triangle strip per instance (addon/shaders/pt_vertex.glsl)
@@ -122,73 +122,84 @@ GLSL_BLOCK = "BivarBlock"   # the uniform block's name in the plain-GLSL declara
 # The ray caster (`bivar.plan.rays`, addon/shaders/rays_*): an entry program (the boundary faces,
 # depth-peeled into layers) and a compute program (the walk). The shader files read their data only
 # through the accessors below (`cell_geo(i)`, `cell_field(i)`, `cell_mask(i)`, `entry_z(k, px)`,
-# `entry_face(k, px)`, `report_add(slot, n)`), whose definitions depend on the backend: storage
-# buffers on moderngl (GLSL 4.3), textures and images on Blender's gpu module (storage buffers only
-# from 5.3, no integer upload: ints travel as float bits).
+# `entry_face(k, px)`, `report_add(slot, n)`). The per-cell tables are textures on both backends
+# (texelFetch: on llvmpipe a micro-benchmark of a step's five texels took a third of the time of the
+# same loads from a storage buffer); the entry layers and the counters are storage buffers
+# on moderngl (GLSL 4.3) and textures and images on Blender's gpu module (storage buffers only from
+# 5.3, no integer upload: ints travel as float bits, on both backends for the tables).
 
 #: Per-cell records (`bivar.plan.rays.GEO_FLOATS`, `FIELD_FLOATS`): planes and ``4 * neighbour + face``
 #: across each face; P0 and the five linear fields.
 RAY_STRUCTS = ("struct CellGeo { vec4 plane[4]; ivec4 next; };\n"
                "struct CellField { vec4 anchor; vec4 lin[5]; };\n")
-#: RGBA32F texels per cell of the geometry and field records (Blender's textures).
+#: RGBA32F texels per cell of the geometry and field records. The per-cell textures are 2D arrays, rows
+#: of CELLS_PER_ROW cells in the records' own order (`bivar.plan.rays.texture_shape`): up to
+#: RAY_ROWS_ONE_LAYER rows (16.7M cells: the row limit of every GL 4.3 GPU) in one layer, whose cell i
+#: sits in row i / CELLS_PER_ROW from texel (i % CELLS_PER_ROW) * texels; past that, layers of
+#: RAY_CELLS_PER_LAYER cells (with RAY_LAYERED: layer i / RAY_CELLS_PER_LAYER, row (i / CELLS_PER_ROW)
+#: % RAY_ROWS_PER_LAYER), 2048 layers holding 537M cells. One layer keeps the walk's fetch a 2D one.
 RAY_GEO_TEXELS, RAY_FIELD_TEXELS = 5, 6
+RAY_ROWS_ONE_LAYER = 16384
+RAY_ROWS_PER_LAYER = 256
+RAY_CELLS_PER_LAYER = CELLS_PER_ROW * RAY_ROWS_PER_LAYER
+#: The per-cell textures (both backends): (name, sampler slot, texels per cell, format, programs).
+#: The mask is an int as float bits (R32F). Slots stay below 8 (Blender's slots 8 and up write nothing).
+RAY_CELL_TEXTURES = (
+    ("geo_tex", 3, RAY_GEO_TEXELS, "RGBA32F", ("entry_fragment", "walk")),
+    ("fld_tex", 4, RAY_FIELD_TEXELS, "RGBA32F", ("walk",)),
+    ("mask_tex", 5, 1, "R32F", ("walk",)),     # 0: culled; else the widget mask (or 1)
+)
 #: Storage buffers (moderngl): (binding, member declaration, access, programs that read them).
 RAY_BUFFERS = (
-    (0, "CellGeo geo_buf[];", "readonly", ("entry_fragment", "walk")),
-    (1, "CellField fld_buf[];", "readonly", ("walk",)),
-    (2, "int mask_buf[];", "readonly", ("walk",)),     # 0: culled; else the widget mask (or 1)
     (3, "float entry_z_buf[];", "readonly", ("walk",)),     # layer-major: z of each pixel's k-th entry
     (4, "int entry_face_buf[];", "readonly", ("walk",)),    # 4 * cell + face; -1: no k-th entry
     (5, "uint report_buf[];", "", ("walk",)),           # [0] rays lost, [1] cells visited, [2] overlapping
 )
-RAY_BUFFER_BINDING = {"cell_geo": 0, "cell_field": 1, "cell_mask": 2, "entry_z": 3, "entry_face": 4,
-                      "ray_report": 5}
+RAY_BUFFER_BINDING = {"entry_z": 3, "entry_face": 4, "ray_report": 5}
 #: Report counters (`report_add` slots). With ``ROW_REPORT`` defined (Blender's viewport) the walk
 #: also adds each image row's cell visits and integrated segments into slots RAY_REPORT_ROWS + 2 y and
 #: + 2 y + 1, for the rows y < RAY_REPORT_MAX_ROWS (the viewport sizes its refinement tiles by them).
 RAY_REPORT_LOST, RAY_REPORT_VISITED, RAY_REPORT_OVERLAP = 0, 1, 2
 RAY_REPORT_ROWS, RAY_REPORT_MAX_ROWS = 3, 2048
 RAY_REPORT_SLOTS = RAY_REPORT_ROWS + 2 * RAY_REPORT_MAX_ROWS
-#: The accessors over storage buffers (moderngl): (programs, GLSL).
+#: The accessors of the per-cell textures (both backends): (programs, GLSL).
+RAY_ACCESSORS_CELLS = (
+    (("entry_fragment", "walk"),
+     "#ifdef RAY_LAYERED\n"
+     "ivec3 cell_texel(int i, int texels) { return ivec3((i & (CELLS_PER_ROW_RAYS - 1)) * texels, "
+     "(i >> CELLS_PER_ROW_SHIFT) & (RAY_ROWS_PER_LAYER - 1), i >> CELLS_PER_LAYER_SHIFT); }\n"
+     "#else\n"
+     "ivec3 cell_texel(int i, int texels) "
+     "{ return ivec3((i & (CELLS_PER_ROW_RAYS - 1)) * texels, i >> CELLS_PER_ROW_SHIFT, 0); }\n"
+     "#endif\n"
+     "CellGeo cell_geo(int i) {\n"
+     "  ivec3 at = cell_texel(i, RAY_GEO_TEXELS);\n"
+     "  CellGeo c;\n"
+     "  for (int k = 0; k < 4; ++k) c.plane[k] = texelFetch(geo_tex, at + ivec3(k, 0, 0), 0);\n"
+     "  c.next = floatBitsToInt(texelFetch(geo_tex, at + ivec3(4, 0, 0), 0));\n"
+     "  return c;\n}"),
+    (("walk",),
+     "CellField cell_field(int i) {\n"
+     "  ivec3 at = cell_texel(i, RAY_FIELD_TEXELS);\n"
+     "  CellField f;\n"
+     "  f.anchor = texelFetch(fld_tex, at, 0);\n"
+     "  for (int k = 0; k < 5; ++k) f.lin[k] = texelFetch(fld_tex, at + ivec3(k + 1, 0, 0), 0);\n"
+     "  return f;\n}\n"
+     "int cell_mask(int i) { return floatBitsToInt(texelFetch(mask_tex, cell_texel(i, 1), 0).x); }"),
+)
+#: The accessors of the entry layers and the counters over storage buffers (moderngl): (programs, GLSL).
 RAY_ACCESSORS_BUFFERS = (
-    (("entry_fragment", "walk"), "CellGeo cell_geo(int i) { return geo_buf[i]; }"),
-    (("walk",), "CellField cell_field(int i) { return fld_buf[i]; }\n"
-                "int cell_mask(int i) { return mask_buf[i]; }\n"
-                "int entry_index(int k, ivec2 px) { ivec2 n = imageSize(out_color); "
+    (("walk",), "int entry_index(int k, ivec2 px) { ivec2 n = imageSize(out_color); "
                 "return (k * n.y + px.y) * n.x + px.x; }\n"
                 "float entry_z(int k, ivec2 px) { return entry_z_buf[entry_index(k, px)]; }\n"
                 "int entry_face(int k, ivec2 px) { return entry_face_buf[entry_index(k, px)]; }\n"
                 "void report_add(int slot, uint n) { atomicAdd(report_buf[slot], n); }"),
 )
-#: Blender's textures and images of the ray caster: (name, slot, gpu type, format, programs).
-#: Cell i's records sit in row i / CELLS_PER_ROW, at texel (i % CELLS_PER_ROW) * texels; the mask is
-#: an int as float bits (R32F); each entry layer k is layer k of an RG32F array (z, face as float bits).
-#: Image slots stay below 8 (Blender's slots 8 and up write nothing).
-RAY_TEXTURES = (
-    ("geo_tex", 3, "FLOAT_2D", "RGBA32F", ("entry_fragment", "walk")),
-    ("fld_tex", 4, "FLOAT_2D", "RGBA32F", ("walk",)),
-    ("mask_tex", 5, "FLOAT_2D", "R32F", ("walk",)),
-    ("entries", 6, "FLOAT_2D_ARRAY", "RG32F", ("walk",)),
-)
+#: Blender's entry layers: layer k of an RG32F array texture (z, face as float bits).
+RAY_ENTRY_TEXTURE = ("entries", 6, "FLOAT_2D_ARRAY", "RG32F", ("walk",))
 RAY_REPORT_IMAGE = ("ray_report", 1)   # R32UI, RAY_REPORT_SLOTS x 1: the counters (Blender)
 RAY_ACCESSORS_TEXTURES = (
-    (("entry_fragment", "walk"),
-     "ivec2 cell_texel(int i, int texels) "
-     "{ return ivec2((i % CELLS_PER_ROW_RAYS) * texels, i / CELLS_PER_ROW_RAYS); }\n"
-     "CellGeo cell_geo(int i) {\n"
-     "  ivec2 at = cell_texel(i, RAY_GEO_TEXELS);\n"
-     "  CellGeo c;\n"
-     "  for (int k = 0; k < 4; ++k) c.plane[k] = texelFetch(geo_tex, at + ivec2(k, 0), 0);\n"
-     "  c.next = floatBitsToInt(texelFetch(geo_tex, at + ivec2(4, 0), 0));\n"
-     "  return c;\n}"),
     (("walk",),
-     "CellField cell_field(int i) {\n"
-     "  ivec2 at = cell_texel(i, RAY_FIELD_TEXELS);\n"
-     "  CellField f;\n"
-     "  f.anchor = texelFetch(fld_tex, at, 0);\n"
-     "  for (int k = 0; k < 5; ++k) f.lin[k] = texelFetch(fld_tex, at + ivec2(k + 1, 0), 0);\n"
-     "  return f;\n}\n"
-     "int cell_mask(int i) { return floatBitsToInt(texelFetch(mask_tex, cell_texel(i, 1), 0).x); }\n"
      "float entry_z(int k, ivec2 px) { return texelFetch(entries, ivec3(px, k), 0).x; }\n"
      "int entry_face(int k, ivec2 px) { return floatBitsToInt(texelFetch(entries, ivec3(px, k), 0).y); }\n"
      "void report_add(int slot, uint n) { imageAtomicAdd(ray_report, ivec2(slot, 0), n); }"),
@@ -197,8 +208,7 @@ RAY_ACCESSORS_TEXTURES = (
 #: `ray_push_constants`): its 5.3 writes sampler units into the INT uniform at location 0.
 RAY_UNIFORMS = (("u_peel", "int", ("entry_fragment",)), ("u_layers", "int", ("walk",)),
                 ("u_eye_cell", "int", ("walk",)))
-RAY_PREV_LAYER = ("prev_z", 3)   # sampler of the last entry layer's z (entry fragment program)
-RAY_PREV_LAYER_BLENDER = ("prev_z", 7)
+RAY_PREV_LAYER = ("prev_z", 7)   # sampler of the last entry layer's z (entry fragment program)
 RAY_IMAGE = ("out_color", 0)     # rgba32f, the region drawn
 #: Entry program: vertex attributes (name, GLSL type, moderngl format), varying, outputs (name, type).
 RAY_ENTRY_ATTRIBUTES = (("in_pos", "vec3", "3f"), ("in_q", "vec3", "3f"), ("in_r", "vec3", "3f"),
@@ -214,14 +224,14 @@ def ray_accessors(program: str, backend: str) -> str:
     """The data accessors of a ray-caster program: ``backend`` "buffers" (moderngl) or "textures" (Blender)."""
     if backend not in ("buffers", "textures"):
         raise ValueError(f"unknown ray-caster backend {backend!r}")
-    table = RAY_ACCESSORS_BUFFERS if backend == "buffers" else RAY_ACCESSORS_TEXTURES
+    table = RAY_ACCESSORS_CELLS + (RAY_ACCESSORS_BUFFERS if backend == "buffers" else RAY_ACCESSORS_TEXTURES)
     text = "\n".join(source for users, source in table if program in users)
     if program == "walk":
         text = f"#define RAY_REPORT_ROWS {RAY_REPORT_ROWS}\n#define RAY_REPORT_MAX_ROWS {RAY_REPORT_MAX_ROWS}\n" + text
-    if backend == "textures":
-        text = (f"#define CELLS_PER_ROW_RAYS {CELLS_PER_ROW}\n#define RAY_GEO_TEXELS {RAY_GEO_TEXELS}\n"
-                f"#define RAY_FIELD_TEXELS {RAY_FIELD_TEXELS}\n") + text
-    return text
+    defines = {"CELLS_PER_ROW_RAYS": CELLS_PER_ROW, "CELLS_PER_ROW_SHIFT": CELLS_PER_ROW.bit_length() - 1,
+               "RAY_ROWS_PER_LAYER": RAY_ROWS_PER_LAYER, "CELLS_PER_LAYER_SHIFT": RAY_CELLS_PER_LAYER.bit_length() - 1,
+               "RAY_GEO_TEXELS": RAY_GEO_TEXELS, "RAY_FIELD_TEXELS": RAY_FIELD_TEXELS}
+    return "".join(f"#define {name} {value}\n" for name, value in defines.items()) + text
 
 
 def ray_push_constants(program: str) -> list:
@@ -237,6 +247,8 @@ def ray_declarations(program: str, defines: dict) -> str:
     lines += [f"#define {name} {expr}" for name, expr in NAMES.items()]
     lines += [f"layout(binding = {binding}) uniform sampler2D {name};" for name, binding in samplers(defines)
               if name != "cell_table"]
+    lines += [f"layout(binding = {slot}) uniform sampler2DArray {name};" for name, slot, _, _, users in RAY_CELL_TEXTURES
+              if program in users]
     for binding, member, access, users in RAY_BUFFERS:
         if program in users:
             lines.append(f"layout(std430, binding = {binding}) {access} buffer RayBuffer{binding} {{ {member} }};")

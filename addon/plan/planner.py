@@ -37,7 +37,7 @@ from ..core.visibility import ORDERS, OrderInfo, visibility_order
 from . import interface
 from .cells import CellTable, prepare_cells
 from .cost import FrameFeatures, covered_fragments, segment_units
-from .rays import RayTables, build_ray_tables, choose_method, covered_pixels
+from .rays import RayTables, build_ray_tables, choose_method, covered_pixels, texture_shape
 from .view import View
 
 #: Widget type -> code in ``WIDGET_TYPES``, and the name of the code's define in addon/shaders/widgets.glsl.
@@ -388,6 +388,16 @@ class FramePlanner:
     def setup_seconds(self) -> float:
         return self.cells.seconds
 
+    def for_step(self, mesh, cells: CellTable) -> "FramePlanner":
+        """A planner of `mesh`, a time series' next step, from `cells` (this planner's table's
+        `CellTable.with_fields`): where they share this table's geometry and drawable cells, the visibility
+        order (which depends on nothing else) is kept, so the step's first frame of an unchanged view sorts
+        nothing; the rest is planned anew."""
+        step = FramePlanner(mesh, order=self.order_method, cells=cells)
+        if cells._geometry is self.cells._geometry and np.array_equal(cells.drawable, self.cells.drawable):
+            step._order_key, step._order, step._order_info = self._order_key, self._order, self._order_info
+        return step
+
     def set_order(self, method: str):
         """Switch the visibility order method (the next plan re-sorts)."""
         if method not in ORDERS:
@@ -718,6 +728,8 @@ class FramePlanner:
         defines = dict(defines, RAY_CAST=True)
         if brick is not None:
             defines["BRICK_BOX"] = True
+        if texture_shape(tables.n_cells)[1] > 1:
+            defines["RAY_LAYERED"] = True   # tables past one texture layer (`bivar.plan.rays.texture_shape`)
         clock = time.perf_counter()
         mask_key = (cull_key, "WIDGET_MASK" in defines)
         mask = None

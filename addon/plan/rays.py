@@ -27,6 +27,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..core.blocks import over_blocks
+from ..core.errors import BivarError
+from . import interface
 from .cells import BLOCK, CellTable
 
 #: Per cell: 4 planes + 4 neighbour slots (the walk), P0 + 5 fields (the integration).
@@ -151,6 +153,26 @@ def _ray_geometry(cells: CellTable) -> _RayGeometry:
         faces["r"][:, corner] = tri[:, (corner + 2) % 3]
     faces["face"] = (4 * cell + k).astype(np.int32)[:, None]
     return _RayGeometry(geo, faces.reshape(-1), len(cell), lo, hi)
+
+
+def texture_shape(n_cells: int) -> tuple:
+    """(rows, layers) of the per-cell 2D array textures (`interface.RAY_CELL_TEXTURES`) of `n_cells` cells,
+    CELLS_PER_ROW cells a row: one layer while its rows fit every GL 4.3 GPU (RAY_ROWS_ONE_LAYER), else
+    layers of RAY_ROWS_PER_LAYER rows (the walk then compiles with RAY_LAYERED)."""
+    rows = max(1, -(-n_cells // interface.CELLS_PER_ROW))
+    if rows <= interface.RAY_ROWS_ONE_LAYER:
+        return rows, 1
+    return interface.RAY_ROWS_PER_LAYER, -(-rows // interface.RAY_ROWS_PER_LAYER)
+
+
+def check_texture_size(n_cells: int, size_limit: int, layer_limit: int, where: str):
+    """Refuse, by name, a mesh whose per-cell textures exceed a GPU's texture size or layer limit."""
+    rows, layers = texture_shape(n_cells)
+    width = interface.CELLS_PER_ROW * max(texels for _, _, texels, _, _ in interface.RAY_CELL_TEXTURES)
+    if layers > layer_limit or max(width, rows) > size_limit:
+        raise BivarError(f"mesh too large for the ray path {where}: {n_cells:,} cells need {layers:,} texture layers "
+                         f"of {rows:,} rows, {width:,} texels wide, over this GPU's limits ({layer_limit:,} layers, "
+                         f"max_texture_array_layers; {size_limit:,} texels, max_texture_size); use method pt")
 
 
 def covered_pixels(lo, hi, view, A, t) -> float:

@@ -22,6 +22,7 @@ zip_path, samples, out = sys.argv[-3:]
 result = {"install_s": install(zip_path)}
 native = sub("io.native")
 storage = sub("blender.storage")
+volumes = sub("blender.volumes")
 resources = sub("resources")
 shaderlib = sub("shaderlib")
 result["lut_dir"] = str(resources.resource_dir("lut"))
@@ -53,13 +54,17 @@ for key, (rel, options) in files.items():
     assert bpy.ops.import_mesh.bivar_tets(filepath=path, **options) == {"FINISHED"}
     seconds = time.perf_counter() - start
     obj = bpy.context.active_object
+    # The import prepared the cells and the ray geometry, offered to the object's passes.
+    offered = volumes._OFFERED.get(obj.name_full)
+    prepared = (offered is not None and offered[0] is storage.load_object(obj)
+                and offered[1].ray_geometry is not None and offered[1].n_cells == offered[0].n_tets)
     obj.name = key
     mesh = native.read_native(path, **options)
     stored = storage.load_object(obj)
     same = {k: bool(np.array_equal(getattr(mesh, k), getattr(stored, k)))
             for k in ("points", "tets", "scalar", "gmag", "gradient", "degenerate")}
     faces = storage.boundary_triangles(mesh.tets)
-    objects[key] = {"seconds": seconds, "same": same, "n_tets": stored.n_tets,
+    objects[key] = {"seconds": seconds, "same": same, "prepared": prepared, "n_tets": stored.n_tets,
                     "n_points": stored.n_points, "n_degenerate": stored.n_degenerate,
                     "proxy_faces": len(obj.data.polygons), "boundary_faces": len(faces),
                     "proxy_vertices": len(obj.data.vertices), "tree": obj.bivar.tree.name,

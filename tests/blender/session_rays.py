@@ -84,6 +84,22 @@ with offscreen.bind():
 offscreen.free()
 result["draw_method"] = stats.method
 
+# Tables over many texture layers (past 2 rows here, layers of 2 rows, 2,048 cells: the Blunt Fin spans 110):
+# the same image.
+interface = sub("plan.interface")
+blunt = next(c for c in spec["cases"] if c["name"].startswith("bluntfin"))
+kept = interface.RAY_ROWS_ONE_LAYER, interface.RAY_ROWS_PER_LAYER, interface.RAY_CELLS_PER_LAYER
+blunt_frame = dict(tf=parse_tf(blunt["tf"]), view=plan.View.from_camera(camera_from_dict(blunt["camera"])),
+                   mode=blunt["mode"], n_parts=blunt["n_parts"], method="rays")
+single = drawer(blunt["mesh"]).render(**blunt_frame)
+interface.RAY_ROWS_ONE_LAYER, interface.RAY_ROWS_PER_LAYER, interface.RAY_CELLS_PER_LAYER = 2, 2, 2048
+try:
+    layered = gpu_pass.GPUPass(drawer(blunt["mesh"]).mesh).render(**blunt_frame)
+finally:
+    interface.RAY_ROWS_ONE_LAYER, interface.RAY_ROWS_PER_LAYER, interface.RAY_CELLS_PER_LAYER = kept
+result["layered_same"] = bool(np.array_equal(layered, single))
+result["layered_alpha"] = float(layered[..., 3].max())
+
 # The volume's Method setting: default auto; Ray Casting used by F12; saved in the .blend.
 from common import render_exr  # noqa: E402
 from lox_scene import lox_scene  # noqa: E402

@@ -194,8 +194,16 @@ def redraw_progressive():
 
 
 np.save(os.path.join(out, "progressive_preview.npy"), redraw_progressive())
+# The preview stays small on the GPU, the composite shader draws each of its pixels factor x factor; then
+# each tile is a texture of its own over the preview's rows. `image` assembles the same on the CPU.
+result["progressive_preview_factor"] = progressive.pieces[0][1]
+np.save(os.path.join(out, "progressive_preview_upsampled.npy"), progressive.image)
+halfway = []   # (shown pixels, the image as assembled) while the tiles replace the preview
 while states[-1]["state"] != "complete" and len(states) < 50:
     final = redraw_progressive()
+    if states[-1]["state"] == "refining":
+        halfway.append(float(np.abs(final - progressive.image).max()))
+result["progressive_halfway_off"] = halfway
 np.save(os.path.join(out, "progressive_final.npy"), final)
 np.save(os.path.join(out, "progressive_image.npy"), progressive.image)
 np.save(os.path.join(out, "progressive_cached.npy"), redraw_progressive())
@@ -243,7 +251,7 @@ while not adaptive_states or adaptive_states[-1]["state"] != "complete" and len(
         fb.clear(color=(0.0, 0.0, 0.0, 0.0), depth=1.0)
         adaptive_states.append(adaptive.redraw(bpy.context.evaluated_depsgraph_get(), V, P, W, H, depth=True))
         adaptive_final = gpu_pass.read_pixels(fb, W, H)
-    if adaptive_states[-1]["state"] != "preview":
+    if adaptive_states[-1]["state"] not in ("preparing", "preview"):
         tile_rows.append(left - adaptive.rows_left)
 np.save(os.path.join(out, "progressive_adaptive.npy"), adaptive_final)
 preview_rows = adaptive._rows.copy()   # the preview's (visits + the rays' weight, segments) per full-size row

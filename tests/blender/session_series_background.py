@@ -84,14 +84,19 @@ series.wait()
 result["ahead_prepared"] = series.is_prepared(2)
 result["ahead_change_s"] = frame_set(3)
 result["ahead_shown"] = [settings.step, stored_step()]
+preparing = 0   # redraws that upload the new step's ray tables before it shows
 state, step2 = viewport_image(shown_view)
+while state == "preparing" and preparing < 5:
+    preparing += 1
+    state, step2 = viewport_image(shown_view)
 fresh = viewport.ProgressiveView(budget=10.0)
 fresh.PREVIEW_PIXELS, fresh.PREVIEW_MS = W * H, None
-result["viewport"] = {"state": state, "differs_from_step_1": float(np.abs(step2 - step1).max()),
+result["viewport"] = {"state": state, "preparing": preparing, "method": volumes.STATS.get(obj.name_full, {}).get("method"), "differs_from_step_1": float(np.abs(step2 - step1).max()),
                       "off_a_fresh_view": float(np.abs(step2 - viewport_image(fresh)[1]).max())}
 # Their GPU objects freed here, with the context current: Blender 4.5 aborts when the garbage collector frees
 # them during the animation render below ("Couldn't find current GLX or EGL context").
-shown_view.texture = fresh.texture = None
+shown_view.free_textures()
+fresh.free_textures()
 offscreen.free()
 del shown_view, fresh   # the offscreen is freed: its object may outlive the context
 gc.collect()

@@ -227,6 +227,12 @@ def test_overlapping_cells_are_refused_by_name(rendered):
     assert image_error(images["overlap-auto"], references["overlap-auto"])["max_abs"] <= TOL["analytic"]
 
 
+def test_tables_over_many_texture_layers_draw_the_same_image(rendered):
+    """The Blunt Fin case again with texture layers of 2,048 cells (110 of them): bit for bit the same."""
+    result = rendered[0]
+    assert result["layered_same"] and result["layered_alpha"] > 0.1
+
+
 def test_draw_composites_the_ray_image(rendered):
     """`GPUPass.draw` with method rays blends the walk's image over the bound framebuffer (cleared to 0 here:
     the image itself, to float32 rounding of the blend)."""

@@ -131,7 +131,13 @@ def test_progressive_viewport(rendered):
     assert exact[..., 3].max() > 0.3
     assert image_error(final, exact)["max_abs"] <= 1e-6                       # tiles: the exact image
     assert np.array_equal(np.load(out / "progressive_cached.npy"), final)     # nothing changed: the same pixels
-    assert image_error(np.load(out / "progressive_preview.npy"), exact)["max_abs"] > 1e-3   # a real preview
+    preview = np.load(out / "progressive_preview.npy")
+    assert image_error(preview, exact)["max_abs"] > 1e-3                       # a real preview
+    # Shown by the composite shader from the small image and the tiles' own textures: the pixels of the
+    # preview upsampled on the CPU with the tiles pasted over it, at every step.
+    assert first["progressive_preview_factor"] > 1
+    assert np.array_equal(preview, np.load(out / "progressive_preview_upsampled.npy"))
+    assert len(first["progressive_halfway_off"]) == 4 and max(first["progressive_halfway_off"]) == 0.0
     first_keyed, again, moved, bumped = first["progressive_keyed"]
     assert again["state"] == "cached" and again["split_ms"]["depth"] == 0.0   # no depth read, no pass
     assert np.array_equal(np.load(out / "progressive_keyed.npy"), final)
@@ -143,7 +149,10 @@ def test_progressive_viewport_sizes_tiles_from_the_ray_paths_times(rendered):
     drawn once, top first, into the exact image; a tile over rows the preview shows no volume at takes more."""
     out, first, _ = rendered
     adaptive = first["progressive_adaptive"]
-    assert adaptive["rays"] and adaptive["states"][0] == "preview" and adaptive["states"][-1] == "complete"
+    # Two "preparing" redraws (the geometry's upload, the fields') where this pass has not drawn rays yet.
+    states = adaptive["states"]
+    uploads = next(i for i, state in enumerate(states) if state != "preparing")
+    assert adaptive["rays"] and uploads in (0, 2) and states[uploads] == "preview" and states[-1] == "complete"
     # a budget of 0 s: one row per redraw (what nothing's share draws, at least a row), not TILE_PIXELS' 8
     assert adaptive["tile_rows"] == [1] * 40, adaptive
     exact = np.load(out / "progressive_exact.npy")

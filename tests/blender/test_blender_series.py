@@ -118,6 +118,9 @@ def test_steps_load_in_the_background_and_renders_wait_for_theirs(series_session
     # The viewport draws the new step anew (not its last image), as a fresh view draws it.
     viewport = bg["viewport"]
     assert viewport["state"] == "complete" and viewport["differs_from_step_1"] > 1e-3
+    # On the ray path one redraw uploads the new step's fields first: the pass, its programs and its
+    # geometry's textures stay (the same points and cells).
+    assert viewport["preparing"] == (1 if viewport["method"] == "rays" else 0), viewport
     assert viewport["off_a_fresh_view"] == 0.0
     assert bg["moved_on"] == [2, 2]           # a load that ended after the frame moved on shows nothing stale
     step, loading = bg["before_render"]

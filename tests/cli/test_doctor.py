@@ -83,7 +83,7 @@ def test_avx512_switch_turns_numpys_kernels_off():
 
 def test_auto_without_a_kept_cost_model_uses_the_rule_and_says_how_to_fit_one(tmp_path, monkeypatch, capsys):
     """On a machine where no cost model is kept, the doctor says so, and the API's auto (the CLI's
-    default) renders by the cells-per-pixel rule at once instead of timing ~10 s of calibration."""
+    default) renders by the cells-per-pixel rule at once instead of timing seconds of calibration."""
     import bivar
     from bivar.gl import calibrate
 

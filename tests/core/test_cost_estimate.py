@@ -25,6 +25,8 @@ from bivar.core.camera import Camera
 from bivar.core.render import RenderStats, render_cpu
 from support import T1D, WIDGETS, grid_mesh, make_tf
 
+pytestmark = pytest.mark.timing   # alone, never beside other tests (pyproject.toml markers)
+
 FLOOR = 0.5
 OUTSIDE = Camera([2.4, -1.6, 1.8], [0.5, 0.5, 0.5], [0, 0, 1], fov_y=40.0, width=48, height=36)
 INSIDE = Camera([0.45, 0.4, 0.42], [1.0, 0.9, 0.6], [0, 0, 1], fov_y=70.0, width=40, height=30)

@@ -19,7 +19,9 @@ import pytest
 
 from bivar.core.camera import orbit_camera
 from bivar.plan import FrameStats
-from support import T1D, WIDGETS, grid_mesh, make_tf
+from support import SAMPLES, T1D, WIDGETS, grid_mesh, make_tf
+
+pytestmark = pytest.mark.timing   # alone, never beside other tests (pyproject.toml markers)
 
 FLOOR_MS = 30.0
 MANY = [dict(WIDGETS["gaussian"], center=[0.1 * k, 0.3 * k]) for k in range(12)]
@@ -106,4 +108,27 @@ def test_a_frame_far_from_its_prediction_says_so(gl, model):
         assert noted == (not 1 / 3 <= ratio <= 3), (ratio, stats.method_reason)
         if stale:
             assert noted, (ratio, stats.method_reason)
+    renderer.release()
+
+
+def test_a_first_frame_of_a_real_mesh_is_predicted_within_3x(gl, model):
+    """Nothing to learn from: the first frame of the Blunt Fin sample (224,874 cells, anisotropic,
+    non-convex; the calibration's grids have at most 162k cells) at 256x256 with its own transfer
+    function, every mode on both paths, as auto's first choice sees it. Measured here: 0.79-1.42
+    (predicted / measured); the model fitted to Cauchy's visit estimates, before, 0.28 on rays 1d."""
+    from bivar.io.documents import load_camera, load_transfer_function
+    from bivar.io.readers import read_mesh
+
+    mesh = read_mesh(SAMPLES / "bluntfin" / "bluntfin_tets.vtu")
+    tf = load_transfer_function(SAMPLES / "bluntfin_tf.json")
+    camera = dataclasses.replace(load_camera(SAMPLES / "bluntfin_camera.json"), width=256, height=256)
+    renderer = gl.GLRenderer(mesh)
+    renderer.cost_model = model
+    renderer.learn_from_frames = False
+    for mode, options in (("analytic", {}), ("approx", {"approx_error": 0.05}), ("1d", {})):
+        for method in ("pt", "rays"):
+            renderer.render(tf, camera, method=method, mode=mode, **options)   # compilation
+            predicted = renderer.predict(tf, camera, method=method, mode=mode, **options)
+            measured = measured_ms(renderer, tf, camera, method=method, mode=mode, **options)
+            assert 1 / 3 <= predicted / max(measured, FLOOR_MS) <= 3, (mode, method, round(predicted), round(measured))
     renderer.release()

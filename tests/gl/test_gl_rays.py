@@ -20,6 +20,7 @@ import pytest
 from bivar.core.camera import Camera
 from bivar.core.mesh import build_mesh
 from bivar.core.render import image_error, render_cpu
+from bivar.plan import View
 from bivar.plan.cost import CostModel
 from support import SAMPLES, T1D, WIDGETS, beside, curved_field, grid_mesh, holes_mesh, make_tf as tf, ray_cameras, vertex_views
 
@@ -321,3 +322,26 @@ def test_bluntfin_approx_error_bound_at_128(bluntfin):
     camera = dataclasses.replace(camera, width=128, height=128)
     options = dict(mode="approx", approx_error=0.03)
     check(rays(renderer, t, camera, **options)[0], renderer.render(t, camera, method="pt", **options), TOL["approx"])
+
+
+def test_tables_over_many_texture_layers_draw_the_same_image(gl, monkeypatch):
+    """The per-cell textures hold a mesh past 16.7M cells in layers of RAY_CELLS_PER_LAYER cells (the walk
+    compiled with RAY_LAYERED). With layers from 3 rows on, of 2 rows each (2,048 cells), an 8^3 grid's
+    3,072 cells span 2 layers and a 12^3 grid's 10,368 span 6, the last one part full: the same image,
+    bit for bit, as one layer."""
+    from bivar.plan import interface
+
+    t = tf([WIDGETS["gaussian"], WIDGETS["triangle_bands"]], transfer1d=T1D)
+    for n in (8, 12):
+        mesh = grid_mesh(n)
+        one = rays(gl.GLRenderer(mesh), t, PERSP)[0]
+        with monkeypatch.context() as patch:
+            patch.setattr(interface, "RAY_ROWS_ONE_LAYER", 2)
+            patch.setattr(interface, "RAY_ROWS_PER_LAYER", 2)
+            patch.setattr(interface, "RAY_CELLS_PER_LAYER", 2 * interface.CELLS_PER_ROW)
+            renderer = gl.GLRenderer(mesh)
+            layered = rays(renderer, t, PERSP)[0]
+            assert renderer.rays._buffers["geo_tex"].layers == -(-mesh.n_tets // 2048) > 1
+            assert "RAY_LAYERED" in renderer.planner.plan_rays(t, View.from_camera(PERSP)).defines
+        assert one[..., 3].max() > 0.3
+        assert np.array_equal(layered, one)

@@ -65,6 +65,20 @@ def test_glsl_declarations_declare_every_varying_and_name_once():
 # ---------------------------------------------------------------------------
 # The cache policy
 
+def test_a_time_series_step_keeps_the_visibility_order():
+    view = View.from_camera(CAMERA)
+    planner = FramePlanner(grid_mesh())
+    assert planner.plan(tf([BOX]), view).stats.resorted
+    step_mesh = grid_mesh(field=lambda p: np.sin(3.0 * p[:, 0]) + p[:, 2])   # the same points and cells
+    step = planner.for_step(step_mesh, planner.cells.with_fields(step_mesh))
+    kept = step.plan(tf([BOX]), view)
+    assert not kept.stats.resorted and kept.cell_texture is not None           # the new fields go up, no sort
+    fresh = FramePlanner(step_mesh).plan(tf([BOX]), view)
+    assert fresh.stats.resorted and np.array_equal(kept.cell_texture, fresh.cell_texture)
+    # Another geometry (a table prepared afresh): sorted anew.
+    other = planner.for_step(step_mesh, FramePlanner(step_mesh).cells)
+    assert other.plan(tf([BOX]), view).stats.resorted
+
 def test_what_each_change_rebuilds(planner):
     view = View.from_camera(CAMERA)
     first = planner.plan(tf([BOX]), view)
@@ -198,3 +212,21 @@ def test_ray_plan_mask_only_when_the_culling_changes(planner):
     assert planner.plan_rays(tf([dict(BOX, s=[0.3, 0.9])]), view).mask is not None   # a new range
     inside = View.from_camera(Camera([0.45, 0.4, 0.42], [1.0, 0.9, 0.6], [0, 0, 1], fov_y=70.0, width=8, height=8))
     assert planner.plan_rays(tf([BOX]), inside).eye_cell >= 0
+
+
+def test_ray_tables_fill_one_layer_then_layers_and_are_refused_by_name_past_the_limits():
+    from bivar.core.errors import BivarError
+    from bivar.plan.rays import check_texture_size, texture_shape
+
+    row, one = interface.CELLS_PER_ROW, interface.RAY_ROWS_ONE_LAYER * interface.CELLS_PER_ROW
+    rows = interface.RAY_ROWS_PER_LAYER
+    assert [texture_shape(m) for m in (0, row, row + 1, one, one + 1)] == \
+        [(1, 1), (1, 1), (2, 1), (interface.RAY_ROWS_ONE_LAYER, 1), (rows, -(-(one // row + 1) // rows))]
+    wide = row * max(texels for _, _, texels, _, _ in interface.RAY_CELL_TEXTURES)
+    check_texture_size(one, size_limit=interface.RAY_ROWS_ONE_LAYER, layer_limit=1, where="here")
+    layers = texture_shape(one + 1)[1]
+    check_texture_size(one + 1, size_limit=wide, layer_limit=layers, where="here")
+    with pytest.raises(BivarError, match=f"mesh too large for the ray path here: {one + 1:,} cells need {layers} texture"):
+        check_texture_size(one + 1, size_limit=wide, layer_limit=layers - 1, where="here")
+    with pytest.raises(BivarError, match="max_texture_size"):
+        check_texture_size(10, size_limit=wide - 1, layer_limit=1, where="here")
