@@ -126,8 +126,11 @@ class ProgressiveView:
     with them the sizes stay `PREVIEW_PIXELS` and `TILE_PIXELS`, as they do
     with `PREVIEW_MS` or `TILE_SHARE` None.
 
-    ``state`` after a redraw is "cached", "preview", "refining" or "complete";
-    while it is "preview" or "refining" the handler asks for another redraw.
+    The first redraw of a volume on the ray path uploads its tables, in parts (the geometry, then the
+    fields), a redraw each, before its preview ("preparing"; the last image stays up meanwhile).
+
+    ``state`` after a redraw is "cached", "preparing", "preview", "refining" or "complete";
+    while it is "preparing", "preview" or "refining" the handler asks for another redraw.
     """
 
     PREVIEW_PIXELS = 96 * 54
@@ -150,8 +153,12 @@ class ProgressiveView:
         self._steps = None      # the last pass's (rows, 2) cell visits and segments (`_render`)
         self._rows = None       # per image row (top first): `_TileCosts` features from the preview
         self._costs = None      # `_TileCosts` of the view's preview and tiles
-        self.image = None       # numpy (h, w, 4), what is shown
-        self.texture = None     # the same on the GPU
+        # What is shown, bottom to top: [preview (numpy (h, w, 4), top row first), its factor (a preview pixel is
+        # factor x factor region pixels; 1: the region's size), its first row from the bottom], then the
+        # exact tiles (factor 1) over the rows the preview no longer shows; each uploaded once (`_textures`).
+        self.pieces = []
+        self._textures = []
+        self.size = None        # (width, height) of the region
         self._keep = None       # transfer functions in the key (ids stay unique while held)
         self._quick_key = None  # matrices, size and scene key of the last redraw
 
@@ -212,9 +219,9 @@ class ProgressiveView:
         quick = (np.asarray(view_matrix, float).tobytes(), np.asarray(window_matrix, float).tobytes(),
                  width, height, depth, scene_key)
         if scene_key is not None and quick == self._quick_key and self.state in ("complete", "cached"):
-            with target.bind():
-                self._show(False)
             self.state = "cached"
+            with target.bind():
+                self._show()
             return {"state": "cached", "ms": 1e3 * (time.perf_counter() - clock), "tiles_left": 0,
                     "split_ms": {"depth": 0.0, "scene": 0.0, "passes": 0.0,
                                  "show": 1e3 * (time.perf_counter() - clock)}}
@@ -232,7 +239,6 @@ class ProgressiveView:
         key = self._key(view, found, tfs)
         split["scene"] = time.perf_counter() - clock - split["depth"]
         passes = time.perf_counter()
-        changed = True
         if key != self.key:
             pixels = self.PREVIEW_PIXELS
             if self.PREVIEW_MS is not None and self._times.known:   # at most 1.5x the last: the fit extrapolates
@@ -240,10 +246,13 @@ class ProgressiveView:
                                                           1.5 * self._times.samples[-1][0]))
             factor = max(1, int(np.ceil(np.sqrt(width * height / pixels))))
             scaled = view.scaled(factor)
+        if key != self.key and self._uploading(scaled if factor > 1 else view, found, tfs):
+            self.state = "preparing"   # the last image stays; the preview comes with the next redraw
+        elif key != self.key:
             preview = self._render(scaled, found, tfs, preview=True)
             seconds = time.perf_counter() - passes
-            big = np.repeat(np.repeat(preview[::-1], factor, axis=0), factor, axis=1)[:height, :width]
-            self.image = np.ascontiguousarray(big[::-1])
+            # Shown as it is, each pixel factor x factor on the screen (`_show`), under the tiles that come.
+            self.pieces, self._textures, self.size = [(preview, factor, 0)], [], (width, height)
             if self._rays:
                 self._times.add(scaled.rect[2] * scaled.rect[3], 1e3 * seconds)
                 rows = _TileCosts.features(self._steps, scaled.rect[2])
@@ -257,14 +266,15 @@ class ProgressiveView:
             self._tile_rows = self._next_tile_rows(width, height)
             self.key, self._keep, self.state = key, tfs, "preview" if factor > 1 else "refining"
             if factor == 1:
-                self.image, self.rows_left, self.state = self._render(view, found, tfs), 0, "complete"
+                self.pieces, self._textures = [(self._render(view, found, tfs), 1, 0)], []
+                self.rows_left, self.state = 0, "complete"
         elif self.rows_left:
             start = time.perf_counter()
             while self.rows_left:   # at least one tile per redraw (top first), another only if one more fits
                 tile = time.perf_counter()
                 h = min(self._tile_rows, self.rows_left)
                 y0 = self.rows_left - h
-                self.image[height - y0 - h:height - y0] = self._render(view.tile(0, y0, width, h), found, tfs)
+                self.pieces.append((self._render(view.tile(0, y0, width, h), found, tfs), 1, y0))
                 now = time.perf_counter()
                 if self._rows is not None and self._rays:   # the tile's own counts (a PT tile has none)
                     self._costs.add(_TileCosts.features(self._steps, width).sum(axis=0), 1e3 * (now - tile))
@@ -274,16 +284,31 @@ class ProgressiveView:
                     break   # the next tile would likely end past the budget
             self.state = "refining" if self.rows_left else "complete"
         else:
-            self.state, changed = "cached", False
+            self.state = "cached"
         split["passes"] = time.perf_counter() - passes
         shown = time.perf_counter()
         with target.bind():
-            self._show(changed)
+            self._show()
         split["show"] = time.perf_counter() - shown
         for volume in found:
             volumes.update_record(volume.original, where="viewport", refining=self.tiles_left)
         return {"state": self.state, "ms": 1e3 * (time.perf_counter() - clock), "tiles_left": self.tiles_left,
                 "split_ms": {k: 1e3 * v for k, v in split.items()}}
+
+    def free_textures(self):
+        """Let the shown pieces' GPU textures go now, while a GPU context is current (the next redraw uploads
+        them again)."""
+        self._textures = []
+
+    def _uploading(self, view, found, tfs) -> bool:
+        """Whether this redraw uploaded part of a volume's ray tables (`GPUPass.upload_step`): then it draws no
+        pass, so that the uploads (110 MB for the 616k mesh) and a pass never block one redraw together."""
+        for volume, tf in zip(found, tfs):
+            settings = volume.original.bivar
+            if tf is not None and volume.drawer().upload_step(tf, view, method=settings.method, mode=settings.mode,
+                                                              model=volume.matrix):
+                return True
+        return False
 
     def _next_tile_seconds(self, height: int, last: float) -> float:
         """What the next tile should take: its rows' predicted time, else as long as the last one."""
@@ -302,7 +327,9 @@ class ProgressiveView:
             return fixed
         top = height - self.rows_left
         spent = self._costs.fixed + np.cumsum(self._costs.ms(self._rows[top:]))
-        rows = int(np.searchsorted(spent, self.TILE_SHARE * 1e3 * self.budget, side="right"))
+        # Rows that end before the share (a fit may price a visit at 0, so empty rows can cost 0 ms: with a
+        # budget of 0 that still gives one row, not every empty row above the volume).
+        rows = int(np.searchsorted(spent, self.TILE_SHARE * 1e3 * self.budget, side="left"))
         if len(self._costs.samples) < 2:   # the preview alone cannot tell a visit's cost from a segment's
             rows = min(rows, fixed)
         step = self.TILE_ROW_STEP
@@ -313,17 +340,56 @@ class ProgressiveView:
         """Tiles of the exact image still to draw, at the next tile's size."""
         return -(-self.rows_left // max(self._tile_rows, 1))
 
-    def _show(self, changed: bool):
+    def _show(self):
+        """Draw the pieces: the preview on the rows no tile covers yet, each tile on its own rows. A redraw
+        uploads only its new pieces (a tile of a few rows, not the region's 15 MB at 1280x720). The first
+        redraw of a complete image with nothing changed makes them one (llvmpipe took 25 ms to draw 62 tiles
+        of the 616k mesh at 1280x720, 10 ms to draw one image)."""
         import gpu
-        from .gpu_pass import _float_buffer, composite_texture
-        if self.image is None:
-            return
-        h, w = self.image.shape[:2]
-        gpu.state.viewport_set(0, 0, w, h)   # the offscreen passes of this redraw left theirs
-        if changed or self.texture is None:
-            # Rows from the bottom, as the framebuffer has them.
-            self.texture = gpu.types.GPUTexture((w, h), format="RGBA32F", data=_float_buffer(self.image[::-1]))
-        composite_texture(self.texture)
+        import numpy as np
+
+        from .gpu_pass import composite_texture
+        from .gpu_rays import float_buffer, non_power_of_two
+        if self.state == "cached" and len(self.pieces) > 1:
+            self.pieces, self._textures = [(self.image, 1, 0)], []
+        width, height = self.size or (0, 0)
+        for index, (image, factor, y0) in enumerate(self.pieces):
+            if index == len(self._textures):
+                # Rows from the bottom, as the framebuffer has them, in a texture never a power of two wide or
+                # high (a spare row or column, never read): llvmpipe compiles the composite program anew, 400 ms
+                # and more, for each texture size that is one, and tiles of 8, 16, 32 or 64 rows are common.
+                h, w = image.shape[:2]
+                size = (non_power_of_two(w), non_power_of_two(h))
+                data = float_buffer(np.empty(0, np.float32), size[0] * size[1] * 4)   # zeros, written in place
+                np.asarray(data).reshape(size[1], size[0], 4)[:h, :w] = image[::-1]
+                self._textures.append(gpu.types.GPUTexture(size, format="RGBA32F", data=data))
+            rows = (self.rows_left if index == 0 and len(self.pieces) > 1 else
+                    min(image.shape[0] * factor, height - y0))
+            if rows <= 0:
+                continue
+            gpu.state.viewport_set(0, y0, width, rows)   # also undoes the offscreen passes' viewport
+            composite_texture(self._textures[index], factor, y0)
+
+    @property
+    def image(self):
+        """(height, width, 4) numpy, top row first: what `_show` draws (the preview enlarged, the tiles over it)."""
+        if not self.pieces:
+            return None
+        width, height = self.size
+        preview, factor, _ = self.pieces[0]
+        out = upsampled(preview, factor, width, height)
+        for tile, _, y0 in self.pieces[1:]:
+            out[height - y0 - tile.shape[0]:height - y0] = tile
+        return out
+
+
+def upsampled(image, factor: int, width: int, height: int):
+    """The (height, width) image (top row first) that shows `image`, a preview `factor` times smaller, as
+    `_show` draws it: each pixel factor x factor, the preview's rows aligned at the bottom (the region's)."""
+    import numpy as np
+
+    big = np.repeat(np.repeat(image[::-1], factor, axis=0), factor, axis=1)[:height, :width]
+    return np.ascontiguousarray(big[::-1])
 
 
 class _TileCosts:
@@ -440,7 +506,7 @@ def _draw_callback():
     try:
         result = drawer.redraw(context.evaluated_depsgraph_get(), rv3d.view_matrix, rv3d.window_matrix,
                                region.width, region.height, depth=True, scene_key=scene_key)
-        if result["state"] in ("preview", "refining"):
+        if result["state"] in ("preparing", "preview", "refining"):
             bpy.app.timers.register(_redraw_views, first_interval=0.0)
     except Exception as error:
         key = ("view", str(error))
