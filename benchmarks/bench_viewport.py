@@ -15,9 +15,10 @@ each redraw (scene depth read, preview or tiles, blit):
 
 Prints, per phase, the longest and median redraw (the time Blender is
 blocked), the first preview's time (the redraws that upload the ray tables
-and the one that draws it) and the longest block of all phases, the
-path that drew the last frame, the load average before and after, and the
-time from the last change to the complete exact image.
+and compile the frame's programs, and the one that draws it) and the
+longest block of all phases, the path that drew the last frame, the load
+average before and after, and the time from the last change to the
+complete exact image.
 """
 from __future__ import annotations
 
@@ -82,7 +83,7 @@ def main(argv=None) -> int:
     phases = {}
     V = V0
     first = [redraw(V)]
-    while first[-1]["state"] == "preparing":   # the ray tables' uploads, a redraw each
+    while first[-1]["state"] == "preparing":   # the ray tables' uploads and the programs, a redraw each
         first.append(redraw(V))
     phases["first draw"] = first
     orbit = []

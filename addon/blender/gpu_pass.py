@@ -94,6 +94,7 @@ class GPUPass:
         self._cell_tex = None
         self._batch = None
         self.rays = GPURayCaster(self.planner)
+        self._compiled = None   # the ray tables whose first frame's programs `upload_step` compiled
 
     def use_step(self, mesh, cells=None):
         """Draw `mesh` from now on: a time series' next step, with this pass's points and cells
@@ -132,17 +133,29 @@ class GPUPass:
             stats.method, stats.method_reason = "pt", f"{stats.method_reason}; the Depth pass is drawn by PT"
         return stats.method
 
-    def upload_step(self, tf, view: View, *, method: str, mode: str, model) -> bool:
-        """Upload the next part of the ray path's tables where it would draw this view (`GPURayCaster.upload_step`);
-        False when there is nothing more to upload (or the frame will tell why it cannot draw)."""
-        if self.rays.uploaded():   # every redraw after the first: no second choice beside the frame's own
-            return False
+    def upload_step(self, tf, view: View, *, method: str, mode: str, model, n_parts: int = 10,
+                    row_report: bool = False) -> bool:
+        """Do the next part of what the ray path's first frame of this view needs before it draws: upload the
+        tables (`GPURayCaster.upload_step`), then compile the frame's programs and upload its culling mask
+        (`GPURayCaster.compile_step`). False when nothing is left (or the frame will tell why it cannot draw)."""
+        if self.rays.uploaded() and self._compiled is self.planner._rays:
+            return False   # every redraw after the first: no second choice beside the frame's own
         try:
             if self.choose(tf, view, method=method, mode=mode, model=model, stats=FrameStats()) != "rays":
                 return False
-            return self.rays.upload_step(self.planner.rays)
+            if self.rays.upload_step(self.planner.rays):
+                return True
+            self._compiled = self.planner._rays
+            plan = self._ray_plan(tf, view, mode, n_parts, model, FrameStats(), row_report)
+            return not plan.empty and self.rays.compile_step(plan)
         except (BivarError, MemoryError, ValueError):
             return False   # the frame itself fails and reports it by name
+
+    def _ray_plan(self, tf, view, mode, n_parts, model, stats, row_report):
+        plan = self.planner.plan_rays(tf, view, mode=mode, n_parts=n_parts, model=model, stats=stats)
+        if row_report:
+            plan.defines = dict(plan.defines, ROW_REPORT=True)
+        return plan
 
     def _ray_frame(self, tf, view, mode, n_parts, model, stats, method, row_report=False):
         """The ray path's frame: (image texture, its framebuffer), None when nothing is drawn, or False
@@ -153,11 +166,9 @@ class GPUPass:
         compiles one).
         """
         self.rays.prepare(self.planner.rays)
-        plan = self.planner.plan_rays(tf, view, mode=mode, n_parts=n_parts, model=model, stats=stats)
+        plan = self._ray_plan(tf, view, mode, n_parts, model, stats, row_report)
         if plan.empty:
             return None
-        if row_report:
-            plan.defines = dict(plan.defines, ROW_REPORT=True)
         depth_texture = self._depth_texture(view.scene_depth) if "SCENE_DEPTH_CLIP" in plan.defines else None
         try:
             return self.rays.render(plan, fb_table=fb_texture() if plan.needs_fb_table else None,

@@ -207,8 +207,12 @@ class GPURayCaster:
     def available(self) -> bool:
         return compute_available()
 
+    @staticmethod
+    def _program_key(defines):
+        return tuple(sorted((k, str(v)) for k, v in defines.items()))
+
     def _program(self, defines):
-        key = tuple(sorted((k, str(v)) for k, v in defines.items()))
+        key = self._program_key(defines)
         if key not in self._programs:
             self._programs[key] = (create_entry_shader(defines), create_walk_shader(defines))
         if self._copy is None:
@@ -352,6 +356,22 @@ class GPURayCaster:
         gpu.compute.dispatch(copy, gx, gy, 1)
         gpu.shader.unbind()
 
+    def _take_mask(self, plan):
+        """Upload the culling mask that `plan` sends (the planner sends it once per change)."""
+        if plan.mask is not None:
+            self._tables["mask"] = self._cell_texture(np.ascontiguousarray(plan.mask, np.int32).view(np.float32),
+                                                      1, "R32F")
+            plan.mask = None
+
+    def compile_step(self, plan) -> bool:
+        """Compile `plan`'s programs and upload its culling mask ahead of its frame; whether it compiled (then
+        the viewport gives it a redraw of its own: 28 ms and more of the Blunt Fin's first preview)."""
+        compiled = self._program_key(plan.defines) not in self._programs
+        self._program(plan.defines)
+        self.prepare(plan.tables)
+        self._take_mask(plan)
+        return compiled
+
     def render(self, plan, *, fb_table=None, scene_depth=None):
         """Draw a `RayPlan`; returns its RGBA32F image texture and the frame buffer reading it
         (the caller reads it back or composites it). ``plan.stats`` gets the layers and cell visits, and
@@ -361,9 +381,7 @@ class GPURayCaster:
         entry, walk = self._program(plan.defines)
         clock = time.perf_counter()
         self.prepare(plan.tables)
-        if plan.mask is not None:
-            self._tables["mask"] = self._cell_texture(np.ascontiguousarray(plan.mask, np.int32).view(np.float32),
-                                                      1, "R32F")
+        self._take_mask(plan)
         if self._tables["mask"] is None:
             raise BivarError("the ray path has no culling mask for this mesh (prepare() before planning)")
         ubo = gpu.types.GPUUniformBuf(float_buffer(plan.uniforms))

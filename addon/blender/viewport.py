@@ -127,7 +127,8 @@ class ProgressiveView:
     with `PREVIEW_MS` or `TILE_SHARE` None.
 
     The first redraw of a volume on the ray path uploads its tables, in parts (the geometry, then the
-    fields), a redraw each, before its preview ("preparing"; the last image stays up meanwhile).
+    fields), then compiles the frame's programs and uploads its culling mask, a redraw each, before its
+    preview ("preparing"; the last image stays up meanwhile).
 
     ``state`` after a redraw is "cached", "preparing", "preview", "refining" or "complete";
     while it is "preparing", "preview" or "refining" the handler asks for another redraw.
@@ -306,7 +307,8 @@ class ProgressiveView:
         for volume, tf in zip(found, tfs):
             settings = volume.original.bivar
             if tf is not None and volume.drawer().upload_step(tf, view, method=settings.method, mode=settings.mode,
-                                                              model=volume.matrix):
+                                                              model=volume.matrix, n_parts=settings.segments,
+                                                              row_report=True):
                 return True
         return False
 

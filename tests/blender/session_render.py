@@ -193,7 +193,14 @@ def redraw_progressive():
         return gpu_pass.read_pixels(fb, W, H)
 
 
-np.save(os.path.join(out, "progressive_preview.npy"), redraw_progressive())
+preview = redraw_progressive()
+preparing = 0   # the tables are up (drawn above): on the ray path, one redraw compiles the frame's programs
+while states[-1]["state"] == "preparing" and preparing < 5:
+    states.pop()
+    preparing += 1
+    preview = redraw_progressive()
+result["progressive_preparing"] = preparing
+np.save(os.path.join(out, "progressive_preview.npy"), preview)
 # The preview stays small on the GPU, the composite shader draws each of its pixels factor x factor; then
 # each tile is a texture of its own over the preview's rows. `image` assembles the same on the CPU.
 result["progressive_preview_factor"] = progressive.pieces[0][1]

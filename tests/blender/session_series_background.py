@@ -78,7 +78,12 @@ def viewport_image(view):
 
 shown_view = viewport.ProgressiveView(budget=10.0)
 shown_view.PREVIEW_PIXELS, shown_view.PREVIEW_MS = W * H, None   # no preview: the full image at once
-step1 = viewport_image(shown_view)[1]
+state, step1 = viewport_image(shown_view)
+for _ in range(5):   # the first step's uploads and programs, a redraw each on the ray path
+    if state != "preparing":
+        break
+    state, step1 = viewport_image(shown_view)
+result["step_1_state"] = state
 # Step 2 was loaded ahead after step 1 was shown: frame 3 shows it at once.
 series.wait()
 result["ahead_prepared"] = series.is_prepared(2)

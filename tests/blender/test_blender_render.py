@@ -123,6 +123,7 @@ def test_engine_tiles_progress_and_esc(rendered):
 def test_progressive_viewport(rendered):
     """The draw handler's ProgressiveView: a preview at once, exact tiles until complete, then the cached image."""
     out, first, _ = rendered
+    assert first["progressive_preparing"] <= 1, first["progressive_preparing"]   # the programs' compile at most
     states = [s["state"] for s in first["progressive"]]
     assert states[0] == "preview" and states[-3] == "complete" and states[-2] == "cached" and states[-1] == "preview"
     assert set(states[1:-3]) == {"refining"} and len(states) - 3 == 40 // 8   # one 48x8 tile per redraw
@@ -149,10 +150,11 @@ def test_progressive_viewport_sizes_tiles_from_the_ray_paths_times(rendered):
     drawn once, top first, into the exact image; a tile over rows the preview shows no volume at takes more."""
     out, first, _ = rendered
     adaptive = first["progressive_adaptive"]
-    # Two "preparing" redraws (the geometry's upload, the fields') where this pass has not drawn rays yet.
+    # Three "preparing" redraws (the geometry's upload, the fields', the frame's programs and culling mask)
+    # where this pass has not drawn rays yet.
     states = adaptive["states"]
     uploads = next(i for i, state in enumerate(states) if state != "preparing")
-    assert adaptive["rays"] and uploads in (0, 2) and states[uploads] == "preview" and states[-1] == "complete"
+    assert adaptive["rays"] and uploads in (0, 3) and states[uploads] == "preview" and states[-1] == "complete"
     # a budget of 0 s: one row per redraw (what nothing's share draws, at least a row), not TILE_PIXELS' 8
     assert adaptive["tile_rows"] == [1] * 40, adaptive
     exact = np.load(out / "progressive_exact.npy")

@@ -117,6 +117,7 @@ def test_steps_load_in_the_background_and_renders_wait_for_theirs(series_session
     assert bg["ahead_prepared"] and bg["ahead_shown"] == [2, 2]
     # The viewport draws the new step anew (not its last image), as a fresh view draws it.
     viewport = bg["viewport"]
+    assert bg["step_1_state"] == "complete"
     assert viewport["state"] == "complete" and viewport["differs_from_step_1"] > 1e-3
     # On the ray path one redraw uploads the new step's fields first: the pass, its programs and its
     # geometry's textures stay (the same points and cells).
