@@ -150,11 +150,11 @@ def test_progressive_viewport_sizes_tiles_from_the_ray_paths_times(rendered):
     drawn once, top first, into the exact image; a tile over rows the preview shows no volume at takes more."""
     out, first, _ = rendered
     adaptive = first["progressive_adaptive"]
-    # Three "preparing" redraws (the geometry's upload, the fields', the frame's programs and culling mask)
-    # where this pass has not drawn rays yet.
+    # At most three "preparing" redraws (the geometry's upload, the fields', the frame's programs and culling
+    # mask), fewer where the passes above (auto: either path, by this machine's cost model) did some of it.
     states = adaptive["states"]
     uploads = next(i for i, state in enumerate(states) if state != "preparing")
-    assert adaptive["rays"] and uploads in (0, 3) and states[uploads] == "preview" and states[-1] == "complete"
+    assert adaptive["rays"] and uploads <= 3 and states[uploads] == "preview" and states[-1] == "complete"
     # a budget of 0 s: one row per redraw (what nothing's share draws, at least a row), not TILE_PIXELS' 8
     assert adaptive["tile_rows"] == [1] * 40, adaptive
     exact = np.load(out / "progressive_exact.npy")
