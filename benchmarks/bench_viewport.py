@@ -1,10 +1,13 @@
 """How long the viewport blocks Blender: the draw handler's code (ProgressiveView) headless.
 
     .venv/bin/python benchmarks/bench_viewport.py [--sample bluntfin] [--size 1280x720] [--budget 0.1]
-        [--method auto|pt|rays]
+        [--method auto|pt|rays] [--reopened]
 
-Runs bpy in module mode with the repository's add-on, imports the sample and
-its transfer function, and drives `bivar.blender.viewport.ProgressiveView` on
+Runs bpy in module mode with the repository's add-on, makes Blender's GPU
+context (as the interface has it: the import uploads the ray path's tables;
+``--reopened`` makes it after the import, as a reopened .blend's first draw
+finds nothing uploaded), imports the sample and its transfer function, and
+drives `bivar.blender.viewport.ProgressiveView` on
 an offscreen of the region's size exactly as the POST_VIEW handler does on
 each redraw (scene depth read, preview or tiles, blit):
 
@@ -40,10 +43,13 @@ def main(argv=None) -> int:
     parser.add_argument("--tile-pixels", type=int, help="pixels per refinement tile (default: the add-on's)")
     parser.add_argument("--method", choices=("auto", "pt", "rays"), default="auto",
                         help="the volume's drawing method (its Method setting)")
+    parser.add_argument("--reopened", action="store_true",
+                        help="the first draw as in a reopened .blend or a background import: the GPU context made "
+                             "after the import, so that the first redraws upload the ray tables")
     args = parser.parse_args(argv)
     width, height = map(int, args.size.lower().split("x"))
     load_before = os.getloadavg()
-    obj, cam, target = sample_scene(args.sample)
+    obj, cam, target = sample_scene(args.sample, gpu_first=not args.reopened)
     obj.bivar.method = args.method
     import bpy
     import gpu
@@ -52,12 +58,11 @@ def main(argv=None) -> int:
     from bivar.blender import handlers, viewport
 
     scene = bpy.context.scene
-    # A 4x4 render makes the GPU context; without the volume, so that the first redraw uploads its tables
-    # as the first viewport draw after an import does.
-    scene.render.resolution_x = scene.render.resolution_y = 4
-    obj.hide_render = True
-    bpy.ops.render.render()
-    obj.hide_render = False
+    if args.reopened:   # a 4x4 render makes the GPU context; without the volume, which uploads nothing
+        scene.render.resolution_x = scene.render.resolution_y = 4
+        obj.hide_render = True
+        bpy.ops.render.render()
+        obj.hide_render = False
     gauss = next(n for n in obj.bivar.tree.nodes if n.bl_idname == "BivarGaussianNode")
 
     dg = bpy.context.evaluated_depsgraph_get()

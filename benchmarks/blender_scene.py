@@ -3,7 +3,9 @@
 ``sample_scene(name)`` registers the add-on (``BLENDER_USER_RESOURCES`` in a
 temporary folder), imports the sample through the importer with its transfer
 function, and points a new scene camera like the sample's ``bivar-camera/1``
-with the bivar render engine selected. Returns ``(obj, cam, target)``.
+with the bivar render engine selected. Returns ``(obj, cam, target)``. With
+``gpu_first`` it makes Blender's GPU context before the import, as the
+interface has it (the import then uploads the ray path's tables).
 """
 from __future__ import annotations
 
@@ -21,7 +23,7 @@ SAMPLES = {"bluntfin": ("samples/bluntfin/bluntfin_tets.vtu", "samples/bluntfin_
            "lox616": ("out/lox_full/lox616_tets.vtu", "out/lox_full/lox616_tf.json", "out/lox_full/lox616_camera.json")}
 
 
-def sample_scene(name: str):
+def sample_scene(name: str, gpu_first: bool = False):
     os.environ.setdefault("BLENDER_USER_RESOURCES", tempfile.mkdtemp(prefix="bivar_bench_"))
     sys.path.insert(0, str(ROOT))
     import bpy
@@ -40,9 +42,6 @@ def sample_scene(name: str):
     for obj in list(bpy.data.objects):
         bpy.data.objects.remove(obj)
     scene = bpy.context.scene
-    assert bpy.ops.import_mesh.bivar_tets(filepath=str(mesh_path)) == {"FINISHED"}
-    obj = bpy.context.active_object
-    assert bpy.ops.bivar.tf_import(filepath=str(tf_path), new_tree=True) == {"FINISHED"}
     spec = json.loads(cam_path.read_text())
     cam = bpy.data.objects.new("cam", bpy.data.cameras.new("cam"))
     scene.collection.objects.link(cam)
@@ -53,4 +52,10 @@ def sample_scene(name: str):
     cam.data.sensor_fit = "VERTICAL"
     cam.data.angle_y = math.radians(spec["fov_y"])
     scene.render.engine = engine.ENGINE_ID
+    if gpu_first:   # a 4x4 render of the empty scene makes the GPU context, which the interface has at an import
+        scene.render.resolution_x = scene.render.resolution_y = 4
+        bpy.ops.render.render()
+    assert bpy.ops.import_mesh.bivar_tets(filepath=str(mesh_path)) == {"FINISHED"}
+    obj = bpy.context.active_object
+    assert bpy.ops.bivar.tf_import(filepath=str(tf_path), new_tree=True) == {"FINISHED"}
     return obj, cam, target

@@ -135,9 +135,11 @@ def offer_cells(obj, mesh, cells) -> None:
 
 
 def prepare_now(obj) -> None:
-    """Prepare a new volume's cell table and the ray path's geometry now (during its import, which the user
-    waits for anyway) and offer them to its passes: the first viewport draw then only uploads and draws
-    (on the Blunt Fin this moves 260 ms out of the first preview)."""
+    """Prepare a new volume's cell table and the ray path's tables now (during its import, which the user
+    waits for anyway): the first viewport draw then only compiles and draws. The cells and the ray geometry
+    are built anywhere (on the Blunt Fin this moves 260 ms out of the first preview); the tables go up to
+    the GPU where this process can draw (Blender's interface, or a background process that has rendered),
+    unless the volume's method is PT."""
     from . import storage
     from ..plan.cells import prepare_cells
     from ..plan.rays import build_ray_tables
@@ -148,6 +150,23 @@ def prepare_now(obj) -> None:
     except (MemoryError, ValueError, BivarError):
         return   # the first draw prepares them again, and reports what fails by name
     offer_cells(obj, mesh, cells)
+    if obj.bivar.method != "pt" and _can_draw():
+        drawer = get_pass(obj, mesh)
+        try:
+            drawer.rays.prepare(drawer.planner.rays)
+        except (MemoryError, RuntimeError, ValueError, BivarError):
+            pass   # the first draw tries again and says why it cannot draw
+
+
+def _can_draw() -> bool:
+    """Whether `gpu` can make GPU objects in this process (background mode has no context until a render)."""
+    import gpu
+    from .gpu_rays import compute_available
+    try:
+        gpu.types.Buffer("FLOAT", 1)
+        return compute_available()
+    except SystemError:
+        return False
 
 
 def clear_passes():

@@ -58,13 +58,15 @@ for key, (rel, options) in files.items():
     offered = volumes._OFFERED.get(obj.name_full)
     prepared = (offered is not None and offered[0] is storage.load_object(obj)
                 and offered[1].ray_geometry is not None and offered[1].n_cells == offered[0].n_tets)
+    # No GPU context yet (background mode, nothing rendered): no pass, nothing uploaded, no error.
+    passes_at_import = [key for key in volumes._PASSES if key[0] == obj.name_full]
     obj.name = key
     mesh = native.read_native(path, **options)
     stored = storage.load_object(obj)
     same = {k: bool(np.array_equal(getattr(mesh, k), getattr(stored, k)))
             for k in ("points", "tets", "scalar", "gmag", "gradient", "degenerate")}
     faces = storage.boundary_triangles(mesh.tets)
-    objects[key] = {"seconds": seconds, "same": same, "prepared": prepared, "n_tets": stored.n_tets,
+    objects[key] = {"seconds": seconds, "same": same, "prepared": prepared, "passes_at_import": passes_at_import, "n_tets": stored.n_tets,
                     "n_points": stored.n_points, "n_degenerate": stored.n_degenerate,
                     "proxy_faces": len(obj.data.polygons), "boundary_faces": len(faces),
                     "proxy_vertices": len(obj.data.vertices), "tree": obj.bivar.tree.name,

@@ -108,6 +108,8 @@ engine, volumes, storage = sub("blender.engine"), sub("blender.volumes"), sub("b
 convert = sub("blender.nodes.convert")
 W, H = 48, 40
 scene, obj, cam = lox_scene(samples, W, H)
+# With a GPU context (the interface has one) the import uploaded the ray path's tables; F12 below draws with them.
+result["uploaded_at_import"] = volumes.get_pass(obj, storage.load_object(obj)).rays.uploaded()
 result["method_default"] = obj.bivar.method
 obj.bivar.method = "rays"
 images["lox_rays"] = render_exr(scene, os.path.join(out, "lox_rays.exr"))

@@ -75,6 +75,7 @@ def test_import_every_sample(sessions):
     for name, info in objects.items():
         assert all(info["same"].values()), (name, info["same"])
         assert info["prepared"], name   # the first viewport draw only uploads
+        assert info["passes_at_import"] == [], name   # no GPU context to upload to
         assert info["proxy_faces"] == info["boundary_faces"] > 0
         assert info["tree"] and info["histogram"]
         assert info["custom_props_panel_keys"] == []  # the arrays stay out of that panel

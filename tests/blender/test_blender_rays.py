@@ -246,11 +246,12 @@ def test_draw_composites_the_ray_image(rendered):
 def test_method_setting_renders_and_is_saved(rendered):
     """The volume's Method (default Auto): Ray Casting draws F12's image (the LOX sample moved and turned,
     the engine's camera), exact against the CPU reference; the Statistics record says which path ran
-    and why; the setting survives a save and reopen."""
+    and why; the setting survives a save and reopen. The import, with a GPU context, uploaded the ray
+    tables that F12 draws with."""
     from bivar.core.camera import camera_from_dict
 
     info, images, _ = rendered
-    assert info["method_default"] == "auto"
+    assert info["uploaded_at_import"] and info["method_default"] == "auto"
     assert info["lox_record"]["method"] == "rays" and info["lox_record"]["method_reason"] == "asked for"
     assert info["method_reloaded"] == "rays"
     out = _session_out(rendered)
