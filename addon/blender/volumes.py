@@ -154,8 +154,8 @@ def prepare_now(obj) -> None:
         drawer = get_pass(obj, mesh)
         try:
             drawer.rays.prepare(drawer.planner.rays)
-        except (MemoryError, RuntimeError, ValueError, BivarError):
-            pass   # the first draw tries again and says why it cannot draw
+        except Exception:   # an early start only: the first draw uploads again and says by name what fails
+            pass
 
 
 def _can_draw() -> bool:
