@@ -24,13 +24,24 @@ from ..core import tables
 from ..core.errors import BivarError
 from ..plan import FramePlanner, FrameStats, View, interface
 from ..shaderlib import ShaderError, assemble
-from .gpu_rays import GPURayCaster, RayPathRefused, compute_available, float_buffer, non_power_of_two
+from .gpu_rays import (GPURayCaster, RayPathRefused, compute_available, float_buffer, non_power_of_two,
+                       program_key)
 
 _GPU_TYPES = {"vec4": "VEC4", "vec3": "VEC3", "int": "INT"}
 
 
 class GPUUnavailableError(BivarError):
     """Blender's gpu module cannot draw here (no GPU context)."""
+
+
+def can_draw() -> bool:
+    """Whether the gpu module can make GPU objects in this process and run the ray path's compute programs
+    (background mode has no GPU context until a render: `gpu_unavailable_message`)."""
+    try:
+        gpu.types.Buffer("FLOAT", 1)
+    except SystemError:
+        return False
+    return compute_available()
 
 
 def gpu_unavailable_message(error) -> str:
@@ -107,7 +118,7 @@ class GPUPass:
         self.rays.planner = self.planner
 
     def shader(self, defines):
-        key = tuple(sorted((k, str(v)) for k, v in defines.items()))
+        key = program_key(defines)
         if key not in self._shaders:
             self._shaders[key] = create_shader(defines)
         return self._shaders[key]

@@ -169,6 +169,11 @@ def float_buffer(array: np.ndarray, size: int = 0):
     return buf
 
 
+def program_key(defines: dict) -> tuple:
+    """The key of a program variant in a pass's cache: its defines, in order."""
+    return tuple(sorted((k, str(v)) for k, v in defines.items()))
+
+
 def non_power_of_two(n: int) -> int:
     """The least size >= n that is not a power of two (see `GPURayCaster._size_targets`)."""
     while n & (n - 1) == 0:
@@ -207,12 +212,8 @@ class GPURayCaster:
     def available(self) -> bool:
         return compute_available()
 
-    @staticmethod
-    def _program_key(defines):
-        return tuple(sorted((k, str(v)) for k, v in defines.items()))
-
     def _program(self, defines):
-        key = self._program_key(defines)
+        key = program_key(defines)
         if key not in self._programs:
             self._programs[key] = (create_entry_shader(defines), create_walk_shader(defines))
         if self._copy is None:
@@ -356,8 +357,9 @@ class GPURayCaster:
         gpu.compute.dispatch(copy, gx, gy, 1)
         gpu.shader.unbind()
 
-    def _take_mask(self, plan):
-        """Upload the culling mask that `plan` sends (the planner sends it once per change)."""
+    def _take_tables(self, plan):
+        """The plan's mesh tables up (`prepare`) and the culling mask it sends (once per change)."""
+        self.prepare(plan.tables)
         if plan.mask is not None:
             self._tables["mask"] = self._cell_texture(np.ascontiguousarray(plan.mask, np.int32).view(np.float32),
                                                       1, "R32F")
@@ -366,10 +368,9 @@ class GPURayCaster:
     def compile_step(self, plan) -> bool:
         """Compile `plan`'s programs and upload its culling mask ahead of its frame; whether it compiled (then
         the viewport gives it a redraw of its own: 28 ms and more of the Blunt Fin's first preview)."""
-        compiled = self._program_key(plan.defines) not in self._programs
+        compiled = program_key(plan.defines) not in self._programs
         self._program(plan.defines)
-        self.prepare(plan.tables)
-        self._take_mask(plan)
+        self._take_tables(plan)
         return compiled
 
     def render(self, plan, *, fb_table=None, scene_depth=None):
@@ -380,8 +381,7 @@ class GPURayCaster:
         _, _, width, height = plan.rect
         entry, walk = self._program(plan.defines)
         clock = time.perf_counter()
-        self.prepare(plan.tables)
-        self._take_mask(plan)
+        self._take_tables(plan)
         if self._tables["mask"] is None:
             raise BivarError("the ray path has no culling mask for this mesh (prepare() before planning)")
         ubo = gpu.types.GPUUniformBuf(float_buffer(plan.uniforms))

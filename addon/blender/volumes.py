@@ -143,6 +143,7 @@ def prepare_now(obj) -> None:
     from . import storage
     from ..plan.cells import prepare_cells
     from ..plan.rays import build_ray_tables
+    from .gpu_pass import can_draw
     mesh = storage.load_object(obj)
     try:
         cells = prepare_cells(mesh)
@@ -150,23 +151,13 @@ def prepare_now(obj) -> None:
     except (MemoryError, ValueError, BivarError):
         return   # the first draw prepares them again, and reports what fails by name
     offer_cells(obj, mesh, cells)
-    if obj.bivar.method != "pt" and _can_draw():
+    if obj.bivar.method != "pt" and can_draw():
         drawer = get_pass(obj, mesh)
         try:
             drawer.rays.prepare(drawer.planner.rays)
         except Exception:   # an early start only: the first draw uploads again and says by name what fails
             pass
 
-
-def _can_draw() -> bool:
-    """Whether `gpu` can make GPU objects in this process (background mode has no context until a render)."""
-    import gpu
-    from .gpu_rays import compute_available
-    try:
-        gpu.types.Buffer("FLOAT", 1)
-        return compute_available()
-    except SystemError:
-        return False
 
 
 def clear_passes():
