@@ -311,8 +311,8 @@ def _block_fields(fields_t, st, first, basis, ok, placed, records, drawable, box
     (f_k - f_0) n_k / d_k`` over the sorted vertices `st` (4, c), the five fields at once, with `basis` the
     planes' normals over the heights."""
     c = len(ok)
-    v = fields_t[:, st]                                                     # (5, 4, c)
-    v0 = fields_t[:, first]                                                 # (5, c)
+    v = np.take(fields_t, st, axis=1)                                       # (5, 4, c) (take: 2x a fancy index)
+    v0 = np.take(fields_t, first, axis=1)                                   # (5, c)
     d = v - v0[:, None]
     # The sum over k from zero, k = 0..3 in turn (einsum's order, which this replaces: the same bits, 2x faster).
     grad, term = np.zeros((5, 3, c)), np.empty((5, 3, c))
@@ -340,7 +340,7 @@ def _cell_block(points_t, fields_t, t, degenerate, origin, records, drawable, bo
     gradient basis, its cells with a basis and those of them with finite positions and planes (what `_field_pass`
     reuses)."""
     c = t.shape[1]
-    q = points_t[:, t]                                                      # (3, 4, c)
+    q = np.take(points_t, t, axis=1)                                        # (3, 4, c)
     e1, e2, e3 = q[:, 1] - q[:, 0], q[:, 2] - q[:, 0], q[:, 3] - q[:, 0]
     det = (e1[0] * (e2[1] * e3[2] - e2[2] * e3[1]) + e1[1] * (e2[2] * e3[0] - e2[0] * e3[2])
            + e1[2] * (e2[0] * e3[1] - e2[1] * e3[0]))
@@ -350,7 +350,7 @@ def _cell_block(points_t, fields_t, t, degenerate, origin, records, drawable, bo
         t[2], t[3] = np.where(flip, t[3], t[2]), np.where(flip, t[2], t[3])
         q[:, 2], q[:, 3] = np.where(flip, q[:, 3], q[:, 2]), np.where(flip, q[:, 2], q[:, 3])
     st, order = _sort4(t)                                                   # (4, c) local vertex per sorted k
-    sq = points_t[:, st]                                                    # (3, 4, c) in sorted order
+    sq = np.take(points_t, st, axis=1)                                      # (3, 4, c) in sorted order
     planes = np.empty((4, 4, c))                                            # (sorted k, n + w, cell)
     height = np.empty((4, c))
     ok = ~degenerate & (det != 0)
@@ -358,13 +358,16 @@ def _cell_block(points_t, fields_t, t, degenerate, origin, records, drawable, bo
         _, planes[k, 3], height[k], face_ok = _plane(sq[:, i], sq[:, j], sq[:, l], sq[:, k], n=planes[k, :3])
         ok &= face_ok
     basis = planes[:, :3] / np.where(ok, height, 1.0)[:, None]              # (4, 3, c)
-    rec = records.reshape(c, 12, 4)
     # Cast, then one column at a time: numpy's transposing copies are several times slower.
-    q32, planes32, cell = q.astype(np.float32), planes.astype(np.float32), np.arange(c)
+    q32, planes32 = q.astype(np.float32), planes.astype(np.float32)
     for j, d in np.ndindex(4, 3):                                           # P0..P3, local order
         records[:, 3 * j + d] = q32[d, j]
-    for k in range(4):                                                      # face f opposite local vertex f
-        rec[cell, 3 + order[k]] = planes32[k].T
+    # Face f (opposite local vertex f) at texel 3 + f: scattered through flat indices (1.6x a 2D fancy index).
+    flat, texel = records.reshape(-1), np.arange(0, 48 * c, 48) + 12
+    for k in range(4):
+        at = texel + 4 * order[k]
+        for j in range(4):
+            flat[at + j] = planes32[k, j]
     placed = ok & np.isfinite(q32).all(axis=(0, 1)) & np.isfinite(planes32).all(axis=(0, 1))   # records[:, :28]
     _block_fields(fields_t, st, t[0], basis, ok, placed, records, drawable, boxes)
     if sorted_tets is not None:
@@ -492,8 +495,12 @@ def _seam_pairs(boundary, sorted_tets, points_t):
     p_ids = points_t[:, ids].T
     scale = float(np.abs(p_ids).max()) or 1.0
     rounded = np.round(p_ids / (scale * 1e-9)).astype(np.int64)
-    _, canon = np.unique(rounded, axis=0, return_inverse=True)
-    cv = canon.reshape(-1)[inverse.reshape(-1)].reshape(-1, 3)
+    # Equal positions, one id each, in lexicographic order (np.unique(axis=0)'s ids at a quarter of its time).
+    by_position = np.lexsort(rounded.T[::-1])
+    in_order = rounded[by_position]
+    canon = np.empty(len(rounded), np.int64)
+    canon[by_position] = np.cumsum(np.concatenate([[True], (in_order[1:] != in_order[:-1]).any(axis=1)])) - 1
+    cv = canon[inverse.reshape(-1)].reshape(-1, 3)
     n_canon = int(cv.max()) + 1
     slots = ((0, 1, 2), (0, 2, 1), (1, 2, 0))                                 # edge ends, third vertex
     face = np.repeat(np.arange(len(boundary)), 3)
@@ -512,11 +519,12 @@ def _seam_pairs(boundary, sorted_tets, points_t):
         ti.append(third[x])
         tj.append(third[y])
     fi, fj, ti, tj = map(np.concatenate, (fi, fj, ti, tj))
+    # Each boundary face's plane once; most pairs (neighbours across a boundary edge) fail the first test.
+    planes = _instance_planes(points_t, sorted_tets[owner], k)
     keep = owner[fi] != owner[fj]
+    keep[keep] = np.einsum("ij,ij->i", planes[fi[keep], :3], planes[fj[keep], :3]) < -1.0 + 1e-9
     fi, fj, ti, tj = fi[keep], fj[keep], ti[keep], tj[keep]
-    pi = _instance_planes(points_t, sorted_tets[owner[fi]], k[fi])
-    pj = _instance_planes(points_t, sorted_tets[owner[fj]], k[fj])
-    opposite = np.einsum("ij,ij->i", pi[:, :3], pj[:, :3]) < -1.0 + 1e-9
+    pi = planes[fi]
     p = points_t.T
     vj = p[verts[fj]]                                                         # (q, 3, 3)
     coplanar = np.abs(np.einsum("qc,qvc->qv", pi[:, :3], vj) + pi[:, 3:]).max(axis=1) <= 1e-9 * scale
@@ -527,7 +535,7 @@ def _seam_pairs(boundary, sorted_tets, points_t):
     e1 = vi[rows, np.where(ti == 2, 1, 2)]
     d = e1 - e0
     same_side = np.einsum("ij,ij->i", np.cross(d, vi[rows, ti] - e0), np.cross(d, vj[rows, tj] - e0)) > 0
-    ok = opposite & coplanar & same_side
+    ok = coplanar & same_side
     if not ok.any():
         return empty
     # Face i's outward normal points into j's cell: the arc's plane is i's inward plane.

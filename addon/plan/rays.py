@@ -88,7 +88,7 @@ def neighbour_slots(cells: CellTable) -> np.ndarray:
     a, b = np.asarray(cells.arc_a, np.int64), np.asarray(cells.arc_b, np.int64)
     slot_a = a * 4 + cells.arc_faces[:, 0]
     slot_b = b * 4 + cells.arc_faces[:, 1]
-    count = np.bincount(slot_a, minlength=4 * m) + np.bincount(slot_b, minlength=4 * m)
+    count = np.bincount(np.concatenate([slot_a, slot_b]), minlength=4 * m)
     nb = np.full(4 * m, -1, np.int32)
     for here, there in ((slot_a, slot_b), (slot_b, slot_a)):
         unique = count[here] == 1
