@@ -132,10 +132,11 @@ class BIVAR_OT_import_tets(bpy.types.Operator, ImportHelper):
                 self.report({"ERROR"}, f"could not create the volume object: {exc}")
                 return {"CANCELLED"}
             wm.progress_update(90)
-            from . import histogram, volumes
+            from . import histogram, viewport, volumes
             histogram.update(obj)
             wm.progress_update(93)
             volumes.prepare_now(obj)
+            viewport.prepare_first_draw([obj])
         finally:
             wm.progress_end()
         self.report({"INFO"}, f"{obj.name}: {mesh.n_points} points, {mesh.n_tets} tetrahedra "

@@ -90,6 +90,82 @@ def draw_view(depsgraph, view_matrix, window_matrix, width: int, height: int, *,
     return out
 
 
+#: The region of `prepare_first_draw`'s frame (pixels; not a power of two, as no viewport target is).
+FIRST_DRAW_REGION = (24, 14)
+
+
+def prepare_first_draw(objects) -> None:
+    """Compile the ray path's programs for the volumes' first viewport preview, and draw one tiny frame with
+    them, while an import is under way (the user waits for it anyway).
+
+    llvmpipe compiles a program's machine code at its first dispatch or draw, not when Blender creates it:
+    on the Blunt Fin, 59 ms of the 127-ms first preview after an import. The programs depend on the
+    projection, so this draws once for each projection (perspective, orthographic) that the open 3D views
+    show. Each frame is drawn as the draw handler draws its views (scene depth, the rows' counts), through
+    a camera that looks at the volume, at `FIRST_DRAW_REGION`'s size. Nothing happens where this process
+    cannot draw, or for a volume whose Method is PT; any failure leaves the work to the first draw, which
+    names what fails.
+    """
+    from ..plan import FrameStats
+    from . import handlers
+    from .gpu_pass import can_draw
+    projections = {area.spaces.active.region_3d.is_perspective
+                   for window in bpy.context.window_manager.windows for area in window.screen.areas
+                   if area.type == "VIEW_3D"}
+    wanted = {obj.name_full for obj in objects if obj.bivar.method != "pt" and obj.bivar.tree is not None}
+    if not projections or not wanted or not can_draw():
+        return
+    for volume in volumes.instances(bpy.context.evaluated_depsgraph_get()):
+        settings = volume.original.bivar
+        if volume.name not in wanted:
+            continue
+        try:
+            tf = handlers.transfer_function(settings.tree)
+            drawer = volume.drawer()
+            for perspective in projections:
+                view = _view_of(volume, perspective, *FIRST_DRAW_REGION)
+                options = dict(mode=settings.mode, n_parts=settings.segments, model=volume.matrix,
+                               method=settings.method, row_report=True)
+                while drawer.upload_step(tf, view, **options):
+                    pass
+                drawer.render(tf, view, preview=True, stats=FrameStats(), **options)
+        except Exception:   # an early start only
+            pass
+
+
+def _view_of(volume, perspective: bool, width: int, height: int):
+    """A `View` of `width` x `height` pixels that sees the whole volume, with a scene depth at the far plane
+    (as `_scene_view` gives the draw handler)."""
+    import numpy as np
+
+    from ..plan import View
+    lo, hi = volume.mesh.points.min(axis=0), volume.mesh.points.max(axis=0)
+    corners = np.array([[x, y, z, 1.0] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+    world = (corners @ volume.matrix.T)[:, :3]
+    centre = 0.5 * (world.min(axis=0) + world.max(axis=0))
+    radius = max(float(np.linalg.norm(world - centre, axis=1).max()), 1e-9)
+    forward = -np.array([1.0, -2.0, 1.0]) / np.sqrt(6.0)
+    eye = centre - 3.0 * radius * forward
+    right = np.cross(forward, (0.0, 0.0, 1.0))
+    right /= np.linalg.norm(right)
+    up = np.cross(right, forward)
+    V = np.eye(4)
+    V[0, :3], V[1, :3], V[2, :3] = right, up, -forward
+    V[:3, 3] = -V[:3, :3] @ eye
+    near, far, aspect = radius, 5.0 * radius, width / height
+    P = np.zeros((4, 4))
+    if perspective:   # 45 degrees high
+        f = 1.0 / np.tan(np.radians(22.5))
+        P[0, 0], P[1, 1], P[3, 2] = f / aspect, f, -1.0
+        P[2, 2], P[2, 3] = (far + near) / (near - far), 2.0 * far * near / (near - far)
+    else:
+        P[0, 0], P[1, 1], P[3, 3] = 1.0 / (radius * aspect), 1.0 / radius, 1.0
+        P[2, 2], P[2, 3] = -2.0 / (far - near), -(far + near) / (far - near)
+    view = View.from_matrices(V, P, width, height, depth=True)
+    view.scene_depth = np.ones((height, width), np.float32)
+    return view
+
+
 class ProgressiveView:
     """One 3D view's volume image: reused while nothing changes, previewed then refined after a change.
 

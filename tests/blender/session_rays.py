@@ -110,6 +110,18 @@ W, H = 48, 40
 scene, obj, cam = lox_scene(samples, W, H)
 # With a GPU context (the interface has one) the import uploaded the ray path's tables; F12 below draws with them.
 result["uploaded_at_import"] = volumes.get_pass(obj, storage.load_object(obj)).rays.uploaded()
+# The imports compiled (and ran once) the programs of the viewport's first draw: that draw compiles none.
+viewport = sub("blender.viewport")
+programs = volumes.get_pass(obj, storage.load_object(obj)).rays._programs
+result["programs_at_import"] = len(programs)
+offscreen = gpu.types.GPUOffScreen(W, H, format="RGBA32F")
+with offscreen.bind():
+    dg = bpy.context.evaluated_depsgraph_get()
+    P = cam.evaluated_get(dg).calc_matrix_camera(dg, x=W, y=H)
+    first = viewport.ProgressiveView().redraw(dg, cam.matrix_world.normalized().inverted(), P, W, H, depth=True)
+offscreen.free()
+result["first_viewport_draw"] = {"state": first["state"], "programs": len(programs),
+                                 "method": volumes.STATS.get(obj.name_full, {}).get("method")}
 result["method_default"] = obj.bivar.method
 obj.bivar.method = "rays"
 images["lox_rays"] = render_exr(scene, os.path.join(out, "lox_rays.exr"))

@@ -252,6 +252,10 @@ def test_method_setting_renders_and_is_saved(rendered):
 
     info, images, _ = rendered
     assert info["uploaded_at_import"] and info["method_default"] == "auto"
+    # The imports compiled the first viewport draw's programs: it draws at once, compiling nothing.
+    first = info["first_viewport_draw"]
+    assert info["programs_at_import"] >= 1 and first["method"] == "rays"
+    assert first["state"] != "preparing" and first["programs"] == info["programs_at_import"], first
     assert info["lox_record"]["method"] == "rays" and info["lox_record"]["method_reason"] == "asked for"
     assert info["method_reloaded"] == "rays"
     out = _session_out(rendered)
