@@ -34,6 +34,10 @@ class GPUUnavailableError(BivarError):
     """Blender's gpu module cannot draw here (no GPU context)."""
 
 
+#: Pixels of the frame that `GPUPass.upload_step` draws after compiling a frame's programs.
+WARM_UP_PIXELS = 24 * 14
+
+
 def can_draw() -> bool:
     """Whether the gpu module can make GPU objects in this process and run the ray path's compute programs
     (background mode has no GPU context until a render: `gpu_unavailable_message`)."""
@@ -105,7 +109,8 @@ class GPUPass:
         self._cell_tex = None
         self._batch = None
         self.rays = GPURayCaster(self.planner)
-        self._compiled = None   # the ray tables whose first frame's programs `upload_step` compiled
+        # (ray tables, the projections (`View.is_ortho`) whose first frame's programs `upload_step` compiled)
+        self._compiled = (None, frozenset())
 
     def use_step(self, mesh, cells=None):
         """Draw `mesh` from now on: a time series' next step, with this pass's points and cells
@@ -147,20 +152,48 @@ class GPUPass:
     def upload_step(self, tf, view: View, *, method: str, mode: str, model, n_parts: int = 10,
                     row_report: bool = False) -> bool:
         """Do the next part of what the ray path's first frame of this view needs before it draws: upload the
-        tables (`GPURayCaster.upload_step`), then compile the frame's programs and upload its culling mask
-        (`GPURayCaster.compile_step`). False when nothing is left (or the frame will tell why it cannot draw)."""
-        if self.rays.uploaded() and self._compiled is self.planner._rays:
+        tables (`GPURayCaster.upload_step`), then compile the frame's programs, upload its culling mask
+        (`GPURayCaster.compile_step`) and draw a frame of `WARM_UP_PIXELS` with them (llvmpipe compiles a
+        program's code at its first dispatch or draw: 45-60 ms of the Blunt Fin's first preview). False when
+        nothing is left (or the frame will tell why it cannot draw)."""
+        tables, projections = self._compiled
+        if tables is not self.planner._rays:
+            projections = frozenset()
+        if self.rays.uploaded() and view.is_ortho in projections:
             return False   # every redraw after the first: no second choice beside the frame's own
         try:
             if self.choose(tf, view, method=method, mode=mode, model=model, stats=FrameStats()) != "rays":
                 return False
             if self.rays.upload_step(self.planner.rays):
                 return True
-            self._compiled = self.planner._rays
-            plan = self._ray_plan(tf, view, mode, n_parts, model, FrameStats(), row_report)
-            return not plan.empty and self.rays.compile_step(plan)
+            self._compiled = (self.planner._rays, projections | {view.is_ortho})
+            return self._warm_up(tf, view, mode, n_parts, model, method, row_report)
         except (BivarError, MemoryError, ValueError):
             return False   # the frame itself fails and reports it by name
+
+    def prepare_first_frame(self, tf, view: View, *, method: str, mode: str, model, n_parts: int = 10,
+                            row_report: bool = False) -> None:
+        """All that `upload_step` does, at once (an import: `bivar.blender.viewport.prepare_first_draw`), and
+        the programs for `tf` even where this pass compiled the view's first frame for another one."""
+        while self.upload_step(tf, view, method=method, mode=mode, model=model, n_parts=n_parts,
+                               row_report=row_report):
+            pass
+        try:
+            if self.rays.uploaded() and self.choose(tf, view, method=method, mode=mode, model=model,
+                                                    stats=FrameStats()) == "rays":
+                self._warm_up(tf, view, mode, n_parts, model, method, row_report)
+        except (BivarError, MemoryError, ValueError):
+            pass   # the frame itself fails and reports it by name
+
+    def _warm_up(self, tf, view, mode, n_parts, model, method, row_report) -> bool:
+        """Compile the view's ray frame's programs and upload its culling mask, then draw a frame of
+        `WARM_UP_PIXELS` with them; whether they were compiled now (False: there already)."""
+        plan = self._ray_plan(tf, view, mode, n_parts, model, FrameStats(), row_report)
+        if plan.empty or not self.rays.compile_step(plan):
+            return False
+        small = view.scaled(int(np.ceil(np.sqrt(view.rect[2] * view.rect[3] / WARM_UP_PIXELS))))
+        self._ray_frame(tf, small, mode, n_parts, model, FrameStats(), method, row_report)
+        return True
 
     def _ray_plan(self, tf, view, mode, n_parts, model, stats, row_report):
         plan = self.planner.plan_rays(tf, view, mode=mode, n_parts=n_parts, model=model, stats=stats)

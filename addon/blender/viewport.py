@@ -90,23 +90,16 @@ def draw_view(depsgraph, view_matrix, window_matrix, width: int, height: int, *,
     return out
 
 
-#: The region of `prepare_first_draw`'s frame (pixels; not a power of two, as no viewport target is).
-FIRST_DRAW_REGION = (24, 14)
-
-
 def prepare_first_draw(objects) -> None:
-    """Compile the ray path's programs for the volumes' first viewport preview, and draw one tiny frame with
-    them, while an import is under way (the user waits for it anyway).
+    """Ready the ray path for the volumes' first viewport preview while an import is under way (the user
+    waits for it anyway): the tables go up, the programs compile and draw a small frame
+    (`GPUPass.prepare_first_frame`), so that the first redraw draws the preview at once.
 
-    llvmpipe compiles a program's machine code at its first dispatch or draw, not when Blender creates it:
-    on the Blunt Fin, 59 ms of the 127-ms first preview after an import. The programs depend on the
-    projection, so this draws once for each projection (perspective, orthographic) that the open 3D views
-    show. Each frame is drawn as the draw handler draws its views (scene depth, the rows' counts), through
-    a camera that looks at the volume, at `FIRST_DRAW_REGION`'s size. Nothing happens where this process
-    cannot draw, or for a volume whose Method is PT; any failure leaves the work to the first draw, which
-    names what fails.
+    The programs depend on the projection: this prepares one for each projection (perspective,
+    orthographic) that the open 3D views show, as the draw handler draws (scene depth, the rows' counts),
+    through a camera that sees the whole volume. Nothing happens where this process cannot draw, or for
+    a volume whose Method is PT; any failure leaves the work to the first draw, which names what fails.
     """
-    from ..plan import FrameStats
     from . import handlers
     from .gpu_pass import can_draw
     projections = {area.spaces.active.region_3d.is_perspective
@@ -121,14 +114,10 @@ def prepare_first_draw(objects) -> None:
             continue
         try:
             tf = handlers.transfer_function(settings.tree)
-            drawer = volume.drawer()
             for perspective in projections:
-                view = _view_of(volume, perspective, *FIRST_DRAW_REGION)
-                options = dict(mode=settings.mode, n_parts=settings.segments, model=volume.matrix,
-                               method=settings.method, row_report=True)
-                while drawer.upload_step(tf, view, **options):
-                    pass
-                drawer.render(tf, view, preview=True, stats=FrameStats(), **options)
+                volume.drawer().prepare_first_frame(tf, _view_of(volume, perspective, 96, 54), method=settings.method,
+                                                    mode=settings.mode, model=volume.matrix,
+                                                    n_parts=settings.segments, row_report=True)
         except Exception:   # an early start only
             pass
 
@@ -203,8 +192,9 @@ class ProgressiveView:
     with `PREVIEW_MS` or `TILE_SHARE` None.
 
     The first redraw of a volume on the ray path uploads its tables, in parts (the geometry, then the
-    fields), then compiles the frame's programs and uploads its culling mask, a redraw each, before its
-    preview ("preparing"; the last image stays up meanwhile).
+    fields), then compiles the frame's programs, uploads its culling mask and draws a tiny frame with
+    them, a redraw each, before its preview ("preparing"; the last image stays up meanwhile). After an
+    import (`prepare_first_draw`) all of that is done: the first redraw draws the preview.
 
     ``state`` after a redraw is "cached", "preparing", "preview", "refining" or "complete";
     while it is "preparing", "preview" or "refining" the handler asks for another redraw.
