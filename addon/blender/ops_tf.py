@@ -69,9 +69,10 @@ class BIVAR_OT_tf_import(bpy.types.Operator, ImportHelper):
         space = context.space_data
         if made and getattr(space, "type", "") == "NODE_EDITOR" and space.tree_type == TREE_IDNAME:
             space.node_tree = tree
-        from . import handlers, viewport
+        from . import handlers, viewport, volumes
         handlers.tree_changed(tree)
-        viewport.prepare_first_draw([o for o in context.view_layer.objects if o.bivar.is_volume and o.bivar.tree == tree])
+        viewport.prepare_first_draw([o for o in context.view_layer.objects
+                                     if volumes.is_volume(o) and o.bivar.tree == tree])
         self.report({"INFO"}, f"{tree.name}: {len(doc.get('widgets', []))} widgets from {self.filepath}")
         return {"FINISHED"}
 

@@ -114,10 +114,10 @@ def prepare_first_draw(objects) -> None:
             continue
         try:
             tf = handlers.transfer_function(settings.tree)
-            for perspective in projections:
-                volume.drawer().prepare_first_frame(tf, _view_of(volume, perspective, 96, 54), method=settings.method,
-                                                    mode=settings.mode, model=volume.matrix,
-                                                    n_parts=settings.segments, row_report=True)
+            for perspective in projections:   # at the first preview's size (ProgressiveView.PREVIEW_PIXELS)
+                volume.drawer().prepare_first_frame(tf, _view_of(volume, perspective, 96, 54),
+                                                    method=settings.method, mode=settings.mode,
+                                                    model=volume.matrix, n_parts=settings.segments, row_report=True)
         except Exception:   # an early start only
             pass
 
