@@ -54,6 +54,7 @@ class RayTables:
     planes: np.ndarray         # (m, 4, 4) float32 view of the records' planes
     drawable: np.ndarray
     seconds: float
+    box: tuple                 # (lo, hi) (3,) float32 around every cell's box (NaN corners left out)
 
     @property
     def n_cells(self) -> int:
@@ -66,6 +67,9 @@ class RayTables:
         is on a face or an edge: any of its cells starts the walk as well).
         """
         p = np.asarray(point, np.float32)
+        lo, hi = self.box
+        if (p + tolerance < lo).any() or (p - tolerance > hi).any():
+            return -1   # outside every cell's box (the usual eye: 32 ms a new view for 616k cells otherwise)
         near = np.nonzero(self.drawable & (self.lo <= p + tolerance).all(axis=1)
                           & (self.hi >= p - tolerance).all(axis=1))[0]
         if len(near) == 0:
@@ -105,6 +109,7 @@ class _RayGeometry:
     n_faces: int
     lo: np.ndarray
     hi: np.ndarray
+    box: tuple
 
 
 def build_ray_tables(cells: CellTable) -> RayTables:
@@ -125,7 +130,7 @@ def build_ray_tables(cells: CellTable) -> RayTables:
 
     over_blocks(block, m, BLOCK)
     return RayTables(shape.geo, fields, shape.faces, shape.n_faces, shape.lo, shape.hi,
-                     shape.geo[:, :16].reshape(m, 4, 4), cells.drawable, time.perf_counter() - clock)
+                     shape.geo[:, :16].reshape(m, 4, 4), cells.drawable, time.perf_counter() - clock, shape.box)
 
 
 def _ray_geometry(cells: CellTable) -> _RayGeometry:
@@ -142,8 +147,13 @@ def _ray_geometry(cells: CellTable) -> _RayGeometry:
         p = pos[cut]
         np.minimum(np.minimum(p[:, 0], p[:, 1]), np.minimum(p[:, 2], p[:, 3]), out=lo[cut])
         np.maximum(np.maximum(p[:, 0], p[:, 1]), np.maximum(p[:, 2], p[:, 3]), out=hi[cut])
+        # The block's box, NaN corners left out (a column at a time: 6x a reduction over axis 0 of (b, 3)).
+        return ([np.fmin.reduce(lo[cut, k]) for k in range(3)], [np.fmax.reduce(hi[cut, k]) for k in range(3)])
 
-    over_blocks(block, m, BLOCK)
+    corners = over_blocks(block, m, BLOCK)
+    box = ((np.fmin.reduce(np.array([c[0] for c in corners], np.float32), axis=0),
+            np.fmax.reduce(np.array([c[1] for c in corners], np.float32), axis=0))
+           if corners else (np.full(3, np.inf, np.float32), np.full(3, -np.inf, np.float32)))
     cell, k = np.nonzero((nb < 0) & cells.drawable[:, None])
     tri = pos[cell[:, None], _OTHERS[k]]                                   # (f, 3, 3)
     faces = np.empty((len(cell), 3), FACE_VERTEX)
@@ -152,7 +162,7 @@ def _ray_geometry(cells: CellTable) -> _RayGeometry:
         faces["q"][:, corner] = tri[:, (corner + 1) % 3]
         faces["r"][:, corner] = tri[:, (corner + 2) % 3]
     faces["face"] = (4 * cell + k).astype(np.int32)[:, None]
-    return _RayGeometry(geo, faces.reshape(-1), len(cell), lo, hi)
+    return _RayGeometry(geo, faces.reshape(-1), len(cell), lo, hi, box)
 
 
 def texture_shape(n_cells: int) -> tuple:

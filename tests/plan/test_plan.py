@@ -168,6 +168,10 @@ def test_locate_finds_the_cell_around_a_point(planner):
         planes = tables.planes[cell].astype(np.float64)
         assert (planes[:, :3] @ (point - origin) + planes[:, 3]).min() >= -1e-6
     assert tables.locate(np.array([2.0, 0.5, 0.5]) - origin, 1e-9) == -1
+    # On the mesh's surface, at a corner and on a face, beyond its box by less than the tolerance: a cell there.
+    for point in ([0.0, 0.0, 0.0], [1.0, 1.0, 1.0], [1.0 + 1e-7, 0.5, 0.5]):
+        assert tables.locate(np.array(point) - origin, 1e-6) >= 0, point
+    assert tables.locate(np.array([1.0 + 1e-5, 0.5, 0.5]) - origin, 1e-6) == -1
 
 
 def test_choose_method_cost_model():
