@@ -24,7 +24,9 @@ on the running machine (`bivar.gl.calibrate`); nothing here holds a timing.
 What the features miss of a transfer function's cost (quadrature, the
 widgets every fragment loops over) is learnt from its own first frame: each
 frame drawn with the model is observed (`CostModel.observe`), and later frames of the same
-mesh, transfer function, mode and path are scaled by how far that one was off.
+mesh, transfer function, mode and path are scaled by how far that one was off. Where the other path
+was predicted close to the drawn one, auto draws the next frame with it (`CostModel.untried`), so that
+from the third frame on it goes by both paths' own times.
 """
 from __future__ import annotations
 
@@ -39,6 +41,10 @@ from ..core.limits import segment_costs
 UNIT_SAMPLE = 2048
 #: A frame is predicted no faster than this (ms): timers, the pass's fixed work, the read-back.
 FLOOR_MS = 1.0
+#: Auto draws a variant once on the path it has not drawn it with where the model puts that path within
+#: this factor of the drawn one (a fit's error on one scene: 0.6-1.5x on the samples): a wrong pick by a
+#: cold prediction is otherwise kept for every later frame, since one miss scales both paths alike.
+TRY_WITHIN = 1.5
 
 
 @dataclass
@@ -135,6 +141,15 @@ class CostModel:
         is drawn) are scaled by its miss."""
         if self.knows(method, mode) and measured_ms > 0:
             self._scale[(variant, method, mode)] = measured_ms / self._raw(features, method, mode)
+
+    def untried(self, variant, mode: str, predicted: dict) -> str | None:
+        """The path to draw `variant` with next to learn its cost: the one no frame of it was drawn with,
+        where the other was and `predicted` puts it within TRY_WITHIN of that one; else None."""
+        drawn = {m for (v, m, md) in self._scale if v == variant and md == mode}
+        if variant is None or len(drawn) != 1 or not {"pt", "rays"} <= set(predicted):
+            return None
+        other = "rays" if "pt" in drawn else "pt"
+        return other if predicted[other] <= TRY_WITHIN * predicted[drawn.pop()] else None
 
     def knows(self, method: str, mode: str) -> bool:
         return f"{method}/{mode}" in self.coefficients

@@ -682,6 +682,10 @@ class FramePlanner:
                 stats.features, stats.predicted = features, predicted
         if method != "auto":
             chosen = choose_method(method, 0, 0.0, rays_available)
+        elif cost_model is not None and (trial := cost_model.untried(variant, mode, predicted)) is not None:
+            other = "pt" if trial == "rays" else "rays"
+            chosen = trial, (f"auto: {trial} once, to learn which path is faster here (predicted {predicted[trial]:.0f} "
+                             f"ms; {other} {predicted[other]:.0f} ms, from its last frame)")
         else:
             self._cull(tf, mode, FrameStats())
             A, t, _ = _affine(model)

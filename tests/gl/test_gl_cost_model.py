@@ -76,6 +76,7 @@ def test_predictions_are_within_3x(gl, model, scene):
 def test_auto_takes_the_faster_prediction_and_records_both(gl, model):
     renderer = gl.GLRenderer(grid_mesh(12))
     renderer.cost_model = model
+    renderer.learn_from_frames = False   # each frame a cold prediction (test_plan.py: what later frames learn)
     tf = make_tf([WIDGETS["gaussian"], WIDGETS["sine_bands"]])
     from bivar.gl.calibrate import scene_camera
 

@@ -6,7 +6,7 @@ import pytest
 
 from bivar.core.camera import Camera, orbit_camera
 from bivar.core.errors import NumericRangeError
-from bivar.plan import FramePlanner, PlanError, View, interface, program_defines
+from bivar.plan import FramePlanner, FrameStats, PlanError, View, interface, program_defines
 from support import grid_mesh, make_tf as tf
 
 
@@ -206,6 +206,39 @@ def test_a_frames_miss_scales_both_paths_until_the_other_is_drawn():
     model.observe(f, "pt", "analytic", "v", 2.0 * pt)             # now pt has its own
     assert model.predict(f, "pt", "analytic", "v") == pytest.approx(2.0 * pt)
     assert model.predict(f, "rays", "analytic", "v") == pytest.approx(4.0 * rays)
+
+
+def test_auto_draws_the_other_path_once_where_the_model_puts_it_close(planner):
+    """A cold prediction's pick is kept by the scaling above; where the other path was predicted within
+    TRY_WITHIN of it, auto draws the next frame of the variant with that path, then takes the faster by
+    both paths' own frames. Farther apart, it stays."""
+    from bivar.plan.cost import TRY_WITHIN, CostModel
+
+    view, box = View.from_camera(CAMERA), tf([BOX])
+
+    def frame(model, variant, took=None):
+        stats = FrameStats()
+        method, why = planner.choose(box, view, method="auto", cost_model=model, stats=stats, variant=variant)
+        if took is not None:
+            model.observe(stats.features, method, "analytic", variant, took[method] * stats.predicted[method])
+        return method, why, stats.predicted
+
+    model = CostModel({"pt/analytic": [1.0, 1e-3, 1e-3, 0.0], "rays/analytic": [1.0, 0.0, 1e-3, 0.0]})
+    first, _, predicted = frame(model, "probe")
+    slower = "pt" if first == "rays" else "rays"
+    assert predicted[slower] / predicted[first] < TRY_WITHIN   # this scene's two paths are close
+    # The first pick turns out 3x slower than predicted, the other path half its prediction.
+    took = {first: 3.0, slower: 0.5}
+    assert frame(model, "v", took)[0] == first
+    method, why, _ = frame(model, "v", took)
+    assert method == slower and "once" in why, why
+    method, why, predicted = frame(model, "v")
+    assert method == slower and "once" not in why and predicted[slower] < predicted[first], why
+    # Predicted farther apart than TRY_WITHIN: no trial.
+    far = CostModel({f"{first}/analytic": model.coefficients[f"{first}/analytic"],
+                     f"{slower}/analytic": 2.0 * TRY_WITHIN * model.coefficients[f"{slower}/analytic"]})
+    assert frame(far, "w", took)[0] == first
+    assert frame(far, "w", took)[0] == first
 
 
 def test_ray_plan_mask_only_when_the_culling_changes(planner):
