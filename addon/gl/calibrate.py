@@ -5,8 +5,12 @@ quiet 2-core llvmpipe machine) on both paths, in every mode: Freudenthal grids o
 1.3k and 16k cells, 48x48 and 128x128 images, a cheap transfer function (one
 wide box) and a dear one (a Gaussian, dense bands and a trapezoid, with a 1D
 table), cameras outside and inside the mesh; and, for the ray path only, a
-162k-cell grid at 192x192, whose tables outgrow the caches as real meshes' do
-(its PT frames would cost seconds; the small scenes fit PT within 2x). Each
+162k-cell grid at 192x192 with each transfer function, whose tables outgrow
+the caches as real meshes' do (its PT frames would cost seconds; the small
+scenes fit PT within 2x). Without the cheap one there, the fit put the dear
+one's integration on the walk's visits, and predicted the ray path of the
+samples' cheaper transfer functions 1.3-1.8x too slow (auto then took PT
+where rays was 1.2-1.7x faster: the Blunt Fin and LOx 616k, analytic). Each
 frame's measured time and features make one row of the least-squares fit; a
 ray frame's row counts the cells its rays did visit (the walk's report), not
 Cauchy's estimate, which is near for cameras outside the mesh but counts
@@ -44,7 +48,7 @@ MODEL_VERSION = 3
 #: (grid cells per side, image side, transfer function, camera, paths) of the timed scenes.
 BOTH, RAYS = ("pt", "rays"), ("rays",)
 SCENES = ((6, 48, "cheap", "outside", BOTH), (6, 128, "dear", "inside", BOTH), (14, 48, "dear", "outside", BOTH),
-          (14, 128, "cheap", "outside", BOTH), (30, 192, "dear", "outside", RAYS))
+          (14, 128, "cheap", "outside", BOTH), (30, 192, "dear", "outside", RAYS), (30, 192, "cheap", "outside", RAYS))
 _T1D = {"s": [0.0, 0.3, 0.5, 0.8, 1.2], "rgba": [[0, 0, 0, 0], [1, 0.4, 0, 3], [0.2, 0.5, 1, 1],
                                                   [1, 1, 1, 4], [0, 0, 0, 0]]}
 _TFS = {
