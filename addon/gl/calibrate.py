@@ -1,6 +1,6 @@
 """The moderngl backend's cost model (`bivar.plan.cost`), fitted to frames timed on this machine.
 
-`shared_model` times a small set of scenes once per process (3-5 s on a
+`shared_model` times a small set of scenes once per process (4-6 s on a
 quiet 2-core llvmpipe machine) on both paths, in every mode: Freudenthal grids of
 1.3k and 16k cells, 48x48 and 128x128 images, a cheap transfer function (one
 wide box) and a dear one (a Gaussian, dense bands and a trapezoid, with a 1D
