@@ -166,7 +166,6 @@ class GPUPass:
                 return False
             if self.rays.upload_step(self.planner.rays):
                 return True
-            self._compiled = (self.planner._rays, projections | {view.is_ortho})
             return self._warm_up(tf, view, mode, n_parts, model, method, row_report)
         except (BivarError, MemoryError, ValueError):
             return False   # the frame itself fails and reports it by name
@@ -175,19 +174,20 @@ class GPUPass:
                             row_report: bool = False) -> None:
         """All that `upload_step` does, at once (an import: `bivar.blender.viewport.prepare_first_draw`), and
         the programs for `tf` even where this pass compiled the view's first frame for another one."""
-        while self.upload_step(tf, view, method=method, mode=mode, model=model, n_parts=n_parts,
-                               row_report=row_report):
-            pass
         try:
-            if self.rays.uploaded() and self.choose(tf, view, method=method, mode=mode, model=model,
-                                                    stats=FrameStats()) == "rays":
+            if self.choose(tf, view, method=method, mode=mode, model=model, stats=FrameStats()) == "rays":
+                self.rays.prepare(self.planner.rays)
                 self._warm_up(tf, view, mode, n_parts, model, method, row_report)
         except (BivarError, MemoryError, ValueError):
             pass   # the frame itself fails and reports it by name
 
     def _warm_up(self, tf, view, mode, n_parts, model, method, row_report) -> bool:
         """Compile the view's ray frame's programs and upload its culling mask, then draw a frame of
-        `WARM_UP_PIXELS` with them; whether they were compiled now (False: there already)."""
+        `WARM_UP_PIXELS` with them; whether they were compiled now (False: there already). The tables are
+        up; `upload_step` asks for nothing more for this projection."""
+        tables, projections = self._compiled
+        self._compiled = (self.planner._rays, (projections if tables is self.planner._rays else frozenset())
+                          | {view.is_ortho})
         plan = self._ray_plan(tf, view, mode, n_parts, model, FrameStats(), row_report)
         if plan.empty or not self.rays.compile_step(plan):
             return False

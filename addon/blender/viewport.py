@@ -123,34 +123,28 @@ def prepare_first_draw(objects) -> None:
 
 
 def _view_of(volume, perspective: bool, width: int, height: int):
-    """A `View` of `width` x `height` pixels that sees the whole volume, with a scene depth at the far plane
-    (as `_scene_view` gives the draw handler)."""
+    """A `View` of `width` x `height` pixels that frames the whole volume (`fit_camera`), with a scene depth
+    at the far plane, as `_scene_view` gives the draw handler (a window depth buffer's rows)."""
     import numpy as np
 
+    from ..core.camera import fit_camera
     from ..plan import View
     lo, hi = volume.mesh.points.min(axis=0), volume.mesh.points.max(axis=0)
     corners = np.array([[x, y, z, 1.0] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
     world = (corners @ volume.matrix.T)[:, :3]
-    centre = 0.5 * (world.min(axis=0) + world.max(axis=0))
-    radius = max(float(np.linalg.norm(world - centre, axis=1).max()), 1e-9)
-    forward = -np.array([1.0, -2.0, 1.0]) / np.sqrt(6.0)
-    eye = centre - 3.0 * radius * forward
-    right = np.cross(forward, (0.0, 0.0, 1.0))
-    right /= np.linalg.norm(right)
-    up = np.cross(right, forward)
+    view = View.from_camera(fit_camera(world, width, height, ortho=not perspective))
+    forward, right, up = view.basis()
     V = np.eye(4)
     V[0, :3], V[1, :3], V[2, :3] = right, up, -forward
-    V[:3, 3] = -V[:3, :3] @ eye
-    near, far, aspect = radius, 5.0 * radius, width / height
-    P = np.zeros((4, 4))
-    if perspective:   # 45 degrees high
-        f = 1.0 / np.tan(np.radians(22.5))
-        P[0, 0], P[1, 1], P[3, 2] = f / aspect, f, -1.0
-        P[2, 2], P[2, 3] = (far + near) / (near - far), 2.0 * far * near / (near - far)
+    V[:3, 3] = -V[:3, :3] @ view.position
+    depth = (world - view.position) @ forward
+    near, far = max(0.5 * float(depth.min()), 1e-3 * float(np.ptp(depth)) or 1e-6), 2.0 * float(depth.max())
+    # The z and w rows of the projection (OpenGL's; x and y do not enter the depth).
+    if perspective:
+        zw = np.array([[0.0, 0.0, (far + near) / (near - far), 2.0 * far * near / (near - far)], [0, 0, -1.0, 0]])
     else:
-        P[0, 0], P[1, 1], P[3, 3] = 1.0 / (radius * aspect), 1.0 / radius, 1.0
-        P[2, 2], P[2, 3] = -2.0 / (far - near), -(far + near) / (far - near)
-    view = View.from_matrices(V, P, width, height, depth=True)
+        zw = np.array([[0.0, 0.0, -2.0 / (far - near), -(far + near) / (far - near)], [0, 0, 0, 1.0]])
+    view.clip_rows = zw @ V
     view.scene_depth = np.ones((height, width), np.float32)
     return view
 

@@ -159,7 +159,6 @@ def prepare_now(obj) -> None:
             pass
 
 
-
 def clear_passes():
     _PASSES.clear()
     _OFFERED.clear()
