@@ -13,10 +13,10 @@ samples' cheaper transfer functions 1.3-1.8x too slow (auto then took PT
 where rays was 1.2-1.7x faster: the Blunt Fin and LOx 616k, analytic). Each
 frame's measured time and features make one row of the least-squares fit; a
 ray frame's row counts the cells its rays did visit (the walk's report), not
-Cauchy's estimate, which is near for cameras outside the mesh but counts
-several times over the cells next to an eye inside it (the fit then put the
-walk's cost on the pixels, and predicted the samples' 512x512 frames 3x too
-fast). Frames of other sizes, meshes
+the estimate, which is near for cameras outside the mesh and 1.3x for an eye
+inside it (Cauchy's formula alone counted 2.8x there; fitted to that, the
+walk's cost went onto the pixels, and the samples' 512x512 frames were
+predicted 3x too fast). Frames of other sizes, meshes
 and transfer functions are then predicted from the same features
 (tests/gl/test_gl_cost_model.py checks them within 3x). The fitted model is
 kept in the user's cache folder (``$XDG_CACHE_HOME/bivar`` or
@@ -44,7 +44,7 @@ from ..plan.cost import CostModel
 _MODELS: dict = {}
 _PATHS: dict = {}   # id(context) -> model_path: an auto frame without a kept model looks for it again
 #: Bumped when the features or the fit change (a kept model of another version is timed again).
-MODEL_VERSION = 3
+MODEL_VERSION = 4
 #: (grid cells per side, image side, transfer function, camera, paths) of the timed scenes.
 BOTH, RAYS = ("pt", "rays"), ("rays",)
 SCENES = ((6, 48, "cheap", "outside", BOTH), (6, 128, "dear", "inside", BOTH), (14, 48, "dear", "outside", BOTH),

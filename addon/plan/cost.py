@@ -12,8 +12,12 @@ The two paths spend their time on different things (docs/performance.md):
 
 Fragments and visits are counted without drawing: by Cauchy's formula the
 mean projected area of a convex cell over all directions is a quarter of its
-surface, so a cell at view depth ``d`` covers about ``S / 4`` times the
-pixels per unit area at that depth (at most the image). ``units`` is the
+surface ``S``, so an orthographic view sees it cover ``S / 4`` times the
+pixels per unit area. A perspective view sees it as a sphere of that cross
+section (radius ``r``, ``pi r^2 = S / 4``) at the centroid's distance ``d``: a
+solid angle of ``2 pi (1 - sqrt(1 - r^2 / d^2))``, which is Cauchy's
+``S / (4 d^2)`` far from the eye and at most a hemisphere next to it (the
+whole image where ``d < r``); at most the image. ``units`` is the
 integrator's work per segment (`bivar.core.limits.segment_costs`: pieces x
 widgets, parts x widgets, knots), averaged over a sample of the drawn cells
 with a segment across each one's value box.
@@ -66,7 +70,10 @@ class FrameFeatures:
 
 
 def covered_fragments(planner, view, A, t, keep) -> tuple:
-    """(fragments of the `keep` cells, fragments of every drawable cell): Cauchy's estimate."""
+    """(fragments of the `keep` cells, fragments of every drawable cell): Cauchy's estimate (the module
+    docstring). Near an eye inside the mesh ``S / (4 d^2)`` counts each cell as covering the whole image:
+    on 6^3 and 8^3 grids at 128-157 pixels it counted 2.7-2.8x the cells the walk visited, the solid
+    angle 1.3x (cameras outside: 0.85x and 0.84x)."""
     cells = planner.cells
     area, drawable = cells.surfaces, cells.drawable   # both from the cell pass, mesh frame
     forward, right, up = (np.asarray(v, float) for v in view.basis())
@@ -78,20 +85,24 @@ def covered_fragments(planner, view, A, t, keep) -> tuple:
     scale = abs(float(np.linalg.det(A))) ** (2.0 / 3.0)   # areas in world units
     density = (0.5 * sx * view.width) * (0.5 * sy * view.height)   # pixels per unit area at depth 1
     if view.is_ortho:
-        per_area = np.full(len(depth), density)
+        pixels = 0.25 * scale * area * density
         ndc_x, ndc_y = x * sx, y * sy
         seen = np.ones(len(depth), bool)
     else:
         near = 1e-6 * planner.cells.diagonal * float(np.linalg.norm(A, 2))
         seen = depth > near
         safe = np.where(seen, depth, 1.0)
-        per_area = density / (safe * safe)
         ndc_x, ndc_y = x * sx / safe, y * sy / safe
+        r2 = 0.25 * scale * area / np.pi                       # the sphere of the same mean cross section
+        d2 = np.einsum("ij,ij->i", world, world)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            solid = 2.0 * np.pi * (1.0 - np.sqrt(np.clip(1.0 - r2 / d2, 0.0, 1.0)))
+        pixels = np.where(d2 > r2, solid * density, np.inf)   # density: pixels per steradian at the centre
     cx, cy = view.ndc_shift
     px = (ndc_x - cx + 1.0) * 0.5 * view.width
     py = (ndc_y - cy + 1.0) * 0.5 * view.height
     # A cell's outline reaches about sqrt(pixels) / 2 from its centroid: those near the region count.
-    pixels = np.minimum(0.25 * scale * area * per_area, float(w * h))
+    pixels = np.minimum(pixels, float(w * h))
     reach = np.sqrt(pixels)
     seen &= (px + reach >= x0) & (px - reach <= x0 + w) & (py + reach >= y0) & (py - reach <= y0 + h)
     pixels = np.where(seen, pixels, 0.0)

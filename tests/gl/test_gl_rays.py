@@ -216,6 +216,21 @@ def test_opaque_segments_stop_early(grid):
     assert stopped.cells_visited < 0.5 * seen_through.cells_visited
 
 
+@pytest.mark.parametrize("n, size, where", [(6, 128, "inside"), (8, 96, "inside"), (14, 96, "outside")])
+def test_the_cost_model_counts_the_cells_rays_visit(gl, n, size, where):
+    """The cost model's count of a frame's visits (`bivar.plan.cost.covered_fragments`, counted before
+    drawing) against the cells the walk visited, with every cell drawn and no ray stopping early. Measured:
+    1.28-1.33 with the eye inside, 0.84 outside; Cauchy's S / (4 d^2) alone counted 2.7-2.8x with the eye
+    inside (each cell next to it covering the whole image), and the fit learnt the walk's cost wrong."""
+    from bivar.gl.calibrate import grid as calibration_grid, scene_camera
+
+    renderer = gl.GLRenderer(calibration_grid(n))
+    renderer.cost_model = CostModel()   # features counted, nothing predicted
+    _, stats = rays(renderer, tf([dict(EVERYWHERE, opacity=1e-6)]), scene_camera(where, size))
+    assert 0.6 <= stats.features.visits / stats.cells_visited <= 1.6, (stats.features.visits, stats.cells_visited)
+    renderer.release()
+
+
 def test_view_range_and_regions(grid):
     """A view range (clip start inside the mesh) and a region of the image, as the PT pass draws them."""
     from bivar.plan import View
