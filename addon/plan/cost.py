@@ -20,7 +20,7 @@ solid angle of ``2 pi (1 - sqrt(1 - r^2 / d^2))``, which is Cauchy's
 whole image where ``d < r``); at most the image. ``units`` is the
 integrator's work per segment (`bivar.core.limits.segment_costs`: pieces x
 widgets, parts x widgets, knots), averaged over a sample of the drawn cells
-with a segment across each one's value box.
+with a typical segment through each (`typical_segments`).
 
 `CostModel` is linear in these features, one set of coefficients per path
 and mode, fitted (non-negative least squares, relative error) to frames timed
@@ -109,14 +109,38 @@ def covered_fragments(planner, view, A, t, keep) -> tuple:
     return float(pixels[keep].sum()), float(pixels[drawable].sum())
 
 
+def typical_segments(cells, index) -> tuple:
+    """(s_front, s_back, g_front, g_back) of a typical segment through each of the cells `index`: across the
+    middle of its value box, each field changing by its gradient times a ray's mean chord through the cell
+    (Cauchy: 4 V / S), at most the box.
+
+    The box's own diagonal is the longest segment a cell can have: with it, approx mode's error bound
+    was predicted 3.5-5.8x the time its first frames took, in frames with dense bands
+    (benchmarks/bench_cost_model.py, docs/performance.md). Half the chord's change (a mean |cos| over
+    directions) predicted others 0.2-0.3x."""
+    rec = cells.records[index]
+    p = rec[:, :12].reshape(-1, 4, 3).astype(float)
+    e1, e2, e3 = p[:, 1] - p[:, 0], p[:, 2] - p[:, 0], p[:, 3] - p[:, 0]
+    volume = np.abs(np.einsum("ij,ij->i", e1, np.cross(e2, e3))) / 6.0
+    chord = 4.0 * volume / np.maximum(cells.surfaces[index], 1e-300)
+    out = []
+    for k, (lo, hi) in ((28, cells.boxes[:2]), (32, cells.boxes[2:])):
+        lo, hi = np.asarray(lo, float)[index], np.asarray(hi, float)[index]
+        span = np.minimum(chord * np.linalg.norm(rec[:, k:k + 3].astype(float), axis=1), hi - lo)
+        middle = 0.5 * (lo + hi)
+        out += [middle - 0.5 * span, middle + 0.5 * span]
+    return tuple(out)
+
+
 def segment_units(planner, tf, mode: str, n_parts: int, approx_error, keep) -> float:
-    """Mean integration work of a segment through the drawn cells (pieces, parts or knots x widgets)."""
+    """Mean integration work of a typical segment (`typical_segments`) through the drawn cells (pieces, parts
+    or knots x widgets)."""
     index = np.flatnonzero(keep)
     if len(index) == 0:
         return 0.0
     if len(index) > UNIT_SAMPLE:
         index = index[np.linspace(0, len(index) - 1, UNIT_SAMPLE).astype(np.int64)]
-    s_min, s_max, g_min, g_max = (np.asarray(b, float)[index] for b in planner.cells.boxes)
+    s_min, s_max, g_min, g_max = typical_segments(planner.cells, index)
     parts = n_parts
     if mode == "approx" and approx_error is not None:
         parts = approx_parts(tf, s_min, g_min, s_max, g_max, approx_error,
