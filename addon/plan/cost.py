@@ -49,6 +49,8 @@ FLOOR_MS = 1.0
 #: this factor of the drawn one (a fit's error on one scene: 0.6-1.5x on the samples): a wrong pick by a
 #: cold prediction is otherwise kept for every later frame, since one miss scales both paths alike.
 TRY_WITHIN = 1.5
+#: What a widget's profile costs the shader beside a linear one's (Gaussians: an erf, sine bands: sin and cos).
+WIDGET_WEIGHTS = {"gaussian": 3.0, "sine_bands": 2.0}
 
 
 @dataclass
@@ -147,7 +149,11 @@ def segment_units(planner, tf, mode: str, n_parts: int, approx_error, keep) -> f
                              planner.cells.diagonal)[0]
     # Every fragment also loops over the widgets (the shader's widget_on tests and breakpoints).
     loops = len(tf.widgets) if mode != "1d" else 0
-    return float(np.mean(segment_costs(tf, mode, parts, s_min, s_max, g_min, g_max))) + loops
+    units = float(np.mean(segment_costs(tf, mode, parts, s_min, s_max, g_min, g_max)))
+    lit = [w for w in tf.widgets if w.opacity > 0]
+    if mode != "1d" and lit:
+        units *= sum(WIDGET_WEIGHTS.get(w.kind, 1.0) for w in lit) / len(lit)
+    return units + loops
 
 
 class CostModel:

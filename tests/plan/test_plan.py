@@ -208,6 +208,25 @@ def test_a_frames_miss_scales_both_paths_until_the_other_is_drawn():
     assert model.predict(f, "rays", "analytic", "v") == pytest.approx(4.0 * rays)
 
 
+def test_a_typical_segment_spans_the_mean_chord_within_the_value_box():
+    """The cost model's typical segment through a cell (`bivar.plan.cost.typical_segments`): centred in the
+    value box, each field changing by |gradient| x the mean chord 4 V / S (less than the cell's width along
+    the gradient, so within the box)."""
+    from bivar.core.mesh import build_mesh
+    from bivar.plan.cells import prepare_cells
+    from bivar.plan.cost import typical_segments
+
+    points = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]], float)
+    for field, scale in ((points[:, 0] * 0.5, 0.5), (points[:, 0] * 1e-3, 1e-3)):
+        cells = prepare_cells(build_mesh(points, np.array([[0, 1, 2, 3]]), field, scalar_name="f"))
+        s0, s1, g0, g1 = (v[0] for v in typical_segments(cells, np.array([0])))
+        faces = 1.5 + 0.5 * np.sqrt(3.0)              # three right triangles and one equilateral
+        chord = 4.0 * (1.0 / 6.0) / faces
+        lo, hi = cells.boxes[0][0], cells.boxes[1][0]
+        assert np.isclose(s1 - s0, min(scale * chord, hi - lo), rtol=1e-5) and np.isclose(s0 + s1, lo + hi)
+        assert cells.boxes[2][0] <= g0 <= g1 <= cells.boxes[3][0]
+
+
 def test_auto_draws_the_other_path_once_where_the_model_puts_it_close(planner):
     """A cold prediction's pick is kept by the scaling above; where the other path was predicted within
     TRY_WITHIN of it, auto draws the next frame of the variant with that path, then takes the faster by
