@@ -107,6 +107,7 @@ class GPUPass:
                              f"over its texture size limit {limit}")
         self._shaders = {}
         self._cell_tex = None
+        self._depth = None   # (scene depth array, its texture): `_depth_texture`
         self._batch = None
         self.rays = GPURayCaster(self.planner)
         # (ray tables, the projections (`View.is_ortho`) whose first frame's programs `upload_step` compiled)
@@ -296,13 +297,18 @@ class GPUPass:
         stats.seconds["draw"] = time.perf_counter() - clock
         return stats
 
-    @staticmethod
-    def _depth_texture(depth: np.ndarray):
+    def _depth_texture(self, depth: np.ndarray):
+        """The scene's depth as a texture, made once per depth array: a view's tiles and previews share the
+        viewport's (uploading 1920x1080 of it took 10-20 ms of every refinement tile)."""
+        if self._depth is not None and self._depth[0] is depth:
+            return self._depth[1]
         # Never a power of two wide or high (read by pixel, the extra texels never): see gpu_rays.non_power_of_two.
         h, w = depth.shape
-        depth = np.pad(np.asarray(depth, np.float32), ((0, non_power_of_two(h) - h), (0, non_power_of_two(w) - w)),
-                       mode="edge")
-        return gpu.types.GPUTexture((depth.shape[1], depth.shape[0]), format="R32F", data=float_buffer(depth))
+        padded = np.pad(np.asarray(depth, np.float32), ((0, non_power_of_two(h) - h), (0, non_power_of_two(w) - w)),
+                        mode="edge")
+        texture = gpu.types.GPUTexture((padded.shape[1], padded.shape[0]), format="R32F", data=float_buffer(padded))
+        self._depth = (depth, texture)   # the array held: its identity is the key
+        return texture
 
     def render(self, tf, view: View, *, mode: str = "analytic", n_parts: int = 10, model=None, preview=False,
                stats: FrameStats | None = None, depth_output: bool = False, method: str = "pt",

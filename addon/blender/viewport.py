@@ -176,10 +176,11 @@ class ProgressiveView:
       a pass costs a fixed part, a rate per visit and one per segment
       (`_TileCosts`, fitted to the view's preview and tiles), and
       the next tile takes the rows predicted to draw in `TILE_SHARE` of the
-      budget (a multiple of `TILE_ROW_STEP` rows; the first after a preview,
-      which gives the fit its second pass, no more than `TILE_PIXELS`'
-      rows); a redraw starts another tile only if its predicted time still
-      fits the budget.
+      budget left by the rest of a redraw (the scene's depth read and the
+      drawing: 8 ms at 1280x720, 24 ms at 1920x1080; a multiple of
+      `TILE_ROW_STEP` rows; the first after a preview, which gives the fit
+      its second pass, no more than `TILE_PIXELS`' rows); a redraw starts
+      another tile only if the redraw would still end within the budget.
 
     Projected tetrahedra cost a floor per visible cell whatever the pixels, so
     with them the sizes stay `PREVIEW_PIXELS` and `TILE_PIXELS`, as they do
@@ -201,6 +202,9 @@ class ProgressiveView:
     #: The share of the budget one ray tile aims at (one more starts only if it fits the budget).
     TILE_SHARE = 0.75
     MIN_PREVIEW_PIXELS = 64 * 36
+    #: At most this many pixels a ray tile: rays that meet no volume cost more than the fit's weight gives
+    #: them (216 empty rows of 1920 took 205 ms, predicted 53).
+    TILE_MAX_PIXELS = 160 * 1024
     TILE_ROW_STEP = 8
 
     def __init__(self, budget: float = 0.1):
@@ -216,20 +220,24 @@ class ProgressiveView:
         self._costs = None      # `_TileCosts` of the view's preview and tiles
         # What is shown, bottom to top: [preview (numpy (h, w, 4), top row first), its factor (a preview pixel is
         # factor x factor region pixels; 1: the region's size), its first row from the bottom], then the
-        # exact tiles (factor 1) over the rows the preview no longer shows; each uploaded once (`_textures`).
+        # exact tiles (factor 1) over the rows the preview no longer shows. Each is uploaded once (`_show`): the
+        # preview as `_preview_texture`, the tiles drawn into the region-sized `_tiles` (`_tiles_drawn` of them).
         self.pieces = []
-        self._textures = []
+        self._preview_texture = None
+        self._tiles = None
+        self._tiles_drawn = 0
+        self._overhead = 0.0    # seconds of the last refining redraw besides its tiles (depth, scene, show)
         self.size = None        # (width, height) of the region
         self._keep = None       # transfer functions in the key (ids stay unique while held)
         self._quick_key = None  # matrices, size and scene key of the last redraw
+        self._view = None       # its `View`, with the scene's depth, and a checksum of that depth
+        self._depth_key = None
 
     def _key(self, view, found, tfs):
-        import zlib
-        depth = zlib.crc32(view.scene_depth.tobytes()) if view.scene_depth is not None else None
         # The stored data's revision: a time series' new step (or any new tetrahedra) is drawn anew.
         objects = tuple((v.name, v.matrix.tobytes(), id(tf), v.original.bivar.mode, v.original.bivar.segments,
                          v.original.bivar.method, v.original.data.bivar_tets.revision) for v, tf in zip(found, tfs))
-        return (view.key(), view.proj, view.width, view.height, depth, objects)
+        return (view.key(), view.proj, view.width, view.height, self._depth_key, objects)
 
     def _render(self, view, found, tfs, preview=False):
         """Composite of every volume for `view` (its region), back to front."""
@@ -264,12 +272,14 @@ class ProgressiveView:
         """Update and draw the view's image into the bound framebuffer.
 
         `scene_key` (the draw handler passes the depsgraph update count and
-        the shading settings) lets a redraw of an unchanged, complete image
-        skip reading the scene's depth; without it the depth is read and
-        compared every time. Returns {"state", "ms", "tiles_left",
+        the shading settings) lets a redraw of an unchanged image, complete
+        or refining, skip reading the scene's depth; without it the depth is
+        read and compared every time. Returns {"state", "ms", "tiles_left",
         "split_ms"}: the split is the scene's depth read, the scene walk, the
         passes and the blit.
         """
+        import zlib
+
         import numpy as np
 
         from . import handlers
@@ -286,9 +296,15 @@ class ProgressiveView:
             return {"state": "cached", "ms": 1e3 * (time.perf_counter() - clock), "tiles_left": 0,
                     "split_ms": {"depth": 0.0, "scene": 0.0, "passes": 0.0,
                                  "show": 1e3 * (time.perf_counter() - clock)}}
+        split["depth"] = 0.0
+        if not (scene_key is not None and quick == self._quick_key and self.state in ("preview", "refining")):
+            # Refining with nothing changed, the scene's depth is the last redraw's (16 ms at 1920x1080).
+            self._view = _scene_view(view_matrix, window_matrix, width, height, depth)
+            self._depth_key = (zlib.crc32(self._view.scene_depth.tobytes())
+                               if self._view.scene_depth is not None else None)
+            split["depth"] = time.perf_counter() - clock
         self._quick_key = quick
-        view = _scene_view(view_matrix, window_matrix, width, height, depth)
-        split["depth"] = time.perf_counter() - clock
+        view = self._view
         found = _volumes(depsgraph, view)
         tfs = []
         for volume in found:
@@ -313,7 +329,8 @@ class ProgressiveView:
             preview = self._render(scaled, found, tfs, preview=True)
             seconds = time.perf_counter() - passes
             # Shown as it is, each pixel factor x factor on the screen (`_show`), under the tiles that come.
-            self.pieces, self._textures, self.size = [(preview, factor, 0)], [], (width, height)
+            self.pieces, self.size = [(preview, factor, 0)], (width, height)
+            self.free_textures()
             if self._rays:
                 self._times.add(scaled.rect[2] * scaled.rect[3], 1e3 * seconds)
                 rows = _TileCosts.features(self._steps, scaled.rect[2])
@@ -327,7 +344,8 @@ class ProgressiveView:
             self._tile_rows = self._next_tile_rows(width, height)
             self.key, self._keep, self.state = key, tfs, "preview" if factor > 1 else "refining"
             if factor == 1:
-                self.pieces, self._textures = [(self._render(view, found, tfs), 1, 0)], []
+                self.pieces = [(self._render(view, found, tfs), 1, 0)]
+                self.free_textures()
                 self.rows_left, self.state = 0, "complete"
         elif self.rows_left:
             start = time.perf_counter()
@@ -341,8 +359,8 @@ class ProgressiveView:
                     self._costs.add(_TileCosts.features(self._steps, width).sum(axis=0), 1e3 * (now - tile))
                 self.rows_left = y0
                 self._tile_rows = self._next_tile_rows(width, height)
-                if now - start + self._next_tile_seconds(height, now - tile) > self.budget:
-                    break   # the next tile would likely end past the budget
+                if now - start + self._overhead + self._next_tile_seconds(height, now - tile) > self.budget:
+                    break   # the next tile would likely end the redraw past the budget
             self.state = "refining" if self.rows_left else "complete"
         else:
             self.state = "cached"
@@ -351,6 +369,8 @@ class ProgressiveView:
         with target.bind():
             self._show()
         split["show"] = time.perf_counter() - shown
+        if self.state in ("refining", "complete"):   # what a refining redraw costs besides its tiles
+            self._overhead = split["depth"] + split["scene"] + split["show"]
         for volume in found:
             volumes.update_record(volume.original, where="viewport", refining=self.tiles_left)
         return {"state": self.state, "ms": 1e3 * (time.perf_counter() - clock), "tiles_left": self.tiles_left,
@@ -359,7 +379,7 @@ class ProgressiveView:
     def free_textures(self):
         """Let the shown pieces' GPU textures go now, while a GPU context is current (the next redraw uploads
         them again)."""
-        self._textures = []
+        self._preview_texture, self._tiles, self._tiles_drawn = None, None, 0
 
     def _uploading(self, view, found, tfs) -> bool:
         """Whether this redraw uploaded part of a volume's ray tables (`GPUPass.upload_step`): then it draws no
@@ -391,9 +411,11 @@ class ProgressiveView:
         spent = self._costs.fixed + np.cumsum(self._costs.ms(self._rows[top:]))
         # Rows that end before the share (a fit may price a visit at 0, so empty rows can cost 0 ms: with a
         # budget of 0 that still gives one row, not every empty row above the volume).
-        rows = int(np.searchsorted(spent, self.TILE_SHARE * 1e3 * self.budget, side="left"))
+        share = self.TILE_SHARE * max(self.budget - self._overhead, 0.5 * self.budget)
+        rows = int(np.searchsorted(spent, 1e3 * share, side="left"))
         if len(self._costs.samples) < 2:   # the preview alone cannot tell a visit's cost from a segment's
             rows = min(rows, fixed)
+        rows = min(rows, max(1, self.TILE_MAX_PIXELS // max(width, 1)))
         step = self.TILE_ROW_STEP
         return max(1, min(self.rows_left, rows // step * step if rows >= step else rows))
 
@@ -403,34 +425,57 @@ class ProgressiveView:
         return -(-self.rows_left // max(self._tile_rows, 1))
 
     def _show(self):
-        """Draw the pieces: the preview on the rows no tile covers yet, each tile on its own rows. A redraw
-        uploads only its new pieces (a tile of a few rows, not the region's 15 MB at 1280x720). The first
-        redraw of a complete image with nothing changed makes them one (llvmpipe took 25 ms to draw 62 tiles
-        of the 616k mesh at 1280x720, 10 ms to draw one image)."""
+        """Draw the preview on the rows no tile covers yet, and the tiles, which each redraw that brings one
+        draws into one region-sized texture (`_tiles`) as it comes: a redraw uploads and draws only its
+        new tile (a few rows, not the region's 15 MB at 1280x720), and then draws two textures whatever
+        the tiles so far. Drawing every tile on every redraw took llvmpipe 25 ms for 62 tiles at 1280x720;
+        making them one image with numpy and uploading it, the first redraw of a complete image took
+        60-250 ms at 1280x720 and 1920x1080."""
+        import gpu
+
+        from .gpu_pass import composite_texture
+        from .gpu_rays import non_power_of_two
+        width, height = self.size or (0, 0)
+        if not self.pieces or not width or not height:
+            return
+        if self._preview_texture is None:   # the preview, as it is
+            self._preview_texture = self._texture(self.pieces[0][0])
+        tiles = self.pieces[1:]
+        if len(tiles) > self._tiles_drawn:
+            if self._tiles is None:
+                self._tiles = gpu.types.GPUTexture((non_power_of_two(width), non_power_of_two(height)),
+                                                   format="RGBA32F")
+                self._tiles.clear(format="FLOAT", value=(0.0, 0.0, 0.0, 0.0))
+            # A frame buffer per redraw: GL shares textures between contexts, not frame buffers.
+            with gpu.types.GPUFrameBuffer(color_slots=(self._tiles,)).bind():
+                for image, _, y0 in tiles[self._tiles_drawn:]:   # disjoint rows over zeros: blending copies them
+                    gpu.state.viewport_set(0, y0, width, image.shape[0])
+                    composite_texture(self._texture(image), 1, y0)
+            self._tiles_drawn = len(tiles)
+        preview, factor, _ = self.pieces[0]
+        shown = self.rows_left if tiles else min(preview.shape[0] * factor, height)
+        if shown > 0:
+            gpu.state.viewport_set(0, 0, width, shown)   # also undoes the offscreen passes' viewport
+            composite_texture(self._preview_texture, factor, 0)
+        if tiles and shown < height:
+            gpu.state.viewport_set(0, shown, width, height - shown)
+            composite_texture(self._tiles, 1, 0)
+
+    @staticmethod
+    def _texture(image):
+        """`image` (top row first) as a texture, rows from the bottom as the framebuffer has them, never a power
+        of two wide or high (a spare row or column, never read): llvmpipe compiles the composite program
+        anew, 400 ms and more, for each texture size that is one, and tiles of 8, 16, 32 or 64 rows are
+        common."""
         import gpu
         import numpy as np
 
-        from .gpu_pass import composite_texture
         from .gpu_rays import float_buffer, non_power_of_two
-        if self.state == "cached" and len(self.pieces) > 1:
-            self.pieces, self._textures = [(self.image, 1, 0)], []
-        width, height = self.size or (0, 0)
-        for index, (image, factor, y0) in enumerate(self.pieces):
-            if index == len(self._textures):
-                # Rows from the bottom, as the framebuffer has them, in a texture never a power of two wide or
-                # high (a spare row or column, never read): llvmpipe compiles the composite program anew, 400 ms
-                # and more, for each texture size that is one, and tiles of 8, 16, 32 or 64 rows are common.
-                h, w = image.shape[:2]
-                size = (non_power_of_two(w), non_power_of_two(h))
-                data = float_buffer(np.empty(0, np.float32), size[0] * size[1] * 4)   # zeros, written in place
-                np.asarray(data).reshape(size[1], size[0], 4)[:h, :w] = image[::-1]
-                self._textures.append(gpu.types.GPUTexture(size, format="RGBA32F", data=data))
-            rows = (self.rows_left if index == 0 and len(self.pieces) > 1 else
-                    min(image.shape[0] * factor, height - y0))
-            if rows <= 0:
-                continue
-            gpu.state.viewport_set(0, y0, width, rows)   # also undoes the offscreen passes' viewport
-            composite_texture(self._textures[index], factor, y0)
+        h, w = image.shape[:2]
+        size = (non_power_of_two(w), non_power_of_two(h))
+        data = float_buffer(np.empty(0, np.float32), size[0] * size[1] * 4)   # zeros, written in place
+        np.asarray(data).reshape(size[1], size[0], 4)[:h, :w] = image[::-1]
+        return gpu.types.GPUTexture(size, format="RGBA32F", data=data)
 
     @property
     def image(self):

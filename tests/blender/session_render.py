@@ -235,6 +235,21 @@ keyed.append(redraw_keyed())
 obj.location.x -= 0.01
 bpy.context.view_layer.update()
 result["progressive_keyed"] = [k[0] for k in keyed] + [{"generation_bumped": handlers.scene_generation > generation}]
+# Refining with the scene key and nothing changed: the tiles come without reading the depth again.
+refining = viewport.ProgressiveView(budget=0.0)
+refining.PREVIEW_PIXELS, refining.TILE_PIXELS = 12 * 10, W * 8
+refining.PREVIEW_MS = refining.TILE_SHARE = None
+refined = []
+while not refined or refined[-1][0]["state"] != "complete" and len(refined) < 50:
+    with offscreen.bind():
+        fb = gpu.state.active_framebuffer_get()
+        fb.clear(color=(0.0, 0.0, 0.0, 0.0), depth=1.0)
+        state = refining.redraw(bpy.context.evaluated_depsgraph_get(), V, P, W, H, depth=True,
+                                scene_key=handlers.scene_generation)
+        shown = gpu_pass.read_pixels(fb, W, H)
+    refined.append((state, float(np.abs(shown - refining.image).max())))
+result["progressive_keyed_refining"] = [(s["state"], s["split_ms"]["depth"], off) for s, off in refined]
+np.save(os.path.join(out, "progressive_keyed_final.npy"), shown)
 gauss.color = (0.2, 0.9, 0.1)
 redraw_progressive()
 with offscreen.bind():

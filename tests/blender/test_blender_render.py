@@ -143,6 +143,14 @@ def test_progressive_viewport(rendered):
     assert again["state"] == "cached" and again["split_ms"]["depth"] == 0.0   # no depth read, no pass
     assert np.array_equal(np.load(out / "progressive_keyed.npy"), final)
     assert bumped["generation_bumped"] and moved["state"] == "preview"        # a moved object: new image
+    # Refining with the handler's scene key: only the first redraw reads the scene's depth; each shows the
+    # pieces so far, and the tiles drawn into one texture end as the exact image.
+    keyed_refining = first["progressive_keyed_refining"]
+    states = [state for state, _, _ in keyed_refining]
+    assert states[0] == "preview" and set(states[1:-1]) == {"refining"} and states[-1] == "complete", states
+    assert all(depth == 0.0 for _, depth, _ in keyed_refining[1:]) and keyed_refining[0][1] > 0.0, keyed_refining
+    assert max(off for _, _, off in keyed_refining) == 0.0
+    assert np.array_equal(np.load(out / "progressive_keyed_final.npy"), final)
 
 
 def test_progressive_viewport_sizes_tiles_from_the_ray_paths_times(rendered):
