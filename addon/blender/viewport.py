@@ -176,8 +176,8 @@ class ProgressiveView:
       a pass costs a fixed part, a rate per visit and one per segment
       (`_TileCosts`, fitted to the view's preview and tiles), and
       the next tile takes the rows predicted to draw in `TILE_SHARE` of the
-      budget left by the rest of a redraw (the scene's depth read and the
-      drawing: 8 ms at 1280x720, 24 ms at 1920x1080; a multiple of
+      budget left by the rest of a redraw (the scene walk and the drawing,
+      about 5 ms at 1280x720 and 10 ms at 1920x1080; a multiple of
       `TILE_ROW_STEP` rows; the first after a preview, which gives the fit
       its second pass, no more than `TILE_PIXELS`' rows); a redraw starts
       another tile only if the redraw would still end within the budget.
