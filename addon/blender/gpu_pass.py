@@ -24,7 +24,7 @@ from ..core import tables
 from ..core.errors import BivarError
 from ..plan import FramePlanner, FrameStats, View, interface
 from ..shaderlib import ShaderError, assemble
-from .gpu_rays import (GPURayCaster, RayPathRefused, compute_available, float_buffer, non_power_of_two,
+from .gpu_rays import (GPURayCaster, RayPathRefused, compute_available, float_buffer, padded_texture,
                        program_key)
 
 _GPU_TYPES = {"vec4": "VEC4", "vec3": "VEC3", "int": "INT"}
@@ -302,11 +302,7 @@ class GPUPass:
         viewport's (uploading 1920x1080 of it took 10-20 ms of every refinement tile)."""
         if self._depth is not None and self._depth[0] is depth:
             return self._depth[1]
-        # Never a power of two wide or high (read by pixel, the extra texels never): see gpu_rays.non_power_of_two.
-        h, w = depth.shape
-        padded = np.pad(np.asarray(depth, np.float32), ((0, non_power_of_two(h) - h), (0, non_power_of_two(w) - w)),
-                        mode="edge")
-        texture = gpu.types.GPUTexture((padded.shape[1], padded.shape[0]), format="R32F", data=float_buffer(padded))
+        texture = padded_texture(depth, "R32F")   # read by pixel: the spare texels never
         self._depth = (depth, texture)   # the array held: its identity is the key
         return texture
 

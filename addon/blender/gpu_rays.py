@@ -169,6 +169,17 @@ def float_buffer(array: np.ndarray, size: int = 0):
     return buf
 
 
+def padded_texture(rows: np.ndarray, fmt: str):
+    """`rows` ((h, w) or (h, w, channels), the framebuffer's bottom row first) as a `fmt` texture never a power
+    of two wide or high (`non_power_of_two`): the spare row or column is zeros and never read."""
+    h, w = rows.shape[:2]
+    channels = rows.shape[2] if rows.ndim == 3 else 1
+    size = (non_power_of_two(w), non_power_of_two(h))
+    data = float_buffer(np.empty(0, np.float32), size[0] * size[1] * channels)   # zeros, written in place
+    np.asarray(data).reshape(size[1], size[0], channels)[:h, :w] = rows.reshape(h, w, channels)
+    return gpu.types.GPUTexture(size, format=fmt, data=data)
+
+
 def program_key(defines: dict) -> tuple:
     """The key of a program variant in a pass's cache: its defines, in order."""
     return tuple(sorted((k, str(v)) for k, v in defines.items()))

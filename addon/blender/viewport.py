@@ -434,12 +434,12 @@ class ProgressiveView:
         import gpu
 
         from .gpu_pass import composite_texture
-        from .gpu_rays import non_power_of_two
+        from .gpu_rays import non_power_of_two, padded_texture
         width, height = self.size or (0, 0)
         if not self.pieces or not width or not height:
             return
         if self._preview_texture is None:   # the preview, as it is
-            self._preview_texture = self._texture(self.pieces[0][0])
+            self._preview_texture = padded_texture(self.pieces[0][0][::-1], "RGBA32F")
         tiles = self.pieces[1:]
         if len(tiles) > self._tiles_drawn:
             if self._tiles is None:
@@ -450,7 +450,7 @@ class ProgressiveView:
             with gpu.types.GPUFrameBuffer(color_slots=(self._tiles,)).bind():
                 for image, _, y0 in tiles[self._tiles_drawn:]:   # disjoint rows over zeros: blending copies them
                     gpu.state.viewport_set(0, y0, width, image.shape[0])
-                    composite_texture(self._texture(image), 1, y0)
+                    composite_texture(padded_texture(image[::-1], "RGBA32F"), 1, y0)
             self._tiles_drawn = len(tiles)
         preview, factor, _ = self.pieces[0]
         shown = self.rows_left if tiles else min(preview.shape[0] * factor, height)
@@ -460,22 +460,6 @@ class ProgressiveView:
         if tiles and shown < height:
             gpu.state.viewport_set(0, shown, width, height - shown)
             composite_texture(self._tiles, 1, 0)
-
-    @staticmethod
-    def _texture(image):
-        """`image` (top row first) as a texture, rows from the bottom as the framebuffer has them, never a power
-        of two wide or high (a spare row or column, never read): llvmpipe compiles the composite program
-        anew, 400 ms and more, for each texture size that is one, and tiles of 8, 16, 32 or 64 rows are
-        common."""
-        import gpu
-        import numpy as np
-
-        from .gpu_rays import float_buffer, non_power_of_two
-        h, w = image.shape[:2]
-        size = (non_power_of_two(w), non_power_of_two(h))
-        data = float_buffer(np.empty(0, np.float32), size[0] * size[1] * 4)   # zeros, written in place
-        np.asarray(data).reshape(size[1], size[0], 4)[:h, :w] = image[::-1]
-        return gpu.types.GPUTexture(size, format="RGBA32F", data=data)
 
     @property
     def image(self):
