@@ -96,7 +96,8 @@ def beside(camera, distance: float = 1e-6):
 def ray_cameras() -> dict:
     """The ray path's hard views of the unit-cube meshes: outside, inside (perspective and orthographic:
     rays entering behind the eye), orthographic along face diagonals, and `holes_mesh`'s views across
-    the tunnel, from inside the pocket (an eye in no cell) and orthographic through the tunnel."""
+    the tunnel, from inside the pocket (an eye in no cell), orthographic through the tunnel and from inside
+    it."""
     from bivar.core.camera import Camera
 
     return {
@@ -107,4 +108,14 @@ def ray_cameras() -> dict:
         "holes-across": Camera([0.5, -2.0, 0.5], [0.5, 0.5, 0.5], [0, 0, 1], fov_y=30.0, width=40, height=40),
         "holes-pocket": Camera([0.3, 0.75, 0.7], [0.9, 0.2, 0.4], [0, 0, 1], fov_y=80.0, width=32, height=32),
         "holes-ortho": Camera([0.5, 3.0, 0.5], [0.5, 0.0, 0.5], [0, 0, 1], ortho_height=1.2, width=32, height=32),
+        # In the tunnel beside its wall (x = 1/3), looking along it: wall faces reaching behind the eye enter rays.
+        "holes-tunnel": Camera([0.34, 0.3, 0.5], [0.36, 1.0, 0.48], [0, 0, 1], fov_y=70.0, width=32, height=32),
     }
+
+
+def image_tiles(width: int, height: int) -> list:
+    """Regions (x0, y0, w, h), rows from the bottom, that cover a `width` x `height` image once: tiles of
+    one row and one column up to half the image."""
+    cuts_y = sorted({0, 1, 3, height // 2, height - 2, height})
+    cuts_x = sorted({0, 5, width // 3, width - 1, width})
+    return [(x0, y0, x1 - x0, y1 - y0) for y0, y1 in zip(cuts_y, cuts_y[1:]) for x0, x1 in zip(cuts_x, cuts_x[1:])]

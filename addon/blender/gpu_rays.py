@@ -13,8 +13,8 @@ texture upload. So:
   `interface.CELLS_PER_ROW` cells, 5 texels of geometry, 6 of fields per
   cell; the neighbour slots as their int bits), the culling mask an R32F
   one of int bits; uploaded once per mesh (the mask when it changes);
-- entry layers: the boundary faces are rasterized through a
-  ``GPUFrameBuffer`` with an R32F (z) and an R32I (face) attachment and a
+- entry layers: the boundary faces (a tile's: those that reach it, `RayPlan.faces`,
+  through an index buffer) are rasterized through a ``GPUFrameBuffer`` with an R32F (z) and an R32I (face) attachment and a
   DEPTH_COMPONENT32F depth texture, layer k keeping each pixel's nearest entry
   beyond layer k-1's; a small compute pass then copies the layer into layer
   k of an RG32F array texture (z, face as float bits) and marks a 1x1 R32UI
@@ -215,7 +215,7 @@ class GPURayCaster:
         self.planner = planner
         self._programs = {}
         self._copy = None
-        self._tables = None     # {"tables", "geo", "fld", "mask", "batch"}
+        self._tables = None     # {"tables", "geo", "fld", "mask", "faces" (their vertices), "batch" (all of them)}
         self._targets = None    # per image size
         self._layers = FIRST_LAYERS
 
@@ -262,9 +262,10 @@ class GPURayCaster:
             if last is not None and last["tables"].geo is tables.geo:
                 self._tables = dict(last, tables=tables, fld=None, mask=None)
             else:
+                vbo = self._face_vertices(tables) if tables.n_faces else None
                 self._tables = {"tables": tables,
                                 "geo": self._cell_texture(tables.geo, interface.RAY_GEO_TEXELS, "RGBA32F"),
-                                "batch": self._face_batch(tables) if tables.n_faces else None,
+                                "faces": vbo, "batch": None if vbo is None else gpu.types.GPUBatch(type="TRIS", buf=vbo),
                                 "fld": None, "mask": None}
                 return True
         if self._tables["fld"] is None:
@@ -273,8 +274,9 @@ class GPURayCaster:
         return False
 
     @staticmethod
-    def _face_batch(tables):
-        """The boundary faces as triangles (`bivar.plan.rays.FACE_VERTEX`), with the entry program's attributes."""
+    def _face_vertices(tables):
+        """The boundary faces' vertices (`bivar.plan.rays.FACE_VERTEX`, three a face), with the entry program's
+        attributes."""
         fmt = gpu.types.GPUVertFormat()
         for name, kind, _ in interface.RAY_ENTRY_ATTRIBUTES:
             if kind == "int":
@@ -284,7 +286,18 @@ class GPURayCaster:
         vbo = gpu.types.GPUVertBuf(fmt, len(tables.faces))
         for (name, _, _), field in zip(interface.RAY_ENTRY_ATTRIBUTES, ("p", "q", "r", "face")):
             vbo.attr_fill(name, np.ascontiguousarray(tables.faces[field]))
-        return gpu.types.GPUBatch(type="TRIS", buf=vbo)
+        return vbo
+
+    def _entry_batch(self, faces):
+        """The triangles the entry layers draw: every boundary face, or the plan's few (`RayPlan.faces`: an
+        index list over the same vertices), None where there are none."""
+        if faces is None or self._tables["faces"] is None:
+            return self._tables["batch"]
+        if len(faces) == 0:
+            return None
+        corners = 3 * faces.astype(np.int32)[:, None] + np.arange(3, dtype=np.int32)
+        return gpu.types.GPUBatch(type="TRIS", buf=self._tables["faces"],
+                                  elem=gpu.types.GPUIndexBuf(type="TRIS", seq=corners))
 
     def _size_targets(self, width: int, height: int):
         limit = gpu.capabilities.max_texture_size_get()
@@ -310,10 +323,9 @@ class GPURayCaster:
         return self._targets
 
     # ------------------------------------------------------------------ frame
-    def _peel(self, entry, ubo, targets, width, height) -> int:
-        """Rasterize the entry layers into `targets["entries"]`; the number of layers, or -1 when the array
-        holds fewer than this view needs (it then grows and the caller starts again)."""
-        batch = self._tables["batch"]
+    def _peel(self, entry, ubo, targets, width, height, batch) -> int:
+        """Rasterize the entry layers of `batch`'s faces into `targets["entries"]`; the number of layers, or -1
+        when the array holds fewer than this view needs (it then grows and the caller starts again)."""
         if batch is None:
             return 0
         gx, gy = _groups(width, height)
@@ -398,9 +410,10 @@ class GPURayCaster:
         ubo = gpu.types.GPUUniformBuf(float_buffer(plan.uniforms))
         stats.seconds["upload"] = time.perf_counter() - clock
         clock = time.perf_counter()
+        batch = self._entry_batch(plan.faces)
         while True:
             targets = self._size_targets(width, height)
-            layers = self._peel(entry, ubo, targets, width, height)
+            layers = self._peel(entry, ubo, targets, width, height, batch)
             if layers >= 0:
                 break
             self._layers = min(2 * self._layers, MAX_LAYERS)

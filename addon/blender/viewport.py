@@ -486,7 +486,7 @@ def upsampled(image, factor: int, width: int, height: int):
 class _TileCosts:
     """A ray pass's ms = fixed + a x (visits + RAY_WEIGHT x rays) + b x segments, fitted to the view's passes.
 
-    `fixed` is what a pass costs whatever its pixels (the entry layers raster every boundary face).
+    `fixed` is what a pass costs whatever its pixels (its dispatches, the entry layers' set-up).
 
     A visit to a culled cell costs a few plane tests; an integrated segment the transfer function's work,
     which differs by widget and mode (the Blunt Fin's rows through the fin cost 5-10x those above it per

@@ -7,8 +7,8 @@ program variant); the shaders are addon/shaders/rays_*, declared by
 mesh (the mask when it changes) into the textures Blender's path reads too
 (`interface.RAY_CELL_TEXTURES`). Per frame:
 
-1. entry layers: the mesh's boundary faces are rasterized into an R32F (z)
-   + R32I (face) target with a depth test, once per layer; layer k keeps each
+1. entry layers: the mesh's boundary faces (a region's: those that reach it,
+   `RayPlan.faces`) are rasterized into an R32F (z) + R32I (face) target with a depth test, once per layer; layer k keeps each
    pixel's nearest entry beyond layer k-1's. Peeling stops at the first
    empty layer (an occlusion query); each layer is copied into two storage
    buffers (GPU to GPU), which hold FIRST_LAYERS layers at first and double
@@ -204,42 +204,52 @@ class GLRayCaster:
             ubo.bind_to_uniform_block(0)
             for name, slot, _, _, _ in interface.RAY_CELL_TEXTURES:
                 buffers[name].use(location=slot)
-            key = id(entry)
-            if key not in buffers["vao"]:
-                fmt = " ".join(f for _, _, f in interface.RAY_ENTRY_ATTRIBUTES)
-                names = [n for n, _, _ in interface.RAY_ENTRY_ATTRIBUTES]
-                buffers["vao"][key] = ctx.vertex_array(entry, [(buffers["faces"], fmt, *names)])
-            vao = buffers["vao"][key]
+            fmt = " ".join(f for _, _, f in interface.RAY_ENTRY_ATTRIBUTES)
+            content = [(buffers["faces"], fmt, *(n for n, _, _ in interface.RAY_ENTRY_ATTRIBUTES))]
+            subset = None   # the plan's few faces (a region of the image): an index list over the same vertices
+            if plan.faces is not None and len(plan.faces):
+                corners = 3 * plan.faces.astype(np.int32)[:, None] + np.arange(3, dtype=np.int32)
+                subset = ctx.buffer(np.ascontiguousarray(corners))
+                vao = ctx.vertex_array(entry, content, index_buffer=subset, index_element_size=4)
+            else:
+                if id(entry) not in buffers["vao"]:
+                    buffers["vao"][id(entry)] = ctx.vertex_array(entry, content)
+                vao = buffers["vao"][id(entry)]
             ctx.enable(moderngl.DEPTH_TEST)
             ctx.disable(moderngl.BLEND | moderngl.CULL_FACE)
             ctx.depth_func = "<"
             pixels = width * height
             no_face = np.full(pixels, -1, np.int32).tobytes()
             layers = 0
-            if plan.tables.n_faces:
-                for k in range(MAX_LAYERS + 1):
-                    fbo = layer["fbo"][k % 2]
-                    fbo.use()
-                    fbo.viewport = (0, 0, width, height)
-                    # z beyond every entry (a pixel without one this layer stays without one), face -1.
-                    fbo.clear(3.0e38, 0.0, 0.0, 0.0, depth=1.0)
-                    fbo.color_attachments[1].write(no_face)
-                    entry["u_peel"].value = int(k > 0)
-                    if k > 0:
-                        layer["z"][(k - 1) % 2].use(location=interface.RAY_PREV_LAYER[1])
-                    with layer["query"]:
-                        vao.render(moderngl.TRIANGLES)
-                    if layer["query"].samples == 0:
-                        break
-                    if k == MAX_LAYERS:
-                        raise GLRenderError(f"the ray path peels at most {MAX_LAYERS} entry layers and a ray here "
-                                            "enters the mesh more often; use --method pt")
-                    if k == layer["capacity"]:
-                        self._grow_entries(min(2 * k, MAX_LAYERS))
-                    fbo.read_into(layer["entry_z"], components=1, attachment=0, dtype="f4", write_offset=4 * k * pixels)
-                    fbo.read_into(layer["entry_face"], components=1, attachment=1, dtype="i4",
-                                  write_offset=4 * k * pixels)
-                    layers += 1
+            try:
+                if plan.tables.n_faces and (plan.faces is None or len(plan.faces)):
+                    for k in range(MAX_LAYERS + 1):
+                        fbo = layer["fbo"][k % 2]
+                        fbo.use()
+                        fbo.viewport = (0, 0, width, height)
+                        # z beyond every entry (a pixel without one this layer stays without one), face -1.
+                        fbo.clear(3.0e38, 0.0, 0.0, 0.0, depth=1.0)
+                        fbo.color_attachments[1].write(no_face)
+                        entry["u_peel"].value = int(k > 0)
+                        if k > 0:
+                            layer["z"][(k - 1) % 2].use(location=interface.RAY_PREV_LAYER[1])
+                        with layer["query"]:
+                            vao.render(moderngl.TRIANGLES)
+                        if layer["query"].samples == 0:
+                            break
+                        if k == MAX_LAYERS:
+                            raise GLRenderError(f"the ray path peels at most {MAX_LAYERS} entry layers and a ray here "
+                                                "enters the mesh more often; use --method pt")
+                        if k == layer["capacity"]:
+                            self._grow_entries(min(2 * k, MAX_LAYERS))
+                        fbo.read_into(layer["entry_z"], components=1, attachment=0, dtype="f4", write_offset=4 * k * pixels)
+                        fbo.read_into(layer["entry_face"], components=1, attachment=1, dtype="i4",
+                                      write_offset=4 * k * pixels)
+                        layers += 1
+            finally:
+                if subset is not None:
+                    vao.release()
+                    subset.release()
             ctx.disable(moderngl.DEPTH_TEST)
             ctx.finish()
             stats.seconds["entry"] = time.perf_counter() - clock

@@ -37,7 +37,8 @@ from ..core.visibility import ORDERS, OrderInfo, visibility_order
 from . import interface
 from .cells import CellTable, prepare_cells
 from .cost import FrameFeatures, covered_fragments, segment_units
-from .rays import RayTables, build_ray_tables, choose_method, covered_pixels, texture_shape
+from .rays import (RayTables, build_ray_tables, choose_method, covered_pixels, face_bounds, faces_for_rect,
+                   texture_shape)
 from .view import View
 
 #: Widget type -> code in ``WIDGET_TYPES``, and the name of the code's define in addon/shaders/widgets.glsl.
@@ -72,6 +73,7 @@ class FrameStats:
     method: str = "pt"          # the path that drew the frame: "pt" (projected tetrahedra) or "rays"
     method_reason: str = ""     # why that one ("asked for", or auto's cost model)
     ray_layers: int = 0         # rays: entry layers peeled
+    entry_faces: int = 0        # rays: boundary faces the entry layers rasterized (`RayPlan.faces`)
     cells_visited: int = 0      # rays: cell visits of all rays together
     #: rays, where the frame asked for it (Blender's viewport): (h, 2) float64, each image row's
     #: cell visits and integrated segments, the top row first (the viewport sizes its tiles by them)
@@ -158,6 +160,9 @@ class RayPlan:
         The cell holding a perspective eye (every ray starts there), or -1.
     rect : (x0, y0, w, h)
     stats : FrameStats
+    faces : (k,) int32 or None
+        The boundary faces the entry layers rasterize: those that can reach a pixel of `rect`
+        (`bivar.plan.rays.faces_for_rect`; a tile's few), or None for all of them.
     """
 
     defines: dict
@@ -167,6 +172,7 @@ class RayPlan:
     eye_cell: int
     rect: tuple
     stats: FrameStats
+    faces: np.ndarray | None = None
 
     @property
     def empty(self) -> bool:
@@ -372,6 +378,7 @@ class FramePlanner:
         self._rays = None
         self._ray_mask_key = None    # the mask the ray backend holds now
         self._eye_key = self._eye_cell = None
+        self._face_bounds_key = self._face_bounds = None   # `bivar.plan.rays.face_bounds` of the last view
         self._bounds = None
         self._extent = None     # the mesh's MeshExtent (check_ranges), read once
         self._approx_key = self._approx_capped = None
@@ -759,4 +766,21 @@ class FramePlanner:
                 1e-7 * self.cells.diagonal * scale)
         uniforms = self._uniforms(tf, view, mode, int(n_parts), defines, A, t, to_local, rays=rays, brick=brick,
                                   approx_error=approx_error)
-        return RayPlan(defines, tables, mask, uniforms, eye_cell, view.rect, stats)
+        faces = self._entry_faces(view, A, t, rays[1])
+        stats.entry_faces = tables.n_faces if faces is None else len(faces)
+        return RayPlan(defines, tables, mask, uniforms, eye_cell, view.rect, stats, faces)
+
+    def _entry_faces(self, view, A, t, slack):
+        """The boundary faces that can reach a pixel of the view's region (`RayPlan.faces`). A tile's entry
+        layers then rasterize those only: llvmpipe's vertex stage and setup cost 6-8 ms per layer for the
+        Blunt Fin's 13,536 faces whatever the pixels, most of a 1920-wide tile's entry layers (viewport
+        tiles, render tiles). The faces' boxes are kept for the view's other tiles."""
+        tables = self.rays
+        if not tables.n_faces:
+            return None
+        key = (view.key(), tuple(view.right), tuple(view.up), view.proj, view.shift, view.width, view.height,
+               np.asarray(A, float).tobytes(), np.asarray(t, float).tobytes(), slack)
+        if key != self._face_bounds_key:
+            self._face_bounds_key = key
+            self._face_bounds = face_bounds(tables, self.cells.origin, view, A, t, slack)
+        return faces_for_rect(self._face_bounds, view.rect)

@@ -14,7 +14,7 @@ pass uses (the same planes, the same fields), and cached on the planner:
   cells that integrate);
 - ``faces``: the boundary faces as triangles (3 vertices: this corner, the
   other two, and ``4 * cell + face``), rasterized per frame to find where
-  rays enter the mesh;
+  rays enter the mesh (a region of the image, only those whose box reaches it: `face_bounds`);
 - cell bounding boxes, for locating the eye.
 
 `choose_method` is the choice of ``method="auto"`` (from `bivar.plan.cost` where a model is fitted).
@@ -183,6 +183,58 @@ def check_texture_size(n_cells: int, size_limit: int, layer_limit: int, where: s
         raise BivarError(f"mesh too large for the ray path {where}: {n_cells:,} cells need {layers:,} texture layers "
                          f"of {rows:,} rows, {width:,} texels wide, over this GPU's limits ({layer_limit:,} layers, "
                          f"max_texture_array_layers; {size_limit:,} texels, max_texture_size); use method pt")
+
+
+def face_bounds(tables: RayTables, origin, view, A, t, slack: float) -> np.ndarray:
+    """(n_faces, 4) float64 pixel boxes (x_lo, x_hi, y_lo, y_hi) of the boundary faces in `view`'s image,
+    rows from the bottom: a pixel (x, y) can take an entry from a face only if its centre lies in the face's
+    box (`faces_for_rect`).
+
+    A box is the face's projected corners' (`A`, `t`: mesh to world; the faces are in the cell frame,
+    relative to `origin`), widened by a pixel for rounding and by what `slack` (a distance in the cell frame:
+    the entry test's ``u_entry_slack``) spans at the face's nearest corner. In a perspective view a face
+    that reaches the eye's plane gets an infinite box (its projection is unbounded), one behind the eye an
+    empty one. (Over the corners by hand, not by reductions over an axis: 7 ms -> 2 ms for 13.5k faces.)
+    """
+    A = np.asarray(A, float)
+    basis = np.array(view.basis(), float) @ A                                  # cell frame -> depth, x, y
+    offset = np.array(view.basis(), float) @ (A @ np.asarray(origin, float) + np.asarray(t, float)
+                                              - np.asarray(view.position, float))
+    eye_frame = (tables.faces["p"].astype(np.float64) @ basis.T + offset).reshape(-1, 3, 3)   # (f, corner, axis)
+    depth, x, y = ([eye_frame[:, corner, axis] for corner in range(3)] for axis in range(3))
+    sx, sy = view.proj
+    cx, cy = view.ndc_shift
+    slack_world = float(np.linalg.norm(A, 2)) * slack
+    px_per_unit = 0.5 * max(view.width * sx, view.height * sy) * slack_world
+    nearest = np.minimum(np.minimum(depth[0], depth[1]), depth[2])
+    behind = np.zeros(len(nearest), bool)
+    reaches_eye = behind
+    margin = 1.0 + px_per_unit
+    if not view.is_ortho:
+        behind = np.maximum(np.maximum(depth[0], depth[1]), depth[2]) < -slack_world   # no ray reaches it
+        reaches_eye = ~behind & ~(nearest > max(slack_world, 1e-9 * float(np.abs(nearest).max(initial=0.0))))
+        skip = behind | reaches_eye
+        x = [xi / np.where(skip, 1.0, d) for xi, d in zip(x, depth)]
+        y = [yi / np.where(skip, 1.0, d) for yi, d in zip(y, depth)]
+        margin = 1.0 + px_per_unit / np.where(skip, 1.0, nearest)
+    bounds = np.empty((len(nearest), 4))
+    for column, (values, scale, shift, size) in enumerate(((x, sx, cx, view.width), (y, sy, cy, view.height))):
+        lo = np.minimum(np.minimum(values[0], values[1]), values[2])
+        hi = np.maximum(np.maximum(values[0], values[1]), values[2])
+        bounds[:, 2 * column] = (lo * scale - shift + 1.0) * (0.5 * size) - margin
+        bounds[:, 2 * column + 1] = (hi * scale - shift + 1.0) * (0.5 * size) + margin
+    bounds[reaches_eye | ~np.isfinite(bounds).all(axis=1)] = (-np.inf, np.inf, -np.inf, np.inf)
+    bounds[behind] = (np.inf, -np.inf, np.inf, -np.inf)      # an empty box
+    return bounds
+
+
+def faces_for_rect(bounds: np.ndarray, rect) -> np.ndarray | None:
+    """The boundary faces (int32 indices) whose `face_bounds` box holds a pixel centre of `rect` (x0, y0, w,
+    h), or None where that is every face (the entry layers then draw them all, without an index list)."""
+    x0, y0, w, h = rect
+    hit = ((bounds[:, 1] >= x0 + 0.5) & (bounds[:, 0] <= x0 + w - 0.5)
+           & (bounds[:, 3] >= y0 + 0.5) & (bounds[:, 2] <= y0 + h - 0.5))
+    return None if hit.all() else np.nonzero(hit)[0].astype(np.int32)
 
 
 def covered_pixels(lo, hi, view, A, t) -> float:

@@ -69,6 +69,21 @@ for case in spec["cases"]:
                  layers=stats.ray_layers, visited=stats.cells_visited)
     cases[name] = entry
 
+# Cases drawn again in tiles, each with the boundary faces that reach it (RayPlan.faces): the same frame.
+result["tiles"] = {}
+for name, regions in spec["tiles"].items():
+    case = next(c for c in spec["cases"] if c["name"] == name)
+    view, tf, d = plan.View.from_camera(camera_from_dict(case["camera"])), parse_tf(case["tf"]), drawer(case["mesh"])
+    frame = dict(mode=case["mode"], n_parts=case["n_parts"])
+    assembled, fewest = np.zeros_like(images[name]), d.planner.rays.n_faces
+    for x0, y0, w, h in regions:
+        stats = plan.FrameStats()
+        rows = slice(view.height - y0 - h, view.height - y0)
+        assembled[rows, x0:x0 + w] = d.render(tf, view.tile(x0, y0, w, h), method="rays", stats=stats, **frame)
+        fewest = min(fewest, stats.entry_faces)
+    result["tiles"][name] = {"same": bool(np.array_equal(assembled, images[name])), "fewest": int(fewest),
+                             "faces": int(d.planner.rays.n_faces)}
+
 # GPUPass.draw composites the ray image over the bound framebuffer (premultiplied).
 first = spec["cases"][0]
 view = plan.View.from_camera(camera_from_dict(first["camera"]))

@@ -31,7 +31,7 @@ from bivar.core.transfer import parse_transfer_function
 
 from cpu_reference import load_world_mesh, lox_folders
 from harness import run_session
-from support import SAMPLES, T1D, WIDGETS, beside, grid_mesh, holes_mesh, ray_cameras, vertex_views
+from support import SAMPLES, T1D, WIDGETS, beside, grid_mesh, holes_mesh, image_tiles, ray_cameras, vertex_views
 
 TOL = {"analytic": 1e-4, "1d": 1e-4, "approx": 1e-3}
 WATERTIGHT_TOL = 1e-5
@@ -107,7 +107,11 @@ def slabs_mesh():
 
 SLABS_CAMERA = Camera([0.5, 0.4, 2.5], [0.5, 0.5, 0.5], [0, 1, 0], fov_y=30.0, width=24, height=24)
 CASES = cases() + [("slabs-analytic", "slabs", tf_dict([dict(EVERYWHERE, opacity=0.3), WIDGETS["gaussian"]]),
-                    SLABS_CAMERA, "analytic", 10, "rays")]
+                    SLABS_CAMERA, "analytic", 10, "rays"),
+                   ("tiles-holes-tunnel", "holes", HOLES, ray_cameras()["holes-tunnel"], "analytic", 10, "rays")]
+#: Cases the session draws again in tiles (`image_tiles`), each tile with the faces that reach it.
+TILED = ("tiles-holes-tunnel", "holes-holes-pocket-analytic", "holes-holes-ortho-1d", "grid-inside-analytic",
+         "tight-x")
 MESHES = {"grid": lambda: grid_mesh(4), "holes": holes_mesh, "grid20": lambda: grid_mesh(20),
           "overlap": overlapping_mesh, "slabs": slabs_mesh}
 
@@ -130,7 +134,8 @@ def scenes(tmp_path_factory):
                        for key in meshes},
             "cases": [{"name": name, "mesh": key, "tf": tf, "camera": camera.to_dict(), "mode": mode,
                        "n_parts": n_parts, "method": method}
-                      for name, key, tf, camera, mode, n_parts, method in CASES]}
+                      for name, key, tf, camera, mode, n_parts, method in CASES],
+            "tiles": {name: image_tiles(_case(name)[3].width, _case(name)[3].height) for name in TILED}}
     (folder / "cases.json").write_text(json.dumps(spec))
     references = {name: render_cpu(meshes[key], parse_transfer_function(tf), camera, mode=mode, n_parts=n_parts)
                   for name, key, tf, camera, mode, n_parts, method in CASES if not name.startswith("overlap-rays")}
@@ -189,6 +194,19 @@ def test_watertight_views(rendered, view):
           f"{to_beside['max_abs']:.1e} to rays beside")
     assert to_ref["max_abs"] <= WATERTIGHT_TOL, to_ref
     assert to_beside["max_abs"] <= WATERTIGHT_TOL, to_beside
+
+
+@pytest.mark.parametrize("name", TILED)
+def test_tiles_rasterize_only_their_faces(rendered, name):
+    """Tiles of the frame (`image_tiles`: one row and one column up to half the image), each tile's entry
+    layers drawing only the boundary faces that reach its pixels (`RayPlan.faces`), put together are the
+    whole frame bit for bit; the frame is the CPU reference's (the tunnel: faces reaching behind the eye)."""
+    info, images, references = rendered
+    tiled = info["tiles"][name]
+    assert "error" not in info["cases"][name], info["cases"][name]
+    assert tiled["same"], tiled
+    assert tiled["fewest"] < 0.5 * tiled["faces"], tiled     # some tiles left most faces out
+    assert image_error(images[name], references[name])["max_abs"] <= TOL[_case(name)[4]]
 
 
 def test_auto_records_its_choice(rendered):

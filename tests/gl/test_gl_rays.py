@@ -22,7 +22,8 @@ from bivar.core.mesh import build_mesh
 from bivar.core.render import image_error, render_cpu
 from bivar.plan import View
 from bivar.plan.cost import CostModel
-from support import SAMPLES, T1D, WIDGETS, beside, curved_field, grid_mesh, holes_mesh, make_tf as tf, ray_cameras, vertex_views
+from support import (SAMPLES, T1D, WIDGETS, beside, curved_field, grid_mesh, holes_mesh, image_tiles, make_tf as tf,
+                     ray_cameras, vertex_views)
 
 EVERYWHERE = {"type": "box", "s": [-10, 10], "g": [-10, 100], "color": [1.0, 0.5, 0.25], "opacity": 1.0}
 TOL = {"analytic": 1e-4, "1d": 1e-4, "approx": 1e-3}
@@ -247,6 +248,32 @@ def test_view_range_and_regions(grid):
     ranged, _ = rays(renderer, t, dataclasses.replace(view, view_range=(3.4, 3.9)))
     assert 0 < ranged[..., 3].max() < full[..., 3].max()
     check(ranged, pt, TOL["analytic"])
+
+
+@pytest.mark.parametrize("case", ["axis-x", "perspective", "inside", "holes-pocket", "holes-ortho", "holes-tunnel"])
+def test_tiles_rasterize_only_their_faces(gl, case):
+    """A tile's entry layers rasterize only the boundary faces that can reach its pixels
+    (`RayPlan.faces`; the whole frame those in the image), the frame matches the CPU reference, and the tiles
+    put together are the frame, bit for bit: rays through vertices
+    and along faces (an axis view of a grid), an eye inside, an eye in a pocket or a tunnel and rays
+    that leave and re-enter (the mesh with holes), orthographic and perspective."""
+    mesh = grid_mesh(20) if case == "axis-x" else holes_mesh() if case.startswith("holes") else grid_mesh()
+    camera = vertex_views(20)["x"] if case == "axis-x" else CAMERAS[case]
+    renderer = gl.GLRenderer(mesh)
+    t = tf(list(WIDGETS.values()), transfer1d=T1D)
+    view = View.from_camera(camera)
+    full, _ = rays(renderer, t, view)
+    check(full, render_cpu(mesh, t, camera), TOL["analytic"])   # the whole frame culls faces too
+    assert full[..., 3].max() > 0.1
+    picked = []
+    out = np.zeros_like(full)
+    for x0, y0, w, h in image_tiles(camera.width, camera.height):
+        tile, stats = rays(renderer, t, view.tile(x0, y0, w, h))
+        picked.append(stats.entry_faces)
+        out[camera.height - y0 - h:camera.height - y0, x0:x0 + w] = tile
+    assert np.array_equal(out, full)
+    assert min(picked) < 0.5 * renderer.planner.rays.n_faces, picked   # the tiles left faces out
+    renderer.release()
 
 
 def test_tables_built_once_and_kept(grid):
