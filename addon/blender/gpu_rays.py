@@ -13,10 +13,11 @@ texture upload. So:
   `interface.CELLS_PER_ROW` cells, 5 texels of geometry, 6 of fields per
   cell; the neighbour slots as their int bits), the culling mask an R32F
   one of int bits; uploaded once per mesh (the mask when it changes);
-- entry layers: the boundary faces (a tile's: those that reach it, `RayPlan.faces`,
-  through an index buffer) are rasterized through a ``GPUFrameBuffer`` with an R32F (z) and an R32I (face) attachment and a
-  DEPTH_COMPONENT32F depth texture, layer k keeping each pixel's nearest entry
-  beyond layer k-1's; a small compute pass then copies the layer into layer
+- entry layers: the boundary faces (a tile's: those that reach it,
+  `RayPlan.faces`, through an index buffer) are rasterized through a
+  ``GPUFrameBuffer`` with an R32F (z) and an R32I (face) attachment and a
+  DEPTH_COMPONENT32F depth texture, layer k keeping each pixel's nearest
+  entry beyond layer k-1's; a small compute pass then copies the layer into layer
   k of an RG32F array texture (z, face as float bits) and marks a 1x1 R32UI
   image when any pixel has an entry: read back, an unmarked layer ends the
   peel (the occlusion query of the moderngl path);

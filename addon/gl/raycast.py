@@ -8,8 +8,9 @@ mesh (the mask when it changes) into the textures Blender's path reads too
 (`interface.RAY_CELL_TEXTURES`). Per frame:
 
 1. entry layers: the mesh's boundary faces (a region's: those that reach it,
-   `RayPlan.faces`) are rasterized into an R32F (z) + R32I (face) target with a depth test, once per layer; layer k keeps each
-   pixel's nearest entry beyond layer k-1's. Peeling stops at the first
+   `RayPlan.faces`) are rasterized into an R32F (z) + R32I (face) target
+   with a depth test, once per layer; layer k keeps each pixel's nearest
+   entry beyond layer k-1's. Peeling stops at the first
    empty layer (an occlusion query); each layer is copied into two storage
    buffers (GPU to GPU), which hold FIRST_LAYERS layers at first and double
    when the peel reaches their end;
@@ -126,16 +127,40 @@ class GLRayCaster:
                 textures[name].filter = (0x2600, 0x2600)   # NEAREST (texelFetch)
             self._buffers = {"tables": tables, **textures,
                              "faces": ctx.buffer(np.ascontiguousarray(faces)), "report": ctx.buffer(reserve=12),
-                             "vao": {}}
+                             "vao": {}, "subset": ctx.buffer(reserve=4), "subset_vao": {}}
             _write_cells(textures["geo_tex"], tables.geo)
             _write_cells(textures["fld_tex"], tables.fields)
             self.renderer.planner._ray_mask_key = None   # a new mask texture: the next plan sends the mask
 
+    def _entry_vertex_array(self, entry, plan) -> tuple:
+        """(vertex array, vertices) of the boundary faces the entry layers draw: all of them, or the plan's
+        few (`RayPlan.faces`, a region's) through an index buffer over the same vertices, kept and grown."""
+        buffers, ctx = self._buffers, self.ctx
+        fmt = " ".join(f for _, _, f in interface.RAY_ENTRY_ATTRIBUTES)
+        content = [(buffers["faces"], fmt, *(n for n, _, _ in interface.RAY_ENTRY_ATTRIBUTES))]
+        if plan.faces is None:
+            if id(entry) not in buffers["vao"]:
+                buffers["vao"][id(entry)] = ctx.vertex_array(entry, content)
+            return buffers["vao"][id(entry)], 3 * plan.tables.n_faces
+        if not len(plan.faces):
+            return None, 0
+        corners = np.ascontiguousarray(3 * plan.faces.astype(np.int32)[:, None] + np.arange(3, dtype=np.int32))
+        if buffers["subset"].size < max(corners.nbytes, 4):
+            for vao in buffers["subset_vao"].values():
+                vao.release()
+            buffers["subset"].release()
+            buffers["subset"], buffers["subset_vao"] = ctx.buffer(reserve=2 * corners.nbytes), {}
+        buffers["subset"].write(corners)
+        if id(entry) not in buffers["subset_vao"]:
+            buffers["subset_vao"][id(entry)] = ctx.vertex_array(entry, content, index_buffer=buffers["subset"],
+                                                                index_element_size=4)
+        return buffers["subset_vao"][id(entry)], corners.size
+
     def _release_buffers(self):
         if self._buffers is not None:
-            for vao in self._buffers["vao"].values():
+            for vao in (*self._buffers["vao"].values(), *self._buffers["subset_vao"].values()):
                 vao.release()
-            for name in ("geo_tex", "fld_tex", "mask_tex", "faces", "report"):
+            for name in ("geo_tex", "fld_tex", "mask_tex", "faces", "subset", "report"):
                 self._buffers[name].release()
             self._buffers = None
 
@@ -204,52 +229,37 @@ class GLRayCaster:
             ubo.bind_to_uniform_block(0)
             for name, slot, _, _, _ in interface.RAY_CELL_TEXTURES:
                 buffers[name].use(location=slot)
-            fmt = " ".join(f for _, _, f in interface.RAY_ENTRY_ATTRIBUTES)
-            content = [(buffers["faces"], fmt, *(n for n, _, _ in interface.RAY_ENTRY_ATTRIBUTES))]
-            subset = None   # the plan's few faces (a region of the image): an index list over the same vertices
-            if plan.faces is not None and len(plan.faces):
-                corners = 3 * plan.faces.astype(np.int32)[:, None] + np.arange(3, dtype=np.int32)
-                subset = ctx.buffer(np.ascontiguousarray(corners))
-                vao = ctx.vertex_array(entry, content, index_buffer=subset, index_element_size=4)
-            else:
-                if id(entry) not in buffers["vao"]:
-                    buffers["vao"][id(entry)] = ctx.vertex_array(entry, content)
-                vao = buffers["vao"][id(entry)]
+            vao, vertices = self._entry_vertex_array(entry, plan)
             ctx.enable(moderngl.DEPTH_TEST)
             ctx.disable(moderngl.BLEND | moderngl.CULL_FACE)
             ctx.depth_func = "<"
             pixels = width * height
             no_face = np.full(pixels, -1, np.int32).tobytes()
             layers = 0
-            try:
-                if plan.tables.n_faces and (plan.faces is None or len(plan.faces)):
-                    for k in range(MAX_LAYERS + 1):
-                        fbo = layer["fbo"][k % 2]
-                        fbo.use()
-                        fbo.viewport = (0, 0, width, height)
-                        # z beyond every entry (a pixel without one this layer stays without one), face -1.
-                        fbo.clear(3.0e38, 0.0, 0.0, 0.0, depth=1.0)
-                        fbo.color_attachments[1].write(no_face)
-                        entry["u_peel"].value = int(k > 0)
-                        if k > 0:
-                            layer["z"][(k - 1) % 2].use(location=interface.RAY_PREV_LAYER[1])
-                        with layer["query"]:
-                            vao.render(moderngl.TRIANGLES)
-                        if layer["query"].samples == 0:
-                            break
-                        if k == MAX_LAYERS:
-                            raise GLRenderError(f"the ray path peels at most {MAX_LAYERS} entry layers and a ray here "
-                                                "enters the mesh more often; use --method pt")
-                        if k == layer["capacity"]:
-                            self._grow_entries(min(2 * k, MAX_LAYERS))
-                        fbo.read_into(layer["entry_z"], components=1, attachment=0, dtype="f4", write_offset=4 * k * pixels)
-                        fbo.read_into(layer["entry_face"], components=1, attachment=1, dtype="i4",
-                                      write_offset=4 * k * pixels)
-                        layers += 1
-            finally:
-                if subset is not None:
-                    vao.release()
-                    subset.release()
+            if vertices:
+                for k in range(MAX_LAYERS + 1):
+                    fbo = layer["fbo"][k % 2]
+                    fbo.use()
+                    fbo.viewport = (0, 0, width, height)
+                    # z beyond every entry (a pixel without one this layer stays without one), face -1.
+                    fbo.clear(3.0e38, 0.0, 0.0, 0.0, depth=1.0)
+                    fbo.color_attachments[1].write(no_face)
+                    entry["u_peel"].value = int(k > 0)
+                    if k > 0:
+                        layer["z"][(k - 1) % 2].use(location=interface.RAY_PREV_LAYER[1])
+                    with layer["query"]:
+                        vao.render(moderngl.TRIANGLES, vertices=vertices)
+                    if layer["query"].samples == 0:
+                        break
+                    if k == MAX_LAYERS:
+                        raise GLRenderError(f"the ray path peels at most {MAX_LAYERS} entry layers and a ray here "
+                                            "enters the mesh more often; use --method pt")
+                    if k == layer["capacity"]:
+                        self._grow_entries(min(2 * k, MAX_LAYERS))
+                    fbo.read_into(layer["entry_z"], components=1, attachment=0, dtype="f4", write_offset=4 * k * pixels)
+                    fbo.read_into(layer["entry_face"], components=1, attachment=1, dtype="i4",
+                                  write_offset=4 * k * pixels)
+                    layers += 1
             ctx.disable(moderngl.DEPTH_TEST)
             ctx.finish()
             stats.seconds["entry"] = time.perf_counter() - clock

@@ -771,10 +771,11 @@ class FramePlanner:
         return RayPlan(defines, tables, mask, uniforms, eye_cell, view.rect, stats, faces)
 
     def _entry_faces(self, view, A, t, slack):
-        """The boundary faces that can reach a pixel of the view's region (`RayPlan.faces`). A tile's entry
-        layers then rasterize those only: llvmpipe's vertex stage and setup cost 6-8 ms per layer for the
-        Blunt Fin's 13,536 faces whatever the pixels, most of a 1920-wide tile's entry layers (viewport
-        tiles, render tiles). The faces' boxes are kept for the view's other tiles."""
+        """The boundary faces that can reach a pixel centre of the view's region (`RayPlan.faces`); the entry
+        layers rasterize those only. llvmpipe's vertex stage and set-up cost 6-8 ms per layer for the Blunt
+        Fin's 13,536 faces whatever the pixels: a tile's (viewport and render tiles) reach few of them, and
+        a preview's pixel centres miss the faces smaller than its pixels (96x54: 8,009 drawn). The boxes
+        are kept for the view's other tiles."""
         tables = self.rays
         if not tables.n_faces:
             return None

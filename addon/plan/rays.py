@@ -55,6 +55,7 @@ class RayTables:
     drawable: np.ndarray
     seconds: float
     box: tuple                 # (lo, hi) (3,) float32 around every cell's box (NaN corners left out)
+    face_reach: np.ndarray     # (n_faces,) how far the entry test reaches past a face's edges, in slacks
 
     @property
     def n_cells(self) -> int:
@@ -110,6 +111,7 @@ class _RayGeometry:
     lo: np.ndarray
     hi: np.ndarray
     box: tuple
+    face_reach: np.ndarray
 
 
 def build_ray_tables(cells: CellTable) -> RayTables:
@@ -130,7 +132,8 @@ def build_ray_tables(cells: CellTable) -> RayTables:
 
     over_blocks(block, m, BLOCK)
     return RayTables(shape.geo, fields, shape.faces, shape.n_faces, shape.lo, shape.hi,
-                     shape.geo[:, :16].reshape(m, 4, 4), cells.drawable, time.perf_counter() - clock, shape.box)
+                     shape.geo[:, :16].reshape(m, 4, 4), cells.drawable, time.perf_counter() - clock, shape.box,
+                     shape.face_reach)
 
 
 def _ray_geometry(cells: CellTable) -> _RayGeometry:
@@ -162,7 +165,28 @@ def _ray_geometry(cells: CellTable) -> _RayGeometry:
         faces["q"][:, corner] = tri[:, (corner + 1) % 3]
         faces["r"][:, corner] = tri[:, (corner + 2) % 3]
     faces["face"] = (4 * cell + k).astype(np.int32)[:, None]
-    return _RayGeometry(geo, faces.reshape(-1), len(cell), lo, hi, box)
+    return _RayGeometry(geo, faces.reshape(-1), len(cell), lo, hi, box, _face_reach(geo, cell, k, tri))
+
+
+def _face_reach(geo, cell, k, tri) -> np.ndarray:
+    """How far past its corners, in units of the entry test's slack, a boundary face (`cell`, local face `k`,
+    corners `tri` (f, 3, 3)) takes entries. The test keeps a crossing of the face's plane within the slack
+    of the cell's three other planes: each edge moves out by slack / sin(the dihedral angle there), and a
+    corner of angle a by at most the larger of its edges' over sin(a / 2). At least 1; 1e6 where an angle
+    is (nearly) zero."""
+    rows = np.arange(len(cell))
+    planes = geo[:, :16].reshape(-1, 4, 4)[cell, :, :3].astype(np.float64)    # (f, 4, 3) unit inward normals
+    sines = np.sqrt(np.maximum(1.0 - np.einsum("fjc,fc->fj", planes, planes[rows, k]) ** 2, 0.0))
+    sines[rows, k] = 1.0                                                        # the face itself
+    corners = tri.astype(np.float64)
+    half_sines = []
+    for c in range(3):   # sin(a / 2) = sqrt((1 - cos a) / 2) at each corner
+        u, v = corners[:, (c + 1) % 3] - corners[:, c], corners[:, (c + 2) % 3] - corners[:, c]
+        norms = np.linalg.norm(u, axis=1) * np.linalg.norm(v, axis=1)
+        cos = np.einsum("fc,fc->f", u, v) / np.where(norms > 0, norms, 1.0)
+        half_sines.append(np.sqrt(np.maximum(0.5 * (1.0 - cos), 0.0)) * (norms > 0))
+    least = np.maximum(sines.min(axis=1), 1e-6) * np.maximum(np.minimum.reduce(half_sines), 1e-6)
+    return np.minimum(1.0 / least, 1e6)
 
 
 def texture_shape(n_cells: int) -> tuple:
@@ -185,14 +209,21 @@ def check_texture_size(n_cells: int, size_limit: int, layer_limit: int, where: s
                          f"max_texture_array_layers; {size_limit:,} texels, max_texture_size); use method pt")
 
 
+#: Pixels a face's box is widened by for rounding (`face_bounds`).
+ROUNDING_PX = 0.125
+
+
 def face_bounds(tables: RayTables, origin, view, A, t, slack: float) -> np.ndarray:
     """(n_faces, 4) float64 pixel boxes (x_lo, x_hi, y_lo, y_hi) of the boundary faces in `view`'s image,
     rows from the bottom: a pixel (x, y) can take an entry from a face only if its centre lies in the face's
     box (`faces_for_rect`).
 
     A box is the face's projected corners' (`A`, `t`: mesh to world; the faces are in the cell frame,
-    relative to `origin`), widened by a pixel for rounding and by what `slack` (a distance in the cell frame:
-    the entry test's ``u_entry_slack``) spans at the face's nearest corner. In a perspective view a face
+    relative to `origin`), widened by 1/8 pixel for rounding (the GPU's float32 rays err by 1e-3 pixels at
+    16k) and by how far past the face's edges the entry test reaches (`RayTables.face_reach` times `slack`,
+    a distance in the cell frame: the test's ``u_entry_slack``), as seen at the face's nearest corner. So a
+    face that lies between pixel centres reaches none, and a preview draws only the faces its pixels can
+    see (96x54 pixels of the Blunt Fin: 6,172 of 13,536). In a perspective view a face
     that reaches the eye's plane gets an infinite box (its projection is unbounded), one behind the eye an
     empty one. (Over the corners by hand, not by reductions over an axis: 7 ms -> 2 ms for 13.5k faces.)
     """
@@ -205,18 +236,18 @@ def face_bounds(tables: RayTables, origin, view, A, t, slack: float) -> np.ndarr
     sx, sy = view.proj
     cx, cy = view.ndc_shift
     slack_world = float(np.linalg.norm(A, 2)) * slack
-    px_per_unit = 0.5 * max(view.width * sx, view.height * sy) * slack_world
+    px_per_unit = 0.5 * max(view.width * sx, view.height * sy) * slack_world * tables.face_reach
     nearest = np.minimum(np.minimum(depth[0], depth[1]), depth[2])
     behind = np.zeros(len(nearest), bool)
     reaches_eye = behind
-    margin = 1.0 + px_per_unit
+    margin = ROUNDING_PX + px_per_unit
     if not view.is_ortho:
         behind = np.maximum(np.maximum(depth[0], depth[1]), depth[2]) < -slack_world   # no ray reaches it
         reaches_eye = ~behind & ~(nearest > max(slack_world, 1e-9 * float(np.abs(nearest).max(initial=0.0))))
         skip = behind | reaches_eye
         x = [xi / np.where(skip, 1.0, d) for xi, d in zip(x, depth)]
         y = [yi / np.where(skip, 1.0, d) for yi, d in zip(y, depth)]
-        margin = 1.0 + px_per_unit / np.where(skip, 1.0, nearest)
+        margin = ROUNDING_PX + px_per_unit / np.where(skip, 1.0, nearest)
     bounds = np.empty((len(nearest), 4))
     for column, (values, scale, shift, size) in enumerate(((x, sx, cx, view.width), (y, sy, cy, view.height))):
         lo = np.minimum(np.minimum(values[0], values[1]), values[2])
@@ -229,11 +260,13 @@ def face_bounds(tables: RayTables, origin, view, A, t, slack: float) -> np.ndarr
 
 
 def faces_for_rect(bounds: np.ndarray, rect) -> np.ndarray | None:
-    """The boundary faces (int32 indices) whose `face_bounds` box holds a pixel centre of `rect` (x0, y0, w,
-    h), or None where that is every face (the entry layers then draw them all, without an index list)."""
+    """The boundary faces (int32 indices) whose `face_bounds` box holds a pixel centre (x + 0.5, y + 0.5) of
+    `rect` (x0, y0, w, h), or None where that is every face (the entry layers then draw them all, without an
+    index list)."""
     x0, y0, w, h = rect
-    hit = ((bounds[:, 1] >= x0 + 0.5) & (bounds[:, 0] <= x0 + w - 0.5)
-           & (bounds[:, 3] >= y0 + 0.5) & (bounds[:, 2] <= y0 + h - 0.5))
+    with np.errstate(invalid="ignore"):    # infinite boxes: inf - 0.5 is inf
+        hit = ((np.maximum(np.ceil(bounds[:, 0] - 0.5), x0) <= np.minimum(np.floor(bounds[:, 1] - 0.5), x0 + w - 1))
+               & (np.maximum(np.ceil(bounds[:, 2] - 0.5), y0) <= np.minimum(np.floor(bounds[:, 3] - 0.5), y0 + h - 1)))
     return None if hit.all() else np.nonzero(hit)[0].astype(np.int32)
 
 

@@ -250,15 +250,22 @@ def test_view_range_and_regions(grid):
     check(ranged, pt, TOL["analytic"])
 
 
-@pytest.mark.parametrize("case", ["axis-x", "perspective", "inside", "holes-pocket", "holes-ortho", "holes-tunnel"])
+#: An eye in the middle of test_slivers' layer of cells 1e-4 thick, its middle row of rays inside the layer.
+IN_SLIVERS = Camera([2.5, 0.4, 0.50005], [0.5, 0.45, 0.50005], [0, 0, 1], fov_y=40.0, width=48, height=41)
+
+
+@pytest.mark.parametrize("case", ["axis-x", "perspective", "inside", "holes-pocket", "holes-ortho", "holes-tunnel",
+                                  "slivers"])
 def test_tiles_rasterize_only_their_faces(gl, case):
     """A tile's entry layers rasterize only the boundary faces that can reach its pixels
     (`RayPlan.faces`; the whole frame those in the image), the frame matches the CPU reference, and the tiles
     put together are the frame, bit for bit: rays through vertices
     and along faces (an axis view of a grid), an eye inside, an eye in a pocket or a tunnel and rays
-    that leave and re-enter (the mesh with holes), orthographic and perspective."""
-    mesh = grid_mesh(20) if case == "axis-x" else holes_mesh() if case.startswith("holes") else grid_mesh()
-    camera = vertex_views(20)["x"] if case == "axis-x" else CAMERAS[case]
+    that leave and re-enter (the mesh with holes), rays inside a layer of slivers, orthographic and
+    perspective."""
+    mesh = {"axis-x": lambda: grid_mesh(20), "slivers": lambda: grid_mesh(4, z_axis=[0.0, 0.25, 0.5, 0.5001, 0.75, 1.0])
+            }.get(case, holes_mesh if case.startswith("holes") else grid_mesh)()
+    camera = {"axis-x": vertex_views(20)["x"], "slivers": IN_SLIVERS}.get(case) or CAMERAS[case]
     renderer = gl.GLRenderer(mesh)
     t = tf(list(WIDGETS.values()), transfer1d=T1D)
     view = View.from_camera(camera)

@@ -1,6 +1,8 @@
 """The frame planner and the pass interface, without GL (numpy only)."""
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -286,3 +288,67 @@ def test_ray_tables_fill_one_layer_then_layers_and_are_refused_by_name_past_the_
         check_texture_size(one + 1, size_limit=wide, layer_limit=layers - 1, where="here")
     with pytest.raises(BivarError, match="max_texture_size"):
         check_texture_size(10, size_limit=wide - 1, layer_limit=1, where="here")
+
+
+# ---------------------------------------------------------------------------
+# The boundary faces a region's entry layers draw
+
+def accepted_entries(tables, origin, camera, slack):
+    """(pixel, face) pairs whose ray the entry test of rays_entry_fragment.glsl keeps, in float64: the ray
+    (a pixel centre's, in front of a perspective eye) crosses the face's plane inwards within `slack` of the
+    cell's three other planes. Pixels are flat indices, rows from the bottom."""
+    origins, directions = camera.rays()
+    origins = origins - origin                                   # the cell frame (no transform)
+    face_ids = tables.faces["face"][::3].astype(np.int64)
+    planes = tables.geo[face_ids >> 2, :16].reshape(-1, 4, 4).astype(np.float64)     # (f, 4, 4)
+    own = planes[np.arange(len(face_ids)), face_ids & 3]                                # (f, 4)
+    slope = directions @ own[:, :3].T                                                   # (r, f)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = -(own[:, 3] + origins @ own[:, :3].T) / slope
+    ok = (slope > 0) & (camera.is_ortho | (t > 0))
+    x = origins[:, None] + np.where(ok, t, 0.0)[..., None] * directions[:, None]         # (r, f, 3)
+    inside = np.einsum("rfc,fkc->rfk", x, planes[:, :, :3]) + planes[:, :, 3] >= -slack
+    inside[:, np.arange(len(face_ids)), face_ids & 3] = True
+    rows, faces = np.nonzero(ok & inside.all(axis=2))
+    top, column = np.divmod(rows, camera.width)
+    return (camera.height - 1 - top) * camera.width + column, faces
+
+
+@pytest.mark.parametrize("case", ["slivers-outside", "slivers-inside-layer", "slivers-ortho"])
+def test_face_boxes_hold_every_entry(case):
+    """Every pixel whose ray the entry test takes from a boundary face lies in that face's box
+    (`bivar.plan.rays.face_bounds`), so a region drawing only the faces whose boxes reach it
+    (`faces_for_rect`) misses no entry. The mesh has a layer of flat cells 1e-3 thick (dihedral angles
+    near 0, boundary faces like needles) and the slack is 1e-3 of the mesh, 250x the shaders', so that how
+    far the test reaches past a face's corners matters: boxes widened by the slack alone miss entries."""
+    from bivar.plan.rays import face_bounds, faces_for_rect
+
+    planner = FramePlanner(grid_mesh(4, z_axis=[0.0, 0.25, 0.5, 0.501, 0.75, 1.0]))
+    tables, origin = planner.rays, planner.cells.origin
+    camera = {"slivers-outside": CAMERA,
+              "slivers-inside-layer": Camera([2.5, 0.4, 0.5005], [0.5, 0.45, 0.5005], [0, 0, 1], fov_y=40.0,
+                                             width=48, height=41),
+              "slivers-ortho": Camera([3.0, 2.0, 0.5005], [0.5, 0.5, 0.5005], [0, 0, 1], ortho_height=1.6,
+                                      width=40, height=41)}[case]
+    view, slack = View.from_camera(camera), 1e-3
+    pixels, faces = accepted_entries(tables, origin, camera, slack)
+    assert len(pixels) > 100
+
+    def missed(reach):
+        bounds = face_bounds(dataclasses.replace(tables, face_reach=reach), origin, view, np.eye(3), np.zeros(3),
+                             slack)
+        by_pixel = {}
+        for pixel, face in zip(pixels, faces):
+            by_pixel.setdefault(pixel, []).append(face)
+        out = 0
+        for pixel, wanted in by_pixel.items():
+            y, x = divmod(int(pixel), camera.width)
+            drawn = faces_for_rect(bounds, (x, y, 1, 1))
+            out += 0 if drawn is None else len(set(wanted) - set(drawn.tolist()))
+        return out
+
+    assert missed(tables.face_reach) == 0
+    drawn = [faces_for_rect(face_bounds(tables, origin, view, np.eye(3), np.zeros(3), slack), (x, y, 1, 1))
+             for y in range(camera.height) for x in range(camera.width)]
+    assert np.median([tables.n_faces if d is None else len(d) for d in drawn]) < 0.2 * tables.n_faces
+    assert missed(np.ones(tables.n_faces)) > 0        # the reach past the corners is what holds them
