@@ -1,7 +1,7 @@
 """Two versions of the shader files against each other, frame by frame in one process: the ray path's walk time.
 
     .venv/bin/python benchmarks/bench_shader_ab.py A_DIR B_DIR [--sample bluntfin] [--mode analytic|approx|1d|floor]
-                                                   [--size 512x512] [--pairs 8]
+                                                   [--size 512x512] [--pairs 8] [--stage walk|entry]
 
 A_DIR and B_DIR each hold shader files that replace addon/shaders' files of
 the same name (a file missing there is the checkout's); an empty folder is
@@ -12,8 +12,8 @@ shared machine whose speed drifts by 25-40% within minutes, a pair of frames
 drawn back to back sees the same speed: the median of the pairs' B / A walk
 times resolves a few percent where separate runs do not. ``floor`` is
 bench_walk_floor.py's cheapest exact integration (1d, one faint interval, no
-shading). Prints each side's fastest and median walk and the pairs' median
-ratio with its range.
+shading). Prints each side's fastest and median walk (``--stage entry``: entry
+layers) and the pairs' median ratio with its range.
 """
 from __future__ import annotations
 
@@ -34,6 +34,8 @@ def main(argv=None) -> int:
     parser.add_argument("--mode", default="analytic", choices=("analytic", "approx", "1d", "floor"))
     parser.add_argument("--size", default="512x512")
     parser.add_argument("--pairs", type=int, default=8)
+    parser.add_argument("--stage", default="walk", choices=("walk", "entry"),
+                        help="the part of the frame timed: the walk, or the entry layers (rays_entry_*)")
     args = parser.parse_args(argv)
 
     import bivar.shaderlib as shaderlib
@@ -66,9 +68,10 @@ def main(argv=None) -> int:
         for renderer, times in zip(renderers, walks):
             stats = FrameStats()
             renderer.render(tf, view, method="rays", mode=mode, stats=stats)
-            times.append(1e3 * stats.seconds["walk"])
+            times.append(1e3 * stats.seconds[args.stage])
     ratios = [b / a for a, b in zip(*walks)]
-    print(f"| sample | mode | A fastest / median ms | B fastest / median ms | B / A (median of {args.pairs} pairs) |")
+    print(f"| sample | mode | A {args.stage} fastest / median ms | B fastest / median ms | "
+          f"B / A (median of {args.pairs} pairs) |")
     print("| --- | --- | --- | --- | --- |")
     print(f"| {args.sample} {args.size} | {args.mode} | {min(walks[0]):.0f} / {statistics.median(walks[0]):.0f} | "
           f"{min(walks[1]):.0f} / {statistics.median(walks[1]):.0f} | {statistics.median(ratios):.3f} "

@@ -177,7 +177,8 @@ RAY_ACCESSORS_CELLS = (
      "  CellGeo c;\n"
      "  for (int k = 0; k < 4; ++k) c.plane[k] = texelFetch(geo_tex, at + ivec3(k, 0, 0), 0);\n"
      "  c.next = floatBitsToInt(texelFetch(geo_tex, at + ivec3(4, 0, 0), 0));\n"
-     "  return c;\n}"),
+     "  return c;\n}\n"
+     "vec4 cell_plane(int i, int k) { return texelFetch(geo_tex, cell_texel(i, RAY_GEO_TEXELS) + ivec3(k, 0, 0), 0); }"),
     (("walk",),
      "CellField cell_field(int i) {\n"
      "  ivec3 at = cell_texel(i, RAY_FIELD_TEXELS);\n"

@@ -12,7 +12,7 @@
 // Depth: the view depth (u_ray_depth + z) over [-u_ray_lmax, u_ray_lmax]:
 // orthographic rays start on the eye's plane, and enter the mesh behind it
 // when the eye is inside (the walk then integrates only from l = 0).
-// Expects: flat in int v_face, the accessor cell_geo(i), sampler2D prev_z,
+// Expects: flat in int v_face, the accessors cell_plane(i, k) and cell_geo(i), sampler2D prev_z,
 // int u_peel, outputs entry_out_z, entry_out_face; u_origin and what
 // camera_ray.glsl needs.
 #include "camera_ray.glsl"
@@ -22,11 +22,14 @@ void main()
     vec2 pixel = gl_FragCoord.xy + u_origin;
     CameraRay r = camera_ray(pixel);
     int cell = v_face >> 2, face = v_face & 3;
-    CellGeo g = cell_geo(cell);
-    vec4 pf = g.plane[face];
+    vec4 pf = cell_plane(cell, face);
     float slope = dot(pf.xyz, r.w);
     if (!(slope > 0.0)) discard;    // the ray does not enter the cell by this face
     float z = -(pf.w + dot(pf.xyz, r.Q)) / slope;
+    // Peeled already? Tested before the cell's other planes are read: in layer k most fragments lie in
+    // front of layer k-1 (the entry layers 0.89-0.92x as long as testing it last).
+    if (u_peel != 0 && z <= texelFetch(prev_z, ivec2(gl_FragCoord.xy), 0).x) discard;
+    CellGeo g = cell_geo(cell);
     vec3 x = r.Q + z * r.w;
     for (int k = 0; k < 4; ++k) {
         vec4 p = g.plane[k];   // (no `continue`: see rays_walk.glsl's plane loop)
@@ -38,7 +41,6 @@ void main()
             }
         }
     }
-    if (u_peel != 0 && z <= texelFetch(prev_z, ivec2(gl_FragCoord.xy), 0).x) discard;
     entry_out_z = z;
     entry_out_face = v_face;
     gl_FragDepth = clamp(0.5 + 0.5 * (u_ray_depth + z) / u_ray_lmax, 0.0, 1.0);
