@@ -119,3 +119,21 @@ def image_tiles(width: int, height: int) -> list:
     cuts_y = sorted({0, 1, 3, height // 2, height - 2, height})
     cuts_x = sorted({0, 5, width // 3, width - 1, width})
     return [(x0, y0, x1 - x0, y1 - y0) for y0, y1 in zip(cuts_y, cuts_y[1:]) for x0, x1 in zip(cuts_x, cuts_x[1:])]
+
+
+def with_window_depth(view, surface_depth: float, columns):
+    """`view` (a `bivar.plan.View`) with a window depth buffer as Blender's viewport reads it (the z and w
+    rows of an OpenGL projection x view, near 0.5, far 10): a surface at view depth `surface_depth` over
+    the image's `columns` (a slice), none elsewhere (1.0)."""
+    import dataclasses
+
+    forward, right, up = view.basis()
+    V = np.eye(4)
+    V[0, :3], V[1, :3], V[2, :3] = right, up, -forward
+    V[:3, 3] = -V[:3, :3] @ view.position
+    near, far = 0.5, 10.0
+    zw = np.array([[0.0, 0.0, (far + near) / (near - far), 2.0 * far * near / (near - far)], [0.0, 0.0, -1.0, 0.0]])
+    ndc = ((far + near) / (near - far) * -surface_depth + 2.0 * far * near / (near - far)) / surface_depth
+    depth = np.ones((view.height, view.width), np.float32)
+    depth[:, columns] = 0.5 * (ndc + 1.0)
+    return dataclasses.replace(view, clip_rows=zw @ V, scene_depth=depth)

@@ -6,6 +6,7 @@ onto an offscreen); the images go to out/images.npz, what each frame recorded (m
 layers, errors) to out/session_rays.json. Then the volume's Method setting: the LOX sample
 imported, rendered (F12) with Method "Ray Casting", saved and reopened.
 """
+import dataclasses
 import json
 import os
 import sys
@@ -83,6 +84,22 @@ for name, regions in spec["tiles"].items():
         fewest = min(fewest, stats.entry_faces)
     result["tiles"][name] = {"same": bool(np.array_equal(assembled, images[name])), "fewest": int(fewest),
                              "faces": int(d.planner.rays.n_faces)}
+
+# Previews (View.scaled) with a scene depth: each keeps its own pixels' depths; drawn beside the whole depth
+# image sampled at depth_scale texels per pixel (what a preview uploaded before).
+previewed = next(c for c in spec["cases"] if c["name"] == spec["previews"]["case"])
+view = dataclasses.replace(plan.View.from_camera(camera_from_dict(previewed["camera"])),
+                           clip_rows=arrays["preview_clip_rows"], scene_depth=arrays["preview_depth"])
+result["previews_depth_shapes"] = []
+for factor in spec["previews"]["factors"]:
+    preview = view.scaled(factor)
+    result["previews_depth_shapes"].append(list(preview.scene_depth.shape))
+    whole = dataclasses.replace(view, width=preview.width, height=preview.height,
+                                depth_scale=view.width / preview.width)
+    for method in ("rays", "pt"):
+        for label, v in (("new", preview), ("old", whole)):
+            images[f"preview-{method}-{factor}-{label}"] = drawer(previewed["mesh"]).render(
+                parse_tf(previewed["tf"]), v, mode=previewed["mode"], n_parts=previewed["n_parts"], method=method)
 
 # GPUPass.draw composites the ray image over the bound framebuffer (premultiplied).
 first = spec["cases"][0]

@@ -31,7 +31,9 @@ from bivar.core.transfer import parse_transfer_function
 
 from cpu_reference import load_world_mesh, lox_folders
 from harness import run_session
-from support import SAMPLES, T1D, WIDGETS, beside, grid_mesh, holes_mesh, image_tiles, ray_cameras, vertex_views
+from bivar.plan import View
+from support import (SAMPLES, T1D, WIDGETS, beside, grid_mesh, holes_mesh, image_tiles, ray_cameras, vertex_views,
+                     with_window_depth)
 
 TOL = {"analytic": 1e-4, "1d": 1e-4, "approx": 1e-3}
 WATERTIGHT_TOL = 1e-5
@@ -108,7 +110,12 @@ def slabs_mesh():
 SLABS_CAMERA = Camera([0.5, 0.4, 2.5], [0.5, 0.5, 0.5], [0, 1, 0], fov_y=30.0, width=24, height=24)
 CASES = cases() + [("slabs-analytic", "slabs", tf_dict([dict(EVERYWHERE, opacity=0.3), WIDGETS["gaussian"]]),
                     SLABS_CAMERA, "analytic", 10, "rays"),
-                   ("tiles-holes-tunnel", "holes", HOLES, ray_cameras()["holes-tunnel"], "analytic", 10, "rays")]
+                   ("tiles-holes-tunnel", "holes", HOLES, ray_cameras()["holes-tunnel"], "analytic", 10, "rays"),
+                   # An eye inside (the volume on every pixel), 48 x 40: a preview of factor 3 reads past the top.
+                   ("preview-inside", "grid", ALL, dataclasses.replace(ray_cameras()["inside"], width=48, height=40),
+                    "analytic", 4, "rays")]
+#: The case the session draws as previews (`View.scaled`) with a scene depth, and their factors.
+PREVIEWED, PREVIEW_FACTORS = "preview-inside", (2, 3, 7)
 #: Cases the session draws again in tiles (`image_tiles`), each tile with the faces that reach it.
 TILED = ("tiles-holes-tunnel", "holes-holes-pocket-analytic", "holes-holes-ortho-1d", "grid-inside-analytic",
          "tight-x")
@@ -129,13 +136,16 @@ def scenes(tmp_path_factory):
         if key != "bluntfin":
             arrays.update({f"{key}_points": mesh.points, f"{key}_tets": mesh.tets.astype(np.int64),
                            f"{key}_scalar": mesh.scalar})
+    preview = with_window_depth(View.from_camera(_case(PREVIEWED)[3]), 0.3, slice(0, 20))
+    arrays.update(preview_depth=preview.scene_depth, preview_clip_rows=preview.clip_rows)
     np.savez(folder / "meshes.npz", **arrays)
     spec = {"meshes": {key: str(SAMPLES / "bluntfin" / "bluntfin_tets.vtu") if key == "bluntfin" else None
                        for key in meshes},
             "cases": [{"name": name, "mesh": key, "tf": tf, "camera": camera.to_dict(), "mode": mode,
                        "n_parts": n_parts, "method": method}
                       for name, key, tf, camera, mode, n_parts, method in CASES],
-            "tiles": {name: image_tiles(_case(name)[3].width, _case(name)[3].height) for name in TILED}}
+            "tiles": {name: image_tiles(_case(name)[3].width, _case(name)[3].height) for name in TILED},
+            "previews": {"case": PREVIEWED, "factors": list(PREVIEW_FACTORS)}}
     (folder / "cases.json").write_text(json.dumps(spec))
     references = {name: render_cpu(meshes[key], parse_transfer_function(tf), camera, mode=mode, n_parts=n_parts)
                   for name, key, tf, camera, mode, n_parts, method in CASES if not name.startswith("overlap-rays")}
@@ -207,6 +217,26 @@ def test_tiles_rasterize_only_their_faces(rendered, name):
     assert tiled["same"], tiled
     assert tiled["fewest"] < 0.5 * tiled["faces"], tiled     # some tiles left most faces out
     assert image_error(images[name], references[name])["max_abs"] <= TOL[_case(name)[4]]
+
+
+@pytest.mark.parametrize("method", ["rays", "pt"])
+def test_preview_reads_its_own_pixels_depths(rendered, method):
+    """`View.scaled` (a preview, with the viewport's scene depth: a surface over a third of the image) keeps
+    only the depths its pixel centres read, the texels the shaders took from the whole depth image
+    (``ivec2(pixel * depth_scale)``), so a preview draws the same pixels. Where such a texel falls past the
+    image (factor 3 here: the top row) it takes the last row: GL leaves a fetch out of range undefined
+    (llvmpipe clamps; 0 would read as a surface at the near plane, a blank row)."""
+    info, images, _ = rendered
+    camera = _case(PREVIEWED)[3]
+    for factor in PREVIEW_FACTORS:
+        new, old = images[f"preview-{method}-{factor}-new"], images[f"preview-{method}-{factor}-old"]
+        height, width = new.shape[:2]
+        past = int((height - 0.5) * np.float32(camera.width / width) >= camera.height)
+        assert np.array_equal(new[past:], old[past:]), factor
+        assert new[..., 3].max() > 0.1 and not np.array_equal(new[:, :width // 3], new[:, -(width // 3):])
+        if past:
+            assert new[0, :, 3].min() > 0.1   # the eye is inside: every pixel sees the volume
+    assert info["previews_depth_shapes"] == [[-(-camera.height // f), -(-camera.width // f)] for f in PREVIEW_FACTORS]
 
 
 def test_auto_records_its_choice(rendered):
