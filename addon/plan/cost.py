@@ -5,7 +5,8 @@ The two paths spend their time on different things (docs/performance.md):
 - projected tetrahedra: the vertex stage and rasterization of every drawn
   cell (``cells``), and one fragment per pixel a drawn cell covers
   (``fragments``), each integrating one segment (``units`` of work each);
-- rays: the entry layers (the boundary ``faces`` rasterized, the image's
+- rays: the entry layers (the boundary ``faces`` rasterized: those that
+  reach a pixel centre, `bivar.plan.RayPlan.faces`; the image's
   ``pixels`` copied, per layer), one step per cell a ray walks through
   (``visits``: every drawable cell it crosses, culled or not), and the
   drawn cells' segments integrated.
@@ -61,7 +62,7 @@ class FrameFeatures:
     fragments: float      # pixels covered by drawn cells, summed over them
     visits: float         # pixels covered by drawable cells, summed over them (the walk's steps)
     pixels: float         # pixels of the drawn region the mesh's bounding box covers
-    faces: float          # boundary faces (the entry layers' triangles)
+    faces: float          # boundary faces the entry layers draw (`RayPlan.faces`)
     units: float          # mean integration work per segment
 
     def terms(self, method: str) -> np.ndarray:

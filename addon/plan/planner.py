@@ -719,9 +719,10 @@ class FramePlanner:
         key = (cull_key, mode, int(n_parts), approx_error)
         if key != self._units_key:
             self._units_key, self._units = key, segment_units(self, tf, mode, n_parts, approx_error, self._keep)
+        faces = self._entry_faces(view, A, t, self._entry_slack())
         return FrameFeatures(cells=float(self._keep.sum()), fragments=fragments, visits=visits,
                              pixels=min(covered_pixels(*self._mesh_bounds(), view, A, t), float(w * h)),
-                             faces=float(self.rays.n_faces), units=self._units)
+                             faces=float(self.rays.n_faces if faces is None else len(faces)), units=self._units)
 
     def plan_rays(self, tf: TransferFunction, view: View, *, mode: str = "analytic", n_parts: int = 10,
                   model=None, stats: FrameStats | None = None, brick=None, approx_error: float | None = None) -> RayPlan:
@@ -762,13 +763,17 @@ class FramePlanner:
         scale = float(np.linalg.norm(A, 2))
         reach = float(np.linalg.norm(A @ self.cells.origin + t - np.asarray(view.position, float))) \
             + 0.5 * self.cells.diagonal * scale
-        rays = (1.01 * reach, 4e-6 * self.cells.diagonal, 1e-5 * self.cells.diagonal * scale,
+        rays = (1.01 * reach, self._entry_slack(), 1e-5 * self.cells.diagonal * scale,
                 1e-7 * self.cells.diagonal * scale)
         uniforms = self._uniforms(tf, view, mode, int(n_parts), defines, A, t, to_local, rays=rays, brick=brick,
                                   approx_error=approx_error)
         faces = self._entry_faces(view, A, t, rays[1])
         stats.entry_faces = tables.n_faces if faces is None else len(faces)
         return RayPlan(defines, tables, mask, uniforms, eye_cell, view.rect, stats, faces)
+
+    def _entry_slack(self) -> float:
+        """The entry test's slack (``u_entry_slack``, cell frame): a boundary crossing's distance outside its cell."""
+        return 4e-6 * self.cells.diagonal
 
     def _entry_faces(self, view, A, t, slack):
         """The boundary faces that can reach a pixel centre of the view's region (`RayPlan.faces`); the entry
