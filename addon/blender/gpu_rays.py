@@ -13,8 +13,8 @@ texture upload. So:
   `interface.CELLS_PER_ROW` cells, 5 texels of geometry, 6 of fields per
   cell; the neighbour slots as their int bits), the culling mask an R32F
   one of int bits; uploaded once per mesh (the mask when it changes);
-- entry layers: the boundary faces (a tile's: those that reach it,
-  `RayPlan.faces`, through an index buffer) are rasterized through a
+- entry layers: the boundary faces that can reach one of the frame's pixel
+  centres (`RayPlan.faces`, through an index buffer) are rasterized through a
   ``GPUFrameBuffer`` with an R32F (z) and an R32I (face) attachment and a
   DEPTH_COMPONENT32F depth texture, layer k keeping each pixel's nearest
   entry beyond layer k-1's; a small compute pass then copies the layer into layer

@@ -7,8 +7,8 @@ program variant); the shaders are addon/shaders/rays_*, declared by
 mesh (the mask when it changes) into the textures Blender's path reads too
 (`interface.RAY_CELL_TEXTURES`). Per frame:
 
-1. entry layers: the mesh's boundary faces (a region's: those that reach it,
-   `RayPlan.faces`) are rasterized into an R32F (z) + R32I (face) target
+1. entry layers: the mesh's boundary faces that can reach one of the frame's
+   pixel centres (`RayPlan.faces`) are rasterized into an R32F (z) + R32I (face) target
    with a depth test, once per layer; layer k keeps each pixel's nearest
    entry beyond layer k-1's. Peeling stops at the first
    empty layer (an occlusion query); each layer is copied into two storage
@@ -134,7 +134,7 @@ class GLRayCaster:
 
     def _entry_vertex_array(self, entry, plan) -> tuple:
         """(vertex array, vertices) of the boundary faces the entry layers draw: all of them, or the plan's
-        few (`RayPlan.faces`, a region's) through an index buffer over the same vertices, kept and grown."""
+        few (`RayPlan.faces`) through an index buffer over the same vertices, kept and grown."""
         buffers, ctx = self._buffers, self.ctx
         fmt = " ".join(f for _, _, f in interface.RAY_ENTRY_ATTRIBUTES)
         content = [(buffers["faces"], fmt, *(n for n, _, _ in interface.RAY_ENTRY_ATTRIBUTES))]

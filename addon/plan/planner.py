@@ -161,8 +161,8 @@ class RayPlan:
     rect : (x0, y0, w, h)
     stats : FrameStats
     faces : (k,) int32 or None
-        The boundary faces the entry layers rasterize: those that can reach a pixel of `rect`
-        (`bivar.plan.rays.faces_for_rect`; a tile's few), or None for all of them.
+        The boundary faces the entry layers rasterize: those that can reach a pixel centre of `rect`
+        (`bivar.plan.rays.faces_for_rect`), or None for all of them.
     """
 
     defines: dict

@@ -14,7 +14,7 @@ pass uses (the same planes, the same fields), and cached on the planner:
   cells that integrate);
 - ``faces``: the boundary faces as triangles (3 vertices: this corner, the
   other two, and ``4 * cell + face``), rasterized per frame to find where
-  rays enter the mesh (a region of the image, only those whose box reaches it: `face_bounds`);
+  rays enter the mesh (only those that can reach one of the frame's pixel centres: `face_bounds`);
 - cell bounding boxes, for locating the eye.
 
 `choose_method` is the choice of ``method="auto"`` (from `bivar.plan.cost` where a model is fitted).
@@ -55,7 +55,7 @@ class RayTables:
     drawable: np.ndarray
     seconds: float
     box: tuple                 # (lo, hi) (3,) float32 around every cell's box (NaN corners left out)
-    face_reach: np.ndarray     # (n_faces,) how far the entry test reaches past a face's edges, in slacks
+    face_reach: np.ndarray     # (n_faces,) how far the entry test reaches past a face's corners, in slacks
 
     @property
     def n_cells(self) -> int:
@@ -221,11 +221,10 @@ def face_bounds(tables: RayTables, origin, view, A, t, slack: float) -> np.ndarr
     A box is the face's projected corners' (`A`, `t`: mesh to world; the faces are in the cell frame,
     relative to `origin`), widened by 1/8 pixel for rounding (the GPU's float32 rays err by 1e-3 pixels at
     16k) and by how far past the face's edges the entry test reaches (`RayTables.face_reach` times `slack`,
-    a distance in the cell frame: the test's ``u_entry_slack``), as seen at the face's nearest corner. So a
-    face that lies between pixel centres reaches none, and a preview draws only the faces its pixels can
-    see (96x54 pixels of the Blunt Fin: 6,172 of 13,536). In a perspective view a face
-    that reaches the eye's plane gets an infinite box (its projection is unbounded), one behind the eye an
-    empty one. (Over the corners by hand, not by reductions over an axis: 7 ms -> 2 ms for 13.5k faces.)
+    a distance in the cell frame: the test's ``u_entry_slack``), as seen at the face's nearest corner: a
+    face that lies between pixel centres holds none. In a perspective view a face that reaches the eye's
+    plane gets an infinite box (its projection is unbounded), one behind the eye an empty one. (Over the
+    corners by hand, not by reductions over an axis: 7 -> 1.3 ms for 13.5k faces.)
     """
     A = np.asarray(A, float)
     basis = np.array(view.basis(), float) @ A                                  # cell frame -> depth, x, y
