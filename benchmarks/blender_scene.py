@@ -1,7 +1,7 @@
 """The scene both Blender benchmarks start from: bpy in module mode, the repository's add-on, a sample.
 
 ``sample_scene(name)`` registers the add-on (``BLENDER_USER_RESOURCES`` in a
-temporary folder), imports the sample through the importer with its transfer
+temporary folder, removed at exit), imports the sample through the importer with its transfer
 function, and points a new scene camera like the sample's ``bivar-camera/1``
 with the bivar render engine selected. Returns ``(obj, cam, target)``. With
 ``gpu_first`` it makes Blender's GPU context before the import, as the
@@ -9,9 +9,11 @@ interface has it (the import then uploads the ray path's tables).
 """
 from __future__ import annotations
 
+import atexit
 import json
 import math
 import os
+import shutil
 import sys
 import tempfile
 from pathlib import Path
@@ -24,7 +26,10 @@ SAMPLES = {"bluntfin": ("samples/bluntfin/bluntfin_tets.vtu", "samples/bluntfin_
 
 
 def sample_scene(name: str, gpu_first: bool = False):
-    os.environ.setdefault("BLENDER_USER_RESOURCES", tempfile.mkdtemp(prefix="bivar_bench_"))
+    if "BLENDER_USER_RESOURCES" not in os.environ:   # a folder of this run's, removed when it ends
+        folder = tempfile.mkdtemp(prefix="bivar_bench_")
+        atexit.register(shutil.rmtree, folder, True)
+        os.environ["BLENDER_USER_RESOURCES"] = folder
     sys.path.insert(0, str(ROOT))
     import bpy
     import mathutils
