@@ -21,9 +21,11 @@ calls with the installed extension's package.
 from __future__ import annotations
 
 import argparse
+import atexit
 import importlib
 import math
 import os
+import shutil
 import sys
 import tempfile
 from pathlib import Path
@@ -38,7 +40,10 @@ def bivar_package():
         return importlib.import_module(EXTENSION)
     except ImportError:
         pass
-    os.environ.setdefault("BLENDER_USER_RESOURCES", tempfile.mkdtemp(prefix="bivar_gallery_"))
+    if "BLENDER_USER_RESOURCES" not in os.environ:   # a folder of this run's, removed when it ends
+        folder = tempfile.mkdtemp(prefix="bivar_gallery_")
+        atexit.register(shutil.rmtree, folder, True)
+        os.environ["BLENDER_USER_RESOURCES"] = folder
     sys.path.insert(0, str(ROOT))
     import bivar
 
