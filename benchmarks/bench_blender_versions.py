@@ -26,8 +26,10 @@ load moves these numbers by tens of percent: run it on a quiet machine.
 from __future__ import annotations
 
 import argparse
+import atexit
 import json
 import os
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -145,7 +147,8 @@ def main(argv=None) -> int:
     start_load = os.getloadavg()
     print(f"load average at the start: {start_load[0]:.1f} {start_load[1]:.1f} {start_load[2]:.1f}",
           file=sys.stderr, flush=True)
-    work = Path(tempfile.mkdtemp(prefix="bivar_bench_versions_"))
+    work = Path(tempfile.mkdtemp(prefix="bivar_bench_versions_"))   # the zip, the 610k grid: removed at exit
+    atexit.register(shutil.rmtree, work, True)
     assert build_extension.main(["--out", str(work)]) == 0
     zip_path = work / f"bivar-{build_extension.package_version()}.zip"
     meshes = {"Blunt Fin": (ROOT / "samples/bluntfin/bluntfin_tets.vtu", ROOT / "samples/bluntfin_tf.json"),

@@ -476,7 +476,8 @@ def main(argv=None) -> int:
                   if args.save else Path(name))
         target.write_bytes(data)
         print(f"input {args.show}: {name}: {what}; written to {target}")
-        outcome, detail = read_input(name, data, Path(tempfile.mkdtemp()), trace=True)
+        with tempfile.TemporaryDirectory() as work:
+            outcome, detail = read_input(name, data, Path(work), trace=True)
         print(outcome, detail)
         return 0
     clock = time.monotonic()
