@@ -289,14 +289,14 @@ class GPURayCaster:
             vbo.attr_fill(name, np.ascontiguousarray(tables.faces[field]))
         return vbo
 
-    def _entry_batch(self, faces):
+    def _entry_batch(self, plan):
         """The triangles the entry layers draw: every boundary face, or the plan's few (`RayPlan.faces`: an
         index list over the same vertices), None where there are none."""
-        if faces is None or self._tables["faces"] is None:
+        corners = plan.entry_corners
+        if corners is None or self._tables["faces"] is None:
             return self._tables["batch"]
-        if len(faces) == 0:
+        if len(corners) == 0:
             return None
-        corners = 3 * faces.astype(np.int32)[:, None] + np.arange(3, dtype=np.int32)
         return gpu.types.GPUBatch(type="TRIS", buf=self._tables["faces"],
                                   elem=gpu.types.GPUIndexBuf(type="TRIS", seq=corners))
 
@@ -411,7 +411,7 @@ class GPURayCaster:
         ubo = gpu.types.GPUUniformBuf(float_buffer(plan.uniforms))
         stats.seconds["upload"] = time.perf_counter() - clock
         clock = time.perf_counter()
-        batch = self._entry_batch(plan.faces)
+        batch = self._entry_batch(plan)
         while True:
             targets = self._size_targets(width, height)
             layers = self._peel(entry, ubo, targets, width, height, batch)

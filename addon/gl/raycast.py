@@ -138,13 +138,13 @@ class GLRayCaster:
         buffers, ctx = self._buffers, self.ctx
         fmt = " ".join(f for _, _, f in interface.RAY_ENTRY_ATTRIBUTES)
         content = [(buffers["faces"], fmt, *(n for n, _, _ in interface.RAY_ENTRY_ATTRIBUTES))]
-        if plan.faces is None:
+        corners = plan.entry_corners
+        if corners is None:
             if id(entry) not in buffers["vao"]:
                 buffers["vao"][id(entry)] = ctx.vertex_array(entry, content)
             return buffers["vao"][id(entry)], 3 * plan.tables.n_faces
-        if not len(plan.faces):
+        if not len(corners):
             return None, 0
-        corners = np.ascontiguousarray(3 * plan.faces.astype(np.int32)[:, None] + np.arange(3, dtype=np.int32))
         if buffers["subset"].size < max(corners.nbytes, 4):
             for vao in buffers["subset_vao"].values():
                 vao.release()

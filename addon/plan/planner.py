@@ -179,6 +179,14 @@ class RayPlan:
         return not self.defines
 
     @property
+    def entry_corners(self) -> np.ndarray | None:
+        """(k, 3) int32 vertex indices of `faces` in the tables' face vertices (three a face), the index list
+        both backends draw the entry layers with; None for all faces."""
+        if self.faces is None:
+            return None
+        return np.ascontiguousarray(3 * self.faces.astype(np.int32)[:, None] + np.arange(3, dtype=np.int32))
+
+    @property
     def needs_fb_table(self) -> bool:
         return "NEEDS_FB_TABLE" in self.defines
 
@@ -719,7 +727,7 @@ class FramePlanner:
         key = (cull_key, mode, int(n_parts), approx_error)
         if key != self._units_key:
             self._units_key, self._units = key, segment_units(self, tf, mode, n_parts, approx_error, self._keep)
-        faces = self._entry_faces(view, A, t, self._entry_slack())
+        faces = self._entry_faces(view, A, t)
         return FrameFeatures(cells=float(self._keep.sum()), fragments=fragments, visits=visits,
                              pixels=min(covered_pixels(*self._mesh_bounds(), view, A, t), float(w * h)),
                              faces=float(self.rays.n_faces if faces is None else len(faces)), units=self._units)
@@ -767,7 +775,7 @@ class FramePlanner:
                 1e-7 * self.cells.diagonal * scale)
         uniforms = self._uniforms(tf, view, mode, int(n_parts), defines, A, t, to_local, rays=rays, brick=brick,
                                   approx_error=approx_error)
-        faces = self._entry_faces(view, A, t, rays[1])
+        faces = self._entry_faces(view, A, t)
         stats.entry_faces = tables.n_faces if faces is None else len(faces)
         return RayPlan(defines, tables, mask, uniforms, eye_cell, view.rect, stats, faces)
 
@@ -775,7 +783,7 @@ class FramePlanner:
         """The entry test's slack (``u_entry_slack``, cell frame): a boundary crossing's distance outside its cell."""
         return 4e-6 * self.cells.diagonal
 
-    def _entry_faces(self, view, A, t, slack):
+    def _entry_faces(self, view, A, t):
         """The boundary faces that can reach a pixel centre of the view's region (`RayPlan.faces`); the entry
         layers rasterize those only. llvmpipe's vertex stage and set-up cost 6-8 ms per layer for the Blunt
         Fin's 13,536 faces whatever the pixels: a tile's (viewport and render tiles) reach few of them, and
@@ -785,8 +793,8 @@ class FramePlanner:
         if not tables.n_faces:
             return None
         key = (view.key(), tuple(view.right), tuple(view.up), view.proj, view.shift, view.width, view.height,
-               np.asarray(A, float).tobytes(), np.asarray(t, float).tobytes(), slack)
+               np.asarray(A, float).tobytes(), np.asarray(t, float).tobytes())
         if key != self._face_bounds_key:
             self._face_bounds_key = key
-            self._face_bounds = face_bounds(tables, self.cells.origin, view, A, t, slack)
+            self._face_bounds = face_bounds(tables, self.cells.origin, view, A, t, self._entry_slack())
         return faces_for_rect(self._face_bounds, view.rect)

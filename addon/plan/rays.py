@@ -235,18 +235,19 @@ def face_bounds(tables: RayTables, origin, view, A, t, slack: float) -> np.ndarr
     sx, sy = view.proj
     cx, cy = view.ndc_shift
     slack_world = float(np.linalg.norm(A, 2)) * slack
-    px_per_unit = 0.5 * max(view.width * sx, view.height * sy) * slack_world * tables.face_reach
+    # Pixels each face's reach spans: at unit depth (perspective, divided by the depth below) or anywhere (ortho).
+    reach_px = 0.5 * max(view.width * sx, view.height * sy) * slack_world * tables.face_reach
     nearest = np.minimum(np.minimum(depth[0], depth[1]), depth[2])
     behind = np.zeros(len(nearest), bool)
     reaches_eye = behind
-    margin = ROUNDING_PX + px_per_unit
+    margin = ROUNDING_PX + reach_px
     if not view.is_ortho:
         behind = np.maximum(np.maximum(depth[0], depth[1]), depth[2]) < -slack_world   # no ray reaches it
         reaches_eye = ~behind & ~(nearest > max(slack_world, 1e-9 * float(np.abs(nearest).max(initial=0.0))))
         skip = behind | reaches_eye
         x = [xi / np.where(skip, 1.0, d) for xi, d in zip(x, depth)]
         y = [yi / np.where(skip, 1.0, d) for yi, d in zip(y, depth)]
-        margin = ROUNDING_PX + px_per_unit / np.where(skip, 1.0, nearest)
+        margin = ROUNDING_PX + reach_px / np.where(skip, 1.0, nearest)
     bounds = np.empty((len(nearest), 4))
     for column, (values, scale, shift, size) in enumerate(((x, sx, cx, view.width), (y, sy, cy, view.height))):
         lo = np.minimum(np.minimum(values[0], values[1]), values[2])
