@@ -261,7 +261,8 @@ class ProgressiveView:
             except Exception as error:
                 _report(original, error)
                 continue
-            volumes.update_record(original, method=stats.method, method_reason=stats.method_reason)
+            if preview or stats.cells_visited or stats.instances:   # not a tile beside the volume: its reason is its own
+                volumes.update_record(original, method=stats.method, method_reason=stats.method_reason)
             self._rays = self._rays and stats.method == "rays"
             if stats.row_steps is not None:
                 self._steps += stats.row_steps

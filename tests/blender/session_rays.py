@@ -18,6 +18,7 @@ sys.path.insert(0, os.path.dirname(__file__))
 from common import bpy, install, report, sub  # noqa: E402
 
 import gpu  # noqa: E402
+import mathutils  # noqa: E402
 
 zip_path, cases_dir, samples, out = sys.argv[-4:]
 result = {"install_s": install(zip_path)}
@@ -154,6 +155,20 @@ with offscreen.bind():
 offscreen.free()
 result["first_viewport_draw"] = {"state": first["state"], "programs": len(programs),
                                  "method": volumes.STATS.get(obj.name_full, {}).get("method")}
+# A refinement whose last tiles lie beside the volume (the image moved up 40%: the lower rows are empty). The
+# Statistics record keeps the reason of a pass that met the volume, not that of an empty tile.
+RW, RH = 256, 192
+offscreen = gpu.types.GPUOffScreen(RW, RH, format="RGBA32F")
+drawer = viewport.ProgressiveView()
+with offscreen.bind():
+    dg = bpy.context.evaluated_depsgraph_get()
+    P = mathutils.Matrix.Translation((0.0, 0.8, 0.0)) @ cam.evaluated_get(dg).calc_matrix_camera(dg, x=RW, y=RH)
+    states = []
+    while not states or states[-1] not in ("complete", "cached") and len(states) < 200:
+        states.append(drawer.redraw(dg, cam.matrix_world.normalized().inverted(), P, RW, RH, depth=True)["state"])
+offscreen.free()
+result["refined_record"] = {"states": states, **{k: v for k, v in volumes.STATS.get(obj.name_full, {}).items()
+                                                 if k in ("method", "method_reason")}}
 result["method_default"] = obj.bivar.method
 obj.bivar.method = "rays"
 images["lox_rays"] = render_exr(scene, os.path.join(out, "lox_rays.exr"))

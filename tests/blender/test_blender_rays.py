@@ -305,6 +305,11 @@ def test_method_setting_renders_and_is_saved(rendered):
     assert info["programs_at_import"] >= 1 and first["method"] == "rays"
     assert first["state"] != "preparing" and first["programs"] == info["programs_at_import"], first
     assert info["lox_record"]["method"] == "rays" and info["lox_record"]["method_reason"] == "asked for"
+    # Refined to the exact image in tiles, the last of them beside the volume: the record keeps auto's reason
+    # for the volume's pixels.
+    refined = info["refined_record"]
+    assert refined["states"][0] == "preview" and refined["states"][-1] == "complete" and len(refined["states"]) > 2
+    assert refined["method_reason"].startswith("auto: ") and "covers none" not in refined["method_reason"], refined
     assert info["method_reloaded"] == "rays"
     out = _session_out(rendered)
     reference = render_cpu(load_world_mesh(out / "lox_world_mesh.npz"), parse_transfer_function(info["lox_tf"]),
