@@ -289,10 +289,10 @@ class GPURayCaster:
             vbo.attr_fill(name, np.ascontiguousarray(tables.faces[field]))
         return vbo
 
-    def _entry_batch(self, plan):
-        """The triangles the entry layers draw: every boundary face, or the plan's few (`RayPlan.faces`: an
-        index list over the same vertices), None where there are none."""
-        corners = plan.entry_corners
+    def _entry_batch(self, corners):
+        """The triangles an entry layer draws: every boundary face, or those of `corners`
+        (`RayPlan.entry_corners`, `RayPlan.next_layer_corners`: an index list over the same vertices), None
+        where there are none."""
         if corners is None or self._tables["faces"] is None:
             return self._tables["batch"]
         if len(corners) == 0:
@@ -324,11 +324,15 @@ class GPURayCaster:
         return self._targets
 
     # ------------------------------------------------------------------ frame
-    def _peel(self, entry, ubo, targets, width, height, batch) -> int:
-        """Rasterize the entry layers of `batch`'s faces into `targets["entries"]`; the number of layers, or -1
+    def _peel(self, entry, ubo, targets, width, height, plan) -> int:
+        """Rasterize the entry layers of `plan`'s faces into `targets["entries"]`; the number of layers, or -1
         when the array holds fewer than this view needs (it then grows and the caller starts again)."""
+        corners = plan.entry_corners
+        batch = self._entry_batch(corners)
         if batch is None:
             return 0
+        drawn = plan.tables.n_faces if corners is None else len(corners)
+        plan.stats.layer_faces = []
         gx, gy = _groups(width, height)
         # Frame buffers are made per frame: unlike textures, GL does not share them between contexts, and
         # renders (the engine's GPU context) and the viewport (the window's) draw in different ones.
@@ -368,6 +372,16 @@ class GPURayCaster:
                                  "the mesh more often; use method pt")
             if k >= self._layers:
                 return -1
+            plan.stats.layer_faces.append(drawn)
+            # The pixels that took an entry: their z (face -1 elsewhere, but an R32I texture's read() is
+            # garbage), read through the frame buffer into a flat buffer, rows from the bottom.
+            z = gpu.types.Buffer("FLOAT", width * height)
+            fbo.read_color(0, 0, width, height, 1, 0, "FLOAT", data=z)
+            corners = plan.next_layer_corners(np.asarray(z).reshape(height, width) < 1.0e38, drawn)
+            if corners is not None:
+                batch, drawn = self._entry_batch(corners), len(corners)
+                if batch is None:
+                    return k + 1
         return MAX_LAYERS   # not reached: the loop returns or raises
 
     def _copy_layer(self, targets, k, gx, gy):
@@ -411,10 +425,9 @@ class GPURayCaster:
         ubo = gpu.types.GPUUniformBuf(float_buffer(plan.uniforms))
         stats.seconds["upload"] = time.perf_counter() - clock
         clock = time.perf_counter()
-        batch = self._entry_batch(plan)
         while True:
             targets = self._size_targets(width, height)
-            layers = self._peel(entry, ubo, targets, width, height, batch)
+            layers = self._peel(entry, ubo, targets, width, height, plan)
             if layers >= 0:
                 break
             self._layers = min(2 * self._layers, MAX_LAYERS)

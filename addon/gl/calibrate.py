@@ -44,7 +44,7 @@ from ..plan.cost import CostModel
 _MODELS: dict = {}
 _PATHS: dict = {}   # id(context) -> model_path: an auto frame without a kept model looks for it again
 #: Bumped when the features or the fit change (a kept model of another version is timed again).
-MODEL_VERSION = 8
+MODEL_VERSION = 9
 #: (grid cells per side, image side, transfer function, camera, paths) of the timed scenes.
 BOTH, RAYS = ("pt", "rays"), ("rays",)
 SCENES = ((6, 48, "cheap", "outside", BOTH), (6, 128, "dear", "inside", BOTH), (14, 48, "dear", "outside", BOTH),

@@ -132,17 +132,17 @@ class GLRayCaster:
             _write_cells(textures["fld_tex"], tables.fields)
             self.renderer.planner._ray_mask_key = None   # a new mask texture: the next plan sends the mask
 
-    def _entry_vertex_array(self, entry, plan) -> tuple:
-        """(vertex array, vertices) of the boundary faces the entry layers draw: all of them, or the plan's
-        few (`RayPlan.faces`) through an index buffer over the same vertices, kept and grown."""
+    def _entry_vertex_array(self, entry, corners, n_faces: int) -> tuple:
+        """(vertex array, vertices) of the boundary faces an entry layer draws: all `n_faces`, or those of
+        `corners` (`RayPlan.entry_corners`, `RayPlan.next_layer_corners`) through an index buffer over the
+        same vertices, kept and grown."""
         buffers, ctx = self._buffers, self.ctx
         fmt = " ".join(f for _, _, f in interface.RAY_ENTRY_ATTRIBUTES)
         content = [(buffers["faces"], fmt, *(n for n, _, _ in interface.RAY_ENTRY_ATTRIBUTES))]
-        corners = plan.entry_corners
         if corners is None:
             if id(entry) not in buffers["vao"]:
                 buffers["vao"][id(entry)] = ctx.vertex_array(entry, content)
-            return buffers["vao"][id(entry)], 3 * plan.tables.n_faces
+            return buffers["vao"][id(entry)], 3 * n_faces
         if not len(corners):
             return None, 0
         if buffers["subset"].size < max(corners.nbytes, 4):
@@ -229,7 +229,7 @@ class GLRayCaster:
             ubo.bind_to_uniform_block(0)
             for name, slot, _, _, _ in interface.RAY_CELL_TEXTURES:
                 buffers[name].use(location=slot)
-            vao, vertices = self._entry_vertex_array(entry, plan)
+            vao, vertices = self._entry_vertex_array(entry, plan.entry_corners, plan.tables.n_faces)
             ctx.enable(moderngl.DEPTH_TEST)
             ctx.disable(moderngl.BLEND | moderngl.CULL_FACE)
             ctx.depth_func = "<"
@@ -260,6 +260,14 @@ class GLRayCaster:
                     fbo.read_into(layer["entry_face"], components=1, attachment=1, dtype="i4",
                                   write_offset=4 * k * pixels)
                     layers += 1
+                    stats.layer_faces.append(vertices // 3)
+                    entered = np.frombuffer(layer["entry_face"].read(size=4 * pixels, offset=4 * k * pixels),
+                                            np.int32).reshape(height, width) >= 0
+                    corners = plan.next_layer_corners(entered, vertices // 3)
+                    if corners is not None:
+                        vao, vertices = self._entry_vertex_array(entry, corners, plan.tables.n_faces)
+                        if not vertices:
+                            break
             ctx.disable(moderngl.DEPTH_TEST)
             ctx.finish()
             stats.seconds["entry"] = time.perf_counter() - clock

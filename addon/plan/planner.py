@@ -37,8 +37,8 @@ from ..core.visibility import ORDERS, OrderInfo, visibility_order
 from . import interface
 from .cells import CellTable, prepare_cells
 from .cost import FrameFeatures, covered_fragments, segment_units
-from .rays import (RayTables, build_ray_tables, choose_method, covered_pixels, face_bounds, faces_for_rect,
-                   texture_shape)
+from .rays import (RayTables, build_ray_tables, choose_method, covered_pixels, face_bounds, faces_for_pixels,
+                   faces_for_rect, texture_shape)
 from .view import View
 
 #: Widget type -> code in ``WIDGET_TYPES``, and the name of the code's define in addon/shaders/widgets.glsl.
@@ -73,7 +73,8 @@ class FrameStats:
     method: str = "pt"          # the path that drew the frame: "pt" (projected tetrahedra) or "rays"
     method_reason: str = ""     # why that one ("asked for", or auto's cost model)
     ray_layers: int = 0         # rays: entry layers peeled
-    entry_faces: int = 0        # rays: boundary faces the entry layers rasterized (`RayPlan.faces`)
+    entry_faces: int = 0        # rays: boundary faces the first entry layer rasterized (`RayPlan.faces`)
+    layer_faces: list = field(default_factory=list)   # rays: the faces each entry layer with entries rasterized
     cells_visited: int = 0      # rays: cell visits of all rays together
     #: rays, where the frame asked for it (Blender's viewport): (h, 2) float64, each image row's
     #: cell visits and integrated segments, the top row first (the viewport sizes its tiles by them)
@@ -163,6 +164,9 @@ class RayPlan:
     faces : (k,) int32 or None
         The boundary faces the entry layers rasterize: those that can reach a pixel centre of `rect`
         (`bivar.plan.rays.faces_for_rect`), or None for all of them.
+    face_boxes : (n_faces, 4) float64 or None
+        Every boundary face's pixel box in this view (`bivar.plan.rays.face_bounds`), from which
+        `next_layer_corners` picks the faces of the layers after the first.
     """
 
     defines: dict
@@ -173,6 +177,7 @@ class RayPlan:
     rect: tuple
     stats: FrameStats
     faces: np.ndarray | None = None
+    face_boxes: np.ndarray | None = None
 
     @property
     def empty(self) -> bool:
@@ -181,14 +186,37 @@ class RayPlan:
     @property
     def entry_corners(self) -> np.ndarray | None:
         """(k, 3) int32 vertex indices of `faces` in the tables' face vertices (three a face), the index list
-        both backends draw the entry layers with; None for all faces."""
-        if self.faces is None:
+        both backends draw the first entry layer with; None for all faces."""
+        return None if self.faces is None else _corners(self.faces)
+
+    def next_layer_corners(self, entered: np.ndarray, drawn: int) -> np.ndarray | None:
+        """The index list (as `entry_corners`) for the next entry layer, after one in which the pixels
+        `entered` ((h, w) bool over `rect`, rows from the bottom) took an entry and `drawn` faces were drawn;
+        None to draw those again.
+
+        Only a pixel that took an entry can take another one beyond it (the walk reads a pixel's layers up
+        to its first empty one), and only from a face whose box holds its centre: after the first layer few
+        rays are left to re-enter (the Blunt Fin at 512x512: 116k pixels in the first layer, 134 in the
+        second, 4 in the third), and a layer that drew every face cost 17-30 ms for them. Kept where it
+        leaves out under `LAYER_FACES_KEPT` of the faces."""
+        if self.face_boxes is None:
             return None
-        return np.ascontiguousarray(3 * self.faces.astype(np.int32)[:, None] + np.arange(3, dtype=np.int32))
+        faces = faces_for_pixels(self.face_boxes, self.faces, entered, self.rect)
+        return _corners(faces) if len(faces) < LAYER_FACES_KEPT * drawn else None
 
     @property
     def needs_fb_table(self) -> bool:
         return "NEEDS_FB_TABLE" in self.defines
+
+
+#: A later entry layer draws its own faces (`RayPlan.next_layer_corners`) where they are fewer than this
+#: share of the faces drawn before (an index list of nearly all of them would gain nothing).
+LAYER_FACES_KEPT = 0.8
+
+
+def _corners(faces: np.ndarray) -> np.ndarray:
+    """(k, 3) int32 vertex indices of boundary faces in the ray tables' face vertices (three a face)."""
+    return np.ascontiguousarray(3 * faces.astype(np.int32)[:, None] + np.arange(3, dtype=np.int32))
 
 
 # ---------------------------------------------------------------------------
@@ -777,7 +805,7 @@ class FramePlanner:
                                   approx_error=approx_error)
         faces = self._entry_faces(view, A, t)
         stats.entry_faces = tables.n_faces if faces is None else len(faces)
-        return RayPlan(defines, tables, mask, uniforms, eye_cell, view.rect, stats, faces)
+        return RayPlan(defines, tables, mask, uniforms, eye_cell, view.rect, stats, faces, self._face_bounds)
 
     def _entry_slack(self) -> float:
         """The entry test's slack (``u_entry_slack``, cell frame): a boundary crossing's distance outside its cell."""

@@ -270,6 +270,38 @@ def faces_for_rect(bounds: np.ndarray, rect) -> np.ndarray | None:
     return None if hit.all() else np.nonzero(hit)[0].astype(np.int32)
 
 
+#: Side of the square bins (pixels) `faces_for_pixels` marks the entering pixels in.
+LAYER_BIN = 8
+
+
+def faces_for_pixels(bounds: np.ndarray, faces: np.ndarray | None, pixels: np.ndarray, rect) -> np.ndarray:
+    """Of `faces` (indices into `bounds`; None: all), those whose `face_bounds` box may hold the centre of
+    one of `pixels` ((h, w) bool over `rect`, rows from the bottom), as int32 indices.
+
+    A face whose box holds none of them can give none of them an entry. The pixels are marked in square
+    bins of `LAYER_BIN` (a summed-area table of the bins), so this is a superset: a face is kept when its
+    box reaches a bin with a marked pixel."""
+    x0, y0, w, h = rect
+    chosen = np.arange(len(bounds)) if faces is None else faces
+    boxes = bounds[chosen]
+    marked = np.zeros((-(-h // LAYER_BIN), -(-w // LAYER_BIN)), bool)
+    rows, columns = np.nonzero(pixels)
+    marked[rows // LAYER_BIN, columns // LAYER_BIN] = True
+    table = np.zeros((marked.shape[0] + 1, marked.shape[1] + 1), np.int64)
+    table[1:, 1:] = marked.cumsum(axis=0).cumsum(axis=1)
+    with np.errstate(invalid="ignore"):    # infinite boxes: inf - 0.5 is inf
+        # The pixels (region-relative) whose centres the box holds: empty where lo > hi.
+        x_lo = np.clip(np.ceil(boxes[:, 0] - 0.5) - x0, 0, w).astype(np.int64)
+        x_hi = np.clip(np.floor(boxes[:, 1] - 0.5) - x0, -1, w - 1).astype(np.int64)
+        y_lo = np.clip(np.ceil(boxes[:, 2] - 0.5) - y0, 0, h).astype(np.int64)
+        y_hi = np.clip(np.floor(boxes[:, 3] - 0.5) - y0, -1, h - 1).astype(np.int64)
+    some = (x_lo <= x_hi) & (y_lo <= y_hi)
+    bx_lo, bx_hi = np.minimum(x_lo, w - 1) // LAYER_BIN, np.maximum(x_hi, 0) // LAYER_BIN + 1
+    by_lo, by_hi = np.minimum(y_lo, h - 1) // LAYER_BIN, np.maximum(y_hi, 0) // LAYER_BIN + 1
+    count = table[by_hi, bx_hi] - table[by_lo, bx_hi] - table[by_hi, bx_lo] + table[by_lo, bx_lo]
+    return chosen[some & (count > 0)].astype(np.int32)
+
+
 def covered_pixels(lo, hi, view, A, t) -> float:
     """Pixels of the view's region that the box [lo, hi] (mesh frame) can cover (its projected corners' box)."""
     corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])

@@ -86,6 +86,24 @@ for name, regions in spec["tiles"].items():
     result["tiles"][name] = {"same": bool(np.array_equal(assembled, images[name])), "fewest": int(fewest),
                              "faces": int(d.planner.rays.n_faces)}
 
+# Cases drawn again with every entry layer drawing the first layer's faces (RayPlan.next_layer_corners off).
+result["layers"] = {}
+planner_module = sub("plan.planner")
+for name in spec["layers"]:
+    case = next(c for c in spec["cases"] if c["name"] == name)
+    view, tf, d = plan.View.from_camera(camera_from_dict(case["camera"])), parse_tf(case["tf"]), drawer(case["mesh"])
+    frame = dict(mode=case["mode"], n_parts=case["n_parts"], method="rays")
+    stats, every_stats = plan.FrameStats(), plan.FrameStats()
+    image = d.render(tf, view, stats=stats, **frame)
+    kept, planner_module.LAYER_FACES_KEPT = planner_module.LAYER_FACES_KEPT, 0.0
+    try:
+        every = d.render(tf, view, stats=every_stats, **frame)
+    finally:
+        planner_module.LAYER_FACES_KEPT = kept
+    result["layers"][name] = {"same": bool(np.array_equal(image, every) and np.array_equal(image, images[name])),
+                              "layer_faces": list(map(int, stats.layer_faces)),
+                              "every_layer_faces": list(map(int, every_stats.layer_faces))}
+
 # Previews (View.scaled) with a scene depth: each keeps its own pixels' depths; drawn beside the whole depth
 # image sampled at depth_scale texels per pixel (what a preview uploaded before).
 previewed = next(c for c in spec["cases"] if c["name"] == spec["previews"]["case"])
@@ -157,9 +175,9 @@ result["first_viewport_draw"] = {"state": first["state"], "programs": len(progra
                                  "method": volumes.STATS.get(obj.name_full, {}).get("method")}
 # A refinement whose last tiles lie beside the volume (the image moved up 40%: the lower rows are empty). The
 # Statistics record keeps the reason of a pass that met the volume, not that of an empty tile.
-RW, RH = 256, 192
+RW, RH = 96, 72
 offscreen = gpu.types.GPUOffScreen(RW, RH, format="RGBA32F")
-drawer = viewport.ProgressiveView()
+drawer = viewport.ProgressiveView(budget=0.0)   # one tile a redraw, the last one the bottom rows
 with offscreen.bind():
     dg = bpy.context.evaluated_depsgraph_get()
     P = mathutils.Matrix.Translation((0.0, 0.8, 0.0)) @ cam.evaluated_get(dg).calc_matrix_camera(dg, x=RW, y=RH)

@@ -119,6 +119,8 @@ PREVIEWED, PREVIEW_FACTORS = "preview-inside", (2, 3, 7)
 #: Cases the session draws again in tiles (`image_tiles`), each tile with the faces that reach it.
 TILED = ("tiles-holes-tunnel", "holes-holes-pocket-analytic", "holes-holes-ortho-1d", "grid-inside-analytic",
          "tight-x")
+#: Cases the session draws again with every entry layer drawing the first layer's faces.
+LAYERED = ("tiles-holes-tunnel", "slabs-analytic")
 MESHES = {"grid": lambda: grid_mesh(4), "holes": holes_mesh, "grid20": lambda: grid_mesh(20),
           "overlap": overlapping_mesh, "slabs": slabs_mesh}
 
@@ -145,6 +147,7 @@ def scenes(tmp_path_factory):
                        "n_parts": n_parts, "method": method}
                       for name, key, tf, camera, mode, n_parts, method in CASES],
             "tiles": {name: image_tiles(_case(name)[3].width, _case(name)[3].height) for name in TILED},
+            "layers": list(LAYERED),
             "previews": {"case": PREVIEWED, "factors": list(PREVIEW_FACTORS)}}
     (folder / "cases.json").write_text(json.dumps(spec))
     references = {name: render_cpu(meshes[key], parse_transfer_function(tf), camera, mode=mode, n_parts=n_parts)
@@ -217,6 +220,24 @@ def test_tiles_rasterize_only_their_faces(rendered, name):
     assert tiled["same"], tiled
     assert tiled["fewest"] < 0.5 * tiled["faces"], tiled     # some tiles left most faces out
     assert image_error(images[name], references[name])["max_abs"] <= TOL[_case(name)[4]]
+
+
+@pytest.mark.parametrize("name", LAYERED)
+def test_later_entry_layers_draw_only_faces_of_re_entering_rays(rendered, name):
+    """Each entry layer after the first draws only the faces that can reach a pixel that took an entry in
+    the layer before (`RayPlan.next_layer_corners`): the frame is the one whose layers all draw the first
+    layer's faces, bit for bit. In the tunnel the last layer draws fewer; the slabs (ten layers, more than
+    the first array holds: the peel starts again) keep all of theirs, every ray re-entering."""
+    info, _, _ = rendered
+    layered = info["layers"][name]
+    assert "error" not in info["cases"][name], info["cases"][name]
+    assert layered["same"], layered
+    first = layered["layer_faces"][0]
+    assert set(layered["every_layer_faces"]) == {first}
+    if name == "slabs-analytic":
+        assert layered["layer_faces"] == [first] * 10, layered
+    else:
+        assert len(layered["layer_faces"]) >= 3 and layered["layer_faces"][-1] < 0.7 * first, layered
 
 
 @pytest.mark.parametrize("method", ["rays", "pt"])

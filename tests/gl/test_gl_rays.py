@@ -283,6 +283,27 @@ def test_tiles_rasterize_only_their_faces(gl, case):
     renderer.release()
 
 
+@pytest.mark.parametrize("n, case", [(10, "perspective"), (10, "holes-across"), (6, "holes-across"), (10, "holes-tunnel")])
+def test_later_entry_layers_draw_only_faces_of_re_entering_rays(gl, n, case, monkeypatch):
+    """After the first entry layer, a layer rasterizes only the faces that can reach a pixel that took an
+    entry in the layer before (`RayPlan.next_layer_corners`): the frame is the one whose layers all draw
+    every face, bit for bit, and the last layers draw fewer. The mesh with holes, whose rays leave and
+    re-enter it (3 or 4 layers): perspective and orthographic, and an eye in its tunnel."""
+    from bivar.plan import planner
+
+    mesh, camera = holes_mesh(n), CAMERAS[case]
+    renderer = gl.GLRenderer(mesh)
+    t = tf(list(WIDGETS.values()), transfer1d=T1D)
+    image, stats = rays(renderer, t, camera)
+    monkeypatch.setattr(planner, "LAYER_FACES_KEPT", 0.0)   # every layer draws the first layer's faces
+    every, every_stats = rays(renderer, t, camera)
+    assert np.array_equal(image, every)
+    check(image, render_cpu(mesh, t, camera), TOL["analytic"])
+    assert len(stats.layer_faces) >= 3 and set(every_stats.layer_faces) == {stats.layer_faces[0]}
+    assert stats.layer_faces[-1] < 0.7 * stats.layer_faces[0], stats.layer_faces
+    renderer.release()
+
+
 def test_tables_built_once_and_kept(grid):
     """The per-mesh tables are the planner's, reused across views, widget edits and modes."""
     mesh, renderer = grid

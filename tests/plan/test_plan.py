@@ -352,3 +352,42 @@ def test_face_boxes_hold_every_entry(case):
              for y in range(camera.height) for x in range(camera.width)]
     assert np.median([tables.n_faces if d is None else len(d) for d in drawn]) < 0.2 * tables.n_faces
     assert missed(np.ones(tables.n_faces)) > 0        # the reach past the corners is what holds them
+
+
+def test_faces_for_pixels_keeps_every_face_whose_box_holds_a_marked_pixel():
+    """`faces_for_pixels` (the faces of an entry layer after the first): every face whose box holds the centre
+    of a marked pixel is kept, and a face is kept only where its box reaches a marked pixel's bin; boxes
+    that are infinite, empty, past the region or between pixel centres included."""
+    from bivar.plan.rays import LAYER_BIN, faces_for_pixels
+
+    rng = np.random.default_rng(7)
+    rect = (13, 5, 61, 37)                      # x0, y0, w, h: a tile of a larger image
+    x0, y0, w, h = rect
+    lo = rng.uniform([-10, -10], [90, 60], (3000, 2))
+    size = rng.exponential(3.0, (3000, 2))
+    bounds = np.column_stack([lo[:, 0], lo[:, 0] + size[:, 0], lo[:, 1], lo[:, 1] + size[:, 1]])
+    bounds[:5] = (-np.inf, np.inf, -np.inf, np.inf)
+    bounds[5:10] = (np.inf, -np.inf, np.inf, -np.inf)
+    bounds[10:20, 1] = bounds[10:20, 0] + 0.2   # narrower than a pixel: most hold no centre
+    pixels = np.zeros((h, w), bool)
+    pixels[rng.integers(0, h, 12), rng.integers(0, w, 12)] = True
+    ys, xs = np.nonzero(pixels)
+    centres_x, centres_y = x0 + xs + 0.5, y0 + ys + 0.5
+    holds = ((bounds[:, 0, None] <= centres_x) & (centres_x <= bounds[:, 1, None])
+             & (bounds[:, 2, None] <= centres_y) & (centres_y <= bounds[:, 3, None])).any(axis=1)
+    # The bins' superset: a box holding some pixel centre of a bin with a marked pixel.
+    bins = {(y // LAYER_BIN, x // LAYER_BIN) for y, x in zip(ys, xs)}
+    in_bins = np.zeros(len(bounds), bool)
+    for by, bx in bins:
+        cx = x0 + np.arange(bx * LAYER_BIN, min(w, (bx + 1) * LAYER_BIN)) + 0.5
+        cy = y0 + np.arange(by * LAYER_BIN, min(h, (by + 1) * LAYER_BIN)) + 0.5
+        in_bins |= (((bounds[:, 0, None] <= cx) & (cx <= bounds[:, 1, None])).any(axis=1)
+                    & ((bounds[:, 2, None] <= cy) & (cy <= bounds[:, 3, None])).any(axis=1))
+    kept = np.zeros(len(bounds), bool)
+    kept[faces_for_pixels(bounds, None, pixels, rect)] = True
+    assert holds.sum() > 20 and not (holds & ~kept).any()
+    assert not (kept & ~in_bins).any() and kept.sum() < 0.5 * len(bounds)
+    assert kept[:5].all() and not kept[5:10].any()
+    subset = np.arange(0, len(bounds), 3)
+    assert np.array_equal(faces_for_pixels(bounds, subset, pixels, rect), subset[kept[subset]])
+    assert len(faces_for_pixels(bounds, None, np.zeros((h, w), bool), rect)) == 0
