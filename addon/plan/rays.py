@@ -255,8 +255,36 @@ def face_bounds(tables: RayTables, origin, view, A, t, slack: float) -> np.ndarr
         bounds[:, 2 * column] = (lo * scale - shift + 1.0) * (0.5 * size) - margin
         bounds[:, 2 * column + 1] = (hi * scale - shift + 1.0) * (0.5 * size) + margin
     bounds[reaches_eye | ~np.isfinite(bounds).all(axis=1)] = (-np.inf, np.inf, -np.inf, np.inf)
-    bounds[behind] = (np.inf, -np.inf, np.inf, -np.inf)      # an empty box
+    bounds[behind | facing_away(tables, origin, view, A, t)] = (np.inf, -np.inf, np.inf, -np.inf)   # empty boxes
     return bounds
+
+
+#: A face counts as facing away when its plane's slope along every ray that meets it is below -this (the
+#: cosine between ray and normal): float32 rays err by about 1e-7 there.
+FACING_AWAY_COSINE = 1e-4
+
+
+def facing_away(tables: RayTables, origin, view, A, t) -> np.ndarray:
+    """(n_faces,) bool: the boundary faces no ray of `view` can enter the mesh by (`face_bounds` gives them
+    empty boxes, so no entry layer draws them).
+
+    The entry test keeps a face's fragment only where the ray crosses its plane inwards. Every ray of an
+    orthographic view has the same direction; every perspective ray that meets the plane in front of the
+    eye crosses it the way the eye's side of it says (inwards only from outside the cell's half-space). So
+    about half of a closed surface's faces face away in every view; only those clearly away (by
+    `FACING_AWAY_COSINE`) are left out, edge-on ones stay for the exact test."""
+    to_local = np.linalg.inv(np.asarray(A, float))
+    face = tables.faces["face"][::3]
+    planes = tables.planes[face >> 2, face & 3].astype(np.float64)          # inward normal, offset
+    normal_length = np.linalg.norm(planes[:, :3], axis=1)
+    with np.errstate(invalid="ignore"):    # a degenerate cell's NaN plane is kept
+        if view.is_ortho:
+            w = to_local @ np.asarray(view.forward, float)
+            return planes[:, :3] @ w < -FACING_AWAY_COSINE * normal_length * np.linalg.norm(w)
+        eye = to_local @ (np.asarray(view.position, float) - np.asarray(t, float)) - np.asarray(origin, float)
+        corners = tables.faces["p"].astype(np.float64).reshape(-1, 3, 3) - eye
+        farthest = np.sqrt((corners ** 2).sum(axis=2).max(axis=1))
+        return planes[:, :3] @ eye + planes[:, 3] > FACING_AWAY_COSINE * normal_length * farthest
 
 
 def faces_for_rect(bounds: np.ndarray, rect) -> np.ndarray | None:

@@ -283,25 +283,37 @@ def test_tiles_rasterize_only_their_faces(gl, case):
     renderer.release()
 
 
-@pytest.mark.parametrize("n, case", [(10, "perspective"), (10, "holes-across"), (6, "holes-across"), (10, "holes-tunnel")])
-def test_later_entry_layers_draw_only_faces_of_re_entering_rays(gl, n, case, monkeypatch):
-    """After the first entry layer, a layer rasterizes only the faces that can reach a pixel that took an
-    entry in the layer before (`RayPlan.next_layer_corners`): the frame is the one whose layers all draw
-    every face, bit for bit, and the last layers draw fewer. The mesh with holes, whose rays leave and
-    re-enter it (3 or 4 layers): perspective and orthographic, and an eye in its tunnel."""
-    from bivar.plan import planner
+#: (holes_mesh size, camera, whether the last entry layer draws fewer faces than the first)
+LAYERED = [(10, "perspective", True), (10, "holes-across", True), (6, "holes-across", True), (10, "holes-tunnel", True),
+           (6, "ortho-inside", False), (6, "inside", False), (6, "holes-ortho", False)]
+
+
+@pytest.mark.parametrize("n, case, fewer", LAYERED)
+def test_entry_layers_leave_out_faces_no_ray_enters_by(gl, n, case, fewer, monkeypatch):
+    """The entry layers leave out the faces that face away from every ray (`rays.facing_away`), and each
+    layer after the first draws only the faces that can reach a pixel that took an entry in the layer
+    before (`RayPlan.next_layer_corners`): the frame is the one whose layers all draw every face, bit for
+    bit, and matches the CPU reference. The mesh with holes, whose rays leave and re-enter it (3 or 4
+    layers), an eye inside it and in its tunnel, perspective and orthographic."""
+    from bivar.plan import planner, rays as ray_tables
 
     mesh, camera = holes_mesh(n), CAMERAS[case]
-    renderer = gl.GLRenderer(mesh)
     t = tf(list(WIDGETS.values()), transfer1d=T1D)
+    renderer = gl.GLRenderer(mesh)
     image, stats = rays(renderer, t, camera)
-    monkeypatch.setattr(planner, "LAYER_FACES_KEPT", 0.0)   # every layer draws the first layer's faces
+    renderer.release()
+    monkeypatch.setattr(planner, "LAYER_FACES_KEPT", 0.0)          # every layer draws the first layer's faces
+    monkeypatch.setattr(ray_tables, "FACING_AWAY_COSINE", np.inf)  # and those are all the faces in view
+    renderer = gl.GLRenderer(mesh)
     every, every_stats = rays(renderer, t, camera)
+    renderer.release()
     assert np.array_equal(image, every)
     check(image, render_cpu(mesh, t, camera), TOL["analytic"])
-    assert len(stats.layer_faces) >= 3 and set(every_stats.layer_faces) == {stats.layer_faces[0]}
-    assert stats.layer_faces[-1] < 0.7 * stats.layer_faces[0], stats.layer_faces
-    renderer.release()
+    assert image[..., 3].max() > 0.1
+    first = every_stats.layer_faces[0]
+    assert set(every_stats.layer_faces) == {first} and stats.layer_faces[0] < 0.75 * first, stats.layer_faces
+    if fewer:   # few rays re-enter: the last layers draw the faces near them
+        assert len(stats.layer_faces) >= 3 and stats.layer_faces[-1] < 0.7 * stats.layer_faces[0], stats.layer_faces
 
 
 def test_tables_built_once_and_kept(grid):

@@ -314,14 +314,16 @@ def accepted_entries(tables, origin, camera, slack):
     return (camera.height - 1 - top) * camera.width + column, faces
 
 
-@pytest.mark.parametrize("case", ["slivers-outside", "slivers-inside-layer", "slivers-ortho"])
+@pytest.mark.parametrize("case", ["slivers-outside", "slivers-inside-layer", "slivers-ortho", "grazing-top"])
 def test_face_boxes_hold_every_entry(case):
     """Every pixel whose ray the entry test takes from a boundary face lies in that face's box
     (`bivar.plan.rays.face_bounds`), so a region drawing only the faces whose boxes reach it
     (`faces_for_rect`) misses no entry. The mesh has a layer of flat cells 1e-3 thick (dihedral angles
     near 0, boundary faces like needles) and the slack is 1e-3 of the mesh, 250x the shaders', so that how
-    far the test reaches past a face's corners matters: boxes widened by the slack alone miss entries."""
-    from bivar.plan.rays import face_bounds, faces_for_rect
+    far the test reaches past a face's corners matters: boxes widened by the slack alone miss entries.
+    The faces that face away from every ray (`facing_away`: empty boxes) take no entry, and are a third or
+    more of them; rays inside the sliver layer graze its faces."""
+    from bivar.plan.rays import face_bounds, faces_for_rect, facing_away
 
     planner = FramePlanner(grid_mesh(4, z_axis=[0.0, 0.25, 0.5, 0.501, 0.75, 1.0]))
     tables, origin = planner.rays, planner.cells.origin
@@ -329,7 +331,10 @@ def test_face_boxes_hold_every_entry(case):
               "slivers-inside-layer": Camera([2.5, 0.4, 0.5005], [0.5, 0.45, 0.5005], [0, 0, 1], fov_y=40.0,
                                              width=48, height=41),
               "slivers-ortho": Camera([3.0, 2.0, 0.5005], [0.5, 0.5, 0.5005], [0, 0, 1], ortho_height=1.6,
-                                      width=40, height=41)}[case]
+                                      width=40, height=41),
+              # The eye 0.01 over the top face's plane, 1 degree of view: rows of rays enter by that face at
+              # cosines of 0.004-0.007 to its plane.
+              "grazing-top": Camera([2.5, 0.5, 1.01], [0.5, 0.5, 1.0], [0, 0, 1], fov_y=1.0, width=48, height=41)}[case]
     view, slack = View.from_camera(camera), 1e-3
     pixels, faces = accepted_entries(tables, origin, camera, slack)
     assert len(pixels) > 100
@@ -348,6 +353,10 @@ def test_face_boxes_hold_every_entry(case):
         return out
 
     assert missed(tables.face_reach) == 0
+    assert facing_away(tables, origin, view, np.eye(3), np.zeros(3)).mean() > 0.33
+    if case == "grazing-top":   # rays enter by the top faces (inward normal -z)
+        ids = tables.faces["face"][::3][faces]
+        assert (tables.planes[ids >> 2, ids & 3, 2] < -0.99).sum() > 10
     drawn = [faces_for_rect(face_bounds(tables, origin, view, np.eye(3), np.zeros(3), slack), (x, y, 1, 1))
              for y in range(camera.height) for x in range(camera.width)]
     assert np.median([tables.n_faces if d is None else len(d) for d in drawn]) < 0.2 * tables.n_faces
