@@ -72,6 +72,30 @@ def holes_mesh(n: int = 6):
     return build_mesh(full.points, full.tets[~(tunnel | pocket)], curved_field(full.points), scalar_name="f")
 
 
+def lox_seam():
+    """(mesh, transfer function, camera, tile) of tests/data/lox_seam.npz: the 166 cells of the LOx post grid
+    (616,050 tets; its cells in Morton order, its point numbers kept, as they order the boundary faces) around
+    a ray that enters the mesh where the grid's seam (faces that do not match across it, boundary faces on
+    both sides) meets the outer boundary: two coplanar boundary faces cross it at the same z, one through
+    its triangle, one beside it within the entry slack, the latter drawn first. The unused points lie on
+    the diagonal of the original points' box, which sets the cell frame (and so the float32 planes)."""
+    import json
+
+    from bivar.core.camera import camera_from_dict
+    from bivar.core.mesh import build_mesh
+    from bivar.core.transfer import parse_transfer_function
+
+    data = np.load(Path(__file__).parent / "data" / "lox_seam.npz")
+    n, used, (lo, hi) = int(data["n_points"]), data["used"], data["box"]
+    points = lo + np.linspace(0.0, 1.0, n)[:, None] * (hi - lo)
+    points[used] = data["points"]
+    scalar, gmag = np.zeros(n), np.zeros(n)
+    scalar[used], gmag[used] = data["scalar"], data["gmag"]
+    mesh = build_mesh(points, data["tets"], scalar, scalar_name="Pressure", gmag=gmag)
+    return (mesh, parse_transfer_function(json.loads(str(data["tf"]))), camera_from_dict(json.loads(str(data["camera"]))),
+            tuple(int(v) for v in data["tile"]))
+
+
 def vertex_views(n: int) -> dict:
     """Axis-aligned orthographic views of the n^3 `grid_mesh` whose 19 x 19 pixel centres are grid
     vertices k/n (k = (n - 18)/2 ... (n + 18)/2): every ray runs along grid edges, through vertices,

@@ -17,6 +17,10 @@
 // camera_ray.glsl needs.
 #include "camera_ray.glsl"
 
+#ifndef ENTRY_TIE_DEPTH
+#define ENTRY_TIE_DEPTH 4.0e-6   // depth units: 64 float32 ulps near 1, z within 8e-6 of the longest ray
+#endif
+
 void main()
 {
     vec2 pixel = gl_FragCoord.xy + u_origin;
@@ -31,17 +35,26 @@ void main()
     if (u_peel != 0 && z <= texelFetch(prev_z, ivec2(gl_FragCoord.xy), 0).x) discard;
     CellGeo g = cell_geo(cell);
     vec3 x = r.Q + z * r.w;
+    float outside = 0.0;   // how far the crossing lies outside the cell's other planes (at most the slack)
     for (int k = 0; k < 4; ++k) {
         vec4 p = g.plane[k];   // (no `continue`: see rays_walk.glsl's plane loop)
         if (k != face) {
             if (dot(p.xyz, r.w) == 0.0) {
                 if (parallel_outside(p.w + dot(p.xyz, r.Q), p.xyz)) discard;
-            } else if (dot(p.xyz, x) + p.w < -u_entry_slack) {
-                discard;
+            } else {
+                float d = dot(p.xyz, x) + p.w;
+                if (d < -u_entry_slack) discard;
+                outside = max(outside, -d);
             }
         }
     }
     entry_out_z = z;
     entry_out_face = v_face;
-    gl_FragDepth = clamp(0.5 + 0.5 * (u_ray_depth + z) / u_ray_lmax, 0.0, 1.0);
+    // Of entries at (nearly) the same depth, the one whose crossing lies inside its triangle, or least outside
+    // it, is nearest: two coplanar boundary faces meeting at a seam (grids whose faces there do not match,
+    // LOx's) cross the ray at the same z, and the one beside its triangle leads the walk out of the mesh at
+    // the seam with no entry left beyond (the other one, tied, is never peeled). The bias, at most
+    // ENTRY_TIE_DEPTH, reorders only entries that close.
+    gl_FragDepth = clamp(0.5 + 0.5 * (u_ray_depth + z) / u_ray_lmax + ENTRY_TIE_DEPTH * outside / u_entry_slack,
+                         0.0, 1.0);
 }

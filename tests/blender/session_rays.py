@@ -48,7 +48,7 @@ def drawer(key):
             mesh = read_mesh(source)
         else:
             mesh = build_mesh(arrays[f"{key}_points"], arrays[f"{key}_tets"], arrays[f"{key}_scalar"],
-                              scalar_name="f")
+                              scalar_name="f", gmag=arrays[f"{key}_gmag"])
         passes[key] = gpu_pass.GPUPass(mesh)
     return passes[key]
 

@@ -32,8 +32,8 @@ from bivar.core.transfer import parse_transfer_function
 from cpu_reference import load_world_mesh, lox_folders
 from harness import run_session
 from bivar.plan import View
-from support import (SAMPLES, T1D, WIDGETS, beside, grid_mesh, holes_mesh, image_tiles, ray_cameras, vertex_views,
-                     with_window_depth)
+from support import (SAMPLES, T1D, WIDGETS, beside, grid_mesh, holes_mesh, image_tiles, lox_seam, ray_cameras,
+                     vertex_views, with_window_depth)
 
 TOL = {"analytic": 1e-4, "1d": 1e-4, "approx": 1e-3}
 WATERTIGHT_TOL = 1e-5
@@ -107,10 +107,24 @@ def slabs_mesh():
     return build_mesh(full.points, full.tets[keep], curved_field(full.points), scalar_name="f")
 
 
+LOX_SEAM = lox_seam()
+
+
+def _brighter(tf: dict, factor: float) -> dict:
+    """`tf` with every widget and its 1D table `factor` times as opaque."""
+    out = dict(tf, widgets=[dict(w, opacity=factor * w["opacity"]) for w in tf["widgets"]])
+    if tf.get("transfer1d"):
+        table = tf["transfer1d"]
+        out["transfer1d"] = dict(table, rgba=[[*rgba[:3], factor * rgba[3]] for rgba in table["rgba"]])
+    return out
+
+
 SLABS_CAMERA = Camera([0.5, 0.4, 2.5], [0.5, 0.5, 0.5], [0, 1, 0], fov_y=30.0, width=24, height=24)
 CASES = cases() + [("slabs-analytic", "slabs", tf_dict([dict(EVERYWHERE, opacity=0.3), WIDGETS["gaussian"]]),
                     SLABS_CAMERA, "analytic", 10, "rays"),
                    ("tiles-holes-tunnel", "holes", HOLES, ray_cameras()["holes-tunnel"], "analytic", 10, "rays"),
+                   # Coplanar boundary faces crossing a ray at the same z at a seam (support.lox_seam).
+                   ("lox-seam-1d", "lox_seam", _brighter(LOX_SEAM[1].to_dict(), 4.0), LOX_SEAM[2], "1d", 10, "rays"),
                    # An eye inside (the volume on every pixel), 48 x 40: a preview of factor 3 reads past the top.
                    ("preview-inside", "grid", ALL, dataclasses.replace(ray_cameras()["inside"], width=48, height=40),
                     "analytic", 4, "rays")]
@@ -122,7 +136,7 @@ TILED = ("tiles-holes-tunnel", "holes-holes-pocket-analytic", "holes-holes-ortho
 #: Cases the session draws again with every entry layer drawing the first layer's faces.
 LAYERED = ("tiles-holes-tunnel", "slabs-analytic")
 MESHES = {"grid": lambda: grid_mesh(4), "holes": holes_mesh, "grid20": lambda: grid_mesh(20),
-          "overlap": overlapping_mesh, "slabs": slabs_mesh}
+          "overlap": overlapping_mesh, "slabs": slabs_mesh, "lox_seam": lambda: LOX_SEAM[0]}
 
 
 @pytest.fixture(scope="session")
@@ -137,7 +151,7 @@ def scenes(tmp_path_factory):
     for key, mesh in meshes.items():
         if key != "bluntfin":
             arrays.update({f"{key}_points": mesh.points, f"{key}_tets": mesh.tets.astype(np.int64),
-                           f"{key}_scalar": mesh.scalar})
+                           f"{key}_scalar": mesh.scalar, f"{key}_gmag": mesh.gmag})
     preview = with_window_depth(View.from_camera(_case(PREVIEWED)[3]), 0.3, slice(0, 20))
     arrays.update(preview_depth=preview.scene_depth, preview_clip_rows=preview.clip_rows)
     np.savez(folder / "meshes.npz", **arrays)
@@ -175,7 +189,8 @@ def _case(name):
     return next(c for c in CASES if c[0] == name)
 
 
-@pytest.mark.parametrize("name", [c[0] for c in CASES if c[0].split("-")[0] in ("grid", "holes", "bluntfin", "slabs")])
+@pytest.mark.parametrize("name", [c[0] for c in CASES
+                                  if c[0].split("-")[0] in ("grid", "holes", "bluntfin", "slabs", "lox")])
 def test_ray_path_matches_cpu_reference(rendered, name):
     info, images, references = rendered
     entry = info["cases"][name]

@@ -22,7 +22,7 @@ from bivar.core.mesh import build_mesh
 from bivar.core.render import image_error, render_cpu
 from bivar.plan import View
 from bivar.plan.cost import CostModel
-from support import (SAMPLES, T1D, WIDGETS, beside, curved_field, grid_mesh, holes_mesh, image_tiles, make_tf as tf,
+from support import (SAMPLES, T1D, WIDGETS, beside, curved_field, grid_mesh, holes_mesh, image_tiles, lox_seam, make_tf as tf,
                      ray_cameras, vertex_views)
 
 EVERYWHERE = {"type": "box", "s": [-10, 10], "g": [-10, 100], "color": [1.0, 0.5, 0.25], "opacity": 1.0}
@@ -314,6 +314,20 @@ def test_entry_layers_leave_out_faces_no_ray_enters_by(gl, n, case, fewer, monke
     assert set(every_stats.layer_faces) == {first} and stats.layer_faces[0] < 0.75 * first, stats.layer_faces
     if fewer:   # few rays re-enter: the last layers draw the faces near them
         assert len(stats.layer_faces) >= 3 and stats.layer_faces[-1] < 0.7 * stats.layer_faces[0], stats.layer_faces
+
+
+def test_coplanar_entries_at_a_seam_take_the_face_the_ray_enters_by(gl):
+    """Of boundary faces that cross a ray at the same z, the entry layers keep the one whose triangle the
+    crossing lies in (`support.lox_seam`: coplanar faces on both sides of a seam that the mesh's faces do
+    not match across; before, the face beside its triangle was kept, the walk left the mesh at the seam and
+    the pixel lost 0.039 of alpha). The tile around that ray, against the CPU reference."""
+    mesh, t, camera, (x0, y0, w, h) = lox_seam()
+    renderer = gl.GLRenderer(mesh)
+    image, _ = rays(renderer, t, View.from_camera(camera).tile(x0, y0, w, h), mode="1d")
+    renderer.release()
+    reference = render_cpu(mesh, t, camera, mode="1d")[camera.height - y0 - h:camera.height - y0, x0:x0 + w]
+    assert reference[..., 3].max() > 0.05
+    check(image, reference, TOL["1d"])
 
 
 def test_tables_built_once_and_kept(grid):
