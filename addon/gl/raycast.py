@@ -8,9 +8,11 @@ mesh (the mask when it changes) into the textures Blender's path reads too
 (`interface.RAY_CELL_TEXTURES`). Per frame:
 
 1. entry layers: the mesh's boundary faces that can reach one of the frame's
-   pixel centres (`RayPlan.faces`) are rasterized into an R32F (z) + R32I (face) target
-   with a depth test, once per layer; layer k keeps each pixel's nearest
-   entry beyond layer k-1's. Peeling stops at the first
+   pixel centres and that some ray may enter by (`RayPlan.faces`) are rasterized
+   into an R32F (z) + R32I (face) target with a depth test, once per layer; layer
+   k keeps each pixel's nearest entry beyond layer k-1's, and draws only the faces
+   that can reach a pixel that took an entry in layer k-1
+   (`RayPlan.next_layer_corners`). Peeling stops at the first
    empty layer (an occlusion query); each layer is copied into two storage
    buffers (GPU to GPU), which hold FIRST_LAYERS layers at first and double
    when the peel reaches their end;
@@ -33,7 +35,10 @@ ray exactly through an edge of the boundary) and the kept one's cell has
 its other face there on the boundary too: the walk then leaves at once and
 the ray misses the cells behind that point. None of the samples' views shows
 it (docs/performance.md); a float depth target (a second pass per layer that
-takes the face at the exact minimum z) would close it.
+takes the face at the exact minimum z) would close it. Within ENTRY_TIE_DEPTH
+(rays_entry_fragment.glsl) the depth also prefers the entry whose crossing lies
+inside its triangle over one the slack let in beside it (coplanar faces at a
+seam cross the ray at the same z).
 """
 from __future__ import annotations
 

@@ -22,7 +22,7 @@ pass uses (the same planes, the same fields), and cached on the planner:
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -56,10 +56,23 @@ class RayTables:
     seconds: float
     box: tuple                 # (lo, hi) (3,) float32 around every cell's box (NaN corners left out)
     face_reach: np.ndarray     # (n_faces,) how far the entry test reaches past a face's corners, in slacks
+    _face_spheres: tuple | None = field(default=None, repr=False, compare=False)
 
     @property
     def n_cells(self) -> int:
         return len(self.geo)
+
+    def face_planes_and_spheres(self) -> tuple:
+        """((n_faces, 4) float64 each boundary face's inward plane, (n_faces,) its normal's length, (n_faces, 3)
+        its corners' centre, (n_faces,) their distance from it), made on the first view's `facing_away`."""
+        if self._face_spheres is None:
+            face = self.faces["face"][::3]
+            planes = self.planes[face >> 2, face & 3].astype(np.float64)
+            corners = [self.faces["p"][k::3].astype(np.float64) for k in range(3)]
+            centre = (corners[0] + corners[1] + corners[2]) / 3.0
+            radius = np.sqrt(np.maximum.reduce([((c - centre) ** 2) @ np.ones(3) for c in corners]))
+            self._face_spheres = (planes, np.sqrt((planes[:, :3] ** 2) @ np.ones(3)), centre, radius)
+        return self._face_spheres
 
     def locate(self, point, tolerance: float) -> int:
         """A drawable cell containing `point` (cell frame) within `tolerance` (a distance), or -1.
@@ -274,16 +287,13 @@ def facing_away(tables: RayTables, origin, view, A, t) -> np.ndarray:
     about half of a closed surface's faces face away in every view; only those clearly away (by
     `FACING_AWAY_COSINE`) are left out, edge-on ones stay for the exact test."""
     to_local = np.linalg.inv(np.asarray(A, float))
-    face = tables.faces["face"][::3]
-    planes = tables.planes[face >> 2, face & 3].astype(np.float64)          # inward normal, offset
-    normal_length = np.linalg.norm(planes[:, :3], axis=1)
+    planes, normal_length, centre, radius = tables.face_planes_and_spheres()
     with np.errstate(invalid="ignore"):    # a degenerate cell's NaN plane is kept
         if view.is_ortho:
             w = to_local @ np.asarray(view.forward, float)
             return planes[:, :3] @ w < -FACING_AWAY_COSINE * normal_length * np.linalg.norm(w)
         eye = to_local @ (np.asarray(view.position, float) - np.asarray(t, float)) - np.asarray(origin, float)
-        corners = tables.faces["p"].astype(np.float64).reshape(-1, 3, 3) - eye
-        farthest = np.sqrt((corners ** 2).sum(axis=2).max(axis=1))
+        farthest = np.sqrt(((centre - eye) ** 2) @ np.ones(3)) + radius   # at least the farthest corner's distance
         return planes[:, :3] @ eye + planes[:, 3] > FACING_AWAY_COSINE * normal_length * farthest
 
 
@@ -312,9 +322,10 @@ def faces_for_pixels(bounds: np.ndarray, faces: np.ndarray | None, pixels: np.nd
     x0, y0, w, h = rect
     chosen = np.arange(len(bounds)) if faces is None else faces
     boxes = bounds[chosen]
-    marked = np.zeros((-(-h // LAYER_BIN), -(-w // LAYER_BIN)), bool)
-    rows, columns = np.nonzero(pixels)
-    marked[rows // LAYER_BIN, columns // LAYER_BIN] = True
+    hb, wb = -(-h // LAYER_BIN), -(-w // LAYER_BIN)
+    padded = np.zeros((hb * LAYER_BIN, wb * LAYER_BIN), bool)
+    padded[:h, :w] = pixels
+    marked = padded.reshape(hb, LAYER_BIN, wb, LAYER_BIN).any(axis=(1, 3))
     table = np.zeros((marked.shape[0] + 1, marked.shape[1] + 1), np.int64)
     table[1:, 1:] = marked.cumsum(axis=0).cumsum(axis=1)
     with np.errstate(invalid="ignore"):    # infinite boxes: inf - 0.5 is inf
