@@ -316,6 +316,33 @@ def test_entry_layers_leave_out_faces_no_ray_enters_by(gl, n, case, fewer, monke
         assert len(stats.layer_faces) >= 3 and stats.layer_faces[-1] < 0.7 * stats.layer_faces[0], stats.layer_faces
 
 
+@pytest.mark.parametrize("case", ["perspective", "inside", "ortho-diagonal", "holes-tunnel"])
+def test_placed_mesh_leaves_out_faces_facing_away(gl, case):
+    """A mesh placed by rotation, non-uniform scale, shear and translation (`model`): the faces left out as
+    facing away from every ray (`rays.facing_away`, in the mesh's frame) are a third or more of those in
+    view, and the frame is the CPU reference's for the mesh moved into world space. The cameras see the
+    placed mesh as they see the unit cube: each is the test camera carried by the placement."""
+    A = np.array([[1.3, 0.2, 0.0], [0.0, 0.8, 0.1], [0.0, 0.0, 1.1]])
+    angle = 0.7
+    A = np.array([[np.cos(angle), -np.sin(angle), 0], [np.sin(angle), np.cos(angle), 0], [0, 0, 1]]) @ A
+    t_world = np.array([0.3, -0.2, 0.15])
+    M = np.eye(4)
+    M[:3, :3], M[:3, 3] = A, t_world
+    mesh = holes_mesh() if case.startswith("holes") else grid_mesh()
+    world = dataclasses.replace(mesh, points=mesh.points @ A.T + t_world, gradient=mesh.gradient @ np.linalg.inv(A))
+    c = CAMERAS[case]
+    eye, target = A @ np.asarray(c.position) + t_world, A @ np.asarray(c.target) + t_world
+    camera = dataclasses.replace(c, position=list(eye), target=list(target), up=list(A @ np.asarray(c.up)))
+    t = tf(list(WIDGETS.values()), transfer1d=T1D)
+    renderer = gl.GLRenderer(mesh)
+    image, stats = rays(renderer, t, camera, model=M)
+    assert stats.entry_faces < 0.67 * renderer.planner.rays.n_faces, stats.entry_faces
+    renderer.release()
+    reference = render_cpu(world, t, camera)
+    assert reference[..., 3].max() > 0.1
+    check(image, reference, TOL["analytic"])
+
+
 def test_coplanar_entries_at_a_seam_take_the_face_the_ray_enters_by(gl):
     """Of boundary faces that cross a ray at the same z, the entry layers keep the one whose triangle the
     crossing lies in (`support.lox_seam`: coplanar faces on both sides of a seam that the mesh's faces do
