@@ -14,7 +14,9 @@ pass uses (the same planes, the same fields), and cached on the planner:
   cells that integrate);
 - ``faces``: the boundary faces as triangles (3 vertices: this corner, the
   other two, and ``4 * cell + face``), rasterized per frame to find where
-  rays enter the mesh (only those that can reach one of the frame's pixel centres: `face_bounds`);
+  rays enter the mesh (only those that can reach one of the frame's pixel centres and that some ray
+  may enter by: `face_bounds`, `facing_away`; after the first layer only those near the pixels that
+  took an entry: `faces_for_pixels`);
 - cell bounding boxes, for locating the eye.
 
 `choose_method` is the choice of ``method="auto"`` (from `bivar.plan.cost` where a model is fitted).
