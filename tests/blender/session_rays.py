@@ -177,13 +177,13 @@ result["first_viewport_draw"] = {"state": first["state"], "programs": len(progra
 # Statistics record keeps the reason of a pass that met the volume, not that of an empty tile.
 RW, RH = 96, 72
 offscreen = gpu.types.GPUOffScreen(RW, RH, format="RGBA32F")
-drawer = viewport.ProgressiveView(budget=0.0)   # one tile a redraw, the last one the bottom rows
+progressive = viewport.ProgressiveView(budget=0.0)   # one tile a redraw, the last one the bottom rows
 with offscreen.bind():
     dg = bpy.context.evaluated_depsgraph_get()
     P = mathutils.Matrix.Translation((0.0, 0.8, 0.0)) @ cam.evaluated_get(dg).calc_matrix_camera(dg, x=RW, y=RH)
     states = []
     while not states or states[-1] not in ("complete", "cached") and len(states) < 200:
-        states.append(drawer.redraw(dg, cam.matrix_world.normalized().inverted(), P, RW, RH, depth=True)["state"])
+        states.append(progressive.redraw(dg, cam.matrix_world.normalized().inverted(), P, RW, RH, depth=True)["state"])
 offscreen.free()
 result["refined_record"] = {"states": states, **{k: v for k, v in volumes.STATS.get(obj.name_full, {}).items()
                                                  if k in ("method", "method_reason")}}
