@@ -415,6 +415,7 @@ class FramePlanner:
         self._ray_mask_key = None    # the mask the ray backend holds now
         self._eye_key = self._eye_cell = None
         self._face_bounds_key = self._face_bounds = None   # `bivar.plan.rays.face_bounds` of the last view
+        self._region_faces = (None, None)   # (rect, its `faces_for_rect`) of the last region of that view
         self._bounds = None
         self._extent = None     # the mesh's MeshExtent (check_ranges), read once
         self._approx_key = self._approx_capped = None
@@ -823,6 +824,8 @@ class FramePlanner:
         key = (view.key(), tuple(view.right), tuple(view.up), view.proj, view.shift, view.width, view.height,
                np.asarray(A, float).tobytes(), np.asarray(t, float).tobytes())
         if key != self._face_bounds_key:
-            self._face_bounds_key = key
+            self._face_bounds_key, self._region_faces = key, (None, None)
             self._face_bounds = face_bounds(tables, self.cells.origin, view, A, t, self._entry_slack())
-        return faces_for_rect(self._face_bounds, view.rect)
+        if self._region_faces[0] != view.rect:   # auto's features and the plan both ask, per frame
+            self._region_faces = (view.rect, faces_for_rect(self._face_bounds, view.rect))
+        return self._region_faces[1]

@@ -65,15 +65,15 @@ class RayTables:
         return len(self.geo)
 
     def face_planes_and_spheres(self) -> tuple:
-        """((n_faces, 4) float64 each boundary face's inward plane, (n_faces,) its normal's length, (n_faces, 3)
-        its corners' centre, (n_faces,) their distance from it), made on the first view's `facing_away`."""
+        """((n_faces, 4) float64 each boundary face's inward plane (unit normal), (n_faces, 3) its corners'
+        centre, (n_faces,) their distance from it), made on the first view's `facing_away`."""
         if self._face_spheres is None:
             face = self.faces["face"][::3]
             planes = self.planes[face >> 2, face & 3].astype(np.float64)
             corners = [self.faces["p"][k::3].astype(np.float64) for k in range(3)]
             centre = (corners[0] + corners[1] + corners[2]) / 3.0
             radius = np.sqrt(np.maximum.reduce([((c - centre) ** 2) @ np.ones(3) for c in corners]))
-            self._face_spheres = (planes, np.sqrt((planes[:, :3] ** 2) @ np.ones(3)), centre, radius)
+            self._face_spheres = (planes, centre, radius)
         return self._face_spheres
 
     def locate(self, point, tolerance: float) -> int:
@@ -289,24 +289,33 @@ def facing_away(tables: RayTables, origin, view, A, t) -> np.ndarray:
     about half of a closed surface's faces face away in every view; only those clearly away (by
     `FACING_AWAY_COSINE`) are left out, edge-on ones stay for the exact test."""
     to_local = np.linalg.inv(np.asarray(A, float))
-    planes, normal_length, centre, radius = tables.face_planes_and_spheres()
+    planes, centre, radius = tables.face_planes_and_spheres()
     with np.errstate(invalid="ignore"):    # a degenerate cell's NaN plane is kept
         if view.is_ortho:
             w = to_local @ np.asarray(view.forward, float)
-            return planes[:, :3] @ w < -FACING_AWAY_COSINE * normal_length * np.linalg.norm(w)
+            return planes[:, :3] @ w < -FACING_AWAY_COSINE * np.linalg.norm(w)
         eye = to_local @ (np.asarray(view.position, float) - np.asarray(t, float)) - np.asarray(origin, float)
         farthest = np.sqrt(((centre - eye) ** 2) @ np.ones(3)) + radius   # at least the farthest corner's distance
-        return planes[:, :3] @ eye + planes[:, 3] > FACING_AWAY_COSINE * normal_length * farthest
+        return planes[:, :3] @ eye + planes[:, 3] > FACING_AWAY_COSINE * farthest
+
+
+def _centre_ranges(boxes: np.ndarray, rect) -> tuple:
+    """(x_lo, x_hi, y_lo, y_hi) int64: the pixels of `rect` (x0, y0, w, h; region-relative) whose centres
+    (x + 0.5, y + 0.5) each `face_bounds` box holds, empty (lo > hi) where it holds none."""
+    x0, y0, w, h = rect
+    with np.errstate(invalid="ignore"):    # infinite boxes: inf - 0.5 is inf
+        return (np.clip(np.ceil(boxes[:, 0] - 0.5) - x0, 0, w).astype(np.int64),
+                np.clip(np.floor(boxes[:, 1] - 0.5) - x0, -1, w - 1).astype(np.int64),
+                np.clip(np.ceil(boxes[:, 2] - 0.5) - y0, 0, h).astype(np.int64),
+                np.clip(np.floor(boxes[:, 3] - 0.5) - y0, -1, h - 1).astype(np.int64))
 
 
 def faces_for_rect(bounds: np.ndarray, rect) -> np.ndarray | None:
     """The boundary faces (int32 indices) whose `face_bounds` box holds a pixel centre (x + 0.5, y + 0.5) of
     `rect` (x0, y0, w, h), or None where that is every face (the entry layers then draw them all, without an
     index list)."""
-    x0, y0, w, h = rect
-    with np.errstate(invalid="ignore"):    # infinite boxes: inf - 0.5 is inf
-        hit = ((np.maximum(np.ceil(bounds[:, 0] - 0.5), x0) <= np.minimum(np.floor(bounds[:, 1] - 0.5), x0 + w - 1))
-               & (np.maximum(np.ceil(bounds[:, 2] - 0.5), y0) <= np.minimum(np.floor(bounds[:, 3] - 0.5), y0 + h - 1)))
+    x_lo, x_hi, y_lo, y_hi = _centre_ranges(bounds, rect)
+    hit = (x_lo <= x_hi) & (y_lo <= y_hi)
     return None if hit.all() else np.nonzero(hit)[0].astype(np.int32)
 
 
@@ -321,7 +330,7 @@ def faces_for_pixels(bounds: np.ndarray, faces: np.ndarray | None, pixels: np.nd
     A face whose box holds none of them can give none of them an entry. The pixels are marked in square
     bins of `LAYER_BIN` (a summed-area table of the bins), so this is a superset: a face is kept when its
     box reaches a bin with a marked pixel."""
-    x0, y0, w, h = rect
+    _, _, w, h = rect
     chosen = np.arange(len(bounds)) if faces is None else faces
     boxes = bounds[chosen]
     hb, wb = -(-h // LAYER_BIN), -(-w // LAYER_BIN)
@@ -330,12 +339,7 @@ def faces_for_pixels(bounds: np.ndarray, faces: np.ndarray | None, pixels: np.nd
     marked = padded.reshape(hb, LAYER_BIN, wb, LAYER_BIN).any(axis=(1, 3))
     table = np.zeros((marked.shape[0] + 1, marked.shape[1] + 1), np.int64)
     table[1:, 1:] = marked.cumsum(axis=0).cumsum(axis=1)
-    with np.errstate(invalid="ignore"):    # infinite boxes: inf - 0.5 is inf
-        # The pixels (region-relative) whose centres the box holds: empty where lo > hi.
-        x_lo = np.clip(np.ceil(boxes[:, 0] - 0.5) - x0, 0, w).astype(np.int64)
-        x_hi = np.clip(np.floor(boxes[:, 1] - 0.5) - x0, -1, w - 1).astype(np.int64)
-        y_lo = np.clip(np.ceil(boxes[:, 2] - 0.5) - y0, 0, h).astype(np.int64)
-        y_hi = np.clip(np.floor(boxes[:, 3] - 0.5) - y0, -1, h - 1).astype(np.int64)
+    x_lo, x_hi, y_lo, y_hi = _centre_ranges(boxes, rect)
     some = (x_lo <= x_hi) & (y_lo <= y_hi)
     bx_lo, bx_hi = np.minimum(x_lo, w - 1) // LAYER_BIN, np.maximum(x_hi, 0) // LAYER_BIN + 1
     by_lo, by_hi = np.minimum(y_lo, h - 1) // LAYER_BIN, np.maximum(y_hi, 0) // LAYER_BIN + 1
