@@ -53,7 +53,7 @@ GRID_SCENES = {
 def scenes(samples):
     from bench_gl import load_sample
     from bivar.core.transfer import parse_transfer_function
-    from bivar.gl.calibrate import grid, scene_camera
+    from bivar.plan.calibrate import grid, scene_camera
 
     for name, (n, size, widgets, where) in GRID_SCENES.items():
         tf = parse_transfer_function({"format": "bivar-tf/1", "widgets": widgets, "transfer1d": T1D})

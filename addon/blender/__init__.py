@@ -10,8 +10,8 @@ import atexit
 
 import bpy
 
-from . import (compositing, engine, handlers, histogram, nodes, ops_import, ops_starter, ops_tf, panels, props,
-               series, viewport)
+from . import (calibration, compositing, engine, handlers, histogram, nodes, ops_import, ops_starter, ops_tf, panels,
+               props, series, viewport)
 
 classes = (
     *props.classes,
@@ -22,6 +22,7 @@ classes = (
     *panels.classes,
     *engine.classes,
     *compositing.classes,
+    *calibration.classes,
     *series.classes,   # after panels: its panel sits inside the volume panel
 )
 

@@ -390,7 +390,7 @@ def render_depsgraph(depsgraph, width: int, height: int, *, rect=None, engine=No
         weighted = np.zeros((h, w, 4), np.float32) if depth else None
         clock = time.perf_counter()
         stats = FrameStats()
-        drawn, ty, rows = 0, y0, _first_rows(volume.name, w)
+        drawn, predicted, ty, rows = 0, 0.0, y0, _first_rows(volume.name, w)
         while ty < y0 + h:
             left = y0 + h - ty
             # Timed bands: a last bit under half a band joins this one (no tiny last band).
@@ -409,7 +409,7 @@ def render_depsgraph(depsgraph, width: int, height: int, *, rect=None, engine=No
             if depth:
                 tile, weighted[top:top + th] = tile
             image[top:top + th] = tile
-            drawn = max(drawn, stats.cells_drawn)
+            drawn, predicted = max(drawn, stats.cells_drawn), predicted + stats.predicted_ms
             ty += th
             seconds = time.perf_counter() - started
             _RATES[volume.name] = th * w / max(seconds, 1e-3)
@@ -418,7 +418,7 @@ def render_depsgraph(depsgraph, width: int, height: int, *, rect=None, engine=No
                 engine.update_progress((k + (ty - y0) / h) / len(found))
         volumes.record(volume.original, cells_drawn=drawn, cells_culled=stats.cells_total - drawn,
                        frame_ms=1e3 * (time.perf_counter() - clock), where="render", method=stats.method,
-                       method_reason=stats.method_reason)
+                       method_reason=stats.method_reason, predicted_ms=predicted)
         images.append(image)
         depths.append(weighted)
     if any(holdout):

@@ -17,12 +17,13 @@ from __future__ import annotations
 
 import time
 
+import bpy
 import gpu
 import numpy as np
 
 from ..core import tables
 from ..core.errors import BivarError
-from ..plan import FramePlanner, FrameStats, View, interface
+from ..plan import FramePlanner, FrameStats, View, calibrate, interface
 from ..shaderlib import ShaderError, assemble
 from .gpu_rays import (GPURayCaster, RayPathRefused, compute_available, float_buffer, padded_texture,
                        program_key)
@@ -36,6 +37,32 @@ class GPUUnavailableError(BivarError):
 
 #: Pixels of the frame that `GPUPass.upload_step` draws after compiling a frame's programs.
 WARM_UP_PIXELS = 24 * 14
+#: How auto's reason says to fit the cost model here (`bivar.blender.calibration`).
+REFIT = "the bivar Volume panel's Time This GPU (bpy.ops.bivar.calibrate())"
+_COST_MODELS: dict = {}   # `fitted_on()` -> the CostModel kept for it, once read
+
+
+def fitted_on() -> tuple:
+    """What this process's cost model is fitted on and kept under (`bivar.plan.calibrate.model_path`):
+    the Blender and the GPU its gpu module draws with."""
+    return ("blender", bpy.app.version_string, gpu.platform.vendor_get(), gpu.platform.renderer_get(),
+            gpu.platform.version_get())
+
+
+def kept_cost_model():
+    """The cost model kept for this Blender and GPU (`bivar.blender.calibration` fits it), or None."""
+    key = fitted_on()
+    if key not in _COST_MODELS:
+        model = calibrate.kept_model(key)
+        if model is None:
+            return None   # looked for again at the next auto frame: a calibration may keep one meanwhile
+        _COST_MODELS[key] = model
+    return _COST_MODELS[key]
+
+
+def use_cost_model(model) -> None:
+    """Make `model` this process's cost model for the GPU it was fitted on (a calibration just now)."""
+    _COST_MODELS[fitted_on()] = model
 
 
 def can_draw() -> bool:
@@ -112,6 +139,17 @@ class GPUPass:
         self.rays = GPURayCaster(self.planner)
         # (ray tables, the projections (`View.is_ortho`) whose first frame's programs `upload_step` compiled)
         self._compiled = (None, frozenset())
+        #: `bivar.plan.cost.CostModel` that predicts this pass's frames; None: for auto frames, the one kept
+        #: for this GPU (`kept_cost_model`), else auto's cells-per-pixel rule.
+        self.cost_model = None
+        #: Scale later predictions by the frames measured (`CostModel.observe`).
+        self.learn_from_frames = True
+
+    def release(self):
+        """Let go of this pass's GPU objects (its textures and programs); a later frame makes them again."""
+        self._shaders, self._cell_tex, self._depth, self._batch = {}, None, None, None
+        self.rays = GPURayCaster(self.planner)
+        self._compiled = (None, frozenset())
 
     def use_step(self, mesh, cells=None):
         """Draw `mesh` from now on: a time series' next step, with this pass's points and cells
@@ -137,18 +175,45 @@ class GPUPass:
         return self._batch
 
     # ------------------------------------------------------------------ choosing the path
-    def choose(self, tf, view: View, *, method: str, mode: str, model, stats: FrameStats,
+    def choose(self, tf, view: View, *, method: str, mode: str, model, stats: FrameStats, n_parts: int = 10,
                depth_output: bool = False) -> str:
-        """Which path draws this frame ("pt" or "rays"), recorded with why in `stats` (as `bivar.gl.renderer`)."""
+        """Which path draws this frame ("pt" or "rays"), recorded with why in `stats` (as `bivar.gl.renderer`),
+        with the cost model's predictions where there is one."""
         available = compute_available()
-        stats.method, stats.method_reason = self.planner.choose(tf, view, method=method, mode=mode, model=model,
-                                                                rays_available=available)
+        cost_model = self._cost_model(method)
+        stats.method, stats.method_reason = self.planner.choose(
+            tf, view, method=method, mode=mode, model=model, rays_available=available, cost_model=cost_model,
+            stats=stats, n_parts=n_parts, variant=self.planner.variant(tf, n_parts))
+        if method == "auto" and cost_model is None and available:
+            stats.method_reason += f" (no cost model is kept for this GPU yet: {REFIT} fits one)"
         if stats.method == "rays" and not available:
             raise BivarError("the ray path needs compute shaders, which this GPU context lacks; use method pt")
         if stats.method == "rays" and depth_output:
             # The walk writes colour only; the Depth pass's alpha-weighted depth comes from PT (exact too).
             stats.method, stats.method_reason = "pt", f"{stats.method_reason}; the Depth pass is drawn by PT"
+            stats.predicted_ms = stats.predicted.get("pt", 0.0)
         return stats.method
+
+    def _cost_model(self, method: str):
+        if self.cost_model is not None:
+            return self.cost_model
+        return kept_cost_model() if method == "auto" else None
+
+    def predict(self, tf, view: View, *, method: str, mode: str = "analytic", n_parts: int = 10,
+                model=None) -> float:
+        """The cost model's ms for a frame on `method` ("pt" or "rays") before it is drawn (0: no model)."""
+        stats = FrameStats()
+        self.planner.choose(tf, view, method=method, mode=mode, model=model, rays_available=compute_available(),
+                            cost_model=self._cost_model("auto"), stats=stats, n_parts=n_parts,
+                            variant=self.planner.variant(tf, n_parts))
+        return stats.predicted.get(method, 0.0)
+
+    def _observe(self, tf, stats, mode, n_parts, method):
+        """After a frame `render` read back (its time is whole: the read waits for the GPU)."""
+        cost_model = self._cost_model(method)
+        if cost_model is not None:
+            cost_model.observe_frame(stats, mode, self.planner.variant(tf, n_parts), refit=REFIT,
+                                     learn=self.learn_from_frames)
 
     def upload_step(self, tf, view: View, *, method: str, mode: str, model, n_parts: int = 10,
                     row_report: bool = False) -> bool:
@@ -163,7 +228,7 @@ class GPUPass:
         if self.rays.uploaded() and view.is_ortho in projections:
             return False   # every redraw after the first: no second choice beside the frame's own
         try:
-            if self.choose(tf, view, method=method, mode=mode, model=model, stats=FrameStats()) != "rays":
+            if self.choose(tf, view, method=method, mode=mode, model=model, stats=FrameStats(), n_parts=n_parts) != "rays":
                 return False
             if self.rays.upload_step(self.planner.rays):
                 return True
@@ -176,7 +241,7 @@ class GPUPass:
         """All that `upload_step` does, at once (an import: `bivar.blender.viewport.prepare_first_draw`), and
         the programs for `tf` even where this pass compiled the view's first frame for another one."""
         try:
-            if self.choose(tf, view, method=method, mode=mode, model=model, stats=FrameStats()) == "rays":
+            if self.choose(tf, view, method=method, mode=mode, model=model, stats=FrameStats(), n_parts=n_parts) == "rays":
                 self.rays.prepare(self.planner.rays)
                 self._warm_up(tf, view, mode, n_parts, model, method, row_report)
         except (BivarError, MemoryError, ValueError):
@@ -221,7 +286,7 @@ class GPUPass:
         except RayPathRefused as refusal:
             if method != "auto":
                 raise
-            stats.method = "pt"
+            stats.method, stats.predicted_ms = "pt", stats.predicted.get("pt", 0.0)
             stats.method_reason = f"{stats.method_reason}; then refused by the ray path: {refusal}"
             return False
 
@@ -239,7 +304,7 @@ class GPUPass:
         with `clip_depths` (`transmittance`) four targets of transmittances.
         """
         stats = stats if stats is not None else FrameStats()
-        if not decided and self.choose(tf, view, method=method, mode=mode, model=model, stats=stats,
+        if not decided and self.choose(tf, view, method=method, mode=mode, model=model, stats=stats, n_parts=n_parts,
                                        depth_output=depth_output or clip_depths is not None) == "rays":
             frame = self._ray_frame(tf, view, mode, n_parts, model, stats, method)
             if frame is not False:
@@ -317,10 +382,17 @@ class GPUPass:
         `method`: "pt", "rays" or "auto"; ``stats.method`` and ``stats.method_reason``
         say which ran and why (auto falls back to PT where the ray path refuses a view); with
         `row_report` the ray path also counts each row's cell visits and segments (``stats.row_steps``).
+        With a cost model (auto, `kept_cost_model`) ``stats.predicted_ms`` is its prediction, and the frame
+        measured teaches it (`CostModel.observe_frame`).
         """
         stats = stats if stats is not None else FrameStats()
+        out = self._read_frame(tf, view, mode, n_parts, model, preview, stats, depth_output, method, row_report)
+        self._observe(tf, stats, mode, n_parts, method)
+        return out
+
+    def _read_frame(self, tf, view, mode, n_parts, model, preview, stats, depth_output, method, row_report):
         _, _, width, height = view.rect
-        if self.choose(tf, view, method=method, mode=mode, model=model, stats=stats,
+        if self.choose(tf, view, method=method, mode=mode, model=model, stats=stats, n_parts=n_parts,
                        depth_output=depth_output) == "rays":
             frame = self._ray_frame(tf, view, mode, n_parts, model, stats, method, row_report=row_report)
             if frame is None:
@@ -357,7 +429,6 @@ class GPUPass:
         finally:
             offscreen.free()
         return image
-
 
     def transmittance(self, tf, view: View, clip_depths: np.ndarray, *, mode: str = "analytic", n_parts: int = 10,
                       model=None, stats: FrameStats | None = None) -> np.ndarray:

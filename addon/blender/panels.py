@@ -47,6 +47,13 @@ class OBJECT_PT_bivar_volume(bpy.types.Panel):
         sub.active = settings.mode == "approx"
         sub.prop(settings, "segments")
         col.prop(settings, "method")
+        if settings.method == "auto":
+            from .calibration import kept_path
+            path = kept_path()
+            row = col.row()
+            row.label(text="Auto: timed on this GPU" if path is not None and path.is_file()
+                      else "Auto: not timed on this GPU (cells-per-pixel rule)")
+            row.operator("bivar.calibrate", icon="TIME")
         if settings.tree is not None:
             box = layout.box()
             box.label(text="Transfer function settings")
@@ -75,7 +82,8 @@ class OBJECT_PT_bivar_stats(bpy.types.Panel):
         if live:
             col.label(text=f"cells drawn {live.get('cells_drawn', 0):,}, "
                            f"culled {live.get('cells_culled', 0):,}")
-            col.label(text=f"last frame {live.get('frame_ms', 0.0):.1f} ms")
+            predicted = f" (predicted {live['predicted_ms']:.0f} ms)" if live.get("predicted_ms") else ""
+            col.label(text=f"last frame {live.get('frame_ms', 0.0):.1f} ms{predicted}")
             if live.get("method"):
                 col.label(text=f"drawn by {live['method']}: {live.get('method_reason', '')}")
             if live.get("refining"):

@@ -19,7 +19,8 @@ from ..core.errors import BivarError
 
 #: Live statistics of the last drawing of each volume: object name -> dict with
 #: ``cells_drawn``, ``cells_culled``, ``frame_ms``, ``where`` ("render" or
-#: "viewport"), and ``refining`` (viewport tiles to go) or ``error``.
+#: "viewport"), ``method`` and ``method_reason``, a render's ``predicted_ms`` (the cost
+#: model's, 0 without one), and ``refining`` (viewport tiles to go) or ``error``.
 STATS: dict = {}
 
 _PASSES: dict = {}   # (object name, order) -> (mesh, GPUPass)

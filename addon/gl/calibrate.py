@@ -1,178 +1,60 @@
-"""The moderngl backend's cost model (`bivar.plan.cost`), fitted to frames timed on this machine.
+"""The moderngl backend's cost model: `bivar.plan.calibrate` run with `GLRenderer`, kept per GL renderer.
 
-`shared_model` times a small set of scenes once per process (4-6 s on a
-quiet 2-core llvmpipe machine) on both paths, in every mode: Freudenthal grids of
-1.3k and 16k cells, 48x48 and 128x128 images, a cheap transfer function (one
-wide box) and a dear one (a Gaussian, dense bands and a trapezoid, with a 1D
-table), cameras outside and inside the mesh; and, for the ray path only, a
-162k-cell grid at 192x192 with each transfer function, whose tables outgrow
-the caches as real meshes' do (its PT frames would cost seconds; the small
-scenes fit PT within 2x). Without the cheap one there, the fit put the dear
-one's integration on the walk's visits, and predicted the ray path of the
-samples' cheaper transfer functions 1.3-1.8x too slow (auto then took PT
-where rays was 1.2-1.7x faster: the Blunt Fin and LOx 616k, analytic). Each
-frame's measured time and features make one row of the least-squares fit; a
-ray frame's row counts the cells its rays did visit (the walk's report), not
-the estimate, which is near for cameras outside the mesh and 1.3x for an eye
-inside it (Cauchy's formula alone counted 2.8x there; fitted to that, the
-walk's cost went onto the pixels, and the samples' 512x512 frames were
-predicted 3x too fast). Frames of other sizes, meshes
-and transfer functions are then predicted from the same features
-(tests/gl/test_gl_cost_model.py checks them within 3x). The fitted model is
-kept in the user's cache folder (``$XDG_CACHE_HOME/bivar`` or
-``~/.cache/bivar``), named by the GL renderer, the scenes and `MODEL_VERSION`,
-so later processes on this machine skip the timing.
+`shared_model` gives this process's GL context its model: kept from an
+earlier process on this machine (named by ``GL_RENDERER`` and ``GL_VERSION``),
+else timed now (4-6 s on a quiet 2-core llvmpipe machine) and kept.
 """
 from __future__ import annotations
 
-import dataclasses
-import hashlib
-import json
-import os
-from pathlib import Path
-
-import numpy as np
-
-from ..core.camera import Camera, orbit_camera
-from ..core.integrate import MODES
-from ..core.mesh import build_mesh
-from ..core.tetrahedralize import freudenthal_structured
-from ..core.transfer import parse_transfer_function
-from ..plan import FrameStats
+from ..plan.calibrate import calibrate, keep_model, kept_model, model_path as _kept_path
 from ..plan.cost import CostModel
 
-_MODELS: dict = {}
-_PATHS: dict = {}   # id(context) -> model_path: an auto frame without a kept model looks for it again
-#: Bumped when the features or the fit change (a kept model of another version is timed again).
-MODEL_VERSION = 9
-#: (grid cells per side, image side, transfer function, camera, paths) of the timed scenes.
-BOTH, RAYS = ("pt", "rays"), ("rays",)
-SCENES = ((6, 48, "cheap", "outside", BOTH), (6, 128, "dear", "inside", BOTH), (14, 48, "dear", "outside", BOTH),
-          (14, 128, "cheap", "outside", BOTH), (30, 192, "dear", "outside", RAYS), (30, 192, "cheap", "outside", RAYS))
-_T1D = {"s": [0.0, 0.3, 0.5, 0.8, 1.2], "rgba": [[0, 0, 0, 0], [1, 0.4, 0, 3], [0.2, 0.5, 1, 1],
-                                                  [1, 1, 1, 4], [0, 0, 0, 0]]}
-_TFS = {
-    "cheap": [{"type": "box", "s": [-1.0, 3.0], "g": [0.0, 9.0], "color": [1, 0.5, 0.1], "opacity": 1.0}],
-    "dear": [{"type": "gaussian", "center": [0.6, 1.3], "sigma": [0.1, 0.3], "color": [0.2, 0.6, 1], "opacity": 8.0},
-             {"type": "triangle_bands", "s": [0.0, 1.5], "g": [0.0, 9.0], "period": 0.1, "phase": 0.05,
-              "half_width": 0.02, "color": [1, 1, 1], "opacity": 20.0},
-             {"type": "trapezoid", "s": [0.1, 1.2], "top": [0.45, 0.6], "g": [0.0, 9.0], "color": [0.3, 1, 0.4],
-              "opacity": 4.0}],
-}
+_MODELS: dict = {}   # id(context) -> model
 
 
-def grid(n: int):
-    """The unit cube as an n^3 Freudenthal grid with a curved field (value, gradient and its
-    magnitude all vary)."""
-    axis = np.linspace(0.0, 1.0, n + 1)
-    k, j, i = np.meshgrid(axis, axis, axis, indexing="ij")
-    points = np.stack([i.ravel(), j.ravel(), k.ravel()], axis=1)
-    field = points[:, 0] + 0.5 * points[:, 1] * points[:, 2] + 0.3 * np.sin(3 * points[:, 2])
-    return build_mesh(points, freudenthal_structured((n + 1,) * 3, points), field, scalar_name="f")
-
-
-def scene_camera(where: str, size: int) -> Camera:
-    if where == "inside":
-        return Camera([0.45, 0.4, 0.42], [1.0, 0.9, 0.6], [0, 0, 1], fov_y=70.0, width=size, height=size)
-    return Camera([2.5, -1.7, 1.9], [0.5, 0.5, 0.5], [0, 0, 1], fov_y=35.0, width=size, height=size)
-
-
-def timed(renderer, tf, camera, *, method: str, mode: str, repeats: int = 1, **options) -> tuple:
-    """(features, the fastest of `repeats` frames' ms) after one untimed frame (compilation), each timed
-    frame at a new view (the camera turned a degree more: projected tetrahedra sort and pack again, as
-    for any new view; at the same view they would reuse the order); a ray frame's features with the
-    visits its walk reported."""
-    renderer.render(tf, camera, method=method, mode=mode, **options)
-    best, features = np.inf, None
-    for turn in range(repeats):
-        stats = FrameStats()
-        renderer.render(tf, orbit_camera(camera, 1.0 + turn), method=method, mode=mode, stats=stats, **options)
-        best, features = min(best, 1e3 * stats.frame), stats.features
-        if stats.method == "rays":
-            features = dataclasses.replace(features, visits=float(stats.cells_visited))
-    return features, best
-
-
-def calibrate(renderer_class, context=None, repeats: int = 1) -> CostModel:
-    """Time `SCENES` on their paths (the ray path where the context has OpenGL 4.3) in every mode, each
-    drawn by a `renderer_class` (`bivar.gl.GLRenderer`, which asks for this model: given, not imported)."""
-    samples = []
-    meshes = {n: grid(n) for n in sorted({s[0] for s in SCENES})}
-    renderers = {n: renderer_class(mesh, context=context) for n, mesh in meshes.items()}
-    try:
-        for renderer in renderers.values():
-            renderer.cost_model = CostModel()   # the features are counted, no prediction is made
-        rays = next(iter(renderers.values())).rays.available
-        for n, size, which, where, paths in SCENES:
-            tf = parse_transfer_function({"format": "bivar-tf/1", "widgets": _TFS[which], "transfer1d": _T1D})
-            for mode in MODES:
-                for method in paths if rays else [p for p in paths if p == "pt"]:
-                    features, ms = timed(renderers[n], tf, scene_camera(where, size), method=method, mode=mode,
-                                         repeats=repeats)
-                    samples.append((f"{method}/{mode}", features, ms))
-    finally:
-        for renderer in renderers.values():
-            renderer.release()
-    return CostModel.fit(samples)
-
-
-def _model_name(ctx) -> str:
+def fitted_on(ctx) -> tuple:
+    """What a model of `ctx` is kept under (`bivar.plan.calibrate.model_path`)."""
     from .context import Active
 
     with Active(ctx):
         info = ctx.info
-    return json.dumps([MODEL_VERSION, info.get("GL_RENDERER"), info.get("GL_VERSION"), SCENES, _TFS, _T1D])
+    return info.get("GL_RENDERER"), info.get("GL_VERSION")
 
 
-def model_path(context=None) -> Path:
-    """Where the cost model of `context` (default: the shared one) is kept on this machine."""
+def _context(context):
     from .context import shared_context
 
-    ctx = context if context is not None else shared_context()
-    if id(ctx) not in _PATHS:
-        name = _model_name(ctx)
-        _PATHS[id(ctx)] = f"gl_cost_{hashlib.sha1(name.encode()).hexdigest()[:16]}.json"
-    return _cache_folder() / _PATHS[id(ctx)]
+    return context if context is not None else shared_context()
+
+
+def model_path(context=None):
+    """Where the cost model of `context` (default: the shared one) is kept on this machine."""
+    return _kept_path(fitted_on(_context(context)))
 
 
 def shared_model(renderer_class, context=None, *, fit: bool = True) -> CostModel | None:
     """The cost model of this process's GL context: kept from an earlier process on this machine, else
     calibrated now with `renderer_class` (and kept); with ``fit=False`` None instead of calibrating
     (a one-shot render, which the ~10 s of timing would dominate)."""
-    from .context import shared_context
-
-    ctx = context if context is not None else shared_context()
-    key = id(ctx)
-    if key not in _MODELS:
-        path = model_path(ctx)
-        model = None
-        try:
-            model = CostModel(json.loads(path.read_text())["coefficients"])
-        except (OSError, ValueError, KeyError, TypeError):
-            pass   # not kept yet (or unreadable): timed again
+    ctx = _context(context)
+    if id(ctx) not in _MODELS:
+        model = kept_model(fitted_on(ctx))
         if model is None and not fit:
             return None
-        _MODELS[key] = model if model is not None else fit_and_keep(renderer_class, ctx)
-    return _MODELS[key]
+        _MODELS[id(ctx)] = model if model is not None else fit_and_keep(renderer_class, ctx)
+    return _MODELS[id(ctx)]
 
 
 def fit_and_keep(renderer_class, context=None) -> CostModel:
-    """Time `SCENES` now (`calibrate`) and keep the model for later processes (`model_path`), replacing a
-    kept one; this process's auto frames use it from here on."""
-    from .context import shared_context
+    """Time the calibration's scenes now (`bivar.plan.calibrate.calibrate`, one `renderer_class` per mesh:
+    `bivar.gl.GLRenderer`, given, not imported) and keep the model for later processes, replacing a kept
+    one; this process's auto frames use it from here on."""
+    from .context import Active
 
-    ctx = context if context is not None else shared_context()
-    model = calibrate(renderer_class, ctx)
-    path = model_path(ctx)
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(json.dumps({"gl": _model_name(ctx), "coefficients": {k: list(map(float, c)) for k, c in
-                                                                            model.coefficients.items()}}))
-    except OSError:
-        pass   # a read-only home: the model lives for this process only
+    ctx = _context(context)
+    with Active(ctx):
+        rays = ctx.version_code >= 430   # the ray path's compute shaders (`bivar.gl.raycast`)
+    model = calibrate(lambda mesh: renderer_class(mesh, context=ctx), rays_available=rays)
+    keep_model(fitted_on(ctx), model)
     _MODELS[id(ctx)] = model
     return model
-
-
-def _cache_folder() -> Path:
-    return Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "bivar"

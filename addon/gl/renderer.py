@@ -25,9 +25,8 @@ from .context import Active, GLRenderError, RayPathRefused, shared_context  # no
 from .raycast import GLRayCaster
 
 PREAMBLE = "#version 330 core"
-#: A frame that takes more than this many times the cost model's prediction (or less than its inverse)
-#: says so in ``stats.method_reason`` (the issue's bound on the estimates is 3x).
-MISS_NOTED = 3.0
+#: How a frame far from its prediction says to fit the cost model again (`CostModel.observe_frame`).
+REFIT = "`bivar doctor --calibrate`"
 GLStats = FrameStats   # the name this backend's callers know
 
 
@@ -212,7 +211,7 @@ class GLRenderer:
         if method == "auto" and self.cost_model is None:
             from .calibrate import shared_model
             self.cost_model = shared_model(type(self), self.ctx, fit=self.fit_cost_model)
-        variant = self._variant(tf, n_parts, approx_error)
+        variant = self.planner.variant(tf, n_parts, approx_error)
         stats.method, stats.method_reason = self.planner.choose(
             tf, view, method=method, mode=mode, model=model, rays_available=available, cost_model=self.cost_model,
             stats=stats, n_parts=n_parts, approx_error=approx_error, variant=variant)
@@ -284,10 +283,6 @@ class GLRenderer:
         self._observe(stats, mode, variant)
         return image
 
-    def _variant(self, tf, n_parts, approx_error):
-        """What the cost model learns from a frame holds for this mesh, transfer function and settings."""
-        return (id(self.planner), n_parts, approx_error, json.dumps(tf.to_dict(), sort_keys=True))
-
     def predict(self, tf: TransferFunction, camera: Camera | View, *, method: str = "pt", mode: str = "analytic",
                 n_parts: int = 10, approx_error: float | None = None, model=None) -> float:
         """The cost model's ms for a frame on `method` ("pt" or "rays"), before it is drawn (0: no model)."""
@@ -295,21 +290,12 @@ class GLRenderer:
         stats = FrameStats()
         self.planner.choose(tf, view, method=method, mode=mode, model=model, rays_available=self.rays.available,
                             cost_model=self.cost_model, stats=stats, n_parts=n_parts, approx_error=approx_error,
-                            variant=self._variant(tf, n_parts, approx_error))
+                            variant=self.planner.variant(tf, n_parts, approx_error))
         return stats.predicted.get(method, 0.0)
 
     def _observe(self, stats, mode, variant):
-        """Tell the cost model what the frame took (`bivar.plan.cost.CostModel.observe`), and the stats'
-        reason where its prediction missed by more than MISS_NOTED (a model kept from a quieter day or
-        another machine's load chooses from stale numbers)."""
-        if self.cost_model is None or stats.features is None:
-            return
-        measured = 1e3 * stats.frame
-        if stats.predicted_ms > 0 and not 1.0 / MISS_NOTED <= measured / stats.predicted_ms <= MISS_NOTED:
-            stats.method_reason += (f"; the frame took {measured / stats.predicted_ms:.1f}x the cost model's "
-                                    f"{stats.predicted_ms:.0f} ms (`bivar doctor --calibrate` refits it here)")
-        if self.learn_from_frames:
-            self.cost_model.observe(stats.features, stats.method, mode, variant, measured)
+        if self.cost_model is not None:
+            self.cost_model.observe_frame(stats, mode, variant, refit=REFIT, learn=self.learn_from_frames)
 
     def _render_rays(self, tf, view, mode, n_parts, model, stats, brick=None, approx_error=None):
         plan = self.planner.plan_rays(tf, view, mode=mode, n_parts=n_parts, model=model, stats=stats, brick=brick,

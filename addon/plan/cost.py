@@ -44,6 +44,23 @@ from ..core.limits import segment_costs
 
 #: Drawn cells whose value boxes give the mean work per segment.
 UNIT_SAMPLE = 2048
+#: The cells whose footprints estimate a frame's fragments and visits in a bigger mesh, the sums scaled to
+#: all (`footprint_sample`): the whole Blunt Fin's took 35 ms a frame, which a viewport tile cannot spare.
+FOOTPRINT_CELLS = 32768
+
+
+def footprint_sample(cells) -> tuple:
+    """(index, centroids, surfaces) of the cells whose footprints stand for all: one drawn at random (a fixed
+    seed) from each of `FOOTPRINT_CELLS` equal runs of the cells, or all where there are fewer. Not every
+    k-th cell: the LOx 616k grid's order made every 18th cell's footprints 8% more than all cells'. Measured
+    at 1280x720, whole and in rows of 48, against all cells' sums: the Blunt Fin within 1% whole and 1-5%
+    in rows, the LOx 616k 1.5% and 1.6-4%; 4-11 ms a frame instead of 40-80."""
+    n = len(cells.surfaces)
+    index = np.arange(n)
+    if n > FOOTPRINT_CELLS:   # one cell at random from each of FOOTPRINT_CELLS equal runs of the cells
+        edges = np.linspace(0, n, FOOTPRINT_CELLS + 1).astype(np.int64)
+        index = edges[:-1] + (np.random.default_rng(0).random(FOOTPRINT_CELLS) * np.diff(edges)).astype(np.int64)
+    return index, cells.centroids[index], cells.surfaces[index]
 #: A frame is predicted no faster than this (ms): timers, the pass's fixed work, the read-back.
 FLOOR_MS = 1.0
 #: Auto draws a variant once on the path it has not drawn it with where the model puts that path within
@@ -52,6 +69,9 @@ FLOOR_MS = 1.0
 TRY_WITHIN = 1.5
 #: What a widget's profile costs the shader beside a linear one's (Gaussians: an erf, sine bands: sin and cos).
 WIDGET_WEIGHTS = {"gaussian": 3.0, "sine_bands": 2.0}
+#: A frame that takes more than this many times the cost model's prediction (or less than its inverse)
+#: says so in ``stats.method_reason`` (the issue's bound on the estimates is 3x).
+MISS_NOTED = 3.0
 
 
 @dataclass
@@ -74,14 +94,16 @@ class FrameFeatures:
 
 def covered_fragments(planner, view, A, t, keep) -> tuple:
     """(fragments of the `keep` cells, fragments of every drawable cell): Cauchy's estimate (the module
-    docstring). Near an eye inside the mesh ``S / (4 d^2)`` counts each cell as covering the whole image:
-    on 6^3 and 8^3 grids at 128-157 pixels it counted 2.7-2.8x the cells the walk visited, the solid
-    angle 1.3x (cameras outside: 0.85x and 0.84x)."""
+    docstring), summed over `footprint_sample`'s cells and scaled to all. Near an eye inside the
+    mesh ``S / (4 d^2)`` counts each cell as covering the whole image: on 6^3 and 8^3 grids at 128-157
+    pixels it counted 2.7-2.8x the cells the walk visited, the solid angle 1.3x (cameras outside: 0.85x
+    and 0.84x)."""
     cells = planner.cells
-    area, drawable = cells.surfaces, cells.drawable   # both from the cell pass, mesh frame
+    index, centroids, area = planner.footprint_sample()   # mesh frame, from the cell pass
+    keep, drawable = keep[index], cells.drawable[index]
     forward, right, up = (np.asarray(v, float) for v in view.basis())
     A = np.asarray(A, float)
-    world = cells.centroids @ A.T + (t - np.asarray(view.position, float))
+    world = centroids @ A.T + (t - np.asarray(view.position, float))
     depth, x, y = world @ forward, world @ right, world @ up
     sx, sy = view.proj
     x0, y0, w, h = view.rect
@@ -109,7 +131,8 @@ def covered_fragments(planner, view, A, t, keep) -> tuple:
     reach = np.sqrt(pixels)
     seen &= (px + reach >= x0) & (px - reach <= x0 + w) & (py + reach >= y0) & (py - reach <= y0 + h)
     pixels = np.where(seen, pixels, 0.0)
-    return float(pixels[keep].sum()), float(pixels[drawable].sum())
+    share = len(cells.surfaces) / max(len(area), 1)
+    return share * float(pixels[keep].sum()), share * float(pixels[drawable].sum())
 
 
 def typical_segments(cells, index) -> tuple:
@@ -192,6 +215,20 @@ class CostModel:
             return None
         other = "rays" if "pt" in drawn else "pt"
         return other if predicted[other] <= TRY_WITHIN * predicted[drawn.pop()] else None
+
+    def observe_frame(self, stats, mode: str, variant, *, refit: str, learn: bool = True) -> None:
+        """After a frame drawn with this model's prediction (``stats.features``, ``stats.predicted_ms``):
+        `observe` what it took (with `learn`), and add to ``stats.method_reason`` how far it was off where
+        that is more than MISS_NOTED (a model kept from a quieter day or another machine's load chooses
+        from stale numbers), with `refit`, how to fit it again on this backend."""
+        if stats.features is None:
+            return
+        measured = 1e3 * stats.frame
+        if stats.predicted_ms > 0 and not 1.0 / MISS_NOTED <= measured / stats.predicted_ms <= MISS_NOTED:
+            stats.method_reason += (f"; the frame took {measured / stats.predicted_ms:.1f}x the cost model's "
+                                    f"{stats.predicted_ms:.0f} ms ({refit} refits it here)")
+        if learn:
+            self.observe(stats.features, stats.method, mode, variant, measured)
 
     def knows(self, method: str, mode: str) -> bool:
         return f"{method}/{mode}" in self.coefficients

@@ -23,6 +23,7 @@ last order for a small turn (`PREVIEW_TURN`).
 """
 from __future__ import annotations
 
+import json
 import time
 from dataclasses import dataclass, field
 
@@ -36,7 +37,7 @@ from ..core.transfer import TransferFunction, TransferFunctionError, boxes_visib
 from ..core.visibility import ORDERS, OrderInfo, visibility_order
 from . import interface
 from .cells import CellTable, prepare_cells
-from .cost import FrameFeatures, covered_fragments, segment_units
+from .cost import FrameFeatures, covered_fragments, footprint_sample, segment_units
 from .rays import (RayTables, build_ray_tables, choose_method, covered_pixels, face_bounds, faces_for_pixels,
                    faces_for_rect, texture_shape)
 from .view import View
@@ -420,6 +421,7 @@ class FramePlanner:
         self._extent = None     # the mesh's MeshExtent (check_ranges), read once
         self._approx_key = self._approx_capped = None
         self._units_key = self._units = None
+        self._footprints = None   # `footprint_sample`
 
     @property
     def rays(self) -> RayTables:
@@ -738,6 +740,17 @@ class FramePlanner:
         if stats is not None:
             stats.predicted_ms = predicted.get(chosen[0], 0.0)
         return chosen
+
+    def footprint_sample(self) -> tuple:
+        """`bivar.plan.cost.footprint_sample` of this mesh's cells, made once."""
+        if self._footprints is None:
+            self._footprints = footprint_sample(self.cells)
+        return self._footprints
+
+    def variant(self, tf, n_parts: int = 10, approx_error: float | None = None):
+        """What a cost model learns from a frame (`CostModel.observe`) holds for this mesh, transfer function
+        and settings: their key."""
+        return (id(self), n_parts, approx_error, json.dumps(tf.to_dict(), sort_keys=True))
 
     def _mesh_bounds(self):
         if self._bounds is None:

@@ -58,7 +58,8 @@ def run_session(script, *args, user, blender: str | None = None, cwd=None, timeo
     fails a batch job) and print no traceback. Returns the CompletedProcess.
     """
     label = blender or DEFAULT_BLENDER
-    env = dict(os.environ, BLENDER_USER_RESOURCES=str(user))
+    # The session's own cache folder: no cost model kept by another run (`bivar.blender.calibration`) is used.
+    env = dict(os.environ, BLENDER_USER_RESOURCES=str(user), XDG_CACHE_HOME=str(Path(user) / "cache"))
     env.pop("PYTHONPATH", None)
     proc = subprocess.run([str(blender_python(label)), str(SCRIPTS / script), *map(str, args)],
                           capture_output=True, text=True, env=env, cwd=cwd, timeout=timeout)

@@ -287,7 +287,8 @@ def test_auto_records_its_choice(rendered):
         expected = planner.choose(parse_transfer_function(tf), View.from_camera(camera), method="auto", mode=mode,
                                   rays_available=True)
         entry = info["cases"][name]
-        assert (entry["method"], entry["reason"]) == expected and entry["reason"].startswith("auto:")
+        assert entry["method"] == expected[0] and entry["reason"].startswith(expected[1] + " (no cost model is kept")
+        assert expected[1].startswith("auto:") and "bpy.ops.bivar.calibrate()" in entry["reason"]
         assert image_error(images[name], references[name])["max_abs"] <= TOL["analytic"]
     assert info["cases"]["auto-rays"]["method"] == "rays"   # 384 cells over 48 pixels
 
@@ -304,7 +305,8 @@ def test_overlapping_cells_are_refused_by_name(rendered):
     chosen, why = FramePlanner(overlapping_mesh()).choose(parse_transfer_function(tf), View.from_camera(camera),
                                                           method="auto", mode=mode, rays_available=True)
     assert auto["method"] == "pt", auto
-    if chosen == "rays":   # the cost model's first choice, then the refusal
+    why += " (no cost model is kept for this GPU yet: the bivar Volume panel's Time This GPU (bpy.ops.bivar.calibrate()) fits one)"
+    if chosen == "rays":   # the rule's first choice, then the refusal
         assert auto["reason"] == f"{why}; then refused by the ray path: {refused['error']}", auto
     else:
         assert auto["reason"] == why, auto

@@ -86,13 +86,14 @@ def test_auto_without_a_kept_cost_model_uses_the_rule_and_says_how_to_fit_one(tm
     default) renders by the cells-per-pixel rule at once instead of timing seconds of calibration."""
     import bivar
     from bivar.gl import calibrate
+    from bivar.plan.calibrate import grid
 
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
     monkeypatch.setattr(calibrate, "_MODELS", {})
     assert main(["doctor", "--no-blender"]) == 0
     line = next(x for x in capsys.readouterr().out.splitlines() if x.startswith("auto's cost model"))
     assert "not fitted on this machine (--calibrate" in line
-    mesh = calibrate.grid(4)
+    mesh = grid(4)
     image = bivar.render(mesh, size=(16, 12))
     assert image.stats["method"] in ("pt", "rays")
     assert "per pixel" in image.stats["method_reason"] and "bivar doctor --calibrate" in image.stats["method_reason"]

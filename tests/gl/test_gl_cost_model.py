@@ -51,7 +51,7 @@ def measured_ms(renderer, tf, camera, **options) -> float:
 
 @pytest.mark.parametrize("scene", list(SCENES))
 def test_predictions_are_within_3x(gl, model, scene):
-    from bivar.gl.calibrate import scene_camera
+    from bivar.plan.calibrate import scene_camera
 
     n, size, widgets, where = SCENES[scene]
     renderer = gl.GLRenderer(grid_mesh(n))
@@ -78,7 +78,7 @@ def test_auto_takes_the_faster_prediction_and_records_both(gl, model):
     renderer.cost_model = model
     renderer.learn_from_frames = False   # each frame a cold prediction (test_plan.py: what later frames learn)
     tf = make_tf([WIDGETS["gaussian"], WIDGETS["sine_bands"]])
-    from bivar.gl.calibrate import scene_camera
+    from bivar.plan.calibrate import scene_camera
 
     for size in (24, 160):
         stats = FrameStats()
@@ -93,7 +93,7 @@ def test_auto_takes_the_faster_prediction_and_records_both(gl, model):
 def test_a_frame_far_from_its_prediction_says_so(gl, model):
     """A kept model fitted under other conditions (here: every coefficient a thousandth) predicts far too
     little; the frame's reason says by how much and how to refit, and says nothing within 3x."""
-    from bivar.gl.calibrate import scene_camera
+    from bivar.plan.calibrate import scene_camera
     from bivar.plan.cost import CostModel
 
     renderer = gl.GLRenderer(grid_mesh(12))

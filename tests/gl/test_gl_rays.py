@@ -223,7 +223,7 @@ def test_the_cost_model_counts_the_cells_rays_visit(gl, n, size, where):
     drawing) against the cells the walk visited, with every cell drawn and no ray stopping early. Measured:
     1.28-1.33 with the eye inside, 0.84 outside; Cauchy's S / (4 d^2) alone counted 2.7-2.8x with the eye
     inside (each cell next to it covering the whole image), and the fit learnt the walk's cost wrong."""
-    from bivar.gl.calibrate import grid as calibration_grid, scene_camera
+    from bivar.plan.calibrate import grid as calibration_grid, scene_camera
 
     renderer = gl.GLRenderer(calibration_grid(n))
     renderer.cost_model = CostModel()   # features counted, nothing predicted
