@@ -215,6 +215,7 @@ class ProgressiveView:
         self._tile_rows = 0     # rows of the next tile
         self._times = _PassTimes()
         self._rays = False      # whether every volume of the last pass drew on the ray path
+        self._paths = {}        # object name -> the path auto took for the view's preview: its tiles' too
         self._steps = None      # the last pass's (rows, 2) cell visits and segments (`_render`)
         self._rows = None       # per image row (top first): `_TileCosts` features from the preview
         self._costs = None      # `_TileCosts` of the view's preview and tiles
@@ -253,15 +254,24 @@ class ProgressiveView:
                 continue
             original = volume.original
             stats = FrameStats()
+            # A refinement tile takes the path auto took for the view's preview: the choice once a view (its
+            # features cost 5-10 ms a pass on the Blunt Fin, with a cost model), one path for the whole image.
+            method = original.bivar.method
+            inherited = not preview and method == "auto" and original.name_full in self._paths
+            if inherited:
+                method = self._paths[original.name_full]
             try:
                 images.append(volume.drawer().render(tf, view, mode=original.bivar.mode,
                                                      n_parts=original.bivar.segments, model=volume.matrix,
-                                                     preview=preview, stats=stats, method=original.bivar.method,
+                                                     preview=preview, stats=stats, method=method,
                                                      row_report=True))
             except Exception as error:
                 _report(original, error)
                 continue
-            if preview or stats.cells_visited or stats.instances:   # not a tile beside the volume: its reason is its own
+            if preview:
+                self._paths[original.name_full] = stats.method
+            if preview or not inherited and (stats.cells_visited or stats.instances):
+                # (not a tile beside the volume, nor one on the preview's path: the reason is the preview's)
                 volumes.update_record(original, method=stats.method, method_reason=stats.method_reason)
             self._rays = self._rays and stats.method == "rays"
             if stats.row_steps is not None:

@@ -79,6 +79,32 @@ if part == "choice":
     assert bpy.ops.render.render() == {"FINISHED"}
     result["render_record"] = {k: v for k, v in volumes.STATS.get(obj.name_full, {}).items()
                                if k in ("method", "method_reason", "predicted_ms", "frame_ms", "where")}
+    # The viewport's refinement: its tiles are drawn on the path auto took for the preview (a spy on
+    # GPUPass.render records what each pass asked for).
+    import gpu  # noqa: E402
+    viewport = sub("blender.viewport")
+    asked, render = [], gpu_pass.GPUPass.render
+
+    def spy(self, tf, view, **options):
+        stats = options.setdefault("stats", plan.FrameStats())
+        out = render(self, tf, view, **options)
+        asked.append((options.get("preview", False), options["method"], stats.method))
+        return out
+
+    gpu_pass.GPUPass.render = spy
+    W, H = 192, 144
+    offscreen = gpu.types.GPUOffScreen(W, H, format="RGBA32F")
+    progressive = viewport.ProgressiveView(budget=0.0)   # one tile a redraw
+    with offscreen.bind():
+        dg = bpy.context.evaluated_depsgraph_get()
+        P = cam.evaluated_get(dg).calc_matrix_camera(dg, x=W, y=H)
+        states = []
+        while not states or states[-1] not in ("complete", "cached") and len(states) < 400:
+            states.append(progressive.redraw(dg, cam.matrix_world.normalized().inverted(), P, W, H)["state"])
+    offscreen.free()
+    gpu_pass.GPUPass.render = render
+    result["viewport"] = {"states": states, "asked": asked,
+                          "reason": volumes.STATS.get(obj.name_full, {}).get("method_reason")}
 else:
     clock = time.perf_counter()
     result["calibrate"] = list(bpy.ops.bivar.calibrate())

@@ -5,7 +5,7 @@ Blender and GPU.
 On every Blender (session_cost_model.py "choice", no timing): auto without a kept model draws by the
 cells-per-pixel rule and says how to fit one; with a kept model it takes the path the model predicts
 faster and records both predictions; a frame far from its prediction says so; an F12 render records
-its bands' predicted time beside the measured one.
+its bands' predicted time beside the measured one; the viewport's tiles keep the preview's path.
 
 On the default Blender, alone on the machine (mark timing, as tests/gl/test_gl_cost_model.py):
 `bpy.ops.bivar.calibrate()` in background mode, before anything made the GPU context, keeps a model
@@ -84,6 +84,17 @@ def test_a_render_records_its_predicted_time(choice):
     record = choice[0]["render_record"]
     assert record["where"] == "render" and record["method"] == "rays" and "predicted" in record["method_reason"]
     assert record["predicted_ms"] >= 5.0   # 5 ms a band, at least one band
+
+
+def test_viewport_tiles_take_the_path_auto_took_for_the_preview(choice):
+    """One choice a view: the refinement's tiles are drawn on the preview's path, not chosen again per tile
+    (with a cost model, a choice costs the features: 5-10 ms of every tile on the Blunt Fin)."""
+    viewport = choice[0]["viewport"]
+    assert viewport["states"][-1] == "complete" and len(viewport["states"]) > 2, viewport["states"]
+    (preview, asked, drawn), *tiles = viewport["asked"]
+    assert preview and asked == "auto" and drawn in ("pt", "rays")
+    assert len(tiles) >= 2 and all(not p and a == drawn == d for p, a, d in tiles), viewport["asked"]
+    assert viewport["reason"].startswith("auto: ")   # the preview's, not a tile's "asked for"
 
 
 @pytest.mark.timing
