@@ -228,7 +228,8 @@ class GPUPass:
         if self.rays.uploaded() and view.is_ortho in projections:
             return False   # every redraw after the first: no second choice beside the frame's own
         try:
-            if self.choose(tf, view, method=method, mode=mode, model=model, stats=FrameStats(), n_parts=n_parts) != "rays":
+            stats = FrameStats()
+            if self.choose(tf, view, method=method, mode=mode, model=model, stats=stats, n_parts=n_parts) != "rays":
                 return False
             if self.rays.upload_step(self.planner.rays):
                 return True
@@ -241,7 +242,8 @@ class GPUPass:
         """All that `upload_step` does, at once (an import: `bivar.blender.viewport.prepare_first_draw`), and
         the programs for `tf` even where this pass compiled the view's first frame for another one."""
         try:
-            if self.choose(tf, view, method=method, mode=mode, model=model, stats=FrameStats(), n_parts=n_parts) == "rays":
+            stats = FrameStats()
+            if self.choose(tf, view, method=method, mode=mode, model=model, stats=stats, n_parts=n_parts) == "rays":
                 self.rays.prepare(self.planner.rays)
                 self._warm_up(tf, view, mode, n_parts, model, method, row_report)
         except (BivarError, MemoryError, ValueError):

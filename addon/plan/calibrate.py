@@ -21,8 +21,8 @@ fast). Frames of other sizes, meshes and transfer functions are then
 predicted from the same features (tests/gl/test_gl_cost_model.py and
 tests/blender/test_blender_cost_model.py check them within 3x).
 
-A fitted model is kept in the user's cache folder (``$XDG_CACHE_HOME/bivar`` or
-``~/.cache/bivar``) under a name made from what it was fitted on (the backend
+A fitted model is kept in the user's cache folder (`cache_folder`: ``$BIVAR_CACHE_DIR``,
+``$XDG_CACHE_HOME/bivar`` or ``~/.cache/bivar``) under a name made from what it was fitted on (the backend
 and its GPU, passed in by the backend: `model_path`), the scenes and
 `MODEL_VERSION`, so later processes on this machine skip the timing.
 """
@@ -155,4 +155,7 @@ def keep_model(fitted_on, model: CostModel) -> None:
 
 
 def cache_folder() -> Path:
+    """``$BIVAR_CACHE_DIR``, else ``$XDG_CACHE_HOME/bivar``, else ``~/.cache/bivar``."""
+    if os.environ.get("BIVAR_CACHE_DIR"):
+        return Path(os.environ["BIVAR_CACHE_DIR"])
     return Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "bivar"

@@ -58,8 +58,9 @@ def run_session(script, *args, user, blender: str | None = None, cwd=None, timeo
     fails a batch job) and print no traceback. Returns the CompletedProcess.
     """
     label = blender or DEFAULT_BLENDER
-    # The session's own cache folder: no cost model kept by another run (`bivar.blender.calibration`) is used.
-    env = dict(os.environ, BLENDER_USER_RESOURCES=str(user), XDG_CACHE_HOME=str(Path(user) / "cache"))
+    # The session's own folder for bivar's kept cost models: none kept by another run steers Method Auto
+    # (not XDG_CACHE_HOME: Mesa keeps its compiled shaders there, and every session compiled them anew).
+    env = dict(os.environ, BLENDER_USER_RESOURCES=str(user), BIVAR_CACHE_DIR=str(Path(user) / "bivar-cache"))
     env.pop("PYTHONPATH", None)
     proc = subprocess.run([str(blender_python(label)), str(SCRIPTS / script), *map(str, args)],
                           capture_output=True, text=True, env=env, cwd=cwd, timeout=timeout)

@@ -1,7 +1,7 @@
 """Cost model session: Method Auto's predictions in Blender (`bivar.blender.calibration`, `GPUPass.choose`).
 
 argv: zip, cases.json (from test_blender_cost_model.py), samples folder (the LOX sample), out folder,
-part. XDG_CACHE_HOME is the session's own (harness.py): no model is kept when it starts.
+part. BIVAR_CACHE_DIR is the session's own (harness.py): no model is kept when it starts.
 
 part "choice": auto with no kept model (the rule, and how to fit one); with kept models that put
 either path far ahead (hand-made coefficients: no timing); with one that predicts 1000 s a frame

@@ -49,7 +49,7 @@ def _session(built, tmp_path_factory, part, blender=None):
     run_session("session_cost_model.py", built, cases, samples, out, part, user=user, blender=blender,
                 timeout=900)
     info = json.loads((out / f"session_cost_model_{part}.json").read_text())
-    return info, user / "cache"
+    return info, user / "bivar-cache"
 
 
 @pytest.fixture(scope="module")
@@ -63,7 +63,7 @@ def test_auto_without_a_kept_model_says_how_to_fit_one(choice):
     assert entry["reason"].startswith("auto: ") and "per pixel" in entry["reason"]
     assert "no cost model is kept for this GPU yet" in entry["reason"] and "bpy.ops.bivar.calibrate()" in entry["reason"]
     assert entry["predicted"] == {} and entry["predicted_ms"] == 0.0
-    assert info["kept_path"].startswith(str(choice[1]))   # under the session's own XDG_CACHE_HOME
+    assert info["kept_path"].startswith(str(choice[1]))   # under the session's own BIVAR_CACHE_DIR
 
 
 @pytest.mark.parametrize("case, faster", [("pt ahead", "pt"), ("rays ahead", "rays")])

@@ -305,7 +305,8 @@ def test_overlapping_cells_are_refused_by_name(rendered):
     chosen, why = FramePlanner(overlapping_mesh()).choose(parse_transfer_function(tf), View.from_camera(camera),
                                                           method="auto", mode=mode, rays_available=True)
     assert auto["method"] == "pt", auto
-    why += " (no cost model is kept for this GPU yet: the bivar Volume panel's Time This GPU (bpy.ops.bivar.calibrate()) fits one)"
+    why += (" (no cost model is kept for this GPU yet: the bivar Volume panel's Time This GPU "
+            "(bpy.ops.bivar.calibrate()) fits one)")
     if chosen == "rays":   # the rule's first choice, then the refusal
         assert auto["reason"] == f"{why}; then refused by the ray path: {refused['error']}", auto
     else:

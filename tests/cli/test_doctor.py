@@ -89,6 +89,7 @@ def test_auto_without_a_kept_cost_model_uses_the_rule_and_says_how_to_fit_one(tm
     from bivar.plan.calibrate import grid
 
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    monkeypatch.delenv("BIVAR_CACHE_DIR", raising=False)
     monkeypatch.setattr(calibrate, "_MODELS", {})
     assert main(["doctor", "--no-blender"]) == 0
     line = next(x for x in capsys.readouterr().out.splitlines() if x.startswith("auto's cost model"))
