@@ -4,8 +4,8 @@
 viewport and the engine draw), fits the model and keeps it under this
 Blender and GPU (`gpu_pass.fitted_on`), so that every later Blender process on
 this machine predicts its frames and auto takes the faster path from the
-start. It takes 10-20 s on llvmpipe (most of it compiling each mode's
-programs), so it runs only when asked: the Volume panel's Time This GPU, or
+start. It takes 9 s on llvmpipe, 18 s with Mesa's shader cache cold (most
+of it compiling each mode's programs), so it runs only when asked: the Volume panel's Time This GPU, or
 ``bpy.ops.bivar.calibrate()`` in a script (in background mode too: it makes
 the GPU context there first, with a 4x4 render).
 """
@@ -65,7 +65,7 @@ def kept_path():
 
 
 class BIVAR_OT_calibrate(bpy.types.Operator):
-    """Time this GPU on a few small scenes, both paths, every mode (10-20 s on a software rasterizer), so
+    """Time this GPU on a few small scenes, both paths, every mode (9-18 s on a software rasterizer), so
     that Method Auto predicts each frame and takes the faster path; kept for later Blender sessions"""
 
     bl_idname = "bivar.calibrate"

@@ -2,7 +2,7 @@
 
 `shared_model` gives this process's GL context its model: kept from an
 earlier process on this machine (named by ``GL_RENDERER`` and ``GL_VERSION``),
-else timed now (4-6 s on a quiet 2-core llvmpipe machine) and kept.
+else timed now (6-8 s on a quiet 2-core llvmpipe machine) and kept.
 """
 from __future__ import annotations
 

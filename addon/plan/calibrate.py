@@ -5,7 +5,11 @@ any renderer that draws a frame into `FrameStats` (`bivar.gl.GLRenderer`,
 `bivar.blender.gpu_pass.GPUPass`): Freudenthal grids of 1.3k and 16k cells,
 48x48 and 128x128 images, a cheap transfer function (one wide box) and a
 dear one (a Gaussian, dense bands and a trapezoid, with a 1D table), cameras
-outside and inside the mesh; and, for the ray path only, a 162k-cell grid at
+outside and inside the mesh; a 48k-cell grid at 64x64, whose cells cover a
+pixel or two (without it the fit put projected tetrahedra's fragments on
+their cells, and predicted the Blunt Fin's first PT frames in Blender at
+1.7-2.7x their time, now 1.4-1.9x; on moderngl its rays at 0.52-0.65x, now
+0.88-1.36x, at 256x256 and 512x512); and, for the ray path only, a 162k-cell grid at
 192x192 with each transfer function, whose tables outgrow the caches as real
 meshes' do (its PT frames would cost seconds; the small scenes fit PT within
 2x). Without the cheap one there, the fit put the dear one's integration on
@@ -46,11 +50,12 @@ from .planner import FrameStats
 from .view import View
 
 #: Bumped when the features or the fit change (a kept model of another version is timed again).
-MODEL_VERSION = 9
+MODEL_VERSION = 10
 #: (grid cells per side, image side, transfer function, camera, paths) of the timed scenes.
 BOTH, RAYS = ("pt", "rays"), ("rays",)
 SCENES = ((6, 48, "cheap", "outside", BOTH), (6, 128, "dear", "inside", BOTH), (14, 48, "dear", "outside", BOTH),
-          (14, 128, "cheap", "outside", BOTH), (30, 192, "dear", "outside", RAYS), (30, 192, "cheap", "outside", RAYS))
+          (14, 128, "cheap", "outside", BOTH), (20, 64, "cheap", "outside", BOTH), (30, 192, "dear", "outside", RAYS),
+          (30, 192, "cheap", "outside", RAYS))
 _T1D = {"s": [0.0, 0.3, 0.5, 0.8, 1.2], "rgba": [[0, 0, 0, 0], [1, 0.4, 0, 3], [0.2, 0.5, 1, 1],
                                                   [1, 1, 1, 4], [0, 0, 0, 0]]}
 _TFS = {
