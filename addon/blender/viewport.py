@@ -341,14 +341,18 @@ class ProgressiveView:
             seconds = time.perf_counter() - passes
             # Shown as it is, each pixel factor x factor on the screen (`_show`), under the tiles that come.
             self.pieces, self.size = [(preview, factor, 0)], (width, height)
-            self.free_textures()
+            self._new_image()
             if self._rays:
                 self._times.add(scaled.rect[2] * scaled.rect[3], 1e3 * seconds)
                 rows = _TileCosts.features(self._steps, scaled.rect[2])
                 self._costs = _TileCosts()
                 self._costs.add(rows.sum(axis=0), 1e3 * seconds)
-                # Full resolution: a preview row stands for `factor` rows of width / its width rays each.
-                self._rows = np.repeat(rows, factor, axis=0)[:height] * (width / scaled.rect[2])
+                # Full resolution: a preview row stands for `factor` rows of width / its width rays each, and
+                # for as many as the dearer of its neighbours' where that is more: the rows it stands for lie
+                # up to a preview row from the rays it drew (a tile of 72 rows of 1920 at the Blunt Fin's edge
+                # was predicted 61 ms from its own preview rows alone, and took 187).
+                widened = np.maximum(rows, np.maximum(np.vstack([rows[:1], rows[:-1]]), np.vstack([rows[1:], rows[-1:]])))
+                self._rows = np.repeat(widened, factor, axis=0)[:height] * (width / scaled.rect[2])
             else:   # projected tetrahedra (or nothing): fixed sizes, the rays' times forgotten
                 self._times, self._rows, self._costs = _PassTimes(), None, None
             self.rows_left = height
@@ -356,7 +360,7 @@ class ProgressiveView:
             self.key, self._keep, self.state = key, tfs, "preview" if factor > 1 else "refining"
             if factor == 1:
                 self.pieces = [(self._render(view, found, tfs), 1, 0)]
-                self.free_textures()
+                self._new_image()
                 self.rows_left, self.state = 0, "complete"
         elif self.rows_left:
             start = time.perf_counter()
@@ -391,6 +395,11 @@ class ProgressiveView:
         """Let the shown pieces' GPU textures go now, while a GPU context is current (the next redraw uploads
         them again)."""
         self._preview_texture, self._tiles, self._tiles_drawn = None, None, 0
+
+    def _new_image(self):
+        """A new preview: its texture is made at the next show; the tiles' texture stays, to be cleared when
+        the first tile comes (making one anew took 20 ms at 1920x1080, clearing it 5-12)."""
+        self._preview_texture, self._tiles_drawn = None, 0
 
     def _uploading(self, view, found, tfs) -> bool:
         """Whether this redraw uploaded part of a volume's ray tables (`GPUPass.upload_step`): then it draws no
@@ -453,9 +462,10 @@ class ProgressiveView:
             self._preview_texture = padded_texture(self.pieces[0][0][::-1], "RGBA32F")
         tiles = self.pieces[1:]
         if len(tiles) > self._tiles_drawn:
-            if self._tiles is None:
-                self._tiles = gpu.types.GPUTexture((non_power_of_two(width), non_power_of_two(height)),
-                                                   format="RGBA32F")
+            size = (non_power_of_two(width), non_power_of_two(height))
+            if self._tiles is None or (self._tiles.width, self._tiles.height) != size:
+                self._tiles, self._tiles_drawn = gpu.types.GPUTexture(size, format="RGBA32F"), 0
+            if self._tiles_drawn == 0:
                 self._tiles.clear(format="FLOAT", value=(0.0, 0.0, 0.0, 0.0))
             # A frame buffer per redraw: GL shares textures between contexts, not frame buffers.
             with gpu.types.GPUFrameBuffer(color_slots=(self._tiles,)).bind():

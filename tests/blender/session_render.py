@@ -250,6 +250,18 @@ while not refined or refined[-1][0]["state"] != "complete" and len(refined) < 50
     refined.append((state, float(np.abs(shown - refining.image).max())))
 result["progressive_keyed_refining"] = [(s["state"], s["split_ms"]["depth"], off) for s, off in refined]
 np.save(os.path.join(out, "progressive_keyed_final.npy"), shown)
+# A second image refined by the same view: its tiles go into the texture the first one's filled, cleared first.
+kept_color = tuple(gauss.color)
+gauss.color = (0.2, 0.9, 0.1)
+second = []
+while not second or second[-1][0] != "complete" and len(second) < 50:
+    with offscreen.bind():
+        fb = gpu.state.active_framebuffer_get()
+        fb.clear(color=(0.0, 0.0, 0.0, 0.0), depth=1.0)
+        state = refining.redraw(bpy.context.evaluated_depsgraph_get(), V, P, W, H, depth=True)["state"]
+        second.append((state, float(np.abs(gpu_pass.read_pixels(fb, W, H) - refining.image).max())))
+result["progressive_second_image"] = second
+gauss.color = kept_color
 gauss.color = (0.2, 0.9, 0.1)
 redraw_progressive()
 with offscreen.bind():

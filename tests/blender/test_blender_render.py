@@ -151,6 +151,10 @@ def test_progressive_viewport(rendered):
     assert all(depth == 0.0 for _, depth, _ in keyed_refining[1:]) and keyed_refining[0][1] > 0.0, keyed_refining
     assert max(off for _, _, off in keyed_refining) == 0.0
     assert np.array_equal(np.load(out / "progressive_keyed_final.npy"), final)
+    # A second image of the same view object (another colour): the tiles' texture is reused, cleared first.
+    second = first["progressive_second_image"]
+    assert second[0][0] == "preview" and second[-1][0] == "complete" and len(second) > 3, second
+    assert max(off for _, off in second) == 0.0, second
 
 
 def test_progressive_viewport_sizes_tiles_from_the_ray_paths_times(rendered):
