@@ -55,6 +55,17 @@ WIDGETS = {
              "color": [0.6, 0.1, 1], "opacity": 3.0},
 }
 T1D = {"s": [0.0, 0.5, 1.0], "rgba": [[0, 0, 0, 0], [1, 0.4, 0, 4], [1, 1, 1, 0]]}
+#: Scenes unlike the cost model's calibration, for the tests of its predictions on both GPU backends
+#: (tests/gl/test_gl_cost_model.py, tests/blender/test_blender_cost_model.py): name -> (grid cells per
+#: side, image side, widgets, camera). Frames faster than COST_FLOOR_MS compare against it (timer and
+#: driver noise at that size).
+COST_SCENES = {
+    "12 widgets": (12, 96, [dict(WIDGETS["gaussian"], center=[0.1 * k, 0.3 * k]) for k in range(12)],
+                   "outside"),
+    "dense bands, camera inside": (8, 112, [WIDGETS["triangle_bands"], WIDGETS["sine_bands"]], "inside"),
+    "every widget type, bigger image": (8, 144, list(WIDGETS.values()), "outside"),
+}
+COST_FLOOR_MS = 30.0
 #: Colour ramps along s (bivar's extension) for the GL tests: knots inside and beyond the field's range.
 COLOR_RAMPS = {"warm": {"s": [0.2, 0.55, 1.1], "rgb": [[1, 0.1, 0], [1, 0.9, 0.2], [0.2, 0.4, 1]]},
                "cool": {"s": [0.4, 0.8, 2.0], "rgb": [[0, 0.3, 1], [0.8, 1, 1], [0.1, 0.1, 0.1]]}}

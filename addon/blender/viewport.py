@@ -351,7 +351,8 @@ class ProgressiveView:
                 # for as many as the dearer of its neighbours' where that is more: the rows it stands for lie
                 # up to a preview row from the rays it drew (a tile of 72 rows of 1920 at the Blunt Fin's edge
                 # was predicted 61 ms from its own preview rows alone, and took 187).
-                widened = np.maximum(rows, np.maximum(np.vstack([rows[:1], rows[:-1]]), np.vstack([rows[1:], rows[-1:]])))
+                padded = np.pad(rows, ((1, 1), (0, 0)), mode="edge")
+                widened = np.maximum.reduce([padded[:-2], padded[1:-1], padded[2:]])
                 self._rows = np.repeat(widened, factor, axis=0)[:height] * (width / scaled.rect[2])
             else:   # projected tetrahedra (or nothing): fixed sizes, the rays' times forgotten
                 self._times, self._rows, self._costs = _PassTimes(), None, None

@@ -22,15 +22,8 @@ import shutil
 import pytest
 
 from harness import run_session
-from support import ROOT, SAMPLES, T1D, WIDGETS
+from support import COST_FLOOR_MS as FLOOR_MS, COST_SCENES as SCENES, ROOT, SAMPLES, T1D, WIDGETS
 
-FLOOR_MS = 30.0
-MANY = [dict(WIDGETS["gaussian"], center=[0.1 * k, 0.3 * k]) for k in range(12)]
-SCENES = {
-    "12 widgets": (12, 96, MANY, "outside"),
-    "dense bands, camera inside": (8, 112, [WIDGETS["triangle_bands"], WIDGETS["sine_bands"]], "inside"),
-    "every widget type, bigger image": (8, 144, list(WIDGETS.values()), "outside"),
-}
 
 
 def _session(built, tmp_path_factory, part, blender=None):

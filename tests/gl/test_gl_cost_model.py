@@ -19,17 +19,10 @@ import pytest
 
 from bivar.core.camera import orbit_camera
 from bivar.plan import FrameStats
-from support import SAMPLES, T1D, WIDGETS, grid_mesh, make_tf
+from support import COST_FLOOR_MS as FLOOR_MS, COST_SCENES as SCENES, SAMPLES, T1D, WIDGETS, grid_mesh, make_tf
 
 pytestmark = pytest.mark.timing   # alone, never beside other tests (pyproject.toml markers)
 
-FLOOR_MS = 30.0
-MANY = [dict(WIDGETS["gaussian"], center=[0.1 * k, 0.3 * k]) for k in range(12)]
-SCENES = {
-    "12 widgets": (12, 96, MANY, "outside"),
-    "dense bands, camera inside": (8, 112, [WIDGETS["triangle_bands"], WIDGETS["sine_bands"]], "inside"),
-    "every widget type, bigger image": (8, 144, list(WIDGETS.values()), "outside"),
-}
 
 
 @pytest.fixture(scope="module")
